@@ -1,0 +1,372 @@
+//! The geodesic dome: an icosahedron subdivided at any integer frequency, pushed onto the unit
+//! sphere, and kept above the horizon — the paper's discretization of the hemisphere (§3.2).
+//!
+//! Each face of the icosahedron is cut into frequency² triangles (Class I, "alternate" breakdown),
+//! whose vertices are normalized onto the sphere. Renka's tetrahedral scheme only reaches 4^k
+//! cells; this reaches 10·f² (about) for any f. Cells that straddle the horizon are clipped at it
+//! (the plane z = 0 passes through the centre, so clipping the flat cell clips its spherical image
+//! exactly). Each cell stores
+//! - its centre direction: the normalized centroid of the flat (clipped) cell;
+//! - its area: the **spherical** area, i.e. the solid angle Ω the cell subtends from the centre
+//!   (Van Oosterom–Strackee). The flat area is up to 1/f² smaller and varies from cell to cell,
+//!   and it is the solid angle that the delta form factor integrates over;
+//! - its delta form factor, by [`DeltaRule`]: the paper's eq. (7), ΔF = cosθ·Ω/π with θ the centre
+//!   direction's polar angle, normalized so the hemisphere sums to 1; or the exact value
+//!   ΔF = (1/π)∫_cell cosθ dω by Lambert's formula, which sums to 1 by construction.
+//!
+//! Data flow: built once per (frequency, orientation); [`Dome::covered_cells`] takes a receiving
+//! polygon in the shooter's local frame (z along the normal) and reports the cells whose centre
+//! direction falls inside its projection, via the [`KdTree2`] over the cells' centres projected on
+//! the base (x, y). Cells are stored in tree order, so a reported slot indexes every array here.
+//!
+//! The selection is exact, not the paper's straight-segment approximation: a receiver's edge
+//! projects onto the base as an ellipse arc, not a segment, so the query rectangle bounds each
+//! arc's true extremes, and the inside test is done on the sphere with the planes through the
+//! centre and each edge (a direction d is inside iff d·(v_k × v_{k+1}) ≥ 0 for every edge).
+
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+use crate::geometry::{polygon_solid_angle, projected_solid_angle, SmallPolygon};
+use crate::kdtree::{KdTree2, Rect};
+
+/// How each cell's delta form factor is computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum DeltaRule {
+    /// ΔF = (1/π)∫_cell cosθ dω, exact by Lambert's formula; the cells sum to 1.
+    #[default]
+    Exact,
+    /// The paper's eq. (7): ΔF = cosθ_centre · Ω_cell / π, normalized to sum to 1.
+    CellCentre,
+}
+
+/// Numbers that describe a dome's quality.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DomeStats {
+    pub frequency: u32,
+    /// Cells above the horizon, clipped ones included.
+    pub cells: usize,
+    /// Cells that straddled the horizon and were clipped.
+    pub clipped_cells: usize,
+    /// Σ cosθ·Ω/π over all cells before normalization (the paper's rule; 1 in the limit).
+    pub raw_centre_rule_sum: f64,
+    /// Σ of the exact deltas (1 up to rounding: a check, not a correction).
+    pub exact_sum: f64,
+    /// Largest over smallest spherical area among unclipped cells (1 for a perfect dome).
+    pub max_min_area_ratio: f64,
+}
+
+/// One geodesic dome.
+#[derive(Clone, Debug)]
+pub struct Dome {
+    /// Unit centre directions, in tree order.
+    pub directions: Vec<DVec3>,
+    /// Delta form factors, in tree order; they sum to 1.
+    pub deltas: Vec<f64>,
+    /// Spherical areas (solid angles), in tree order.
+    pub solid_angles: Vec<f64>,
+    tree: KdTree2,
+    pub stats: DomeStats,
+}
+
+impl Dome {
+    /// A dome of the given frequency (≥ 1), with the icosahedron turned by `orientation` before
+    /// it is cut at the horizon.
+    pub fn new(frequency: u32, orientation: DQuat, rule: DeltaRule) -> Self {
+        let f = frequency.max(1) as usize;
+        let (ico_vertices, ico_faces) = icosahedron();
+        let ico_vertices: Vec<DVec3> = ico_vertices.iter().map(|v| orientation * *v).collect();
+        let mut cells: Vec<SmallPolygon> = Vec::with_capacity(10 * f * f + 10 * f);
+        let mut clipped_cells = 0;
+        let mut min_area = f64::INFINITY;
+        let mut max_area: f64 = 0.0;
+        for [a, b, c] in ico_faces {
+            let (a, b, c) = (ico_vertices[a], ico_vertices[b], ico_vertices[c]);
+            let point = |i: usize, j: usize| {
+                let (wi, wj) = (i as f64 / f as f64, j as f64 / f as f64);
+                (a * (1.0 - wi - wj) + b * wi + c * wj).normalize()
+            };
+            let mut add = |tri: [DVec3; 3]| {
+                if tri.iter().all(|v| v.z <= 0.0) {
+                    return;
+                }
+                let flat = SmallPolygon::from_slice(&tri);
+                let above = flat.clip_through_origin(DVec3::Z);
+                if above.is_empty() {
+                    return;
+                }
+                if above.len() != 3 || tri.iter().any(|v| v.z < 0.0) {
+                    clipped_cells += 1;
+                } else {
+                    let omega = polygon_solid_angle(&tri);
+                    min_area = min_area.min(omega);
+                    max_area = max_area.max(omega);
+                }
+                cells.push(above);
+            };
+            for j in 0..f {
+                for i in 0..f - j {
+                    add([point(i, j), point(i + 1, j), point(i, j + 1)]);
+                    if i + j + 1 < f {
+                        add([point(i + 1, j), point(i + 1, j + 1), point(i, j + 1)]);
+                    }
+                }
+            }
+        }
+
+        let mut directions = Vec::with_capacity(cells.len());
+        let mut solid_angles = Vec::with_capacity(cells.len());
+        let mut exact = Vec::with_capacity(cells.len());
+        let mut centre_rule = Vec::with_capacity(cells.len());
+        for cell in &cells {
+            let n = cell.len() as f64;
+            let direction = (cell.vertices().iter().copied().sum::<DVec3>() / n).normalize();
+            let omega = polygon_solid_angle(cell.vertices());
+            directions.push(direction);
+            solid_angles.push(omega);
+            // Paper eq. (7): ΔF = cosθ · A_cell / (π r²) with r = 1.
+            centre_rule.push(direction.z * omega / PI);
+            exact.push(projected_solid_angle(cell.vertices(), DVec3::Z) / PI);
+        }
+        let raw_centre_rule_sum: f64 = centre_rule.iter().sum();
+        let exact_sum: f64 = exact.iter().sum();
+        let deltas: Vec<f64> = match rule {
+            DeltaRule::Exact => exact,
+            DeltaRule::CellCentre => centre_rule.iter().map(|d| d / raw_centre_rule_sum).collect(),
+        };
+
+        let base: Vec<[f64; 2]> = directions.iter().map(|d| [d.x, d.y]).collect();
+        let tree = KdTree2::build(&base);
+        let reorder = |values: &[f64]| tree.order().iter().map(|&i| values[i as usize]).collect::<Vec<_>>();
+        let stats = DomeStats {
+            frequency: f as u32,
+            cells: cells.len(),
+            clipped_cells,
+            raw_centre_rule_sum,
+            exact_sum,
+            max_min_area_ratio: max_area / min_area,
+        };
+        Self {
+            deltas: reorder(&deltas),
+            solid_angles: reorder(&solid_angles),
+            directions: tree.order().iter().map(|&i| directions[i as usize]).collect(),
+            tree,
+            stats,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.directions.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.directions.is_empty()
+    }
+
+    /// Calls `visit(slot)` for every cell whose centre direction lies in `region`, via the 2D tree.
+    #[inline]
+    pub fn covered_cells(&self, region: &SphericalRegion, mut visit: impl FnMut(usize)) {
+        self.tree.query(region.base_rect, |slot| {
+            if region.contains(self.directions[slot]) {
+                visit(slot);
+            }
+        });
+    }
+
+    /// The same selection by testing every cell: the reference the tree is checked against.
+    pub fn covered_cells_brute_force(&self, region: &SphericalRegion, mut visit: impl FnMut(usize)) {
+        for (slot, d) in self.directions.iter().enumerate() {
+            if region.contains(*d) {
+                visit(slot);
+            }
+        }
+    }
+}
+
+/// A convex polygon seen from the origin: the cone of directions through it, clipped to z ≥ 0,
+/// with the bounding rectangle of its projection on the base z = 0.
+#[derive(Clone, Copy, Debug)]
+pub struct SphericalRegion {
+    edge_normals: [DVec3; crate::geometry::SMALL_POLYGON_MAX],
+    edge_count: usize,
+    pub base_rect: Rect,
+}
+
+impl SphericalRegion {
+    /// `polygon` is in the shooter's local frame (origin at the shooter, z up) and must already be
+    /// clipped to z ≥ 0. `None` if it is seen edge-on or is empty.
+    pub fn new(polygon: &SmallPolygon) -> Option<Self> {
+        let v = polygon.vertices();
+        let n = v.len();
+        if n < 3 {
+            return None;
+        }
+        let inner = v.iter().copied().sum::<DVec3>() / n as f64;
+        let mut edge_normals = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
+        let mut edge_count = 0;
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        // Orientation: the interior must be on the positive side of every edge plane; all edges of
+        // a convex polygon agree, so the sign is taken from the plane with the largest margin.
+        let mut orientation = 0.0f64;
+        for k in 0..n {
+            let e = v[k].cross(v[(k + 1) % n]);
+            let margin = e.dot(inner);
+            if margin.abs() > orientation.abs() {
+                orientation = margin;
+            }
+        }
+        if orientation == 0.0 || !orientation.is_finite() {
+            return None;
+        }
+        let sign = orientation.signum();
+        for k in 0..n {
+            let (a, b) = (v[k], v[(k + 1) % n]);
+            let e = a.cross(b) * sign;
+            let length = e.length();
+            if length <= 0.0 {
+                // Repeated vertex after clipping: no plane, no constraint.
+                continue;
+            }
+            edge_normals[edge_count] = e / length;
+            edge_count += 1;
+            arc_extent(a.normalize(), b.normalize(), &mut min, &mut max);
+        }
+        // Padding so a centre exactly on the border reaches the exact test, which decides.
+        let pad = 1e-12;
+        Some(Self {
+            edge_normals,
+            edge_count,
+            base_rect: Rect { min: [min[0] - pad, min[1] - pad], max: [max[0] + pad, max[1] + pad] },
+        })
+    }
+
+    /// Whether the unit direction `d` is inside (borders included).
+    #[inline]
+    pub fn contains(&self, d: DVec3) -> bool {
+        self.edge_normals[..self.edge_count].iter().all(|e| e.dot(d) >= 0.0)
+    }
+}
+
+/// Grows `min`/`max` to hold the base projection (x, y) of the great-circle arc from unit `a` to
+/// unit `b` (shorter way). On the arc p(t) = a cos t + u sin t, t ∈ [0, γ], with u the unit vector
+/// orthogonal to a in the arc's plane, so x(t) = R cos(t − φ) with R = |(a.x, u.x)| and
+/// φ = atan2(u.x, a.x): interior extremes ±R at t = φ and φ + π when those fall on the arc.
+fn arc_extent(a: DVec3, b: DVec3, min: &mut [f64; 2], max: &mut [f64; 2]) {
+    for axis in 0..2 {
+        min[axis] = min[axis].min(a[axis]).min(b[axis]);
+        max[axis] = max[axis].max(a[axis]).max(b[axis]);
+    }
+    let cos_gamma = a.dot(b).clamp(-1.0, 1.0);
+    let orthogonal = b - a * cos_gamma;
+    let length = orthogonal.length();
+    if length <= 1e-15 {
+        return;
+    }
+    let u = orthogonal / length;
+    let gamma = length.atan2(cos_gamma);
+    for axis in 0..2 {
+        let (p, q) = (a[axis], u[axis]);
+        let r = p.hypot(q);
+        let phi = q.atan2(p).rem_euclid(2.0 * PI);
+        if phi <= gamma {
+            max[axis] = max[axis].max(r);
+        }
+        if (phi + PI).rem_euclid(2.0 * PI) <= gamma {
+            min[axis] = min[axis].min(-r);
+        }
+    }
+}
+
+/// The regular icosahedron with vertices on the unit sphere, faces wound outward.
+fn icosahedron() -> (Vec<DVec3>, Vec<[usize; 3]>) {
+    let phi = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut vertices = Vec::with_capacity(12);
+    for &s1 in &[-1.0, 1.0] {
+        for &s2 in &[-1.0, 1.0] {
+            vertices.push(DVec3::new(0.0, s1, s2 * phi));
+            vertices.push(DVec3::new(s1, s2 * phi, 0.0));
+            vertices.push(DVec3::new(s2 * phi, 0.0, s1));
+        }
+    }
+    // Edges have length 2 in these coordinates; every triple of mutually adjacent vertices is a face.
+    let adjacent = |i: usize, j: usize| ((vertices[i] - vertices[j]).length() - 2.0).abs() < 1e-9;
+    let mut faces = Vec::with_capacity(20);
+    for i in 0..12 {
+        for j in i + 1..12 {
+            for k in j + 1..12 {
+                if adjacent(i, j) && adjacent(j, k) && adjacent(i, k) {
+                    let outward = (vertices[j] - vertices[i]).cross(vertices[k] - vertices[i]).dot(vertices[i]) > 0.0;
+                    faces.push(if outward { [i, j, k] } else { [i, k, j] });
+                }
+            }
+        }
+    }
+    debug_assert_eq!(faces.len(), 20);
+    (vertices.into_iter().map(|v| v.normalize()).collect(), faces)
+}
+
+/// `count` dome orientations: the identity first, then uniformly random rotations (Shoemake 1992,
+/// "Uniform random rotations") from a fixed seed, so that a pool of domes is reproducible.
+pub fn orientations(count: usize, seed: u64) -> Vec<DQuat> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let mut out = vec![DQuat::IDENTITY];
+    while out.len() < count {
+        let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+        let (t2, t3) = (2.0 * PI * u2, 2.0 * PI * u3);
+        out.push(DQuat::from_xyzw(a * t2.sin(), a * t2.cos(), b * t3.sin(), b * t3.cos()).normalize());
+    }
+    out.truncate(count.max(1));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn icosahedron_is_regular() {
+        let (v, f) = icosahedron();
+        assert_eq!(v.len(), 12);
+        assert_eq!(f.len(), 20);
+        let total: f64 = f.iter().map(|[a, b, c]| polygon_solid_angle(&[v[*a], v[*b], v[*c]])).sum();
+        assert!((total - 4.0 * PI).abs() < 1e-9);
+    }
+
+    #[test]
+    fn any_frequency_tiles_the_hemisphere() {
+        for frequency in [1, 2, 3, 5, 7, 16, 33] {
+            for (i, q) in orientations(3, 1).into_iter().enumerate() {
+                for rule in [DeltaRule::Exact, DeltaRule::CellCentre] {
+                    let dome = Dome::new(frequency, q, rule);
+                    let omega: f64 = dome.solid_angles.iter().sum();
+                    assert!((omega - 2.0 * PI).abs() < 1e-9, "f={frequency} orientation {i}: Ω = {omega}");
+                    let sum: f64 = dome.deltas.iter().sum();
+                    assert!((sum - 1.0).abs() < 1e-12, "f={frequency}: Σ ΔF = {sum}");
+                    assert!((dome.stats.exact_sum - 1.0).abs() < 1e-12);
+                    assert!(dome.directions.iter().all(|d| d.z >= 0.0 && (d.length() - 1.0).abs() < 1e-12));
+                    // Whole-sphere cell count is 20 f²; the upper half holds about half, plus the
+                    // clipped cells along the horizon.
+                    let full = 20 * frequency as usize * frequency as usize;
+                    assert!(dome.len() >= full / 2 && dome.len() <= full / 2 + 4 * 10 * frequency as usize);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_centre_rule_converges_to_one_and_cells_are_nearly_equal() {
+        let coarse = Dome::new(4, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
+        let fine = Dome::new(32, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
+        assert!((fine.raw_centre_rule_sum - 1.0).abs() < (coarse.raw_centre_rule_sum - 1.0).abs());
+        assert!((fine.raw_centre_rule_sum - 1.0).abs() < 1e-3, "{}", fine.raw_centre_rule_sum);
+        // Class I cells with normalized (not slerped) vertices differ in area by a bounded factor:
+        // measured 1.93 at f = 32 (cells near the icosahedron's vertices are smallest, those at
+        // face centres largest), against the unbounded ratio of a latitude-longitude split.
+        assert!(fine.max_min_area_ratio < 2.0, "{}", fine.max_min_area_ratio);
+        assert!(coarse.max_min_area_ratio < 2.0, "{}", coarse.max_min_area_ratio);
+    }
+}

@@ -1,0 +1,97 @@
+//! The item buffer shared by the dome and the hemicube: per cell (or pixel), the nearest receiver
+//! along the cell's direction and its distance, then the sum of delta form factors per receiver.
+//!
+//! Parallel and deterministic: receivers are rasterized in fixed-size chunks, each into its own
+//! buffer, and buffers merge by keeping, per cell, the smaller (depth, receiver index) pair. That
+//! is a total order, so the merge is associative and commutative and the final buffer — hence
+//! every form factor, summed afterwards in cell order — does not depend on how rayon splits work.
+
+use rayon::prelude::*;
+
+use super::{Receiver, ReceiverSet, Shooter, ShotLoss};
+
+const NONE: u32 = u32::MAX;
+/// Receivers per parallel task; below two chunks everything runs on the calling thread.
+const CHUNK: usize = 512;
+
+pub(crate) struct ItemBuffer {
+    depth: Vec<f64>,
+    item: Vec<u32>,
+}
+
+impl ItemBuffer {
+    fn new(cells: usize) -> Self {
+        Self { depth: vec![f64::INFINITY; cells], item: vec![NONE; cells] }
+    }
+
+    /// Offers receiver `index` at `depth` to `cell`.
+    #[inline]
+    pub(crate) fn offer(&mut self, cell: usize, depth: f64, index: u32) {
+        let (d, i) = (self.depth[cell], self.item[cell]);
+        if depth < d || (depth == d && index < i) {
+            self.depth[cell] = depth;
+            self.item[cell] = index;
+        }
+    }
+
+    fn merge(mut self, other: Self) -> Self {
+        for cell in 0..self.depth.len() {
+            self.offer(cell, other.depth[cell], other.item[cell]);
+        }
+        self
+    }
+}
+
+/// Rasterizes every receiver with `raster(receiver, index, buffer)` into a buffer of `cells`
+/// cells, then adds `deltas[cell]` to the form factor of the receiver each cell sees.
+pub(crate) fn shoot_with_item_buffer<R>(
+    cells: usize,
+    deltas: &[f64],
+    shooter: &Shooter,
+    receivers: &ReceiverSet,
+    form_factors: &mut [f64],
+    raster: R,
+) -> ShotLoss
+where
+    R: Fn(&Receiver, u32, &mut ItemBuffer) + Sync,
+{
+    let list = receivers.receivers();
+    let render_chunk = |first: usize, chunk: &[Receiver], buffer: &mut ItemBuffer| {
+        for (k, receiver) in chunk.iter().enumerate() {
+            if Some(receiver.surface) != shooter.surface {
+                raster(receiver, (first + k) as u32, buffer);
+            }
+        }
+    };
+    let buffer = if list.len() <= CHUNK {
+        let mut buffer = ItemBuffer::new(cells);
+        render_chunk(0, list, &mut buffer);
+        buffer
+    } else {
+        list.par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
+                let mut buffer = ItemBuffer::new(cells);
+                render_chunk(c * CHUNK, chunk, &mut buffer);
+                buffer
+            })
+            .reduce_with(ItemBuffer::merge)
+            .unwrap_or_else(|| ItemBuffer::new(cells))
+    };
+
+    let mut loss = ShotLoss::default();
+    for (cell, &index) in buffer.item.iter().enumerate() {
+        let delta = deltas[cell];
+        if index == NONE {
+            loss.escaped += delta;
+            continue;
+        }
+        let receiver = &list[index as usize];
+        if receiver.height_of(shooter.origin) > 0.0 {
+            form_factors[receiver.id as usize] += delta;
+        } else {
+            loss.back_face += delta;
+        }
+    }
+    loss
+}

@@ -1,0 +1,21 @@
+//! # bevy_radiosity
+//!
+//! Radiosity lightmap baking by progressive refinement, with form factors from a geodesic dome
+//! and a 2D tree (the method of the paper in `docs/design.md`), the hemicube as the baseline, and
+//! Monte Carlo ray casting as the reference.
+//!
+//! Data flows one way:
+//! [`scene`] (validated polygons) → [`patches`] (patches shoot, elements receive) →
+//! [`formfactor`] (dome / hemicube / ray casting, per shooting point) → [`solver`] (progressive
+//! refinement) → per-element radiosity.
+//!
+//! The core is plain Rust with `glam` (the same 0.32 as Bevy 0.19) and compiles without Bevy.
+
+pub mod dome;
+pub mod formfactor;
+pub mod geometry;
+pub mod kdtree;
+pub mod pair;
+pub mod patches;
+pub mod scene;
+pub mod solver;

@@ -1,0 +1,283 @@
+//! Progressive refinement radiosity (Cohen, Chen, Wallace & Greenberg 1988, "A Progressive
+//! Refinement Approach to Fast Radiosity Image Generation").
+//!
+//! Each shot takes the patch i with the largest unshot power ΔB_i A_i, computes its form factors to
+//! every element j (patch-to-element, averaged over stratified shooting points), and distributes:
+//!   ΔB_j += ρ_j ΔB_i F_ij A_i / A_j          (reciprocity: F_ji = F_ij A_i / A_j)
+//! Each element's gain joins its patch's unshot radiosity; then ΔB_i = 0. Per channel, RGB.
+//!
+//! Stopping: when the unshot power Σ ΔB_i A_i falls to `convergence` × the emitted power (default
+//! 1e-3), at `max_shots`, or when the per-shot callback asks; [`StopReason`] says which.
+//!
+//! Energy is booked exactly: the power of every shot is split into what elements absorb
+//! ((1 − ρ_j) of what they receive), what they reflect (it becomes unshot), what escapes the scene
+//! and what lands on back faces, so emitted = absorbed + escaped + back-face + unshot at every step.
+//!
+//! The ambient term (ibid. §4) is for intermediate display only; the solution never includes it:
+//!   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg),  ρ_avg = Σ ρ_i A_i / Σ A_i.
+//!
+//! Determinism: the patch choice is a pure function of the state (ties to the lower index), the
+//! projectors are deterministic per seed, and every sum runs in a fixed order, so the result is
+//! byte-identical whatever rayon's thread count.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
+
+use crate::formfactor::area::area_form_factors;
+use crate::formfactor::{
+    mix_seed, DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Method, Projector, RayCastProjector,
+    RayCastSettings, ReceiverSet,
+};
+use crate::patches::Discretization;
+use crate::scene::Scene;
+
+/// Everything that decides a solution.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverSettings {
+    pub method: Method,
+    pub dome: DomeSettings,
+    pub hemicube: HemicubeSettings,
+    pub raycast: RayCastSettings,
+    /// Stratified shooting points per patch and shot (1 = the patch centre only).
+    pub shooting_points: usize,
+    /// Stop when unshot power ≤ this × emitted power.
+    pub convergence: f64,
+    /// Stop after this many shots whatever the unshot power.
+    pub max_shots: usize,
+    pub seed: u64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            method: Method::Dome,
+            dome: DomeSettings::default(),
+            hemicube: HemicubeSettings::default(),
+            raycast: RayCastSettings::default(),
+            shooting_points: 4,
+            convergence: 1e-3,
+            max_shots: 100_000,
+            seed: 0x5ad1_0517,
+        }
+    }
+}
+
+impl SolverSettings {
+    /// The projector these settings name.
+    pub fn projector(&self) -> Box<dyn Projector> {
+        match self.method {
+            Method::Dome => Box::new(DomeProjector::new(self.dome)),
+            Method::Hemicube => Box::new(HemicubeProjector::new(self.hemicube)),
+            Method::Raycast => Box::new(RayCastProjector::new(self.raycast)),
+        }
+    }
+}
+
+/// Why the solver stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// Unshot power fell to the convergence threshold.
+    Converged,
+    /// The shot cap was reached first.
+    ShotCap,
+    /// The callback asked to stop.
+    Cancelled,
+}
+
+/// The power ledger, per channel; emitted = absorbed + escaped + back_face + unshot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyBalance {
+    pub emitted: DVec3,
+    pub absorbed: DVec3,
+    pub escaped: DVec3,
+    pub back_face: DVec3,
+    pub unshot: DVec3,
+}
+
+impl EnergyBalance {
+    /// |emitted − (absorbed + escaped + back_face + unshot)| / emitted, summed over channels.
+    pub fn relative_error(&self) -> f64 {
+        let accounted = self.absorbed + self.escaped + self.back_face + self.unshot;
+        let emitted = self.emitted.element_sum();
+        if emitted > 0.0 { (self.emitted - accounted).abs().element_sum() / emitted } else { 0.0 }
+    }
+}
+
+/// What the callback sees after each shot.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    pub shots: usize,
+    /// The patch just shot.
+    pub patch: usize,
+    /// Unshot power over emitted power (channels summed).
+    pub unshot_fraction: f64,
+    pub energy: EnergyBalance,
+}
+
+/// The solver's state; [`Solver::solve`] runs it, and it can be inspected or resumed between runs.
+pub struct Solver {
+    discretization: Discretization,
+    receivers: ReceiverSet,
+    projector: Box<dyn Projector>,
+    settings: SolverSettings,
+    element_albedo: Vec<DVec3>,
+    /// Element radiosity B_j (emitted + reflected), W/m² per channel.
+    radiosity: Vec<DVec3>,
+    /// Element irradiance H_j (incident power per area), W/m² per channel.
+    irradiance: Vec<DVec3>,
+    patch_unshot: Vec<DVec3>,
+    energy: EnergyBalance,
+    shots: usize,
+}
+
+/// The converged (or stopped) solution.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Solution {
+    /// Per element, B_j = π L_emitted + ρ_j H_j.
+    pub radiosity: Vec<DVec3>,
+    /// Per element, incident irradiance H_j (direct + indirect).
+    pub irradiance: Vec<DVec3>,
+    /// Per element, the ambient correction ρ_j · ambient for display of an unconverged state.
+    pub ambient: Vec<DVec3>,
+    pub shots: usize,
+    pub stop: StopReason,
+    pub energy: EnergyBalance,
+}
+
+impl Solver {
+    /// Builds the receivers and the projector for an already discretized scene.
+    pub fn new(scene: &Scene, discretization: Discretization, settings: SolverSettings) -> Self {
+        let receivers = ReceiverSet::from_elements(&discretization.elements);
+        let element_albedo: Vec<DVec3> =
+            discretization.elements.iter().map(|e| scene.surfaces[e.surface as usize].albedo).collect();
+        let pi = std::f64::consts::PI;
+        // Emitters are Lambertian: radiosity B = π L.
+        let radiosity: Vec<DVec3> =
+            discretization.elements.iter().map(|e| scene.surfaces[e.surface as usize].emission * pi).collect();
+        let patch_unshot: Vec<DVec3> =
+            discretization.patches.iter().map(|p| scene.surfaces[p.surface as usize].emission * pi).collect();
+        let emitted: DVec3 = discretization.patches.iter().zip(&patch_unshot).map(|(p, b)| *b * p.area).sum();
+        let element_count = discretization.elements.len();
+        Self {
+            projector: settings.projector(),
+            receivers,
+            settings,
+            element_albedo,
+            radiosity,
+            irradiance: vec![DVec3::ZERO; element_count],
+            patch_unshot,
+            energy: EnergyBalance { emitted, unshot: emitted, ..Default::default() },
+            shots: 0,
+            discretization,
+        }
+    }
+
+    pub fn discretization(&self) -> &Discretization {
+        &self.discretization
+    }
+
+    pub fn settings(&self) -> &SolverSettings {
+        &self.settings
+    }
+
+    /// Shoots until converged, capped or cancelled; `on_shot` runs after every shot and may stop
+    /// the run by returning `ControlFlow::Break(())` (the state stays valid and can be resumed).
+    pub fn solve(&mut self, mut on_shot: impl FnMut(&Progress) -> ControlFlow<()>) -> Solution {
+        let emitted = self.energy.emitted.element_sum();
+        let stop = loop {
+            let unshot = self.energy.unshot.element_sum();
+            if unshot <= self.settings.convergence * emitted {
+                break StopReason::Converged;
+            }
+            if self.shots >= self.settings.max_shots {
+                break StopReason::ShotCap;
+            }
+            let patch = self.brightest_patch();
+            self.shoot(patch);
+            let progress = Progress {
+                shots: self.shots,
+                patch,
+                unshot_fraction: self.energy.unshot.element_sum() / emitted,
+                energy: self.energy,
+            };
+            if on_shot(&progress).is_break() {
+                break StopReason::Cancelled;
+            }
+        };
+        self.solution(stop)
+    }
+
+    /// The current state as a solution (with the ambient term for display).
+    pub fn solution(&self, stop: StopReason) -> Solution {
+        Solution {
+            radiosity: self.radiosity.clone(),
+            irradiance: self.irradiance.clone(),
+            ambient: self.ambient(),
+            shots: self.shots,
+            stop,
+            energy: self.energy,
+        }
+    }
+
+    /// Per element ρ_j · ambient (Cohen et al. 1988 §4), zero once converged.
+    pub fn ambient(&self) -> Vec<DVec3> {
+        let elements = &self.discretization.elements;
+        let total_area: f64 = elements.iter().map(|e| e.area).sum();
+        let rho_avg: DVec3 =
+            elements.iter().zip(&self.element_albedo).map(|(e, rho)| *rho * e.area).sum::<DVec3>() / total_area;
+        let interreflection = (DVec3::ONE - rho_avg).recip();
+        let ambient = interreflection * self.energy.unshot / total_area;
+        self.element_albedo.iter().map(|rho| *rho * ambient).collect()
+    }
+
+    fn brightest_patch(&self) -> usize {
+        let mut best = (f64::NEG_INFINITY, 0);
+        for (i, (patch, unshot)) in self.discretization.patches.iter().zip(&self.patch_unshot).enumerate() {
+            let power = unshot.element_sum() * patch.area;
+            if power > best.0 {
+                best = (power, i);
+            }
+        }
+        best.1
+    }
+
+    fn shoot(&mut self, patch_index: usize) {
+        let patch = &self.discretization.patches[patch_index];
+        let shot_radiosity = self.patch_unshot[patch_index];
+        let shot_power = shot_radiosity * patch.area;
+        let seed = mix_seed(self.settings.seed, self.shots as u64);
+        let (form_factors, loss) = area_form_factors(
+            self.projector.as_ref(),
+            &patch.vertices,
+            Some(patch.surface),
+            &self.receivers,
+            self.settings.shooting_points,
+            seed,
+        );
+        self.patch_unshot[patch_index] = DVec3::ZERO;
+        self.energy.unshot -= shot_power;
+        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
+        for (j, &f) in form_factors.iter().enumerate() {
+            if f == 0.0 {
+                continue;
+            }
+            let element = &elements[j];
+            let rho = self.element_albedo[j];
+            // Incident power on j: ΔB_i A_i F_ij; per unit area of j: ΔB_i F_ij A_i / A_j.
+            let incident = shot_power * f;
+            let gained_irradiance = incident / element.area;
+            let gained_radiosity = rho * gained_irradiance;
+            self.irradiance[j] += gained_irradiance;
+            self.radiosity[j] += gained_radiosity;
+            let receiving_patch = element.patch as usize;
+            self.patch_unshot[receiving_patch] += gained_radiosity * (element.area / patches[receiving_patch].area);
+            self.energy.unshot += rho * incident;
+            self.energy.absorbed += (DVec3::ONE - rho) * incident;
+        }
+        self.energy.escaped += shot_power * loss.escaped;
+        self.energy.back_face += shot_power * loss.back_face;
+        self.shots += 1;
+    }
+}

@@ -1,0 +1,262 @@
+//! Form factors against closed forms and hard cases, for the dome AND the hemicube at default
+//! settings. Every reference is a formula evaluated here (Howell's catalog, Lambert's formula).
+
+mod common;
+
+use bevy_radiosity::formfactor::analytic::{area_to_polygon_form_factor, point_to_polygon_form_factor};
+use bevy_radiosity::formfactor::area::area_form_factors;
+use bevy_radiosity::formfactor::closed_form::*;
+use bevy_radiosity::formfactor::{DomeProjector, DomeSettings, RayCastProjector, RayCastSettings};
+use bevy_radiosity::pair::{PairMethod, PairSettings};
+use common::*;
+use glam::DVec3;
+
+const TOLERANCE: f64 = 0.01;
+
+fn evaluate(pair: &bevy_radiosity::pair::Pair, method: PairMethod) -> f64 {
+    let result = pair.evaluate(&PairSettings { method, ..Default::default() }).unwrap();
+    assert!(result.value.is_finite());
+    result.value
+}
+
+#[test]
+fn parallel_unit_squares_at_distance_one_c11() {
+    let truth = parallel_rectangles(1.0, 1.0, 1.0);
+    assert!((truth - 0.199825).abs() < 1e-6);
+    let pair = pair(rect_z(0.0, 1.0, 0.0, 1.0, 0.0, true), rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false), vec![]);
+    for method in [PairMethod::Dome, PairMethod::Hemicube, PairMethod::Analytic] {
+        let f = evaluate(&pair, method);
+        assert!(relative_error(f, truth) < TOLERANCE, "{method:?}: {f} vs {truth}");
+    }
+}
+
+#[test]
+fn perpendicular_unit_squares_sharing_an_edge_c14() {
+    let truth = perpendicular_rectangles_common_edge(1.0, 1.0, 1.0);
+    assert!((truth - 0.200044).abs() < 1e-6);
+    let (floor, wall) = floor_and_wall(1.0, 1.0);
+    let pair = pair(floor, wall, vec![]);
+    for method in [PairMethod::Dome, PairMethod::Hemicube, PairMethod::Analytic] {
+        let f = evaluate(&pair, method);
+        assert!(relative_error(f, truth) < TOLERANCE, "{method:?}: {f} vs {truth}");
+    }
+}
+
+#[test]
+fn differential_element_to_coaxial_disk() {
+    for (r, h) in [(1.0, 1.0), (0.5, 2.0), (3.0, 1.0)] {
+        let truth = differential_to_coaxial_disk(r, h);
+        let set = receivers(&[disk_facing_down(r, h, 512)]);
+        for projector in default_projectors() {
+            for seed in 0..4 {
+                let (f, _) = point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed);
+                assert!(relative_error(f[0], truth) < TOLERANCE, "{} r={r} h={h}: {} vs {truth}", projector.name(), f[0]);
+            }
+        }
+    }
+}
+
+#[test]
+fn differential_element_to_parallel_rectangle_at_its_corner_b3() {
+    let truth = differential_to_parallel_rectangle_corner(1.0, 1.0, 1.0);
+    assert!((truth - 0.138532).abs() < 1e-6);
+    let set = receivers(&[points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false))]);
+    for projector in default_projectors() {
+        for seed in 0..4 {
+            let (f, _) = point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed);
+            assert!(relative_error(f[0], truth) < TOLERANCE, "{}: {} vs {truth}", projector.name(), f[0]);
+        }
+    }
+    // Lambert's formula is exact here.
+    let exact = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false)));
+    assert!((exact - truth).abs() < 1e-12);
+}
+
+#[test]
+fn a_receiver_straddling_the_horizon_counts_only_above_it() {
+    // A wall x = 1 facing −x, y ∈ [−0.5, 0.5], z ∈ [−1, 1]: only z ≥ 0 is visible from the origin.
+    let wall = vec![
+        DVec3::new(1.0, -0.5, -1.0),
+        DVec3::new(1.0, -0.5, 1.0),
+        DVec3::new(1.0, 0.5, 1.0),
+        DVec3::new(1.0, 0.5, -1.0),
+    ];
+    let upper_half = vec![
+        DVec3::new(1.0, -0.5, 0.0),
+        DVec3::new(1.0, -0.5, 1.0),
+        DVec3::new(1.0, 0.5, 1.0),
+        DVec3::new(1.0, 0.5, 0.0),
+    ];
+    let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &upper_half);
+    assert!((point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &wall) - truth).abs() < 1e-12);
+    let set = receivers(&[wall]);
+    for projector in default_projectors() {
+        let mean: f64 = (0..8).map(|seed| point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]).sum::<f64>() / 8.0;
+        assert!(relative_error(mean, truth) < TOLERANCE, "{}: {mean} vs {truth}", projector.name());
+    }
+}
+
+#[test]
+fn a_receiver_entirely_behind_gets_exactly_zero_and_a_back_face_gets_nothing() {
+    let behind = points(&rect_z(-1.0, 1.0, -1.0, 1.0, -1.0, true));
+    let facing_away = points(&rect_z(-1.0, 1.0, -1.0, 1.0, 1.0, true));
+    let set = receivers(&[behind, facing_away]);
+    for projector in default_projectors() {
+        let (f, loss) = point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, 3);
+        assert_eq!(f[0], 0.0, "{}", projector.name());
+        assert_eq!(f[1], 0.0, "{}", projector.name());
+        // The back face still occludes: what it blocks is booked, not lost.
+        let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &points(&rect_z(-1.0, 1.0, -1.0, 1.0, 1.0, false)));
+        assert!(relative_error(loss.back_face, truth) < TOLERANCE);
+        assert!((loss.back_face + loss.escaped - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn an_occluder_hiding_half_the_receiver() {
+    // From the origin, an occluder at z = 1 over x ∈ [0, 0.6] casts its shadow exactly on the half
+    // x ≥ 0 of the receiver [−1, 1]² at z = 2: what remains is the other half, by Lambert.
+    let receiver = points(&rect_z(-1.0, 1.0, -1.0, 1.0, 2.0, false));
+    let occluder = points(&rect_z(0.0, 0.6, -0.6, 0.6, 1.0, false));
+    let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &points(&rect_z(-1.0, 0.0, -1.0, 1.0, 2.0, false)));
+    let set = receivers(&[receiver, occluder]);
+    let mut projectors = default_projectors();
+    projectors.push(Box::new(RayCastProjector::new(RayCastSettings { rays: 1 << 16 })));
+    for projector in projectors {
+        let mean: f64 = (0..8).map(|seed| point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]).sum::<f64>() / 8.0;
+        assert!(relative_error(mean, truth) < TOLERANCE, "{}: {mean} vs {truth}", projector.name());
+    }
+}
+
+#[test]
+fn partial_occlusion_between_areas_agrees_with_monte_carlo() {
+    let pair = pair(
+        rect_z(0.0, 1.0, 0.0, 1.0, 0.0, true),
+        rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false),
+        vec![rect_z(0.0, 0.5, -0.5, 1.5, 0.5, false)],
+    );
+    let reference = pair
+        .evaluate(&PairSettings { method: PairMethod::Raycast, samples: Some(1024), rays: Some(4096), ..Default::default() })
+        .unwrap()
+        .value;
+    let unoccluded = parallel_rectangles(1.0, 1.0, 1.0);
+    assert!(reference < 0.75 * unoccluded && reference > 0.25 * unoccluded, "{reference}");
+    for method in [PairMethod::Dome, PairMethod::Hemicube] {
+        let f = evaluate(&pair, method);
+        assert!(relative_error(f, reference) < TOLERANCE, "{method:?}: {f} vs {reference}");
+    }
+}
+
+#[test]
+fn grazing_receivers_stay_finite_and_close() {
+    // A far strip barely above the shooter's plane, and one exactly in it (F = 0 edge-on).
+    let low = points(&rect_z(5.0, 6.0, -0.5, 0.5, 1e-3, false));
+    let edge_on = points(&rect_z(5.0, 6.0, 1.0, 2.0, 0.0, false));
+    let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &low);
+    let set = receivers(&[low, edge_on]);
+    for projector in default_projectors() {
+        let (f, loss) = point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, 1);
+        assert!(f.iter().all(|v| v.is_finite() && *v >= 0.0));
+        assert!(loss.escaped.is_finite());
+        assert!((f[0] - truth).abs() < 1e-5, "{}: {} vs {truth}", projector.name(), f[0]);
+        assert_eq!(f[1], 0.0);
+    }
+}
+
+#[test]
+fn a_receiver_much_smaller_than_a_cell_is_unbiased_over_rotations() {
+    // Frequency 8: 656 cells of about 9.6e-3 sr; the receiver subtends about 1e-3 sr (a tenth of a
+    // cell), so a fixed dome would see it in whole cells or not at all.
+    let dome = DomeProjector::new(DomeSettings { frequency: 8, ..Default::default() });
+    let cell = 2.0 * std::f64::consts::PI / dome.domes()[0].len() as f64;
+    let centre = DVec3::new(3.0, 1.5, 4.0);
+    let towards = -centre.normalize();
+    let frame = bevy_radiosity::geometry::Frame::from_normal(towards);
+    let half = 0.5 * (1e-3f64).sqrt() * centre.length();
+    let receiver: Vec<DVec3> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .map(|(a, b)| centre + frame.tangent * (a * half) + frame.bitangent * (b * half))
+        .collect();
+    let omega = bevy_radiosity::geometry::polygon_solid_angle(&receiver);
+    assert!(omega < 0.15 * cell, "receiver {omega} sr vs cell {cell} sr");
+    let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &receiver);
+    let set = receivers(&[receiver]);
+    let shots = 200_000;
+    let mut sum = 0.0;
+    let mut hits = 0;
+    for seed in 0..shots {
+        let (f, _) = point_form_factors(&dome, DVec3::ZERO, DVec3::Z, &set, seed);
+        sum += f[0];
+        hits += (f[0] > 0.0) as usize;
+    }
+    let mean = sum / shots as f64;
+    assert!(hits > 0 && hits < shots as usize);
+    assert!(relative_error(mean, truth) < 0.02, "mean {mean} vs {truth} ({hits} hits)");
+}
+
+#[test]
+fn from_the_centre_of_a_closed_cube_face_the_form_factors_sum_to_one() {
+    let cube = closed_unit_cube();
+    let set = receivers(&cube[1..]);
+    for projector in default_projectors() {
+        for seed in 0..3 {
+            let (f, loss) = point_form_factors(projector.as_ref(), DVec3::new(0.5, 0.5, 0.0), DVec3::Z, &set, seed);
+            let sum: f64 = f.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-3, "{}: Σ F = {sum}", projector.name());
+            assert!(loss.escaped < 1e-3 && loss.back_face == 0.0);
+            // And each face against Lambert: the opposite face is C-11's point version.
+            let top = point_to_polygon_form_factor(DVec3::new(0.5, 0.5, 0.0), DVec3::Z, &cube[5]);
+            assert!(relative_error(f[4], top) < TOLERANCE, "{}: {} vs {top}", projector.name(), f[4]);
+        }
+    }
+}
+
+/// Six inward-facing faces of [0,1]³: bottom, four sides, top.
+fn closed_unit_cube() -> Vec<Vec<DVec3>> {
+    let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
+    vec![
+        vec![v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)], // bottom, +z
+        vec![v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)], // y = 0, +y
+        vec![v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)], // y = 1, −y
+        vec![v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)], // x = 0, +x
+        vec![v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)], // x = 1, −x
+        vec![v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)], // top, −z
+    ]
+}
+
+#[test]
+fn closed_cube_faces_sum_to_one_as_areas_too() {
+    let cube = closed_unit_cube();
+    let set = receivers(&cube[1..]);
+    for projector in default_projectors() {
+        let (f, _) = area_form_factors(projector.as_ref(), &cube[0], None, &set, 16, 9);
+        let sum: f64 = f.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-3, "{}: Σ F = {sum}", projector.name());
+    }
+}
+
+#[test]
+fn reciprocity_on_the_perpendicular_pair() {
+    // Floor 1 × 2 (area 2) and wall 1 × 1 (area 1) sharing the unit edge: A_i F_ij = A_j F_ji.
+    let (floor, wall) = floor_and_wall(2.0, 1.0);
+    let truth = perpendicular_rectangles_common_edge(2.0, 1.0, 1.0);
+    for method in [PairMethod::Dome, PairMethod::Hemicube] {
+        let forward = evaluate(&pair(floor.clone(), wall.clone(), vec![]), method);
+        let backward = evaluate(&pair(wall.clone(), floor.clone(), vec![]), method);
+        assert!(relative_error(2.0 * forward, backward) < TOLERANCE, "{method:?}: 2·{forward} vs {backward}");
+        assert!(relative_error(forward, truth) < TOLERANCE, "{method:?}: {forward} vs {truth}");
+    }
+    let exact = area_to_polygon_form_factor(&points(&floor), &points(&wall), 4096);
+    assert!(relative_error(exact, truth) < 1e-3);
+}
+
+#[test]
+fn centre_only_shooting_shows_the_proximity_error() {
+    // The reason patches shoot from several points: from the centre alone, F is 20% high.
+    let from = points(&rect_z(0.0, 1.0, 0.0, 1.0, 0.0, true));
+    let to = points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false));
+    let centre_only = area_to_polygon_form_factor(&from, &to, 1);
+    let truth = parallel_rectangles(1.0, 1.0, 1.0);
+    assert!(relative_error(centre_only, truth) > 0.19);
+    assert!(relative_error(area_to_polygon_form_factor(&from, &to, 64), truth) < 2e-3);
+}
