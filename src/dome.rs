@@ -14,7 +14,11 @@
 //!   direction's polar angle, normalized so the hemisphere sums to 1; or the exact value
 //!   ΔF = (1/π)∫_cell cosθ dω by Lambert's formula, which sums to 1 by construction.
 //!
-//! Data flow: built once per (frequency, orientation); [`Dome::covered_cells`] takes a receiving
+//! Two layouts share this code: [`Dome::hemisphere`], the paper's dome with precomputed deltas, and
+//! [`Dome::sphere`], the whole geodesic sphere with a 2D tree per half, which a shot may turn by
+//! any 3D rotation (see [`crate::formfactor::DomeRotation`]).
+//!
+//! Data flow: built once per frequency; [`Dome::covered_cells`] takes a receiving
 //! polygon in the shooter's local frame (z along the normal) and reports the cells whose centre
 //! direction falls inside its projection, via the [`KdTree2`] over the cells' centres projected on
 //! the base (x, y). Cells are stored in tree order, so a reported slot indexes every array here.
@@ -57,62 +61,45 @@ pub struct DomeStats {
     pub max_min_area_ratio: f64,
 }
 
-/// One geodesic dome.
+/// One geodesic dome: the cells, their data in tree order, and the 2D tree(s).
 #[derive(Clone, Debug)]
 pub struct Dome {
-    /// Unit centre directions, in tree order.
+    /// Unit centre directions, in tree order: the upper half's cells, then (for a
+    /// [`Dome::sphere`]) the lower half's.
     pub directions: Vec<DVec3>,
-    /// Delta form factors, in tree order; they sum to 1.
+    /// Hemisphere: delta form factors summing to 1. Sphere: Ω/π per cell, to be multiplied by the
+    /// cosine to the shooter's normal at shot time.
     pub deltas: Vec<f64>,
     /// Spherical areas (solid angles), in tree order.
     pub solid_angles: Vec<f64>,
-    tree: KdTree2,
+    upper: KdTree2,
+    /// Over the lower half's centres mirrored to z > 0, so both halves share one query code.
+    lower: Option<KdTree2>,
     pub stats: DomeStats,
 }
 
 impl Dome {
-    /// A dome of the given frequency (≥ 1), with the icosahedron turned by `orientation` before
-    /// it is cut at the horizon.
-    pub fn new(frequency: u32, orientation: DQuat, rule: DeltaRule) -> Self {
+    /// The paper's dome: the upper hemisphere of a geodesic sphere of the given frequency (≥ 1),
+    /// its icosahedron turned by `orientation`, cells straddling the horizon clipped at it.
+    pub fn hemisphere(frequency: u32, orientation: DQuat, rule: DeltaRule) -> Self {
         let f = frequency.max(1) as usize;
-        let (ico_vertices, ico_faces) = icosahedron();
-        let ico_vertices: Vec<DVec3> = ico_vertices.iter().map(|v| orientation * *v).collect();
         let mut cells: Vec<SmallPolygon> = Vec::with_capacity(10 * f * f + 10 * f);
         let mut clipped_cells = 0;
         let mut min_area = f64::INFINITY;
         let mut max_area: f64 = 0.0;
-        for [a, b, c] in ico_faces {
-            let (a, b, c) = (ico_vertices[a], ico_vertices[b], ico_vertices[c]);
-            let point = |i: usize, j: usize| {
-                let (wi, wj) = (i as f64 / f as f64, j as f64 / f as f64);
-                (a * (1.0 - wi - wj) + b * wi + c * wj).normalize()
-            };
-            let mut add = |tri: [DVec3; 3]| {
-                if tri.iter().all(|v| v.z <= 0.0) {
-                    return;
-                }
-                let flat = SmallPolygon::from_slice(&tri);
-                let above = flat.clip_through_origin(DVec3::Z);
-                if above.is_empty() {
-                    return;
-                }
-                if above.len() != 3 || tri.iter().any(|v| v.z < 0.0) {
-                    clipped_cells += 1;
-                } else {
-                    let omega = polygon_solid_angle(&tri);
-                    min_area = min_area.min(omega);
-                    max_area = max_area.max(omega);
-                }
-                cells.push(above);
-            };
-            for j in 0..f {
-                for i in 0..f - j {
-                    add([point(i, j), point(i + 1, j), point(i, j + 1)]);
-                    if i + j + 1 < f {
-                        add([point(i + 1, j), point(i + 1, j + 1), point(i, j + 1)]);
-                    }
-                }
+        for tri in geodesic_triangles(f, orientation) {
+            let above = SmallPolygon::from_slice(&tri).clip_through_origin(DVec3::Z);
+            if above.is_empty() {
+                continue;
             }
+            if tri.iter().any(|v| v.z < 0.0) {
+                clipped_cells += 1;
+            } else {
+                let omega = polygon_solid_angle(&tri);
+                min_area = min_area.min(omega);
+                max_area = max_area.max(omega);
+            }
+            cells.push(above);
         }
 
         let mut directions = Vec::with_capacity(cells.len());
@@ -120,8 +107,7 @@ impl Dome {
         let mut exact = Vec::with_capacity(cells.len());
         let mut centre_rule = Vec::with_capacity(cells.len());
         for cell in &cells {
-            let n = cell.len() as f64;
-            let direction = (cell.vertices().iter().copied().sum::<DVec3>() / n).normalize();
+            let direction = cell_centre(cell.vertices());
             let omega = polygon_solid_angle(cell.vertices());
             directions.push(direction);
             solid_angles.push(omega);
@@ -137,8 +123,8 @@ impl Dome {
         };
 
         let base: Vec<[f64; 2]> = directions.iter().map(|d| [d.x, d.y]).collect();
-        let tree = KdTree2::build(&base);
-        let reorder = |values: &[f64]| tree.order().iter().map(|&i| values[i as usize]).collect::<Vec<_>>();
+        let upper = KdTree2::build(&base);
+        let reorder = |values: &[f64]| upper.order().iter().map(|&i| values[i as usize]).collect::<Vec<_>>();
         let stats = DomeStats {
             frequency: f as u32,
             cells: cells.len(),
@@ -150,8 +136,56 @@ impl Dome {
         Self {
             deltas: reorder(&deltas),
             solid_angles: reorder(&solid_angles),
-            directions: tree.order().iter().map(|&i| directions[i as usize]).collect(),
-            tree,
+            directions: upper.order().iter().map(|&i| directions[i as usize]).collect(),
+            upper,
+            lower: None,
+            stats,
+        }
+    }
+
+    /// The whole geodesic sphere (20·f² cells, none clipped) with one 2D tree per half, for domes
+    /// that turn freely in 3D: a shot turns the sphere by a random rotation, and the cells above
+    /// the shooter's horizon form its dome. Each cell's delta is then cosθ·Ω/π with θ measured
+    /// at shot time (the paper's eq. 7), since a cell's cosine depends on the rotation.
+    pub fn sphere(frequency: u32) -> Self {
+        let f = frequency.max(1) as usize;
+        let (mut upper_cells, mut lower_cells) = (Vec::new(), Vec::new());
+        let (mut min_area, mut max_area) = (f64::INFINITY, 0.0f64);
+        // A generic fixed orientation, so that no cell centre lies on the equator where the two
+        // halves meet (the identity puts a ring of centres exactly at z = 0).
+        for tri in geodesic_triangles(f, uniform_rotation(0.137, 0.291, 0.613)) {
+            let direction = cell_centre(&tri);
+            let omega = polygon_solid_angle(&tri);
+            min_area = min_area.min(omega);
+            max_area = max_area.max(omega);
+            if direction.z >= 0.0 { upper_cells.push((direction, omega)) } else { lower_cells.push((direction, omega)) }
+        }
+        let tree_of = |cells: &[(DVec3, f64)]| KdTree2::build(&cells.iter().map(|(d, _)| [d.x, d.y]).collect::<Vec<_>>());
+        let (upper, lower) = (tree_of(&upper_cells), tree_of(&lower_cells));
+        let mut directions = Vec::with_capacity(upper_cells.len() + lower_cells.len());
+        let mut solid_angles = Vec::with_capacity(directions.capacity());
+        for (tree, cells) in [(&upper, &upper_cells), (&lower, &lower_cells)] {
+            for &i in tree.order() {
+                directions.push(cells[i as usize].0);
+                solid_angles.push(cells[i as usize].1);
+            }
+        }
+        let total: f64 = solid_angles.iter().sum();
+        let upper_centre_rule: f64 = directions.iter().zip(&solid_angles).map(|(d, o)| d.z.max(0.0) * o / PI).sum();
+        let stats = DomeStats {
+            frequency: f as u32,
+            cells: directions.len(),
+            clipped_cells: 0,
+            raw_centre_rule_sum: upper_centre_rule,
+            exact_sum: total / (4.0 * PI),
+            max_min_area_ratio: max_area / min_area,
+        };
+        Self {
+            deltas: solid_angles.iter().map(|o| o / PI).collect(),
+            solid_angles,
+            directions,
+            upper,
+            lower: Some(lower),
             stats,
         }
     }
@@ -164,24 +198,73 @@ impl Dome {
         self.directions.is_empty()
     }
 
-    /// Calls `visit(slot)` for every cell whose centre direction lies in `region`, via the 2D tree.
+    /// Whether this is a whole [`Dome::sphere`].
+    pub fn is_sphere(&self) -> bool {
+        self.lower.is_some()
+    }
+
+    /// Calls `visit(slot)` for every cell of the upper half whose centre direction lies in
+    /// `region`, via the 2D tree: the rectangle query, then the exact inside test.
     #[inline]
     pub fn covered_cells(&self, region: &SphericalRegion, mut visit: impl FnMut(usize)) {
-        self.tree.query(region.base_rect, |slot| {
+        self.upper.query(region.base_rect, |slot| {
             if region.contains(self.directions[slot]) {
                 visit(slot);
             }
         });
     }
 
-    /// The same selection by testing every cell: the reference the tree is checked against.
+    /// The same for the lower half of a sphere; `mirrored_region` is the region with z negated
+    /// (so it lies above z = 0, where the lower tree's mirrored centres are).
+    #[inline]
+    pub fn covered_cells_lower(&self, mirrored_region: &SphericalRegion, mut visit: impl FnMut(usize)) {
+        let Some(lower) = &self.lower else { return };
+        let offset = self.upper.len();
+        lower.query(mirrored_region.base_rect, |slot| {
+            let d = self.directions[offset + slot];
+            if mirrored_region.contains(DVec3::new(d.x, d.y, -d.z)) {
+                visit(offset + slot);
+            }
+        });
+    }
+
+    /// The upper-half selection by testing every cell: the reference the tree is checked against.
     pub fn covered_cells_brute_force(&self, region: &SphericalRegion, mut visit: impl FnMut(usize)) {
-        for (slot, d) in self.directions.iter().enumerate() {
+        for (slot, d) in self.directions[..self.upper.len()].iter().enumerate() {
             if region.contains(*d) {
                 visit(slot);
             }
         }
     }
+}
+
+/// The flat cells of a Class I geodesic sphere: each icosahedron face cut into f² triangles,
+/// vertices at the barycentric grid points pushed onto the unit sphere.
+fn geodesic_triangles(f: usize, orientation: DQuat) -> Vec<[DVec3; 3]> {
+    let (ico_vertices, ico_faces) = icosahedron();
+    let ico_vertices: Vec<DVec3> = ico_vertices.iter().map(|v| orientation * *v).collect();
+    let mut out = Vec::with_capacity(20 * f * f);
+    for [a, b, c] in ico_faces {
+        let (a, b, c) = (ico_vertices[a], ico_vertices[b], ico_vertices[c]);
+        let point = |i: usize, j: usize| {
+            let (wi, wj) = (i as f64 / f as f64, j as f64 / f as f64);
+            (a * (1.0 - wi - wj) + b * wi + c * wj).normalize()
+        };
+        for j in 0..f {
+            for i in 0..f - j {
+                out.push([point(i, j), point(i + 1, j), point(i, j + 1)]);
+                if i + j + 1 < f {
+                    out.push([point(i + 1, j), point(i + 1, j + 1), point(i, j + 1)]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A cell's centre direction: its flat centroid pushed onto the sphere.
+fn cell_centre(vertices: &[DVec3]) -> DVec3 {
+    (vertices.iter().copied().sum::<DVec3>() / vertices.len() as f64).normalize()
 }
 
 /// A convex polygon seen from the origin: the cone of directions through it, clipped to z ≥ 0,
@@ -225,8 +308,11 @@ impl SphericalRegion {
             let (a, b) = (v[k], v[(k + 1) % n]);
             let e = a.cross(b) * sign;
             let length = e.length();
-            if length <= 0.0 {
-                // Repeated vertex after clipping: no plane, no constraint.
+            // A (nearly) repeated vertex, as clipping leaves where a vertex lies on the clip
+            // plane: its cross product is rounding noise, and a plane from noise would cut the
+            // region at random. Dropping an edge shorter than 1e-10 rad widens the region by at
+            // most that angle.
+            if !(length > 1e-10 * a.length() * b.length()) {
                 continue;
             }
             edge_normals[edge_count] = e / length;
@@ -307,20 +393,12 @@ fn icosahedron() -> (Vec<DVec3>, Vec<[usize; 3]>) {
     (vertices.into_iter().map(|v| v.normalize()).collect(), faces)
 }
 
-/// `count` dome orientations: the identity first, then uniformly random rotations (Shoemake 1992,
-/// "Uniform random rotations") from a fixed seed, so that a pool of domes is reproducible.
-pub fn orientations(count: usize, seed: u64) -> Vec<DQuat> {
-    use rand::{Rng, SeedableRng};
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let mut out = vec![DQuat::IDENTITY];
-    while out.len() < count {
-        let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
-        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-        let (t2, t3) = (2.0 * PI * u2, 2.0 * PI * u3);
-        out.push(DQuat::from_xyzw(a * t2.sin(), a * t2.cos(), b * t3.sin(), b * t3.cos()).normalize());
-    }
-    out.truncate(count.max(1));
-    out
+/// A uniformly distributed random rotation from three uniform numbers in [0, 1)
+/// (Shoemake 1992, "Uniform random rotations", Graphics Gems III).
+pub fn uniform_rotation(u1: f64, u2: f64, u3: f64) -> DQuat {
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let (t2, t3) = (2.0 * PI * u2, 2.0 * PI * u3);
+    DQuat::from_xyzw(a * t2.sin(), a * t2.cos(), b * t3.sin(), b * t3.cos()).normalize()
 }
 
 #[cfg(test)]
@@ -339,9 +417,9 @@ mod tests {
     #[test]
     fn any_frequency_tiles_the_hemisphere() {
         for frequency in [1, 2, 3, 5, 7, 16, 33] {
-            for (i, q) in orientations(3, 1).into_iter().enumerate() {
+            for (i, q) in [DQuat::IDENTITY, uniform_rotation(0.3, 0.6, 0.1), uniform_rotation(0.9, 0.2, 0.7)].into_iter().enumerate() {
                 for rule in [DeltaRule::Exact, DeltaRule::CellCentre] {
-                    let dome = Dome::new(frequency, q, rule);
+                    let dome = Dome::hemisphere(frequency, q, rule);
                     let omega: f64 = dome.solid_angles.iter().sum();
                     assert!((omega - 2.0 * PI).abs() < 1e-9, "f={frequency} orientation {i}: Ω = {omega}");
                     let sum: f64 = dome.deltas.iter().sum();
@@ -358,9 +436,40 @@ mod tests {
     }
 
     #[test]
+    fn the_sphere_has_every_cell_once_and_both_trees_cover_their_half() {
+        for frequency in [1, 3, 16] {
+            let sphere = Dome::sphere(frequency);
+            assert_eq!(sphere.len(), 20 * (frequency * frequency) as usize);
+            let omega: f64 = sphere.solid_angles.iter().sum();
+            assert!((omega - 4.0 * PI).abs() < 1e-9);
+            assert!(sphere.is_sphere());
+            // A region holding the whole upper (lower, mirrored) half selects exactly that half.
+            let square = SmallPolygon::from_slice(&[
+                DVec3::new(-10.0, -10.0, 1e-9),
+                DVec3::new(10.0, -10.0, 1e-9),
+                DVec3::new(10.0, 10.0, 1e-9),
+                DVec3::new(-10.0, 10.0, 1e-9),
+            ]);
+            let region = SphericalRegion::new(&square).unwrap();
+            let (mut up, mut down) = (0, 0);
+            sphere.covered_cells(&region, |slot| {
+                assert!(sphere.directions[slot].z >= 0.0);
+                up += 1;
+            });
+            sphere.covered_cells_lower(&region, |slot| {
+                assert!(sphere.directions[slot].z < 0.0);
+                down += 1;
+            });
+            let upper_count = sphere.directions.iter().filter(|d| d.z >= 0.0).count();
+            assert!(up >= upper_count - 4 * frequency as usize && up <= upper_count, "{up} of {upper_count}");
+            assert!(up + down >= sphere.len() - 8 * frequency as usize);
+        }
+    }
+
+    #[test]
     fn the_centre_rule_converges_to_one_and_cells_are_nearly_equal() {
-        let coarse = Dome::new(4, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
-        let fine = Dome::new(32, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
+        let coarse = Dome::hemisphere(4, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
+        let fine = Dome::hemisphere(32, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
         assert!((fine.raw_centre_rule_sum - 1.0).abs() < (coarse.raw_centre_rule_sum - 1.0).abs());
         assert!((fine.raw_centre_rule_sum - 1.0).abs() < 1e-3, "{}", fine.raw_centre_rule_sum);
         // Class I cells with normalized (not slerped) vertices differ in area by a bounded factor:

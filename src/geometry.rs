@@ -110,6 +110,18 @@ impl SmallPolygon {
         self.clip(|v| plane.dot(v))
     }
 
+    /// Keeps the part where `side · z >= 0`, with the new vertices exactly on z = 0, so that a
+    /// region split at the equator leaves no sliver of directions between its two halves.
+    pub fn clip_at_equator(&self, side: f64) -> Self {
+        let mut out = self.clip(|v| side * v.z);
+        for v in &mut out.vertices[..out.len] {
+            if side * v.z <= 0.0 {
+                v.z = 0.0;
+            }
+        }
+        out
+    }
+
     /// Keeps the part where `signed_distance(v) >= 0`; `signed_distance` must be affine.
     #[inline]
     pub fn clip(&self, signed_distance: impl Fn(DVec3) -> f64) -> Self {
@@ -255,15 +267,35 @@ pub struct WeightedPoint {
     pub weight: f64,
 }
 
-/// About `count` stratified points over a convex polygon: the midpoint rule on equal-area strata.
+/// Where a stratified point sits inside its stratum.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placement {
+    /// At the stratum's centroid: the midpoint rule, error O(h²) for smooth integrands, no noise,
+    /// but the same bias every time it is used.
+    Centroid,
+    /// Uniformly at random in the stratum (seeded): unbiased, so errors average out over repeated
+    /// use (a patch shoots many times during a solve) instead of adding up.
+    Jittered(u64),
+}
+
+/// About `count` stratified points over a convex polygon, on equal-area strata.
 ///
-/// A parallelogram is split into a grid of near-square strata; any other polygon into its fan of triangles, each
-/// split into m² congruent sub-triangles with m chosen from its share of the area. Each point sits
-/// at its stratum's centroid (error O(h²) for smooth integrands, no noise); the weights are the
-/// strata's area fractions. `count` = 1 gives the centroid.
-pub fn stratified_points(vertices: &[DVec3], count: usize) -> Vec<WeightedPoint> {
+/// A parallelogram is split into a grid of near-square strata; any other polygon into its fan of
+/// triangles, each split into m² congruent sub-triangles with m chosen from its share of the area.
+/// The weights are the strata's area fractions and sum to one. `count` = 1 with
+/// [`Placement::Centroid`] gives the polygon's centroid.
+pub fn stratified_points(vertices: &[DVec3], count: usize, placement: Placement) -> Vec<WeightedPoint> {
+    use rand::{Rng, SeedableRng};
     let count = count.max(1);
-    if count == 1 {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(match placement {
+        Placement::Jittered(seed) => seed,
+        Placement::Centroid => 0,
+    });
+    let jitter = matches!(placement, Placement::Jittered(_));
+    let mut offset = |rng: &mut rand_pcg::Pcg64| -> (f64, f64) {
+        if jitter { (rng.random(), rng.random()) } else { (0.5, 0.5) }
+    };
+    if count == 1 && !jitter {
         return vec![WeightedPoint { position: centroid(vertices), weight: 1.0 }];
     }
     if let Some([a, b, _c, d]) = parallelogram(vertices) {
@@ -278,8 +310,9 @@ pub fn stratified_points(vertices: &[DVec3], count: usize) -> Vec<WeightedPoint>
         let mut points = Vec::with_capacity(ku * kv);
         for j in 0..kv {
             for i in 0..ku {
-                let s = (i as f64 + 0.5) / ku as f64;
-                let t = (j as f64 + 0.5) / kv as f64;
+                let (r1, r2) = offset(&mut rng);
+                let s = (i as f64 + r1) / ku as f64;
+                let t = (j as f64 + r2) / kv as f64;
                 points.push(WeightedPoint { position: a + u * s + v * t, weight });
             }
         }
@@ -287,6 +320,15 @@ pub fn stratified_points(vertices: &[DVec3], count: usize) -> Vec<WeightedPoint>
     }
     let total_area = newell(vertices).length();
     let mut points = Vec::new();
+    // A point in the unit triangle (0,0), (1,0), (0,1): the centroid, or uniform by folding the
+    // unit square along its diagonal.
+    let mut in_triangle = |rng: &mut rand_pcg::Pcg64| -> (f64, f64) {
+        if !jitter {
+            return (1.0 / 3.0, 1.0 / 3.0);
+        }
+        let (r1, r2): (f64, f64) = (rng.random(), rng.random());
+        if r1 + r2 > 1.0 { (1.0 - r1, 1.0 - r2) } else { (r1, r2) }
+    };
     for i in 1..vertices.len() - 1 {
         let (a, b, c) = (vertices[0], vertices[i], vertices[i + 1]);
         let area = (b - a).cross(c - a).length();
@@ -297,11 +339,13 @@ pub fn stratified_points(vertices: &[DVec3], count: usize) -> Vec<WeightedPoint>
         for row in 0..m {
             for col in 0..m - row {
                 let base = a + u * col as f64 + v * row as f64;
-                // Upward sub-triangle (base, base+u, base+v): centroid base + (u + v)/3.
-                points.push(WeightedPoint { position: base + (u + v) / 3.0, weight });
+                // Upward sub-triangle (base, base+u, base+v).
+                let (s, t) = in_triangle(&mut rng);
+                points.push(WeightedPoint { position: base + u * s + v * t, weight });
                 if col + row + 1 < m {
-                    // Downward sub-triangle (base+u, base+u+v, base+v): centroid base + 2(u+v)/3.
-                    points.push(WeightedPoint { position: base + (u + v) * (2.0 / 3.0), weight });
+                    // Downward sub-triangle (base+u+v, base+v, base+u): the upward one reflected.
+                    let (s, t) = in_triangle(&mut rng);
+                    points.push(WeightedPoint { position: base + u + v - u * s - v * t, weight });
                 }
             }
         }
@@ -396,18 +440,29 @@ mod tests {
     #[test]
     fn stratified_points_have_unit_weight_and_lie_inside() {
         let square = unit_square_at(0.0);
-        let points = stratified_points(&square, 16);
+        let points = stratified_points(&square, 16, Placement::Centroid);
         assert_eq!(points.len(), 16);
         assert!((points.iter().map(|p| p.weight).sum::<f64>() - 1.0).abs() < 1e-12);
         let mean: DVec3 = points.iter().map(|p| p.position * p.weight).sum();
         assert!((mean - DVec3::new(0.5, 0.5, 0.0)).length() < 1e-12);
         let triangle = [DVec3::ZERO, DVec3::X * 2.0, DVec3::Y];
-        let points = stratified_points(&triangle, 25);
+        let points = stratified_points(&triangle, 25, Placement::Centroid);
         assert_eq!(points.len(), 25);
         let mean: DVec3 = points.iter().map(|p| p.position * p.weight).sum();
         assert!((mean - centroid(&triangle)).length() < 1e-12);
         for p in &points {
             assert!(p.position.x >= 0.0 && p.position.y >= 0.0 && p.position.x / 2.0 + p.position.y <= 1.0);
         }
+        // Jittered points stay in their strata and average to the centroid over many seeds.
+        let mut mean = DVec3::ZERO;
+        for seed in 0..2000 {
+            let points = stratified_points(&triangle, 9, Placement::Jittered(seed));
+            assert_eq!(points.len(), 9);
+            for p in &points {
+                assert!(p.position.x >= 0.0 && p.position.y >= 0.0 && p.position.x / 2.0 + p.position.y <= 1.0 + 1e-12);
+            }
+            mean += points.iter().map(|p| p.position * p.weight).sum::<DVec3>() / 2000.0;
+        }
+        assert!((mean - centroid(&triangle)).length() < 5e-3);
     }
 }

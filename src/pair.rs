@@ -146,7 +146,7 @@ impl Pair {
                         delta_rule: settings.delta_rule,
                         ..Default::default()
                     });
-                    let cells = dome.domes()[0].len();
+                    let cells = dome.cells_per_shot();
                     (Box::new(dome), cells)
                 }
                 PairMethod::Hemicube => {
@@ -163,7 +163,9 @@ impl Pair {
                     (Box::new(RayCastProjector::new(RayCastSettings { rays })), rays as usize)
                 }
             };
-            let (form_factors, loss) = area_form_factors(projector.as_ref(), &from, None, &receivers, samples, settings.seed);
+            let placement = crate::geometry::Placement::Centroid;
+            let (form_factors, loss) =
+                area_form_factors(projector.as_ref(), &from, None, &receivers, samples, placement, settings.seed);
             (form_factors[0], loss.escaped, resolution)
         };
         Ok(PairResult {

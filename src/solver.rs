@@ -29,6 +29,7 @@ use crate::formfactor::{
     mix_seed, DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Method, Projector, RayCastProjector,
     RayCastSettings, ReceiverSet,
 };
+use crate::geometry::Placement;
 use crate::patches::Discretization;
 use crate::scene::Scene;
 
@@ -39,8 +40,12 @@ pub struct SolverSettings {
     pub dome: DomeSettings,
     pub hemicube: HemicubeSettings,
     pub raycast: RayCastSettings,
-    /// Stratified shooting points per patch and shot (1 = the patch centre only).
+    /// Stratified shooting points per patch and shot.
     pub shooting_points: usize,
+    /// Jitter the shooting points within their strata on every shot (see [`Placement`]) instead
+    /// of using the strata's centroids. Unbiased, but near contacts its noise is far larger than
+    /// the midpoint rule's bias (measured in docs/design.md), so it is off by default.
+    pub jitter: bool,
     /// Stop when unshot power ≤ this × emitted power.
     pub convergence: f64,
     /// Stop after this many shots whatever the unshot power.
@@ -55,7 +60,8 @@ impl Default for SolverSettings {
             dome: DomeSettings::default(),
             hemicube: HemicubeSettings::default(),
             raycast: RayCastSettings::default(),
-            shooting_points: 4,
+            shooting_points: 16,
+            jitter: false,
             convergence: 1e-3,
             max_shots: 100_000,
             seed: 0x5ad1_0517,
@@ -254,6 +260,7 @@ impl Solver {
             Some(patch.surface),
             &self.receivers,
             self.settings.shooting_points,
+            if self.settings.jitter { Placement::Jittered(mix_seed(seed, 0x717)) } else { Placement::Centroid },
             seed,
         );
         self.patch_unshot[patch_index] = DVec3::ZERO;

@@ -42,17 +42,26 @@ fn perpendicular_unit_squares_sharing_an_edge_c14() {
     }
 }
 
+/// Point estimates vary from shot to shot with the dome's random rotation (that is what makes
+/// them unbiased): over 16 seeded shots — the number of shooting points a patch uses by default —
+/// the mean must be within 1%, and a single shot within 1% RMS.
+fn check_point_estimates(set: &bevy_radiosity::formfactor::ReceiverSet, truth: f64, label: &str) {
+    for projector in default_projectors() {
+        let errors: Vec<f64> = (0..16)
+            .map(|seed| point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, set, seed).0[0] / truth - 1.0)
+            .collect();
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+        assert!(mean.abs() < TOLERANCE, "{} {label}: mean error {mean}", projector.name());
+        assert!(rms < TOLERANCE, "{} {label}: single-shot RMS error {rms}", projector.name());
+    }
+}
+
 #[test]
 fn differential_element_to_coaxial_disk() {
     for (r, h) in [(1.0, 1.0), (0.5, 2.0), (3.0, 1.0)] {
         let truth = differential_to_coaxial_disk(r, h);
-        let set = receivers(&[disk_facing_down(r, h, 512)]);
-        for projector in default_projectors() {
-            for seed in 0..4 {
-                let (f, _) = point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed);
-                assert!(relative_error(f[0], truth) < TOLERANCE, "{} r={r} h={h}: {} vs {truth}", projector.name(), f[0]);
-            }
-        }
+        check_point_estimates(&receivers(&[disk_facing_down(r, h, 512)]), truth, &format!("r={r} h={h}"));
     }
 }
 
@@ -60,13 +69,7 @@ fn differential_element_to_coaxial_disk() {
 fn differential_element_to_parallel_rectangle_at_its_corner_b3() {
     let truth = differential_to_parallel_rectangle_corner(1.0, 1.0, 1.0);
     assert!((truth - 0.138532).abs() < 1e-6);
-    let set = receivers(&[points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false))]);
-    for projector in default_projectors() {
-        for seed in 0..4 {
-            let (f, _) = point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed);
-            assert!(relative_error(f[0], truth) < TOLERANCE, "{}: {} vs {truth}", projector.name(), f[0]);
-        }
-    }
+    check_point_estimates(&receivers(&[points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false))]), truth, "B-3");
     // Lambert's formula is exact here.
     let exact = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false)));
     assert!((exact - truth).abs() < 1e-12);
@@ -168,7 +171,7 @@ fn a_receiver_much_smaller_than_a_cell_is_unbiased_over_rotations() {
     // Frequency 8: 656 cells of about 9.6e-3 sr; the receiver subtends about 1e-3 sr (a tenth of a
     // cell), so a fixed dome would see it in whole cells or not at all.
     let dome = DomeProjector::new(DomeSettings { frequency: 8, ..Default::default() });
-    let cell = 2.0 * std::f64::consts::PI / dome.domes()[0].len() as f64;
+    let cell = 2.0 * std::f64::consts::PI / dome.cells_per_shot() as f64;
     let centre = DVec3::new(3.0, 1.5, 4.0);
     let towards = -centre.normalize();
     let frame = bevy_radiosity::geometry::Frame::from_normal(towards);
@@ -181,7 +184,7 @@ fn a_receiver_much_smaller_than_a_cell_is_unbiased_over_rotations() {
     assert!(omega < 0.15 * cell, "receiver {omega} sr vs cell {cell} sr");
     let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &receiver);
     let set = receivers(&[receiver]);
-    let shots = 200_000;
+    let shots = 400_000;
     let mut sum = 0.0;
     let mut hits = 0;
     for seed in 0..shots {
@@ -229,7 +232,7 @@ fn closed_cube_faces_sum_to_one_as_areas_too() {
     let cube = closed_unit_cube();
     let set = receivers(&cube[1..]);
     for projector in default_projectors() {
-        let (f, _) = area_form_factors(projector.as_ref(), &cube[0], None, &set, 16, 9);
+        let (f, _) = area_form_factors(projector.as_ref(), &cube[0], None, &set, 16, bevy_radiosity::geometry::Placement::Centroid, 9);
         let sum: f64 = f.iter().sum();
         assert!((sum - 1.0).abs() < 1e-3, "{}: Σ F = {sum}", projector.name());
     }
@@ -258,5 +261,5 @@ fn centre_only_shooting_shows_the_proximity_error() {
     let centre_only = area_to_polygon_form_factor(&from, &to, 1);
     let truth = parallel_rectangles(1.0, 1.0, 1.0);
     assert!(relative_error(centre_only, truth) > 0.19);
-    assert!(relative_error(area_to_polygon_form_factor(&from, &to, 64), truth) < 2e-3);
+    assert!(relative_error(area_to_polygon_form_factor(&from, &to, 256), truth) < 1e-3);
 }

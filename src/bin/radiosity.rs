@@ -86,7 +86,7 @@ fn run(command: Command) -> Result<String, String> {
             serde_json::to_string(&result).map_err(|e| e.to_string())
         }
         Command::Dome { frequency } => {
-            let dome = Dome::new(frequency, glam::DQuat::IDENTITY, DeltaRule::Exact);
+            let dome = Dome::hemisphere(frequency, glam::DQuat::IDENTITY, DeltaRule::Exact);
             serde_json::to_string(&dome.stats).map_err(|e| e.to_string())
         }
     }

@@ -7,14 +7,14 @@
 
 use glam::DVec3;
 
-use crate::geometry::{newell, stratified_points};
+use crate::geometry::{newell, stratified_points, Placement};
 pub use crate::geometry::point_to_polygon_form_factor;
 
 /// Area-averaged F(from → to) = (1/A_from) ∫_from F(dA → to) dA by the midpoint rule on `points`
 /// equal-area strata (error O(1/points) for smooth integrands).
 pub fn area_to_polygon_form_factor(from: &[DVec3], to: &[DVec3], points: usize) -> f64 {
     let normal = newell(from).normalize();
-    stratified_points(from, points)
+    stratified_points(from, points, Placement::Centroid)
         .iter()
         .map(|p| p.weight * point_to_polygon_form_factor(p.position, normal, to))
         .sum()

@@ -9,20 +9,22 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{mix_seed, Projector, ReceiverSet, Shooter, ShotLoss};
-use crate::geometry::{newell, stratified_points};
+use crate::geometry::{newell, stratified_points, Placement};
 
-/// F(from → every receiver id), averaged over about `points` stratified shooting points, with the
-/// losses averaged the same way. Deterministic for a given `seed`, whatever the thread count.
+/// F(from → every receiver id), averaged over about `points` stratified shooting points placed by
+/// `placement`, with the losses averaged the same way. Deterministic for a given `seed`, whatever
+/// the thread count.
 pub fn area_form_factors(
     projector: &dyn Projector,
     from: &[DVec3],
     from_surface: Option<u32>,
     receivers: &ReceiverSet,
     points: usize,
+    placement: Placement,
     seed: u64,
 ) -> (Vec<f64>, ShotLoss) {
     let normal = newell(from).normalize();
-    let samples = stratified_points(from, points);
+    let samples = stratified_points(from, points, placement);
     let per_point: Vec<(Vec<f64>, ShotLoss)> = samples
         .par_iter()
         .enumerate()

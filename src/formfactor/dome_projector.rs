@@ -7,82 +7,149 @@
 //! delta form factor then goes to the receiver it sees: F(dA_i → A_j) = Σ_{cells seeing j} ΔF.
 //!
 //! Aliasing: a fixed set of cell centres samples every shot the same way, so a receiver smaller
-//! than a cell can fall between centres in every shot (the hemicube's known drop-out). Each shot
-//! therefore picks one of several pre-built domes whose icosahedra are turned by uniformly random
-//! rotations, and turns it by a random angle about the normal: over shots, each centre is then
-//! spread over the hemisphere and the estimate is unbiased noise rather than a systematic error.
+//! than a cell can fall between centres in every shot (the hemicube's known drop-out).
+//! [`DomeRotation`] says how shots vary the dome:
+//! - `Fixed`: the paper's dome, the same every shot;
+//! - `Azimuth`: turned by a random angle about the normal — spreads centres in azimuth only, so a
+//!   receiver whose polar band holds no centre still drops out;
+//! - `Full` (default): the whole geodesic sphere turned by a uniformly random 3D rotation, the
+//!   cells above the shooter's horizon forming the dome. Every centre is then uniformly spread over
+//!   the sphere, and with ΔF_c = cosθ_c Ω_c / π the expected estimate is exactly
+//!   Σ_c (cosθ Ω_c/π) · Ω_R/(4π) = cosθ Ω_R / π for any small receiver R: unbiased. Each shot's
+//!   deltas are normalized to sum to 1 so that energy is conserved exactly shot by shot.
+//!
+//! With `Full`, a receiver's region is split at the sphere's equator and each part is queried in
+//! its half's 2D tree; both halves keep the paper's base-plane tree.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::item_buffer::shoot_with_item_buffer;
-use super::{mix_seed, Projector, ReceiverSet, Shooter, ShotLoss};
-use crate::dome::{orientations, DeltaRule, Dome, SphericalRegion};
-use crate::geometry::SmallPolygon;
+use super::{mix_seed, unit_interval, Projector, ReceiverSet, Shooter, ShotLoss};
+use crate::dome::{uniform_rotation, DeltaRule, Dome, SphericalRegion};
+use crate::geometry::{Frame, SmallPolygon};
+
+/// How a dome varies from shot to shot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DomeRotation {
+    Fixed,
+    Azimuth,
+    #[default]
+    Full,
+}
 
 /// Dome parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DomeSettings {
     /// Icosahedron subdivision frequency: about 10·f² cells above the horizon.
     pub frequency: u32,
-    /// How many differently oriented domes the shots choose from (1: always the same dome).
-    pub orientations: u32,
-    /// Turn the dome by a random angle about the normal on every shot.
-    pub rotate: bool,
+    pub rotation: DomeRotation,
+    /// For `Fixed` and `Azimuth` (precomputed deltas); `Full` always uses cosθ·Ω/π.
     pub delta_rule: DeltaRule,
 }
 
 impl Default for DomeSettings {
     fn default() -> Self {
-        Self { frequency: 32, orientations: 16, rotate: true, delta_rule: DeltaRule::Exact }
+        Self { frequency: 32, rotation: DomeRotation::Full, delta_rule: DeltaRule::Exact }
     }
 }
 
-/// The dome method: a pool of domes built once.
+/// The dome method.
 pub struct DomeProjector {
-    domes: Vec<Dome>,
+    dome: Dome,
     settings: DomeSettings,
 }
 
 impl DomeProjector {
     pub fn new(settings: DomeSettings) -> Self {
-        let domes = orientations(settings.orientations.max(1) as usize, 0xd0e5)
-            .into_iter()
-            .map(|q| Dome::new(settings.frequency, q, settings.delta_rule))
-            .collect();
-        Self { domes, settings }
+        let dome = match settings.rotation {
+            DomeRotation::Full => Dome::sphere(settings.frequency),
+            _ => Dome::hemisphere(settings.frequency, glam::DQuat::IDENTITY, settings.delta_rule),
+        };
+        Self { dome, settings }
     }
 
-    pub fn domes(&self) -> &[Dome] {
-        &self.domes
+    pub fn dome(&self) -> &Dome {
+        &self.dome
+    }
+
+    /// Cells of one shot's dome (above the horizon): the hemisphere's, or half the sphere's.
+    pub fn cells_per_shot(&self) -> usize {
+        if self.dome.is_sphere() { self.dome.len() / 2 } else { self.dome.len() }
     }
 
     pub fn settings(&self) -> &DomeSettings {
         &self.settings
     }
 
-    fn dome_for(&self, shooter: &Shooter) -> &Dome {
-        &self.domes[(mix_seed(shooter.seed, 0xd0) % self.domes.len() as u64) as usize]
-    }
-}
-
-impl Projector for DomeProjector {
-    fn shoot(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
-        let dome = self.dome_for(shooter);
-        let frame = shooter.frame(self.settings.rotate);
+    fn shoot_hemisphere(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+        let dome = &self.dome;
+        let frame = shooter.frame(self.settings.rotation == DomeRotation::Azimuth);
         shoot_with_item_buffer(dome.len(), &dome.deltas, shooter, receivers, form_factors, |receiver, index, buffer| {
-            let Some((local, height, normal)) = to_local_above_horizon(receiver.vertices(), receiver.normal, shooter.origin, &frame)
+            let Some((local, height, normal)) =
+                to_local_above_horizon(receiver.vertices(), receiver.normal, shooter.origin, &frame)
             else {
                 return;
             };
             let Some(region) = SphericalRegion::new(&local) else { return };
             dome.covered_cells(&region, |slot| {
-                let d = dome.directions[slot];
                 // Distance along d to the receiver's plane: n·(o + t d − v0) = 0.
-                let t = height / normal.dot(d);
-                buffer.offer(slot, t, index);
+                buffer.offer(slot, height / normal.dot(dome.directions[slot]), index);
             });
         })
+    }
+
+    fn shoot_sphere(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+        let dome = &self.dome;
+        let u = |k: u64| unit_interval(mix_seed(shooter.seed, k));
+        let rotation = uniform_rotation(u(1), u(2), u(3));
+        // The sphere's axes in world space: the shooter's frame composed with the rotation.
+        let shooter_frame = Frame::from_normal(shooter.normal);
+        let frame = Frame {
+            tangent: shooter_frame.to_world(rotation * DVec3::X),
+            bitangent: shooter_frame.to_world(rotation * DVec3::Y),
+            normal: shooter_frame.to_world(rotation * DVec3::Z),
+        };
+        let horizon = frame.to_local(shooter.normal);
+        // ΔF_c = cosθ_c Ω_c / π above the horizon, normalized to sum to 1 for this shot.
+        let mut deltas: Vec<f64> =
+            dome.directions.iter().zip(&dome.deltas).map(|(d, w)| horizon.dot(*d).max(0.0) * w).collect();
+        let sum: f64 = deltas.iter().sum();
+        deltas.iter_mut().for_each(|d| *d /= sum);
+        let mirror = |v: DVec3| DVec3::new(v.x, v.y, -v.z);
+        shoot_with_item_buffer(dome.len(), &deltas, shooter, receivers, form_factors, |receiver, index, buffer| {
+            let Some((local, height, normal)) =
+                to_local_clipped(receiver.vertices(), receiver.normal, shooter.origin, &frame, horizon)
+            else {
+                return;
+            };
+            let mut offer = |slot: usize| buffer.offer(slot, height / normal.dot(dome.directions[slot]), index);
+            let upper = local.clip_at_equator(1.0);
+            if let Some(region) = SphericalRegion::new(&upper) {
+                dome.covered_cells(&region, &mut offer);
+            }
+            let lower = local.clip_at_equator(-1.0);
+            if !lower.is_empty() {
+                let mut mirrored = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
+                for (m, v) in mirrored.iter_mut().zip(lower.vertices()) {
+                    *m = mirror(*v);
+                }
+                let mirrored = SmallPolygon::from_slice(&mirrored[..lower.len()]);
+                if let Some(region) = SphericalRegion::new(&mirrored) {
+                    dome.covered_cells_lower(&region, &mut offer);
+                }
+            }
+        })
+    }
+}
+
+impl Projector for DomeProjector {
+    fn shoot(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+        match self.settings.rotation {
+            DomeRotation::Full => self.shoot_sphere(shooter, receivers, form_factors),
+            _ => self.shoot_hemisphere(shooter, receivers, form_factors),
+        }
     }
 
     fn name(&self) -> &'static str {
@@ -90,22 +157,35 @@ impl Projector for DomeProjector {
     }
 }
 
-/// The receiver in the shooter's frame, clipped to z ≥ 0, with its plane's height above the
-/// shooter (n·(v0 − o), negative when its front faces the shooter) and its local normal. `None`
-/// when nothing is above the horizon or the shooter lies in the receiver's plane.
+/// The receiver in the shooter's frame, clipped to z ≥ 0; see [`to_local_clipped`].
 #[inline]
 pub(crate) fn to_local_above_horizon(
     vertices: &[DVec3],
     normal: DVec3,
     origin: DVec3,
-    frame: &crate::geometry::Frame,
+    frame: &Frame,
+) -> Option<(SmallPolygon, f64, DVec3)> {
+    to_local_clipped(vertices, normal, origin, frame, DVec3::Z)
+}
+
+/// The receiver in `frame`'s coordinates, clipped to the shooter's upper half-space
+/// `horizon · v ≥ 0`, with its plane's height above the shooter (n·(v0 − o), negative when its
+/// front faces the shooter) and its normal in the same coordinates. `None` when nothing is above
+/// the horizon or the shooter lies in the receiver's plane.
+#[inline]
+pub(crate) fn to_local_clipped(
+    vertices: &[DVec3],
+    normal: DVec3,
+    origin: DVec3,
+    frame: &Frame,
+    horizon: DVec3,
 ) -> Option<(SmallPolygon, f64, DVec3)> {
     let mut local = [DVec3::ZERO; 4];
     let mut any_above = false;
     let mut extent: f64 = 0.0;
     for (l, v) in local.iter_mut().zip(vertices) {
         *l = frame.to_local(*v - origin);
-        any_above |= l.z > 0.0;
+        any_above |= horizon.dot(*l) > 0.0;
         extent = extent.max(l.abs().max_element());
     }
     if !any_above {
@@ -117,9 +197,10 @@ pub(crate) fn to_local_above_horizon(
     if !(height.abs() > 1e-12 * extent) {
         return None;
     }
-    let clipped = SmallPolygon::from_slice(&local[..vertices.len()]).clip_through_origin(DVec3::Z);
+    let clipped = SmallPolygon::from_slice(&local[..vertices.len()]).clip_through_origin(horizon);
     if clipped.is_empty() {
         return None;
     }
     Some((clipped, height, local_normal))
 }
+

@@ -27,7 +27,7 @@ mod hemicube;
 mod item_buffer;
 mod raycast;
 
-pub use dome_projector::{DomeProjector, DomeSettings};
+pub use dome_projector::{DomeProjector, DomeRotation, DomeSettings};
 pub use hemicube::{HemicubeProjector, HemicubeSettings};
 pub use raycast::{RayCastProjector, RayCastSettings};
 
