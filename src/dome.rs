@@ -32,7 +32,7 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-use crate::geometry::{polygon_solid_angle, projected_solid_angle, SmallPolygon};
+use crate::geometry::{SmallPolygon, polygon_solid_angle, projected_solid_angle};
 use crate::kdtree::{KdTree2, Rect};
 
 /// How each cell's delta form factor is computed.
@@ -119,12 +119,21 @@ impl Dome {
         let exact_sum: f64 = exact.iter().sum();
         let deltas: Vec<f64> = match rule {
             DeltaRule::Exact => exact,
-            DeltaRule::CellCentre => centre_rule.iter().map(|d| d / raw_centre_rule_sum).collect(),
+            DeltaRule::CellCentre => centre_rule
+                .iter()
+                .map(|d| d / raw_centre_rule_sum)
+                .collect(),
         };
 
         let base: Vec<[f64; 2]> = directions.iter().map(|d| [d.x, d.y]).collect();
         let upper = KdTree2::build(&base);
-        let reorder = |values: &[f64]| upper.order().iter().map(|&i| values[i as usize]).collect::<Vec<_>>();
+        let reorder = |values: &[f64]| {
+            upper
+                .order()
+                .iter()
+                .map(|&i| values[i as usize])
+                .collect::<Vec<_>>()
+        };
         let stats = DomeStats {
             frequency: f as u32,
             cells: cells.len(),
@@ -136,7 +145,11 @@ impl Dome {
         Self {
             deltas: reorder(&deltas),
             solid_angles: reorder(&solid_angles),
-            directions: upper.order().iter().map(|&i| directions[i as usize]).collect(),
+            directions: upper
+                .order()
+                .iter()
+                .map(|&i| directions[i as usize])
+                .collect(),
             upper,
             lower: None,
             stats,
@@ -158,9 +171,15 @@ impl Dome {
             let omega = polygon_solid_angle(&tri);
             min_area = min_area.min(omega);
             max_area = max_area.max(omega);
-            if direction.z >= 0.0 { upper_cells.push((direction, omega)) } else { lower_cells.push((direction, omega)) }
+            if direction.z >= 0.0 {
+                upper_cells.push((direction, omega))
+            } else {
+                lower_cells.push((direction, omega))
+            }
         }
-        let tree_of = |cells: &[(DVec3, f64)]| KdTree2::build(&cells.iter().map(|(d, _)| [d.x, d.y]).collect::<Vec<_>>());
+        let tree_of = |cells: &[(DVec3, f64)]| {
+            KdTree2::build(&cells.iter().map(|(d, _)| [d.x, d.y]).collect::<Vec<_>>())
+        };
         let (upper, lower) = (tree_of(&upper_cells), tree_of(&lower_cells));
         let mut directions = Vec::with_capacity(upper_cells.len() + lower_cells.len());
         let mut solid_angles = Vec::with_capacity(directions.capacity());
@@ -171,7 +190,11 @@ impl Dome {
             }
         }
         let total: f64 = solid_angles.iter().sum();
-        let upper_centre_rule: f64 = directions.iter().zip(&solid_angles).map(|(d, o)| d.z.max(0.0) * o / PI).sum();
+        let upper_centre_rule: f64 = directions
+            .iter()
+            .zip(&solid_angles)
+            .map(|(d, o)| d.z.max(0.0) * o / PI)
+            .sum();
         let stats = DomeStats {
             frequency: f as u32,
             cells: directions.len(),
@@ -217,7 +240,11 @@ impl Dome {
     /// The same for the lower half of a sphere; `mirrored_region` is the region with z negated
     /// (so it lies above z = 0, where the lower tree's mirrored centres are).
     #[inline]
-    pub fn covered_cells_lower(&self, mirrored_region: &SphericalRegion, mut visit: impl FnMut(usize)) {
+    pub fn covered_cells_lower(
+        &self,
+        mirrored_region: &SphericalRegion,
+        mut visit: impl FnMut(usize),
+    ) {
         let Some(lower) = &self.lower else { return };
         let offset = self.upper.len();
         lower.query(mirrored_region.base_rect, |slot| {
@@ -229,7 +256,11 @@ impl Dome {
     }
 
     /// The upper-half selection by testing every cell: the reference the tree is checked against.
-    pub fn covered_cells_brute_force(&self, region: &SphericalRegion, mut visit: impl FnMut(usize)) {
+    pub fn covered_cells_brute_force(
+        &self,
+        region: &SphericalRegion,
+        mut visit: impl FnMut(usize),
+    ) {
         for (slot, d) in self.directions[..self.upper.len()].iter().enumerate() {
             if region.contains(*d) {
                 visit(slot);
@@ -285,17 +316,20 @@ impl SphericalRegion {
         if n < 3 {
             return None;
         }
-        let inner = v.iter().copied().sum::<DVec3>() / n as f64;
-        let mut edge_normals = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
-        let mut edge_count = 0;
-        let mut min = [f64::INFINITY; 2];
-        let mut max = [f64::NEG_INFINITY; 2];
+        // Unit directions to the vertices and the (unnormalized) planes through consecutive ones.
+        let mut unit = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
+        let mut cross = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
+        let mut inner = DVec3::ZERO;
+        for k in 0..n {
+            unit[k] = v[k].normalize();
+            inner += unit[k];
+        }
         // Orientation: the interior must be on the positive side of every edge plane; all edges of
         // a convex polygon agree, so the sign is taken from the plane with the largest margin.
         let mut orientation = 0.0f64;
         for k in 0..n {
-            let e = v[k].cross(v[(k + 1) % n]);
-            let margin = e.dot(inner);
+            cross[k] = unit[k].cross(unit[(k + 1) % n]);
+            let margin = cross[k].dot(inner);
             if margin.abs() > orientation.abs() {
                 orientation = margin;
             }
@@ -304,62 +338,70 @@ impl SphericalRegion {
             return None;
         }
         let sign = orientation.signum();
+        let mut edge_normals = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
+        let mut edge_count = 0;
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
         for k in 0..n {
-            let (a, b) = (v[k], v[(k + 1) % n]);
-            let e = a.cross(b) * sign;
-            let length = e.length();
+            let length = cross[k].length();
             // A (nearly) repeated vertex, as clipping leaves where a vertex lies on the clip
             // plane: its cross product is rounding noise, and a plane from noise would cut the
             // region at random. Dropping an edge shorter than 1e-10 rad widens the region by at
             // most that angle.
-            if !(length > 1e-10 * a.length() * b.length()) {
+            if length.is_nan() || length <= 1e-10 {
                 continue;
             }
-            edge_normals[edge_count] = e / length;
+            let arc_normal = cross[k] / length;
+            edge_normals[edge_count] = arc_normal * sign;
             edge_count += 1;
-            arc_extent(a.normalize(), b.normalize(), &mut min, &mut max);
+            arc_extent(unit[k], unit[(k + 1) % n], arc_normal, &mut min, &mut max);
+        }
+        if edge_count < 3 {
+            return None;
         }
         // Padding so a centre exactly on the border reaches the exact test, which decides.
         let pad = 1e-12;
         Some(Self {
             edge_normals,
             edge_count,
-            base_rect: Rect { min: [min[0] - pad, min[1] - pad], max: [max[0] + pad, max[1] + pad] },
+            base_rect: Rect {
+                min: [min[0] - pad, min[1] - pad],
+                max: [max[0] + pad, max[1] + pad],
+            },
         })
     }
 
     /// Whether the unit direction `d` is inside (borders included).
     #[inline]
     pub fn contains(&self, d: DVec3) -> bool {
-        self.edge_normals[..self.edge_count].iter().all(|e| e.dot(d) >= 0.0)
+        self.edge_normals[..self.edge_count]
+            .iter()
+            .all(|e| e.dot(d) >= 0.0)
     }
 }
 
 /// Grows `min`/`max` to hold the base projection (x, y) of the great-circle arc from unit `a` to
-/// unit `b` (shorter way). On the arc p(t) = a cos t + u sin t, t ∈ [0, γ], with u the unit vector
-/// orthogonal to a in the arc's plane, so x(t) = R cos(t − φ) with R = |(a.x, u.x)| and
-/// φ = atan2(u.x, a.x): interior extremes ±R at t = φ and φ + π when those fall on the arc.
-fn arc_extent(a: DVec3, b: DVec3, min: &mut [f64; 2], max: &mut [f64; 2]) {
+/// unit `b` (the shorter way), on the great circle with unit normal n = a×b/|a×b| (`normal`).
+/// On that circle the largest value of e·p (e = x̂ or ŷ) is |m| at the direction of
+/// m = e − (e·n) n, and the smallest is −|m| at −m; either is an interior extreme of the arc iff it
+/// lies between a and b, i.e. on the positive side of the planes with normals n × a and b × n.
+/// No trigonometry: a handful of dot and cross products and one square root per axis.
+#[inline]
+fn arc_extent(a: DVec3, b: DVec3, normal: DVec3, min: &mut [f64; 2], max: &mut [f64; 2]) {
     for axis in 0..2 {
         min[axis] = min[axis].min(a[axis]).min(b[axis]);
         max[axis] = max[axis].max(a[axis]).max(b[axis]);
     }
-    let cos_gamma = a.dot(b).clamp(-1.0, 1.0);
-    let orthogonal = b - a * cos_gamma;
-    let length = orthogonal.length();
-    if length <= 1e-15 {
-        return;
-    }
-    let u = orthogonal / length;
-    let gamma = length.atan2(cos_gamma);
+    let (after_a, before_b) = (normal.cross(a), b.cross(normal));
     for axis in 0..2 {
-        let (p, q) = (a[axis], u[axis]);
-        let r = p.hypot(q);
-        let phi = q.atan2(p).rem_euclid(2.0 * PI);
-        if phi <= gamma {
+        let mut m = -normal * normal[axis];
+        m[axis] += 1.0;
+        let (sa, sb) = (m.dot(after_a), m.dot(before_b));
+        let r = m.length();
+        if sa >= 0.0 && sb >= 0.0 {
             max[axis] = max[axis].max(r);
         }
-        if (phi + PI).rem_euclid(2.0 * PI) <= gamma {
+        if sa <= 0.0 && sb <= 0.0 {
             min[axis] = min[axis].min(-r);
         }
     }
@@ -383,7 +425,10 @@ fn icosahedron() -> (Vec<DVec3>, Vec<[usize; 3]>) {
         for j in i + 1..12 {
             for k in j + 1..12 {
                 if adjacent(i, j) && adjacent(j, k) && adjacent(i, k) {
-                    let outward = (vertices[j] - vertices[i]).cross(vertices[k] - vertices[i]).dot(vertices[i]) > 0.0;
+                    let outward = (vertices[j] - vertices[i])
+                        .cross(vertices[k] - vertices[i])
+                        .dot(vertices[i])
+                        > 0.0;
                     faces.push(if outward { [i, j, k] } else { [i, k, j] });
                 }
             }
@@ -406,30 +451,83 @@ mod tests {
     use super::*;
 
     #[test]
+    fn arc_extent_bounds_densely_sampled_arcs_tightly() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        for _ in 0..2000 {
+            let mut random_unit = || {
+                DVec3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(0.0..1.0),
+                )
+                .normalize()
+            };
+            let (a, b) = (random_unit(), random_unit());
+            let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            arc_extent(a, b, a.cross(b).normalize(), &mut min, &mut max);
+            let (mut smin, mut smax) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for k in 0..=2000 {
+                let t = k as f64 / 2000.0;
+                // Slerp by normalizing the chord point: same arc, same endpoints.
+                let p = (a * (1.0 - t) + b * t).normalize();
+                for axis in 0..2 {
+                    smin[axis] = smin[axis].min(p[axis]);
+                    smax[axis] = smax[axis].max(p[axis]);
+                }
+            }
+            for axis in 0..2 {
+                assert!(min[axis] <= smin[axis] + 1e-12 && max[axis] >= smax[axis] - 1e-12);
+                assert!(smin[axis] - min[axis] < 1e-5 && max[axis] - smax[axis] < 1e-5);
+            }
+        }
+    }
+
+    #[test]
     fn icosahedron_is_regular() {
         let (v, f) = icosahedron();
         assert_eq!(v.len(), 12);
         assert_eq!(f.len(), 20);
-        let total: f64 = f.iter().map(|[a, b, c]| polygon_solid_angle(&[v[*a], v[*b], v[*c]])).sum();
+        let total: f64 = f
+            .iter()
+            .map(|[a, b, c]| polygon_solid_angle(&[v[*a], v[*b], v[*c]]))
+            .sum();
         assert!((total - 4.0 * PI).abs() < 1e-9);
     }
 
     #[test]
     fn any_frequency_tiles_the_hemisphere() {
         for frequency in [1, 2, 3, 5, 7, 16, 33] {
-            for (i, q) in [DQuat::IDENTITY, uniform_rotation(0.3, 0.6, 0.1), uniform_rotation(0.9, 0.2, 0.7)].into_iter().enumerate() {
+            for (i, q) in [
+                DQuat::IDENTITY,
+                uniform_rotation(0.3, 0.6, 0.1),
+                uniform_rotation(0.9, 0.2, 0.7),
+            ]
+            .into_iter()
+            .enumerate()
+            {
                 for rule in [DeltaRule::Exact, DeltaRule::CellCentre] {
                     let dome = Dome::hemisphere(frequency, q, rule);
                     let omega: f64 = dome.solid_angles.iter().sum();
-                    assert!((omega - 2.0 * PI).abs() < 1e-9, "f={frequency} orientation {i}: Ω = {omega}");
+                    assert!(
+                        (omega - 2.0 * PI).abs() < 1e-9,
+                        "f={frequency} orientation {i}: Ω = {omega}"
+                    );
                     let sum: f64 = dome.deltas.iter().sum();
                     assert!((sum - 1.0).abs() < 1e-12, "f={frequency}: Σ ΔF = {sum}");
                     assert!((dome.stats.exact_sum - 1.0).abs() < 1e-12);
-                    assert!(dome.directions.iter().all(|d| d.z >= 0.0 && (d.length() - 1.0).abs() < 1e-12));
+                    assert!(
+                        dome.directions
+                            .iter()
+                            .all(|d| d.z >= 0.0 && (d.length() - 1.0).abs() < 1e-12)
+                    );
                     // Whole-sphere cell count is 20 f²; the upper half holds about half, plus the
                     // clipped cells along the horizon.
                     let full = 20 * frequency as usize * frequency as usize;
-                    assert!(dome.len() >= full / 2 && dome.len() <= full / 2 + 4 * 10 * frequency as usize);
+                    assert!(
+                        dome.len() >= full / 2
+                            && dome.len() <= full / 2 + 4 * 10 * frequency as usize
+                    );
                 }
             }
         }
@@ -461,7 +559,10 @@ mod tests {
                 down += 1;
             });
             let upper_count = sphere.directions.iter().filter(|d| d.z >= 0.0).count();
-            assert!(up >= upper_count - 4 * frequency as usize && up <= upper_count, "{up} of {upper_count}");
+            assert!(
+                up >= upper_count - 4 * frequency as usize && up <= upper_count,
+                "{up} of {upper_count}"
+            );
             assert!(up + down >= sphere.len() - 8 * frequency as usize);
         }
     }
@@ -471,11 +572,19 @@ mod tests {
         let coarse = Dome::hemisphere(4, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
         let fine = Dome::hemisphere(32, DQuat::IDENTITY, DeltaRule::CellCentre).stats;
         assert!((fine.raw_centre_rule_sum - 1.0).abs() < (coarse.raw_centre_rule_sum - 1.0).abs());
-        assert!((fine.raw_centre_rule_sum - 1.0).abs() < 1e-3, "{}", fine.raw_centre_rule_sum);
+        assert!(
+            (fine.raw_centre_rule_sum - 1.0).abs() < 1e-3,
+            "{}",
+            fine.raw_centre_rule_sum
+        );
         // Class I cells with normalized (not slerped) vertices differ in area by a bounded factor:
         // measured 1.93 at f = 32 (cells near the icosahedron's vertices are smallest, those at
         // face centres largest), against the unbounded ratio of a latitude-longitude split.
         assert!(fine.max_min_area_ratio < 2.0, "{}", fine.max_min_area_ratio);
-        assert!(coarse.max_min_area_ratio < 2.0, "{}", coarse.max_min_area_ratio);
+        assert!(
+            coarse.max_min_area_ratio < 2.0,
+            "{}",
+            coarse.max_min_area_ratio
+        );
     }
 }

@@ -11,8 +11,9 @@
 use glam::DVec3;
 use std::f64::consts::PI;
 
-/// The most vertices a [`SmallPolygon`] holds: a quad clipped by up to 12 planes.
-pub const SMALL_POLYGON_MAX: usize = 16;
+/// The most vertices a [`SmallPolygon`] holds: a quad clipped by up to 6 planes (the hemicube
+/// clips by 5). Small, because clipping copies it in the per-element hot loop.
+pub const SMALL_POLYGON_MAX: usize = 10;
 
 /// A right-handed orthonormal frame: `tangent × bitangent = normal`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,9 +30,17 @@ impl Frame {
         let sign = 1.0f64.copysign(normal.z);
         let a = -1.0 / (sign + normal.z);
         let b = normal.x * normal.y * a;
-        let tangent = DVec3::new(1.0 + sign * normal.x * normal.x * a, sign * b, -sign * normal.x);
+        let tangent = DVec3::new(
+            1.0 + sign * normal.x * normal.x * a,
+            sign * b,
+            -sign * normal.x,
+        );
         let bitangent = DVec3::new(b, sign + normal.y * normal.y * a, -normal.y);
-        Self { tangent, bitangent, normal }
+        Self {
+            tangent,
+            bitangent,
+            normal,
+        }
     }
 
     /// The same frame turned by `angle` radians about its normal.
@@ -47,7 +56,11 @@ impl Frame {
     /// World vector → frame coordinates (x along tangent, z along normal).
     #[inline]
     pub fn to_local(&self, v: DVec3) -> DVec3 {
-        DVec3::new(v.dot(self.tangent), v.dot(self.bitangent), v.dot(self.normal))
+        DVec3::new(
+            v.dot(self.tangent),
+            v.dot(self.bitangent),
+            v.dot(self.normal),
+        )
     }
 
     /// Frame coordinates → world vector.
@@ -67,7 +80,10 @@ pub struct SmallPolygon {
 
 impl Default for SmallPolygon {
     fn default() -> Self {
-        Self { vertices: [DVec3::ZERO; SMALL_POLYGON_MAX], len: 0 }
+        Self {
+            vertices: [DVec3::ZERO; SMALL_POLYGON_MAX],
+            len: 0,
+        }
     }
 }
 
@@ -252,12 +268,30 @@ pub fn point_to_polygon_form_factor(point: DVec3, normal: DVec3, vertices: &[DVe
     if polygon_normal.dot(point - vertices[0]) <= 0.0 {
         return 0.0;
     }
-    let mut relative = SmallPolygon::default();
-    for v in vertices {
-        relative.push(*v - point);
+    if vertices.len() <= 4 {
+        // The near-field correction's hot path: no allocation.
+        let mut relative = [DVec3::ZERO; 4];
+        for (r, v) in relative.iter_mut().zip(vertices) {
+            *r = *v - point;
+        }
+        let above =
+            SmallPolygon::from_slice(&relative[..vertices.len()]).clip_through_origin(normal);
+        return projected_solid_angle(above.vertices(), normal) / PI;
     }
-    let above = relative.clip_through_origin(normal);
-    projected_solid_angle(above.vertices(), normal) / PI
+    // Any vertex count, so clip into a Vec (this is the reference, not a hot loop).
+    let n = vertices.len();
+    let mut above = Vec::with_capacity(n + 1);
+    for i in 0..n {
+        let (a, b) = (vertices[i] - point, vertices[(i + 1) % n] - point);
+        let (da, db) = (normal.dot(a), normal.dot(b));
+        if da >= 0.0 {
+            above.push(a);
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            above.push(a + (b - a) * (da / (da - db)));
+        }
+    }
+    projected_solid_angle(&above, normal) / PI
 }
 
 /// A weighted point on a polygon; the weights of one polygon's points sum to one.
@@ -284,7 +318,11 @@ pub enum Placement {
 /// triangles, each split into m² congruent sub-triangles with m chosen from its share of the area.
 /// The weights are the strata's area fractions and sum to one. `count` = 1 with
 /// [`Placement::Centroid`] gives the polygon's centroid.
-pub fn stratified_points(vertices: &[DVec3], count: usize, placement: Placement) -> Vec<WeightedPoint> {
+pub fn stratified_points(
+    vertices: &[DVec3],
+    count: usize,
+    placement: Placement,
+) -> Vec<WeightedPoint> {
     use rand::{Rng, SeedableRng};
     let count = count.max(1);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(match placement {
@@ -292,11 +330,18 @@ pub fn stratified_points(vertices: &[DVec3], count: usize, placement: Placement)
         Placement::Centroid => 0,
     });
     let jitter = matches!(placement, Placement::Jittered(_));
-    let mut offset = |rng: &mut rand_pcg::Pcg64| -> (f64, f64) {
-        if jitter { (rng.random(), rng.random()) } else { (0.5, 0.5) }
+    let offset = |rng: &mut rand_pcg::Pcg64| -> (f64, f64) {
+        if jitter {
+            (rng.random(), rng.random())
+        } else {
+            (0.5, 0.5)
+        }
     };
     if count == 1 && !jitter {
-        return vec![WeightedPoint { position: centroid(vertices), weight: 1.0 }];
+        return vec![WeightedPoint {
+            position: centroid(vertices),
+            weight: 1.0,
+        }];
     }
     if let Some([a, b, _c, d]) = parallelogram(vertices) {
         // ku × kv ≈ count strata as square as the sides allow (ku / kv ≈ |u| / |v|): a long
@@ -313,7 +358,10 @@ pub fn stratified_points(vertices: &[DVec3], count: usize, placement: Placement)
                 let (r1, r2) = offset(&mut rng);
                 let s = (i as f64 + r1) / ku as f64;
                 let t = (j as f64 + r2) / kv as f64;
-                points.push(WeightedPoint { position: a + u * s + v * t, weight });
+                points.push(WeightedPoint {
+                    position: a + u * s + v * t,
+                    weight,
+                });
             }
         }
         return points;
@@ -322,12 +370,16 @@ pub fn stratified_points(vertices: &[DVec3], count: usize, placement: Placement)
     let mut points = Vec::new();
     // A point in the unit triangle (0,0), (1,0), (0,1): the centroid, or uniform by folding the
     // unit square along its diagonal.
-    let mut in_triangle = |rng: &mut rand_pcg::Pcg64| -> (f64, f64) {
+    let in_triangle = |rng: &mut rand_pcg::Pcg64| -> (f64, f64) {
         if !jitter {
             return (1.0 / 3.0, 1.0 / 3.0);
         }
         let (r1, r2): (f64, f64) = (rng.random(), rng.random());
-        if r1 + r2 > 1.0 { (1.0 - r1, 1.0 - r2) } else { (r1, r2) }
+        if r1 + r2 > 1.0 {
+            (1.0 - r1, 1.0 - r2)
+        } else {
+            (r1, r2)
+        }
     };
     for i in 1..vertices.len() - 1 {
         let (a, b, c) = (vertices[0], vertices[i], vertices[i + 1]);
@@ -341,11 +393,17 @@ pub fn stratified_points(vertices: &[DVec3], count: usize, placement: Placement)
                 let base = a + u * col as f64 + v * row as f64;
                 // Upward sub-triangle (base, base+u, base+v).
                 let (s, t) = in_triangle(&mut rng);
-                points.push(WeightedPoint { position: base + u * s + v * t, weight });
+                points.push(WeightedPoint {
+                    position: base + u * s + v * t,
+                    weight,
+                });
                 if col + row + 1 < m {
                     // Downward sub-triangle (base+u+v, base+v, base+u): the upward one reflected.
                     let (s, t) = in_triangle(&mut rng);
-                    points.push(WeightedPoint { position: base + u + v - u * s - v * t, weight });
+                    points.push(WeightedPoint {
+                        position: base + u + v - u * s - v * t,
+                        weight,
+                    });
                 }
             }
         }
@@ -405,7 +463,13 @@ mod tests {
         let upper = square.clip_through_origin(DVec3::Z);
         assert_eq!(upper.len(), 4);
         assert!((upper.newell().length() / 2.0 - 2.0).abs() < 1e-12);
-        assert!(square.clip_through_origin(DVec3::new(0.0, 0.0, 1.0)).vertices().iter().all(|v| v.z >= 0.0));
+        assert!(
+            square
+                .clip_through_origin(DVec3::new(0.0, 0.0, 1.0))
+                .vertices()
+                .iter()
+                .all(|v| v.z >= 0.0)
+        );
         let none = square.clip(|v| v.x - 1.0);
         assert!(none.is_empty());
     }
@@ -424,8 +488,15 @@ mod tests {
         // Regular 12-gon inscribed in a disk of radius R at height h: its point form factor lies
         // below the disk's R²/(R²+h²) and above that of the inscribed circle of radius R cos(π/12).
         let (r, h) = (1.0, 1.0);
-        let ring: Vec<DVec3> =
-            (0..12).map(|k| DVec3::new(r * (k as f64 * PI / 6.0).cos(), r * (k as f64 * PI / 6.0).sin(), h)).collect();
+        let ring: Vec<DVec3> = (0..12)
+            .map(|k| {
+                DVec3::new(
+                    r * (k as f64 * PI / 6.0).cos(),
+                    r * (k as f64 * PI / 6.0).sin(),
+                    h,
+                )
+            })
+            .collect();
         // The 12-gon is counter-clockwise seen from +z; the point below must see its front, so reverse.
         let facing_down: Vec<DVec3> = ring.iter().rev().copied().collect();
         let f = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &facing_down);
@@ -434,7 +505,10 @@ mod tests {
         let inner = ri * ri / (ri * ri + h * h);
         assert!(f < outer && f > inner, "{inner} < {f} < {outer}");
         // One-sided: from above, the same polygon faces away.
-        assert_eq!(point_to_polygon_form_factor(DVec3::new(0.0, 0.0, 2.0), -DVec3::Z, &facing_down), 0.0);
+        assert_eq!(
+            point_to_polygon_form_factor(DVec3::new(0.0, 0.0, 2.0), -DVec3::Z, &facing_down),
+            0.0
+        );
     }
 
     #[test]
@@ -451,7 +525,11 @@ mod tests {
         let mean: DVec3 = points.iter().map(|p| p.position * p.weight).sum();
         assert!((mean - centroid(&triangle)).length() < 1e-12);
         for p in &points {
-            assert!(p.position.x >= 0.0 && p.position.y >= 0.0 && p.position.x / 2.0 + p.position.y <= 1.0);
+            assert!(
+                p.position.x >= 0.0
+                    && p.position.y >= 0.0
+                    && p.position.x / 2.0 + p.position.y <= 1.0
+            );
         }
         // Jittered points stay in their strata and average to the centroid over many seeds.
         let mut mean = DVec3::ZERO;
@@ -459,7 +537,11 @@ mod tests {
             let points = stratified_points(&triangle, 9, Placement::Jittered(seed));
             assert_eq!(points.len(), 9);
             for p in &points {
-                assert!(p.position.x >= 0.0 && p.position.y >= 0.0 && p.position.x / 2.0 + p.position.y <= 1.0 + 1e-12);
+                assert!(
+                    p.position.x >= 0.0
+                        && p.position.y >= 0.0
+                        && p.position.x / 2.0 + p.position.y <= 1.0 + 1e-12
+                );
             }
             mean += points.iter().map(|p| p.position * p.weight).sum::<DVec3>() / 2000.0;
         }

@@ -41,9 +41,16 @@ impl KdTree2 {
     /// Builds the tree; the input order does not matter to the result's correctness, only to
     /// which of several equal coordinates lands where.
     pub fn build(points: &[[f64; 2]]) -> Self {
-        let mut items: Vec<([f64; 2], u32)> = points.iter().enumerate().map(|(i, p)| (*p, i as u32)).collect();
+        let mut items: Vec<([f64; 2], u32)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (*p, i as u32))
+            .collect();
         split(&mut items, 0);
-        Self { points: items.iter().map(|(p, _)| *p).collect(), order: items.iter().map(|(_, i)| *i).collect() }
+        Self {
+            points: items.iter().map(|(p, _)| *p).collect(),
+            order: items.iter().map(|(_, i)| *i).collect(),
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -110,7 +117,9 @@ fn split(items: &mut [([f64; 2], u32)], axis: usize) {
     }
     let mid = items.len() / 2;
     // Ties broken by input index so the layout is a pure function of the input.
-    items.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]).then(a.1.cmp(&b.1)));
+    items.select_nth_unstable_by(mid, |a, b| {
+        a.0[axis].total_cmp(&b.0[axis]).then(a.1.cmp(&b.1))
+    });
     let (left, rest) = items.split_at_mut(mid);
     split(left, axis ^ 1);
     split(&mut rest[1..], axis ^ 1);
@@ -137,11 +146,16 @@ mod tests {
             for _ in 0..200 {
                 let (x0, x1): (f64, f64) = (rng.random(), rng.random());
                 let (y0, y1): (f64, f64) = (rng.random(), rng.random());
-                let rect = Rect { min: [x0.min(x1), y0.min(y1)], max: [x0.max(x1), y0.max(y1)] };
+                let rect = Rect {
+                    min: [x0.min(x1), y0.min(y1)],
+                    max: [x0.max(x1), y0.max(y1)],
+                };
                 let mut found: Vec<u32> = Vec::new();
                 tree.query(rect, |slot| found.push(tree.order()[slot]));
                 found.sort();
-                let expected: Vec<u32> = (0..n as u32).filter(|&i| rect.contains(points[i as usize])).collect();
+                let expected: Vec<u32> = (0..n as u32)
+                    .filter(|&i| rect.contains(points[i as usize]))
+                    .collect();
                 assert_eq!(found, expected);
             }
         }
@@ -152,7 +166,13 @@ mod tests {
         let points: Vec<[f64; 2]> = (0..50).map(|i| [i as f64, (i % 7) as f64]).collect();
         let tree = KdTree2::build(&points);
         let mut found = Vec::new();
-        tree.query(Rect { min: [10.0, 3.0], max: [10.0, 3.0] }, |slot| found.push(tree.order()[slot]));
+        tree.query(
+            Rect {
+                min: [10.0, 3.0],
+                max: [10.0, 3.0],
+            },
+            |slot| found.push(tree.order()[slot]),
+        );
         assert_eq!(found, vec![10]);
     }
 }

@@ -11,6 +11,8 @@
 //!
 //! The core is plain Rust with `glam` (the same 0.32 as Bevy 0.19) and compiles without Bevy.
 
+pub mod benchmark;
+pub mod cornell;
 pub mod dome;
 pub mod formfactor;
 pub mod geometry;

@@ -11,12 +11,12 @@ use std::time::Instant;
 
 use crate::dome::DeltaRule;
 use crate::formfactor::analytic::area_to_polygon_form_factor;
-use crate::formfactor::area::area_form_factors;
+use crate::formfactor::area::{AreaSampling, area_form_factors};
 use crate::formfactor::{
-    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, RayCastProjector, RayCastSettings,
-    Receiver, ReceiverSet,
+    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, RayCastProjector,
+    RayCastSettings, Receiver, ReceiverSet,
 };
-use crate::scene::{Surface, SceneError};
+use crate::scene::{SceneError, Surface};
 
 /// The input file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -92,7 +92,12 @@ pub enum PairError {
 
 impl Pair {
     fn surface(name: &str, points: &[[f64; 3]]) -> Surface {
-        Surface::new(name, points.iter().map(|p| DVec3::from_array(*p)).collect(), DVec3::ZERO, DVec3::ZERO)
+        Surface::new(
+            name,
+            points.iter().map(|p| DVec3::from_array(*p)).collect(),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        )
     }
 
     /// Checks every polygon (planar, convex, finite, non-degenerate).
@@ -133,16 +138,25 @@ impl Pair {
         }
         let from: Vec<DVec3> = self.from.iter().map(|p| DVec3::from_array(*p)).collect();
         let to: Vec<DVec3> = self.to.iter().map(|p| DVec3::from_array(*p)).collect();
-        let samples = settings.samples.unwrap_or_else(|| default_samples(settings.method)).max(1);
+        let samples = settings
+            .samples
+            .unwrap_or_else(|| default_samples(settings.method))
+            .max(1);
         let start = Instant::now();
         let (value, escaped, resolution) = if settings.method == PairMethod::Analytic {
-            (area_to_polygon_form_factor(&from, &to, samples), f64::NAN, 0)
+            (
+                area_to_polygon_form_factor(&from, &to, samples),
+                f64::NAN,
+                0,
+            )
         } else {
             let receivers = self.receivers();
             let (projector, resolution): (Box<dyn Projector>, usize) = match settings.method {
                 PairMethod::Dome => {
                     let dome = DomeProjector::new(DomeSettings {
-                        frequency: settings.dome_frequency.unwrap_or(DomeSettings::default().frequency),
+                        frequency: settings
+                            .dome_frequency
+                            .unwrap_or(DomeSettings::default().frequency),
                         delta_rule: settings.delta_rule,
                         ..Default::default()
                     });
@@ -151,7 +165,9 @@ impl Pair {
                 }
                 PairMethod::Hemicube => {
                     let cube = HemicubeProjector::new(HemicubeSettings {
-                        resolution: settings.hemicube_resolution.unwrap_or(HemicubeSettings::default().resolution),
+                        resolution: settings
+                            .hemicube_resolution
+                            .unwrap_or(HemicubeSettings::default().resolution),
                         delta_rule: settings.delta_rule,
                         ..Default::default()
                     });
@@ -160,12 +176,26 @@ impl Pair {
                 }
                 _ => {
                     let rays = settings.rays.unwrap_or(RayCastSettings::default().rays);
-                    (Box::new(RayCastProjector::new(RayCastSettings { rays })), rays as usize)
+                    (
+                        Box::new(RayCastProjector::new(RayCastSettings { rays })),
+                        rays as usize,
+                    )
                 }
             };
             let placement = crate::geometry::Placement::Centroid;
-            let (form_factors, loss) =
-                area_form_factors(projector.as_ref(), &from, None, &receivers, samples, placement, settings.seed);
+            let (form_factors, loss) = area_form_factors(
+                projector.as_ref(),
+                &from,
+                None,
+                &receivers,
+                // No near-field correction: the value is the method's own.
+                &AreaSampling {
+                    points: samples,
+                    near_field_points: 0,
+                },
+                placement,
+                settings.seed,
+            );
             (form_factors[0], loss.escaped, resolution)
         };
         Ok(PairResult {

@@ -29,7 +29,10 @@ pub struct SubdivisionSettings {
 
 impl Default for SubdivisionSettings {
     fn default() -> Self {
-        Self { patch_size: 0.25, elements_per_patch_edge: 2 }
+        Self {
+            patch_size: 0.25,
+            elements_per_patch_edge: 2,
+        }
     }
 }
 
@@ -103,7 +106,8 @@ impl Discretization {
                 let first_element = out.elements.len() as u32;
                 let patch_index = out.patches.len() as u32;
                 for element_vertices in split_into_grid(&patch_vertices, per_edge) {
-                    out.elements.push(Element::new(&element_vertices, surface_index, patch_index));
+                    out.elements
+                        .push(Element::new(&element_vertices, surface_index, patch_index));
                 }
                 let area_vector = newell(&patch_vertices);
                 out.patches.push(Patch {
@@ -131,7 +135,9 @@ fn split_polygon(vertices: &[DVec3], size: f64) -> Vec<Vec<DVec3>> {
     let mut pieces = Vec::new();
     for i in 1..vertices.len() - 1 {
         let triangle = [vertices[0], vertices[i], vertices[i + 1]];
-        let longest = (0..3).map(|k| (triangle[(k + 1) % 3] - triangle[k]).length()).fold(0.0, f64::max);
+        let longest = (0..3)
+            .map(|k| (triangle[(k + 1) % 3] - triangle[k]).length())
+            .fold(0.0, f64::max);
         pieces.extend(triangle_grid(triangle, divisions(longest, size)));
     }
     pieces
@@ -158,11 +164,17 @@ fn is_parallelogram(v: &[DVec3]) -> bool {
 
 /// Parallelogram origin + s·u + t·v cut into nu × nv cells, counter-clockwise like the input.
 fn grid(origin: DVec3, u: DVec3, v: DVec3, nu: usize, nv: usize) -> Vec<Vec<DVec3>> {
-    let point = |i: usize, j: usize| origin + u * (i as f64 / nu as f64) + v * (j as f64 / nv as f64);
+    let point =
+        |i: usize, j: usize| origin + u * (i as f64 / nu as f64) + v * (j as f64 / nv as f64);
     let mut cells = Vec::with_capacity(nu * nv);
     for j in 0..nv {
         for i in 0..nu {
-            cells.push(vec![point(i, j), point(i + 1, j), point(i + 1, j + 1), point(i, j + 1)]);
+            cells.push(vec![
+                point(i, j),
+                point(i + 1, j),
+                point(i + 1, j + 1),
+                point(i, j + 1),
+            ]);
         }
     }
     cells
@@ -170,7 +182,8 @@ fn grid(origin: DVec3, u: DVec3, v: DVec3, nu: usize, nv: usize) -> Vec<Vec<DVec
 
 /// A triangle cut into n² congruent triangles (n(n+1)/2 upward, n(n−1)/2 downward).
 fn triangle_grid([a, b, c]: [DVec3; 3], n: usize) -> Vec<Vec<DVec3>> {
-    let point = |i: usize, j: usize| a + (b - a) * (i as f64 / n as f64) + (c - a) * (j as f64 / n as f64);
+    let point =
+        |i: usize, j: usize| a + (b - a) * (i as f64 / n as f64) + (c - a) * (j as f64 / n as f64);
     let mut cells = Vec::with_capacity(n * n);
     for j in 0..n {
         for i in 0..n - j {
@@ -193,7 +206,12 @@ mod tests {
         let scene = Scene::new(vec![
             Surface::new(
                 "quad",
-                vec![DVec3::ZERO, DVec3::X * 2.0, DVec3::new(2.0, 1.0, 0.0), DVec3::Y],
+                vec![
+                    DVec3::ZERO,
+                    DVec3::X * 2.0,
+                    DVec3::new(2.0, 1.0, 0.0),
+                    DVec3::Y,
+                ],
                 DVec3::splat(0.5),
                 DVec3::ZERO,
             ),
@@ -209,10 +227,17 @@ mod tests {
                 DVec3::ZERO,
             ),
         ]);
-        let settings = SubdivisionSettings { patch_size: 0.5, elements_per_patch_edge: 3 };
+        let settings = SubdivisionSettings {
+            patch_size: 0.5,
+            elements_per_patch_edge: 3,
+        };
         let d = Discretization::uniform(&scene, &settings).unwrap();
         for (s, surface) in scene.surfaces.iter().enumerate() {
-            let elements: Vec<&Element> = d.elements.iter().filter(|e| e.surface == s as u32).collect();
+            let elements: Vec<&Element> = d
+                .elements
+                .iter()
+                .filter(|e| e.surface == s as u32)
+                .collect();
             let area: f64 = elements.iter().map(|e| e.area).sum();
             assert!((area - surface.area()).abs() < 1e-12 * surface.area());
             for e in elements {
@@ -221,7 +246,8 @@ mod tests {
         }
         assert_eq!(d.patches.iter().filter(|p| p.surface == 0).count(), 8);
         for (p, patch) in d.patches.iter().enumerate() {
-            let range = patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
+            let range =
+                patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
             assert_eq!(patch.element_count, 9);
             let area: f64 = d.elements[range.clone()].iter().map(|e| e.area).sum();
             assert!((area - patch.area).abs() < 1e-12);

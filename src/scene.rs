@@ -28,8 +28,18 @@ pub struct Surface {
 }
 
 impl Surface {
-    pub fn new(name: impl Into<String>, vertices: Vec<DVec3>, albedo: DVec3, emission: DVec3) -> Self {
-        Self { name: name.into(), vertices, albedo, emission }
+    pub fn new(
+        name: impl Into<String>,
+        vertices: Vec<DVec3>,
+        albedo: DVec3,
+        emission: DVec3,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            vertices,
+            albedo,
+            emission,
+        }
     }
 
     /// Unit normal by Newell's method (zero for a degenerate polygon).
@@ -47,38 +57,59 @@ impl Surface {
 
     /// Checks one surface; `index` only labels the error.
     pub fn validate(&self, index: usize) -> Result<(), SceneError> {
-        let at = |problem: Problem| SceneError { surface: index, name: self.name.clone(), problem };
+        let at = |problem: Problem| SceneError {
+            surface: index,
+            name: self.name.clone(),
+            problem,
+        };
         if self.vertices.len() < 3 {
             return Err(at(Problem::TooFewVertices(self.vertices.len())));
         }
         if let Some(k) = self.vertices.iter().position(|v| !v.is_finite()) {
             return Err(at(Problem::NonFiniteVertex(k)));
         }
-        if !self.albedo.is_finite() || self.albedo.min_element() < 0.0 || self.albedo.max_element() >= 1.0 {
+        if !self.albedo.is_finite()
+            || self.albedo.min_element() < 0.0
+            || self.albedo.max_element() >= 1.0
+        {
             return Err(at(Problem::AlbedoOutOfRange(self.albedo.to_array())));
         }
         if !self.emission.is_finite() || self.emission.min_element() < 0.0 {
             return Err(at(Problem::BadEmission(self.emission.to_array())));
         }
         let area_vector = newell(&self.vertices);
-        let size = self.vertices.iter().map(|v| (*v - self.vertices[0]).length()).fold(0.0, f64::max);
+        let size = self
+            .vertices
+            .iter()
+            .map(|v| (*v - self.vertices[0]).length())
+            .fold(0.0, f64::max);
         // Zero area, or so thin that its normal is noise: the area is below 1e-12 of the squared
         // extent (a 1 m sliver 1 pm wide), where f64 cross products keep about four digits.
         let area = 0.5 * area_vector.length();
-        if !(area > 1e-12 * size * size) || !area.is_finite() {
+        if !area.is_finite() || area <= 1e-12 * size * size {
             return Err(at(Problem::Degenerate { area }));
         }
         let normal = area_vector / (2.0 * area);
         let origin = self.vertices[0];
-        let off_plane = self.vertices.iter().map(|v| (*v - origin).dot(normal).abs()).fold(0.0, f64::max);
+        let off_plane = self
+            .vertices
+            .iter()
+            .map(|v| (*v - origin).dot(normal).abs())
+            .fold(0.0, f64::max);
         if off_plane > 1e-6 * size {
             return Err(at(Problem::NonPlanar { off_plane }));
         }
         let n = self.vertices.len();
         for i in 0..n {
-            let (a, b, c) = (self.vertices[i], self.vertices[(i + 1) % n], self.vertices[(i + 2) % n]);
+            let (a, b, c) = (
+                self.vertices[i],
+                self.vertices[(i + 1) % n],
+                self.vertices[(i + 2) % n],
+            );
             if (b - a).cross(c - b).dot(normal) < -1e-12 * size * size {
-                return Err(at(Problem::NonConvex { vertex: (i + 1) % n }));
+                return Err(at(Problem::NonConvex {
+                    vertex: (i + 1) % n,
+                }));
             }
         }
         Ok(())
@@ -99,9 +130,16 @@ impl Scene {
     /// The first problem found, if any.
     pub fn validate(&self) -> Result<(), SceneError> {
         if self.surfaces.is_empty() {
-            return Err(SceneError { surface: 0, name: String::new(), problem: Problem::Empty });
+            return Err(SceneError {
+                surface: 0,
+                name: String::new(),
+                problem: Problem::Empty,
+            });
         }
-        self.surfaces.iter().enumerate().try_for_each(|(i, s)| s.validate(i))
+        self.surfaces
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, s)| s.validate(i))
     }
 
     /// Removes the surfaces that fail only for being degenerate (zero area or too few vertices) and
@@ -113,7 +151,10 @@ impl Scene {
         self.surfaces.retain(|s| {
             let keep = !matches!(
                 s.validate(index),
-                Err(SceneError { problem: Problem::Degenerate { .. } | Problem::TooFewVertices(_), .. })
+                Err(SceneError {
+                    problem: Problem::Degenerate { .. } | Problem::TooFewVertices(_),
+                    ..
+                })
             );
             index += 1;
             keep
@@ -123,7 +164,10 @@ impl Scene {
 
     /// Total emitted power Σ π L A per channel (Lambertian emitters: B = π L).
     pub fn emitted_power(&self) -> DVec3 {
-        self.surfaces.iter().map(|s| s.emission * (std::f64::consts::PI * s.area())).sum()
+        self.surfaces
+            .iter()
+            .map(|s| s.emission * (std::f64::consts::PI * s.area()))
+            .sum()
     }
 }
 
@@ -180,22 +224,47 @@ mod tests {
     fn every_kind_of_bad_input_is_named() {
         let mut nan = quad();
         nan[2].y = f64::NAN;
-        let cases: Vec<(Surface, fn(&Problem) -> bool)> = vec![
+        type Case = (Surface, fn(&Problem) -> bool);
+        let cases: Vec<Case> = vec![
             (surface(nan), |p| matches!(p, Problem::NonFiniteVertex(2))),
-            (surface(vec![DVec3::ZERO, DVec3::X]), |p| matches!(p, Problem::TooFewVertices(2))),
-            (surface(vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0]), |p| matches!(p, Problem::Degenerate { .. })),
-            (surface(vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.5), DVec3::Y]), |p| {
-                matches!(p, Problem::NonPlanar { .. })
+            (surface(vec![DVec3::ZERO, DVec3::X]), |p| {
+                matches!(p, Problem::TooFewVertices(2))
             }),
-            (surface(vec![DVec3::ZERO, DVec3::X, DVec3::new(0.2, 0.2, 0.0), DVec3::Y]), |p| {
-                matches!(p, Problem::NonConvex { .. })
+            (surface(vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0]), |p| {
+                matches!(p, Problem::Degenerate { .. })
             }),
-            (Surface { albedo: DVec3::new(0.5, 1.0, 0.5), ..surface(quad()) }, |p| {
-                matches!(p, Problem::AlbedoOutOfRange(_))
-            }),
-            (Surface { emission: DVec3::new(0.0, f64::INFINITY, 0.0), ..surface(quad()) }, |p| {
-                matches!(p, Problem::BadEmission(_))
-            }),
+            (
+                surface(vec![
+                    DVec3::ZERO,
+                    DVec3::X,
+                    DVec3::new(1.0, 1.0, 0.5),
+                    DVec3::Y,
+                ]),
+                |p| matches!(p, Problem::NonPlanar { .. }),
+            ),
+            (
+                surface(vec![
+                    DVec3::ZERO,
+                    DVec3::X,
+                    DVec3::new(0.2, 0.2, 0.0),
+                    DVec3::Y,
+                ]),
+                |p| matches!(p, Problem::NonConvex { .. }),
+            ),
+            (
+                Surface {
+                    albedo: DVec3::new(0.5, 1.0, 0.5),
+                    ..surface(quad())
+                },
+                |p| matches!(p, Problem::AlbedoOutOfRange(_)),
+            ),
+            (
+                Surface {
+                    emission: DVec3::new(0.0, f64::INFINITY, 0.0),
+                    ..surface(quad())
+                },
+                |p| matches!(p, Problem::BadEmission(_)),
+            ),
         ];
         for (s, is_expected) in cases {
             let error = s.validate(3).unwrap_err();
@@ -219,6 +288,9 @@ mod tests {
         let mut scene = Scene::new(vec![surface(nan)]);
         assert_eq!(scene.drop_degenerate(), 0);
         assert!(scene.validate().is_err());
-        assert!(matches!(Scene::default().validate().unwrap_err().problem, Problem::Empty));
+        assert!(matches!(
+            Scene::default().validate().unwrap_err().problem,
+            Problem::Empty
+        ));
     }
 }

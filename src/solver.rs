@@ -24,10 +24,10 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 
-use crate::formfactor::area::area_form_factors;
+use crate::formfactor::area::{AreaSampling, area_form_factors};
 use crate::formfactor::{
-    mix_seed, DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Method, Projector, RayCastProjector,
-    RayCastSettings, ReceiverSet,
+    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Method, Projector,
+    RayCastProjector, RayCastSettings, ReceiverSet, mix_seed,
 };
 use crate::geometry::Placement;
 use crate::patches::Discretization;
@@ -42,6 +42,9 @@ pub struct SolverSettings {
     pub raycast: RayCastSettings,
     /// Stratified shooting points per patch and shot.
     pub shooting_points: usize,
+    /// Lambert quadrature points of the near-field correction for receivers within a patch
+    /// diameter of the shooter (see [`crate::formfactor::area`]); 0 turns it off.
+    pub near_field_points: usize,
     /// Jitter the shooting points within their strata on every shot (see [`Placement`]) instead
     /// of using the strata's centroids. Unbiased, but near contacts its noise is far larger than
     /// the midpoint rule's bias (measured in docs/design.md), so it is off by default.
@@ -60,7 +63,8 @@ impl Default for SolverSettings {
             dome: DomeSettings::default(),
             hemicube: HemicubeSettings::default(),
             raycast: RayCastSettings::default(),
-            shooting_points: 16,
+            shooting_points: 4,
+            near_field_points: 64,
             jitter: false,
             convergence: 1e-3,
             max_shots: 100_000,
@@ -107,7 +111,11 @@ impl EnergyBalance {
     pub fn relative_error(&self) -> f64 {
         let accounted = self.absorbed + self.escaped + self.back_face + self.unshot;
         let emitted = self.emitted.element_sum();
-        if emitted > 0.0 { (self.emitted - accounted).abs().element_sum() / emitted } else { 0.0 }
+        if emitted > 0.0 {
+            (self.emitted - accounted).abs().element_sum() / emitted
+        } else {
+            0.0
+        }
     }
 }
 
@@ -156,15 +164,29 @@ impl Solver {
     /// Builds the receivers and the projector for an already discretized scene.
     pub fn new(scene: &Scene, discretization: Discretization, settings: SolverSettings) -> Self {
         let receivers = ReceiverSet::from_elements(&discretization.elements);
-        let element_albedo: Vec<DVec3> =
-            discretization.elements.iter().map(|e| scene.surfaces[e.surface as usize].albedo).collect();
+        let element_albedo: Vec<DVec3> = discretization
+            .elements
+            .iter()
+            .map(|e| scene.surfaces[e.surface as usize].albedo)
+            .collect();
         let pi = std::f64::consts::PI;
         // Emitters are Lambertian: radiosity B = π L.
-        let radiosity: Vec<DVec3> =
-            discretization.elements.iter().map(|e| scene.surfaces[e.surface as usize].emission * pi).collect();
-        let patch_unshot: Vec<DVec3> =
-            discretization.patches.iter().map(|p| scene.surfaces[p.surface as usize].emission * pi).collect();
-        let emitted: DVec3 = discretization.patches.iter().zip(&patch_unshot).map(|(p, b)| *b * p.area).sum();
+        let radiosity: Vec<DVec3> = discretization
+            .elements
+            .iter()
+            .map(|e| scene.surfaces[e.surface as usize].emission * pi)
+            .collect();
+        let patch_unshot: Vec<DVec3> = discretization
+            .patches
+            .iter()
+            .map(|p| scene.surfaces[p.surface as usize].emission * pi)
+            .collect();
+        let emitted: DVec3 = discretization
+            .patches
+            .iter()
+            .zip(&patch_unshot)
+            .map(|(p, b)| *b * p.area)
+            .sum();
         let element_count = discretization.elements.len();
         Self {
             projector: settings.projector(),
@@ -174,7 +196,11 @@ impl Solver {
             radiosity,
             irradiance: vec![DVec3::ZERO; element_count],
             patch_unshot,
-            energy: EnergyBalance { emitted, unshot: emitted, ..Default::default() },
+            energy: EnergyBalance {
+                emitted,
+                unshot: emitted,
+                ..Default::default()
+            },
             shots: 0,
             discretization,
         }
@@ -231,16 +257,29 @@ impl Solver {
     pub fn ambient(&self) -> Vec<DVec3> {
         let elements = &self.discretization.elements;
         let total_area: f64 = elements.iter().map(|e| e.area).sum();
-        let rho_avg: DVec3 =
-            elements.iter().zip(&self.element_albedo).map(|(e, rho)| *rho * e.area).sum::<DVec3>() / total_area;
+        let rho_avg: DVec3 = elements
+            .iter()
+            .zip(&self.element_albedo)
+            .map(|(e, rho)| *rho * e.area)
+            .sum::<DVec3>()
+            / total_area;
         let interreflection = (DVec3::ONE - rho_avg).recip();
         let ambient = interreflection * self.energy.unshot / total_area;
-        self.element_albedo.iter().map(|rho| *rho * ambient).collect()
+        self.element_albedo
+            .iter()
+            .map(|rho| *rho * ambient)
+            .collect()
     }
 
     fn brightest_patch(&self) -> usize {
         let mut best = (f64::NEG_INFINITY, 0);
-        for (i, (patch, unshot)) in self.discretization.patches.iter().zip(&self.patch_unshot).enumerate() {
+        for (i, (patch, unshot)) in self
+            .discretization
+            .patches
+            .iter()
+            .zip(&self.patch_unshot)
+            .enumerate()
+        {
             let power = unshot.element_sum() * patch.area;
             if power > best.0 {
                 best = (power, i);
@@ -259,8 +298,15 @@ impl Solver {
             &patch.vertices,
             Some(patch.surface),
             &self.receivers,
-            self.settings.shooting_points,
-            if self.settings.jitter { Placement::Jittered(mix_seed(seed, 0x717)) } else { Placement::Centroid },
+            &AreaSampling {
+                points: self.settings.shooting_points,
+                near_field_points: self.settings.near_field_points,
+            },
+            if self.settings.jitter {
+                Placement::Jittered(mix_seed(seed, 0x717))
+            } else {
+                Placement::Centroid
+            },
             seed,
         );
         self.patch_unshot[patch_index] = DVec3::ZERO;
@@ -279,7 +325,8 @@ impl Solver {
             self.irradiance[j] += gained_irradiance;
             self.radiosity[j] += gained_radiosity;
             let receiving_patch = element.patch as usize;
-            self.patch_unshot[receiving_patch] += gained_radiosity * (element.area / patches[receiving_patch].area);
+            self.patch_unshot[receiving_patch] +=
+                gained_radiosity * (element.area / patches[receiving_patch].area);
             self.energy.unshot += rho * incident;
             self.energy.absorbed += (DVec3::ONE - rho) * incident;
         }
@@ -287,4 +334,23 @@ impl Solver {
         self.energy.back_face += shot_power * loss.back_face;
         self.shots += 1;
     }
+}
+
+/// Area-weighted mean of a per-element quantity over each surface (zero for a surface with no
+/// elements).
+pub fn surface_means(
+    discretization: &Discretization,
+    surfaces: usize,
+    per_element: &[DVec3],
+) -> Vec<DVec3> {
+    let mut sums = vec![DVec3::ZERO; surfaces];
+    let mut areas = vec![0.0; surfaces];
+    for (element, value) in discretization.elements.iter().zip(per_element) {
+        sums[element.surface as usize] += *value * element.area;
+        areas[element.surface as usize] += element.area;
+    }
+    sums.iter()
+        .zip(&areas)
+        .map(|(s, a)| if *a > 0.0 { *s / *a } else { DVec3::ZERO })
+        .collect()
 }

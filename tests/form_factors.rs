@@ -3,7 +3,9 @@
 
 mod common;
 
-use bevy_radiosity::formfactor::analytic::{area_to_polygon_form_factor, point_to_polygon_form_factor};
+use bevy_radiosity::formfactor::analytic::{
+    area_to_polygon_form_factor, point_to_polygon_form_factor,
+};
 use bevy_radiosity::formfactor::area::area_form_factors;
 use bevy_radiosity::formfactor::closed_form::*;
 use bevy_radiosity::formfactor::{DomeProjector, DomeSettings, RayCastProjector, RayCastSettings};
@@ -14,7 +16,12 @@ use glam::DVec3;
 const TOLERANCE: f64 = 0.01;
 
 fn evaluate(pair: &bevy_radiosity::pair::Pair, method: PairMethod) -> f64 {
-    let result = pair.evaluate(&PairSettings { method, ..Default::default() }).unwrap();
+    let result = pair
+        .evaluate(&PairSettings {
+            method,
+            ..Default::default()
+        })
+        .unwrap();
     assert!(result.value.is_finite());
     result.value
 }
@@ -23,10 +30,17 @@ fn evaluate(pair: &bevy_radiosity::pair::Pair, method: PairMethod) -> f64 {
 fn parallel_unit_squares_at_distance_one_c11() {
     let truth = parallel_rectangles(1.0, 1.0, 1.0);
     assert!((truth - 0.199825).abs() < 1e-6);
-    let pair = pair(rect_z(0.0, 1.0, 0.0, 1.0, 0.0, true), rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false), vec![]);
+    let pair = pair(
+        rect_z(0.0, 1.0, 0.0, 1.0, 0.0, true),
+        rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false),
+        vec![],
+    );
     for method in [PairMethod::Dome, PairMethod::Hemicube, PairMethod::Analytic] {
         let f = evaluate(&pair, method);
-        assert!(relative_error(f, truth) < TOLERANCE, "{method:?}: {f} vs {truth}");
+        assert!(
+            relative_error(f, truth) < TOLERANCE,
+            "{method:?}: {f} vs {truth}"
+        );
     }
 }
 
@@ -38,7 +52,10 @@ fn perpendicular_unit_squares_sharing_an_edge_c14() {
     let pair = pair(floor, wall, vec![]);
     for method in [PairMethod::Dome, PairMethod::Hemicube, PairMethod::Analytic] {
         let f = evaluate(&pair, method);
-        assert!(relative_error(f, truth) < TOLERANCE, "{method:?}: {f} vs {truth}");
+        assert!(
+            relative_error(f, truth) < TOLERANCE,
+            "{method:?}: {f} vs {truth}"
+        );
     }
 }
 
@@ -48,12 +65,24 @@ fn perpendicular_unit_squares_sharing_an_edge_c14() {
 fn check_point_estimates(set: &bevy_radiosity::formfactor::ReceiverSet, truth: f64, label: &str) {
     for projector in default_projectors() {
         let errors: Vec<f64> = (0..16)
-            .map(|seed| point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, set, seed).0[0] / truth - 1.0)
+            .map(|seed| {
+                point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, set, seed).0[0]
+                    / truth
+                    - 1.0
+            })
             .collect();
         let mean = errors.iter().sum::<f64>() / errors.len() as f64;
         let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-        assert!(mean.abs() < TOLERANCE, "{} {label}: mean error {mean}", projector.name());
-        assert!(rms < TOLERANCE, "{} {label}: single-shot RMS error {rms}", projector.name());
+        assert!(
+            mean.abs() < TOLERANCE,
+            "{} {label}: mean error {mean}",
+            projector.name()
+        );
+        assert!(
+            rms < TOLERANCE,
+            "{} {label}: single-shot RMS error {rms}",
+            projector.name()
+        );
     }
 }
 
@@ -61,7 +90,11 @@ fn check_point_estimates(set: &bevy_radiosity::formfactor::ReceiverSet, truth: f
 fn differential_element_to_coaxial_disk() {
     for (r, h) in [(1.0, 1.0), (0.5, 2.0), (3.0, 1.0)] {
         let truth = differential_to_coaxial_disk(r, h);
-        check_point_estimates(&receivers(&[disk_facing_down(r, h, 512)]), truth, &format!("r={r} h={h}"));
+        check_point_estimates(
+            &receivers(&[disk_facing_down(r, h, 512)]),
+            truth,
+            &format!("r={r} h={h}"),
+        );
     }
 }
 
@@ -69,9 +102,17 @@ fn differential_element_to_coaxial_disk() {
 fn differential_element_to_parallel_rectangle_at_its_corner_b3() {
     let truth = differential_to_parallel_rectangle_corner(1.0, 1.0, 1.0);
     assert!((truth - 0.138532).abs() < 1e-6);
-    check_point_estimates(&receivers(&[points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false))]), truth, "B-3");
+    check_point_estimates(
+        &receivers(&[points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false))]),
+        truth,
+        "B-3",
+    );
     // Lambert's formula is exact here.
-    let exact = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false)));
+    let exact = point_to_polygon_form_factor(
+        DVec3::ZERO,
+        DVec3::Z,
+        &points(&rect_z(0.0, 1.0, 0.0, 1.0, 1.0, false)),
+    );
     assert!((exact - truth).abs() < 1e-12);
 }
 
@@ -94,8 +135,17 @@ fn a_receiver_straddling_the_horizon_counts_only_above_it() {
     assert!((point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &wall) - truth).abs() < 1e-12);
     let set = receivers(&[wall]);
     for projector in default_projectors() {
-        let mean: f64 = (0..8).map(|seed| point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]).sum::<f64>() / 8.0;
-        assert!(relative_error(mean, truth) < TOLERANCE, "{}: {mean} vs {truth}", projector.name());
+        let mean: f64 = (0..8)
+            .map(|seed| {
+                point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]
+            })
+            .sum::<f64>()
+            / 8.0;
+        assert!(
+            relative_error(mean, truth) < TOLERANCE,
+            "{}: {mean} vs {truth}",
+            projector.name()
+        );
     }
 }
 
@@ -109,7 +159,11 @@ fn a_receiver_entirely_behind_gets_exactly_zero_and_a_back_face_gets_nothing() {
         assert_eq!(f[0], 0.0, "{}", projector.name());
         assert_eq!(f[1], 0.0, "{}", projector.name());
         // The back face still occludes: what it blocks is booked, not lost.
-        let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &points(&rect_z(-1.0, 1.0, -1.0, 1.0, 1.0, false)));
+        let truth = point_to_polygon_form_factor(
+            DVec3::ZERO,
+            DVec3::Z,
+            &points(&rect_z(-1.0, 1.0, -1.0, 1.0, 1.0, false)),
+        );
         assert!(relative_error(loss.back_face, truth) < TOLERANCE);
         assert!((loss.back_face + loss.escaped - 1.0).abs() < 1e-12);
     }
@@ -121,13 +175,28 @@ fn an_occluder_hiding_half_the_receiver() {
     // x ≥ 0 of the receiver [−1, 1]² at z = 2: what remains is the other half, by Lambert.
     let receiver = points(&rect_z(-1.0, 1.0, -1.0, 1.0, 2.0, false));
     let occluder = points(&rect_z(0.0, 0.6, -0.6, 0.6, 1.0, false));
-    let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &points(&rect_z(-1.0, 0.0, -1.0, 1.0, 2.0, false)));
+    let truth = point_to_polygon_form_factor(
+        DVec3::ZERO,
+        DVec3::Z,
+        &points(&rect_z(-1.0, 0.0, -1.0, 1.0, 2.0, false)),
+    );
     let set = receivers(&[receiver, occluder]);
     let mut projectors = default_projectors();
-    projectors.push(Box::new(RayCastProjector::new(RayCastSettings { rays: 1 << 16 })));
+    projectors.push(Box::new(RayCastProjector::new(RayCastSettings {
+        rays: 1 << 16,
+    })));
     for projector in projectors {
-        let mean: f64 = (0..8).map(|seed| point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]).sum::<f64>() / 8.0;
-        assert!(relative_error(mean, truth) < TOLERANCE, "{}: {mean} vs {truth}", projector.name());
+        let mean: f64 = (0..8)
+            .map(|seed| {
+                point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]
+            })
+            .sum::<f64>()
+            / 8.0;
+        assert!(
+            relative_error(mean, truth) < TOLERANCE,
+            "{}: {mean} vs {truth}",
+            projector.name()
+        );
     }
 }
 
@@ -139,14 +208,25 @@ fn partial_occlusion_between_areas_agrees_with_monte_carlo() {
         vec![rect_z(0.0, 0.5, -0.5, 1.5, 0.5, false)],
     );
     let reference = pair
-        .evaluate(&PairSettings { method: PairMethod::Raycast, samples: Some(1024), rays: Some(4096), ..Default::default() })
+        .evaluate(&PairSettings {
+            method: PairMethod::Raycast,
+            samples: Some(1024),
+            rays: Some(4096),
+            ..Default::default()
+        })
         .unwrap()
         .value;
     let unoccluded = parallel_rectangles(1.0, 1.0, 1.0);
-    assert!(reference < 0.75 * unoccluded && reference > 0.25 * unoccluded, "{reference}");
+    assert!(
+        reference < 0.75 * unoccluded && reference > 0.25 * unoccluded,
+        "{reference}"
+    );
     for method in [PairMethod::Dome, PairMethod::Hemicube] {
         let f = evaluate(&pair, method);
-        assert!(relative_error(f, reference) < TOLERANCE, "{method:?}: {f} vs {reference}");
+        assert!(
+            relative_error(f, reference) < TOLERANCE,
+            "{method:?}: {f} vs {reference}"
+        );
     }
 }
 
@@ -161,7 +241,12 @@ fn grazing_receivers_stay_finite_and_close() {
         let (f, loss) = point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, 1);
         assert!(f.iter().all(|v| v.is_finite() && *v >= 0.0));
         assert!(loss.escaped.is_finite());
-        assert!((f[0] - truth).abs() < 1e-5, "{}: {} vs {truth}", projector.name(), f[0]);
+        assert!(
+            (f[0] - truth).abs() < 1e-5,
+            "{}: {} vs {truth}",
+            projector.name(),
+            f[0]
+        );
         assert_eq!(f[1], 0.0);
     }
 }
@@ -170,7 +255,10 @@ fn grazing_receivers_stay_finite_and_close() {
 fn a_receiver_much_smaller_than_a_cell_is_unbiased_over_rotations() {
     // Frequency 8: 656 cells of about 9.6e-3 sr; the receiver subtends about 1e-3 sr (a tenth of a
     // cell), so a fixed dome would see it in whole cells or not at all.
-    let dome = DomeProjector::new(DomeSettings { frequency: 8, ..Default::default() });
+    let dome = DomeProjector::new(DomeSettings {
+        frequency: 8,
+        ..Default::default()
+    });
     let cell = 2.0 * std::f64::consts::PI / dome.cells_per_shot() as f64;
     let centre = DVec3::new(3.0, 1.5, 4.0);
     let towards = -centre.normalize();
@@ -194,7 +282,10 @@ fn a_receiver_much_smaller_than_a_cell_is_unbiased_over_rotations() {
     }
     let mean = sum / shots as f64;
     assert!(hits > 0 && hits < shots as usize);
-    assert!(relative_error(mean, truth) < 0.02, "mean {mean} vs {truth} ({hits} hits)");
+    assert!(
+        relative_error(mean, truth) < 0.02,
+        "mean {mean} vs {truth} ({hits} hits)"
+    );
 }
 
 #[test]
@@ -203,13 +294,28 @@ fn from_the_centre_of_a_closed_cube_face_the_form_factors_sum_to_one() {
     let set = receivers(&cube[1..]);
     for projector in default_projectors() {
         for seed in 0..3 {
-            let (f, loss) = point_form_factors(projector.as_ref(), DVec3::new(0.5, 0.5, 0.0), DVec3::Z, &set, seed);
+            let (f, loss) = point_form_factors(
+                projector.as_ref(),
+                DVec3::new(0.5, 0.5, 0.0),
+                DVec3::Z,
+                &set,
+                seed,
+            );
             let sum: f64 = f.iter().sum();
-            assert!((sum - 1.0).abs() < 1e-3, "{}: Σ F = {sum}", projector.name());
+            assert!(
+                (sum - 1.0).abs() < 1e-3,
+                "{}: Σ F = {sum}",
+                projector.name()
+            );
             assert!(loss.escaped < 1e-3 && loss.back_face == 0.0);
             // And each face against Lambert: the opposite face is C-11's point version.
             let top = point_to_polygon_form_factor(DVec3::new(0.5, 0.5, 0.0), DVec3::Z, &cube[5]);
-            assert!(relative_error(f[4], top) < TOLERANCE, "{}: {} vs {top}", projector.name(), f[4]);
+            assert!(
+                relative_error(f[4], top) < TOLERANCE,
+                "{}: {} vs {top}",
+                projector.name(),
+                f[4]
+            );
         }
     }
 }
@@ -232,9 +338,24 @@ fn closed_cube_faces_sum_to_one_as_areas_too() {
     let cube = closed_unit_cube();
     let set = receivers(&cube[1..]);
     for projector in default_projectors() {
-        let (f, _) = area_form_factors(projector.as_ref(), &cube[0], None, &set, 16, bevy_radiosity::geometry::Placement::Centroid, 9);
+        let (f, _) = area_form_factors(
+            projector.as_ref(),
+            &cube[0],
+            None,
+            &set,
+            &bevy_radiosity::formfactor::area::AreaSampling {
+                points: 16,
+                near_field_points: 0,
+            },
+            bevy_radiosity::geometry::Placement::Centroid,
+            9,
+        );
         let sum: f64 = f.iter().sum();
-        assert!((sum - 1.0).abs() < 1e-3, "{}: Σ F = {sum}", projector.name());
+        assert!(
+            (sum - 1.0).abs() < 1e-3,
+            "{}: Σ F = {sum}",
+            projector.name()
+        );
     }
 }
 
@@ -246,8 +367,14 @@ fn reciprocity_on_the_perpendicular_pair() {
     for method in [PairMethod::Dome, PairMethod::Hemicube] {
         let forward = evaluate(&pair(floor.clone(), wall.clone(), vec![]), method);
         let backward = evaluate(&pair(wall.clone(), floor.clone(), vec![]), method);
-        assert!(relative_error(2.0 * forward, backward) < TOLERANCE, "{method:?}: 2·{forward} vs {backward}");
-        assert!(relative_error(forward, truth) < TOLERANCE, "{method:?}: {forward} vs {truth}");
+        assert!(
+            relative_error(2.0 * forward, backward) < TOLERANCE,
+            "{method:?}: 2·{forward} vs {backward}"
+        );
+        assert!(
+            relative_error(forward, truth) < TOLERANCE,
+            "{method:?}: {forward} vs {truth}"
+        );
     }
     let exact = area_to_polygon_form_factor(&points(&floor), &points(&wall), 4096);
     assert!(relative_error(exact, truth) < 1e-3);

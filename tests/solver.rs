@@ -12,17 +12,44 @@ use std::ops::ControlFlow;
 fn closed_box(size: f64, albedo: DVec3, emission: DVec3) -> Scene {
     let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * size;
     let faces = [
-        ("bottom", [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)]),
-        ("front", [v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)]),
-        ("back", [v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)]),
-        ("left", [v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)]),
-        ("right", [v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)]),
-        ("top", [v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)]),
+        (
+            "bottom",
+            [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)],
+        ),
+        (
+            "front",
+            [v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)],
+        ),
+        (
+            "back",
+            [v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)],
+        ),
+        (
+            "left",
+            [v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)],
+        ),
+        (
+            "right",
+            [v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)],
+        ),
+        (
+            "top",
+            [v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)],
+        ),
     ];
-    Scene::new(faces.iter().map(|(name, q)| Surface::new(*name, q.to_vec(), albedo, emission)).collect())
+    Scene::new(
+        faces
+            .iter()
+            .map(|(name, q)| Surface::new(*name, q.to_vec(), albedo, emission))
+            .collect(),
+    )
 }
 
-fn solve(scene: &Scene, subdivision: SubdivisionSettings, settings: SolverSettings) -> bevy_radiosity::solver::Solution {
+fn solve(
+    scene: &Scene,
+    subdivision: SubdivisionSettings,
+    settings: SolverSettings,
+) -> bevy_radiosity::solver::Solution {
     let discretization = Discretization::uniform(scene, &subdivision).unwrap();
     Solver::new(scene, discretization, settings).solve(|_| ControlFlow::Continue(()))
 }
@@ -33,14 +60,25 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
     let scene = closed_box(1.0, DVec3::splat(rho), DVec3::splat(emission));
     // Radiosity B = π L_e / (1 − ρ) for Lambertian emission of radiance L_e.
     let truth = PI * emission / (1.0 - rho);
-    let subdivision = SubdivisionSettings { patch_size: 0.34, elements_per_patch_edge: 2 };
+    let subdivision = SubdivisionSettings {
+        patch_size: 0.34,
+        elements_per_patch_edge: 2,
+    };
     for method in [Method::Dome, Method::Hemicube] {
-        let settings = SolverSettings { method, convergence: 1e-6, ..Default::default() };
+        let settings = SolverSettings {
+            method,
+            convergence: 1e-6,
+            ..Default::default()
+        };
         let solution = solve(&scene, subdivision, settings);
         assert_eq!(solution.stop, StopReason::Converged);
         for (j, b) in solution.radiosity.iter().enumerate() {
             for c in 0..3 {
-                assert!((b[c] - truth).abs() / truth < 5e-3, "{method:?} element {j}: {} vs {truth}", b[c]);
+                assert!(
+                    (b[c] - truth).abs() / truth < 5e-3,
+                    "{method:?} element {j}: {} vs {truth}",
+                    b[c]
+                );
             }
         }
         let leak = solution.energy.escaped.max_element() / solution.energy.emitted.max_element();
@@ -70,8 +108,18 @@ fn open_pair() -> Scene {
 #[test]
 fn in_an_open_scene_absorbed_plus_escaped_is_emitted() {
     let scene = open_pair();
-    let settings = SolverSettings { convergence: 1e-9, ..Default::default() };
-    let solution = solve(&scene, SubdivisionSettings { patch_size: 0.25, elements_per_patch_edge: 2 }, settings);
+    let settings = SolverSettings {
+        convergence: 1e-9,
+        ..Default::default()
+    };
+    let solution = solve(
+        &scene,
+        SubdivisionSettings {
+            patch_size: 0.25,
+            elements_per_patch_edge: 2,
+        },
+        settings,
+    );
     assert_eq!(solution.stop, StopReason::Converged);
     let e = solution.energy;
     for c in 0..3 {
@@ -82,10 +130,18 @@ fn in_an_open_scene_absorbed_plus_escaped_is_emitted() {
     assert!(e.relative_error() < 1e-12);
     // First bounce agrees with C-11: the floor receives F·emitted from the light.
     let f = bevy_radiosity::formfactor::closed_form::parallel_rectangles(1.0, 1.0, 1.0);
-    let floor_irradiance: f64 = solution.irradiance.iter().skip(solution.irradiance.len() / 2).map(|h| h.x).sum::<f64>()
+    let floor_irradiance: f64 = solution
+        .irradiance
+        .iter()
+        .skip(solution.irradiance.len() / 2)
+        .map(|h| h.x)
+        .sum::<f64>()
         / (solution.irradiance.len() / 2) as f64;
     let direct = PI * 1.0 * f; // B_light F A_light / A_floor with equal areas
-    assert!((floor_irradiance - direct).abs() / direct < 0.02, "{floor_irradiance} vs {direct}");
+    assert!(
+        (floor_irradiance - direct).abs() / direct < 0.02,
+        "{floor_irradiance} vs {direct}"
+    );
 }
 
 #[test]
@@ -93,7 +149,10 @@ fn one_and_two_threads_give_byte_identical_solutions() {
     let scene = closed_box(2.0, DVec3::new(0.6, 0.5, 0.4), DVec3::ZERO);
     let mut scene = scene;
     scene.surfaces[5].emission = DVec3::new(5.0, 4.0, 3.0);
-    let subdivision = SubdivisionSettings { patch_size: 0.5, elements_per_patch_edge: 4 };
+    let subdivision = SubdivisionSettings {
+        patch_size: 0.5,
+        elements_per_patch_edge: 4,
+    };
     for method in [Method::Dome, Method::Hemicube, Method::Raycast] {
         let settings = SolverSettings {
             method,
@@ -102,14 +161,21 @@ fn one_and_two_threads_give_byte_identical_solutions() {
             ..Default::default()
         };
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             pool.install(|| solve(&scene, subdivision, settings))
         };
         let (one, two) = (run(1), run(2));
         assert_eq!(one.shots, 60);
         assert_eq!(one.stop, StopReason::ShotCap);
         let bits = |s: &bevy_radiosity::solver::Solution| {
-            s.radiosity.iter().flat_map(|b| b.to_array()).map(f64::to_bits).collect::<Vec<u64>>()
+            s.radiosity
+                .iter()
+                .flat_map(|b| b.to_array())
+                .map(f64::to_bits)
+                .collect::<Vec<u64>>()
         };
         assert_eq!(bits(&one), bits(&two), "{method:?}");
         assert!(one.radiosity.iter().all(|b| b.is_finite()));
@@ -124,7 +190,11 @@ fn the_callback_sees_every_shot_and_can_cancel() {
     let mut seen = Vec::new();
     let solution = solver.solve(|p| {
         seen.push(p.unshot_fraction);
-        if p.shots == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        if p.shots == 5 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
     });
     assert_eq!(solution.stop, StopReason::Cancelled);
     assert_eq!(seen.len(), 5);
@@ -139,11 +209,71 @@ fn the_callback_sees_every_shot_and_can_cancel() {
 #[test]
 fn a_dark_scene_converges_at_once_and_a_bright_one_stops_at_the_cap() {
     let dark = closed_box(1.0, DVec3::splat(0.5), DVec3::ZERO);
-    let solution = solve(&dark, SubdivisionSettings::default(), SolverSettings::default());
+    let solution = solve(
+        &dark,
+        SubdivisionSettings::default(),
+        SolverSettings::default(),
+    );
     assert_eq!((solution.stop, solution.shots), (StopReason::Converged, 0));
     let bright = closed_box(1.0, DVec3::splat(0.999), DVec3::splat(1.0));
-    let settings = SolverSettings { max_shots: 50, ..Default::default() };
-    let solution = solve(&bright, SubdivisionSettings { patch_size: 0.5, elements_per_patch_edge: 1 }, settings);
+    let settings = SolverSettings {
+        max_shots: 50,
+        ..Default::default()
+    };
+    let solution = solve(
+        &bright,
+        SubdivisionSettings {
+            patch_size: 0.5,
+            elements_per_patch_edge: 1,
+        },
+        settings,
+    );
     assert_eq!((solution.stop, solution.shots), (StopReason::ShotCap, 50));
     assert!(solution.radiosity.iter().all(|b| b.is_finite()));
+}
+
+#[test]
+fn the_cornell_box_converges_with_colour_bleeding_and_shadows() {
+    let scene = bevy_radiosity::cornell::cornell_box();
+    let discretization = Discretization::uniform(&scene, &SubdivisionSettings::default()).unwrap();
+    let mut solver = Solver::new(&scene, discretization, SolverSettings::default());
+    let solution = solver.solve(|_| ControlFlow::Continue(()));
+    assert_eq!(solution.stop, StopReason::Converged);
+    assert!(solution.energy.relative_error() < 1e-9);
+    // Light escapes only through the open front (z = 0).
+    let escaped = solution.energy.escaped.element_sum() / solution.energy.emitted.element_sum();
+    assert!(escaped > 0.05 && escaped < 0.6, "{escaped}");
+    let d = solver.discretization();
+    let floor = scene
+        .surfaces
+        .iter()
+        .position(|s| s.name == "floor")
+        .unwrap() as u32;
+    // Floor elements near the red wall (x > 0.45) against those near the green wall (x < 0.1).
+    let mean_over = |keep: &dyn Fn(DVec3) -> bool| {
+        let (mut sum, mut area) = (DVec3::ZERO, 0.0);
+        for (e, h) in d.elements.iter().zip(&solution.irradiance) {
+            if e.surface == floor && keep(e.centroid) {
+                sum += *h * e.area;
+                area += e.area;
+            }
+        }
+        sum / area
+    };
+    let near_red = mean_over(&|c| c.x > 0.45);
+    let near_green = mean_over(&|c| c.x < 0.1);
+    assert!(
+        near_red.x / near_red.y > 1.1 * near_green.x / near_green.y,
+        "{near_red} vs {near_green}"
+    );
+    assert!(
+        near_green.y / near_green.x > 1.1 * near_red.y / near_red.x,
+        "{near_red} vs {near_green}"
+    );
+    assert!(
+        solution
+            .radiosity
+            .iter()
+            .all(|b| b.is_finite() && b.min_element() >= 0.0)
+    );
 }

@@ -1,6 +1,8 @@
 //! `radiosity`: the command-line front of the radiosity core.
 //!
 //! - `radiosity form-factor PAIR.json [--method …]` prints one JSON object with the form factor.
+//! - `radiosity solve SCENE.json [...]` solves a scene by progressive refinement and prints a
+//!   JSON report (counts, seconds, stop reason, energy balance, per-surface radiosity).
 //! - `radiosity dome [--frequency N]` prints the geodesic dome's statistics.
 //!
 //! Errors print one line on stderr and exit with status 1 (2 for bad arguments, from clap).
@@ -9,11 +11,22 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bevy_radiosity::dome::{DeltaRule, Dome};
+use bevy_radiosity::formfactor::{DomeRotation, DomeSettings, HemicubeSettings, Method};
 use bevy_radiosity::pair::{Pair, PairMethod, PairSettings};
-use clap::{Parser, Subcommand};
+use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::scene::Scene;
+use bevy_radiosity::solver::{Solver, SolverSettings, surface_means};
+use clap::{Args, Parser, Subcommand};
+use serde::Serialize;
+use std::ops::ControlFlow;
+use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "radiosity", version, about = "Radiosity by progressive refinement with geodesic-dome form factors")]
+#[command(
+    name = "radiosity",
+    version,
+    about = "Radiosity by progressive refinement with geodesic-dome form factors"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -47,11 +60,203 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// Solve a scene (JSON: {"surfaces": [{"name", "vertices", "albedo", "emission"}, ...]}).
+    Solve {
+        scene: PathBuf,
+        #[command(flatten)]
+        solver: SolverArgs,
+        /// Also write the report to this file.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Speed against error of every method in one run; writes a Markdown report (and JSON).
+    Bench {
+        /// Where the report goes.
+        #[arg(long, default_value = "docs/speed-vs-error.md")]
+        out: PathBuf,
+        /// Fewer settings and shorter timings (for a smoke test).
+        #[arg(long)]
+        quick: bool,
+    },
     /// Statistics of a geodesic dome: cells, clipped cells, raw delta sum, area ratio.
     Dome {
         #[arg(long, default_value_t = 32)]
         frequency: u32,
     },
+}
+
+/// Discretization and solver settings shared by the commands that solve scenes.
+#[derive(Args, Clone, Debug)]
+struct SolverArgs {
+    #[arg(long, value_enum, default_value_t = Method::Dome)]
+    method: Method,
+    #[arg(long, default_value_t = DomeSettings::default().frequency)]
+    dome_frequency: u32,
+    #[arg(long, value_enum, default_value_t = DomeRotation::Full)]
+    dome_rotation: DomeRotation,
+    #[arg(long, default_value_t = HemicubeSettings::default().resolution)]
+    hemicube_resolution: u32,
+    /// Rays per shooting point (raycast).
+    #[arg(long, default_value_t = 1024)]
+    rays: u32,
+    /// Target patch edge length, scene units.
+    #[arg(long, default_value_t = SubdivisionSettings::default().patch_size)]
+    patch_size: f64,
+    /// Element edges per patch edge.
+    #[arg(long, default_value_t = SubdivisionSettings::default().elements_per_patch_edge)]
+    elements_per_patch: usize,
+    /// Stratified shooting points per patch and shot.
+    #[arg(long, default_value_t = SolverSettings::default().shooting_points)]
+    shooting_points: usize,
+    /// Lambert points of the near-field correction (0: off).
+    #[arg(long, default_value_t = SolverSettings::default().near_field_points)]
+    near_field_points: usize,
+    /// Stop when unshot power ≤ this × emitted power.
+    #[arg(long, default_value_t = SolverSettings::default().convergence)]
+    converge: f64,
+    #[arg(long, default_value_t = SolverSettings::default().max_shots)]
+    max_shots: usize,
+    /// Worker threads (default: all cores). The result does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+impl SolverArgs {
+    fn subdivision(&self) -> SubdivisionSettings {
+        SubdivisionSettings {
+            patch_size: self.patch_size,
+            elements_per_patch_edge: self.elements_per_patch,
+        }
+    }
+
+    fn settings(&self) -> SolverSettings {
+        let mut settings = SolverSettings {
+            method: self.method,
+            shooting_points: self.shooting_points,
+            near_field_points: self.near_field_points,
+            convergence: self.converge,
+            max_shots: self.max_shots,
+            ..Default::default()
+        };
+        settings.dome.frequency = self.dome_frequency;
+        settings.dome.rotation = self.dome_rotation;
+        settings.hemicube.resolution = self.hemicube_resolution;
+        settings.raycast.rays = self.rays;
+        settings
+    }
+}
+
+#[derive(Serialize)]
+struct SolveReport {
+    scene: String,
+    surfaces: usize,
+    patches: usize,
+    elements: usize,
+    shots: usize,
+    stop: bevy_radiosity::solver::StopReason,
+    unshot_fraction: f64,
+    seconds: Seconds,
+    energy: bevy_radiosity::solver::EnergyBalance,
+    energy_relative_error: f64,
+    settings: SolverSettings,
+    /// Per surface: name, area-weighted mean radiosity and irradiance (W/m² per channel).
+    surface_radiosity: Vec<SurfaceResult>,
+}
+
+#[derive(Serialize)]
+struct Seconds {
+    discretize: f64,
+    solve: f64,
+    total: f64,
+}
+
+#[derive(Serialize)]
+struct SurfaceResult {
+    name: String,
+    radiosity: [f64; 3],
+    irradiance: [f64; 3],
+}
+
+fn solve(path: &PathBuf, args: &SolverArgs, quiet: bool) -> Result<SolveReport, String> {
+    let start = Instant::now();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let scene: Scene =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let discretization = Discretization::uniform(&scene, &args.subdivision())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let discretized = start.elapsed().as_secs_f64();
+    let (patches, elements) = (discretization.patches.len(), discretization.elements.len());
+    let mut solver = Solver::new(&scene, discretization, args.settings());
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(1000)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {msg} ETA {eta}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix("solve");
+    let solve_start = Instant::now();
+    let convergence = args.converge.max(1e-300);
+    let solution = solver.solve(|p| {
+        // Progress on a log scale from 1 (nothing shot) to the convergence threshold.
+        let done = (p.unshot_fraction.max(convergence).ln() / convergence.ln()).clamp(0.0, 1.0);
+        bar.set_position((done * 1000.0) as u64);
+        bar.set_message(format!(
+            "{} shots, unshot {:.2e}",
+            p.shots, p.unshot_fraction
+        ));
+        ControlFlow::Continue(())
+    });
+    bar.finish_and_clear();
+    let solved = solve_start.elapsed().as_secs_f64();
+    let radiosity = surface_means(
+        solver.discretization(),
+        scene.surfaces.len(),
+        &solution.radiosity,
+    );
+    let irradiance = surface_means(
+        solver.discretization(),
+        scene.surfaces.len(),
+        &solution.irradiance,
+    );
+    let emitted = solution.energy.emitted.element_sum();
+    Ok(SolveReport {
+        scene: path.display().to_string(),
+        surfaces: scene.surfaces.len(),
+        patches,
+        elements,
+        shots: solution.shots,
+        stop: solution.stop,
+        unshot_fraction: if emitted > 0.0 {
+            solution.energy.unshot.element_sum() / emitted
+        } else {
+            0.0
+        },
+        seconds: Seconds {
+            discretize: discretized,
+            solve: solved,
+            total: start.elapsed().as_secs_f64(),
+        },
+        energy: solution.energy,
+        energy_relative_error: solution.energy.relative_error(),
+        settings: *solver.settings(),
+        surface_radiosity: scene
+            .surfaces
+            .iter()
+            .zip(radiosity.iter().zip(&irradiance))
+            .map(|(s, (b, h))| SurfaceResult {
+                name: s.name.clone(),
+                radiosity: b.to_array(),
+                irradiance: h.to_array(),
+            })
+            .collect(),
+    })
 }
 
 fn main() -> ExitCode {
@@ -70,9 +275,20 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<String, String> {
     match command {
-        Command::FormFactor { pair, method, dome_frequency, hemicube_resolution, samples, rays, delta_rule, seed } => {
-            let text = std::fs::read_to_string(&pair).map_err(|e| format!("{}: {e}", pair.display()))?;
-            let parsed: Pair = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", pair.display()))?;
+        Command::FormFactor {
+            pair,
+            method,
+            dome_frequency,
+            hemicube_resolution,
+            samples,
+            rays,
+            delta_rule,
+            seed,
+        } => {
+            let text =
+                std::fs::read_to_string(&pair).map_err(|e| format!("{}: {e}", pair.display()))?;
+            let parsed: Pair =
+                serde_json::from_str(&text).map_err(|e| format!("{}: {e}", pair.display()))?;
             let settings = PairSettings {
                 method,
                 dome_frequency: Some(dome_frequency),
@@ -82,12 +298,91 @@ fn run(command: Command) -> Result<String, String> {
                 delta_rule,
                 seed,
             };
-            let result = parsed.evaluate(&settings).map_err(|e| format!("{}: {e}", pair.display()))?;
+            let result = parsed
+                .evaluate(&settings)
+                .map_err(|e| format!("{}: {e}", pair.display()))?;
             serde_json::to_string(&result).map_err(|e| e.to_string())
+        }
+        Command::Solve {
+            scene,
+            solver,
+            report,
+            quiet,
+        } => {
+            if let Some(threads) = solver.threads {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build_global()
+                    .map_err(|e| e.to_string())?;
+            }
+            let result = solve(&scene, &solver, quiet)?;
+            let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
+            if let Some(path) = report {
+                write_atomically(&path, json.as_bytes())
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+            }
+            Ok(json)
+        }
+        Command::Bench { out, quick } => {
+            let mut sweep = bevy_radiosity::benchmark::Sweep::default();
+            if quick {
+                sweep.dome_frequencies = vec![8, 16];
+                sweep.hemicube_resolutions = vec![16, 32];
+                sweep.ray_counts = vec![64];
+                sweep.shooting_points = 4;
+                sweep.repetitions = 1;
+                sweep.timing_seconds = 0.01;
+                sweep.workload_patch_sizes = vec![0.25];
+            }
+            let result = bevy_radiosity::benchmark::measure(&sweep, |m| {
+                eprintln!(
+                    "{} {}: RMS error {:.3}%, s/shot {:?}",
+                    m.method,
+                    m.setting,
+                    m.rms_error * 100.0,
+                    m.shot_seconds
+                )
+            });
+            let command = if quick {
+                "radiosity bench --quick"
+            } else {
+                "cargo run --release --no-default-features -- bench"
+            };
+            let machine = format!(
+                "{} cores ({})",
+                std::thread::available_parallelism().map_or(1, |n| n.get()),
+                std::env::consts::ARCH
+            );
+            let markdown = result.markdown(command, &machine);
+            if let Some(parent) = out.parent() {
+                std::fs::create_dir_all(parent)
+                    .map_err(|e| format!("{}: {e}", parent.display()))?;
+            }
+            write_atomically(&out, markdown.as_bytes())
+                .map_err(|e| format!("{}: {e}", out.display()))?;
+            let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
+            write_atomically(&out.with_extension("json"), json.as_bytes())
+                .map_err(|e| format!("{}: {e}", out.display()))?;
+            let ratios: Vec<Option<f64>> = (0..result.workloads.len())
+                .map(|w| result.hemicube_over_dome(0.001, w))
+                .collect();
+            Ok(
+                serde_json::json!({"report": out, "hemicube_over_dome_at_0.1_percent": ratios})
+                    .to_string(),
+            )
         }
         Command::Dome { frequency } => {
             let dome = Dome::hemisphere(frequency, glam::DQuat::IDENTITY, DeltaRule::Exact);
             serde_json::to_string(&dome.stats).map_err(|e| e.to_string())
         }
     }
+}
+
+/// Writes to a temporary file beside `path`, then renames it over `path`: a reader sees the old
+/// file or the new one, never half of one.
+fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut temporary = path.as_os_str().to_owned();
+    temporary.push(".tmp");
+    std::fs::write(&temporary, bytes)?;
+    std::fs::rename(&temporary, path)
 }

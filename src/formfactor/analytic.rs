@@ -7,8 +7,8 @@
 
 use glam::DVec3;
 
-use crate::geometry::{newell, stratified_points, Placement};
 pub use crate::geometry::point_to_polygon_form_factor;
+use crate::geometry::{Placement, newell, stratified_points};
 
 /// Area-averaged F(from → to) = (1/A_from) ∫_from F(dA → to) dA by the midpoint rule on `points`
 /// equal-area strata (error O(1/points) for smooth integrands).

@@ -4,14 +4,47 @@
 //! equal-area strata of A_i, each point shot with its own seed (so its own dome rotation). Shooting
 //! from the centre alone is the classic shortcut and is badly biased near the receiver: for unit
 //! squares at distance 1 the centre sees F = 0.2395 against the true 0.1998 (+20%).
+//!
+//! Near-field correction: the midpoint rule's error grows as a receiver nears the shooter — at a
+//! contact (a wall meeting the floor) F(dA_i → A_j) has a logarithmic ridge along the shared edge
+//! that a few points cannot resolve — while far receivers need few points. So a shot uses few
+//! points for everything (visibility and the far field), and for each receiver closer than two
+//! shooter diameters (a diameter: twice the largest distance from the shooter's centroid to a
+//! vertex) adds the quadrature error of those points, measured with Lambert's exact unoccluded
+//! formula (a control variate):
+//!   F_ij ≈ F̂_ij + V_ij (L_ij(fine) − L_ij(shot points)),   V_ij = F̂_ij / L_ij(shot points) ∈ [0, 1],
+//! where F̂ is the projector's estimate at the shot points, L the area average of Lambert's
+//! point-to-polygon value over a point set, and V the visible fraction seen at the shot points
+//! (so an occluded contact is not lit through its occluder).
 
 use glam::DVec3;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
-use super::{mix_seed, Projector, ReceiverSet, Shooter, ShotLoss};
-use crate::geometry::{newell, stratified_points, Placement};
+use super::{Projector, ReceiverSet, Shooter, ShotLoss, mix_seed};
+use crate::geometry::{
+    Placement, WeightedPoint, centroid, newell, point_to_polygon_form_factor, stratified_points,
+};
 
-/// F(from → every receiver id), averaged over about `points` stratified shooting points placed by
+/// How a shooting polygon is sampled.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AreaSampling {
+    /// Stratified shooting points (each one a projector shot).
+    pub points: usize,
+    /// Lambert quadrature points for the near-field correction; 0 turns it off.
+    pub near_field_points: usize,
+}
+
+impl Default for AreaSampling {
+    fn default() -> Self {
+        Self {
+            points: 4,
+            near_field_points: 64,
+        }
+    }
+}
+
+/// F(from → every receiver id), averaged over the shooting points of `sampling` placed by
 /// `placement`, with the losses averaged the same way. Deterministic for a given `seed`, whatever
 /// the thread count.
 pub fn area_form_factors(
@@ -19,17 +52,22 @@ pub fn area_form_factors(
     from: &[DVec3],
     from_surface: Option<u32>,
     receivers: &ReceiverSet,
-    points: usize,
+    sampling: &AreaSampling,
     placement: Placement,
     seed: u64,
 ) -> (Vec<f64>, ShotLoss) {
     let normal = newell(from).normalize();
-    let samples = stratified_points(from, points, placement);
+    let samples = stratified_points(from, sampling.points, placement);
     let per_point: Vec<(Vec<f64>, ShotLoss)> = samples
         .par_iter()
         .enumerate()
         .map(|(k, p)| {
-            let shooter = Shooter { origin: p.position, normal, surface: from_surface, seed: mix_seed(seed, k as u64) };
+            let shooter = Shooter {
+                origin: p.position,
+                normal,
+                surface: from_surface,
+                seed: mix_seed(seed, k as u64),
+            };
             let mut form_factors = vec![0.0; receivers.id_count()];
             let loss = projector.shoot(&shooter, receivers, &mut form_factors);
             (form_factors, loss)
@@ -44,5 +82,114 @@ pub fn area_form_factors(
         loss.escaped += p.weight * shot_loss.escaped;
         loss.back_face += p.weight * shot_loss.back_face;
     }
+    if sampling.near_field_points > sampling.points {
+        correct_near_field(
+            from,
+            from_surface,
+            normal,
+            receivers,
+            &samples,
+            sampling.near_field_points,
+            &mut total,
+            &mut loss,
+        );
+    }
     (total, loss)
+}
+
+/// The control-variate correction of the module docs, for receivers within two shooter diameters.
+#[allow(clippy::too_many_arguments)]
+fn correct_near_field(
+    from: &[DVec3],
+    from_surface: Option<u32>,
+    normal: DVec3,
+    receivers: &ReceiverSet,
+    shot_points: &[WeightedPoint],
+    fine_points: usize,
+    total: &mut [f64],
+    loss: &mut ShotLoss,
+) {
+    let centre = centroid(from);
+    let diameter = 2.0
+        * from
+            .iter()
+            .map(|v| (*v - centre).length())
+            .fold(0.0, f64::max);
+    let fine = stratified_points(from, fine_points, Placement::Centroid);
+    let lambert = |points: &[WeightedPoint], vertices: &[DVec3]| -> f64 {
+        points
+            .iter()
+            .map(|p| p.weight * point_to_polygon_form_factor(p.position, normal, vertices))
+            .sum()
+    };
+    // Per receiver id: Σ L(fine) and Σ L(shot points) over its pieces near the shooter.
+    let near: Vec<(u32, f64, f64)> = receivers
+        .receivers()
+        .par_iter()
+        .filter(|r| {
+            Some(r.surface) != from_surface
+                && distance_to_polygon(centre, r.vertices()) < 2.0 * diameter
+        })
+        .map(|r| {
+            (
+                r.id,
+                lambert(&fine, r.vertices()),
+                lambert(shot_points, r.vertices()),
+            )
+        })
+        .collect();
+    let mut by_id: Vec<(u32, f64, f64)> = Vec::with_capacity(near.len());
+    for (id, fine, coarse) in near {
+        match by_id.last_mut() {
+            Some(last) if last.0 == id => {
+                last.1 += fine;
+                last.2 += coarse;
+            }
+            _ => by_id.push((id, fine, coarse)),
+        }
+    }
+    let mut added = 0.0;
+    for (id, fine, coarse) in by_id {
+        let estimate = total[id as usize];
+        let visible = if coarse > 0.0 {
+            (estimate / coarse).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let corrected = (estimate + visible * (fine - coarse)).max(0.0);
+        added += corrected - estimate;
+        total[id as usize] = corrected;
+    }
+    // Keep the books exact: what the correction adds comes out of what escaped; should that not
+    // suffice (a closed scene), scale the form factors so that everything still sums to one.
+    loss.escaped -= added;
+    if loss.escaped < 0.0 {
+        let received: f64 = total.iter().sum();
+        let scale = (1.0 - loss.back_face).max(0.0) / received;
+        total.iter_mut().for_each(|f| *f *= scale);
+        loss.escaped = 0.0;
+    }
+}
+
+/// Distance from `p` to a convex planar polygon (to its plane inside it, else to its nearest edge).
+fn distance_to_polygon(p: DVec3, vertices: &[DVec3]) -> f64 {
+    let normal = newell(vertices).normalize_or_zero();
+    let n = vertices.len();
+    let projected = p - normal * normal.dot(p - vertices[0]);
+    let inside = (0..n).all(|k| {
+        (vertices[(k + 1) % n] - vertices[k])
+            .cross(projected - vertices[k])
+            .dot(normal)
+            >= 0.0
+    });
+    if inside {
+        return normal.dot(p - vertices[0]).abs();
+    }
+    (0..n)
+        .map(|k| {
+            let (a, b) = (vertices[k], vertices[(k + 1) % n]);
+            let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            (p - (a + (b - a) * t)).length()
+        })
+        .fold(f64::INFINITY, f64::min)
 }

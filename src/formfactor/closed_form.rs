@@ -19,14 +19,17 @@ pub fn parallel_rectangles(a: f64, b: f64, c: f64) -> f64 {
 
 /// C-14: from rectangle w × l to rectangle h × l, perpendicular, sharing the edge of length l.
 /// With H = h/l, W = w/l:
+/// ```text
 /// F = 1/(πW) { W atan(1/W) + H atan(1/H) − √(H²+W²) atan(1/√(H²+W²))
 ///   + ¼ ln[ (1+W²)(1+H²)/(1+W²+H²) · (W²(1+W²+H²)/((1+W²)(W²+H²)))^{W²}
-///           · (H²(1+H²+W²)/((1+H²)(H²+W²)))^{H²} ] }.
+///           · (H²(1+H²+W²)/((1+H²)(H²+W²)))^{H²} ] }
+/// ```
 pub fn perpendicular_rectangles_common_edge(w: f64, h: f64, l: f64) -> f64 {
     let (big_w, big_h) = (w / l, h / l);
     let (w2, h2) = (big_w * big_w, big_h * big_h);
     let s = (w2 + h2).sqrt();
-    let arctangents = big_w * (1.0 / big_w).atan() + big_h * (1.0 / big_h).atan() - s * (1.0 / s).atan();
+    let arctangents =
+        big_w * (1.0 / big_w).atan() + big_h * (1.0 / big_h).atan() - s * (1.0 / s).atan();
     let a = (1.0 + w2) * (1.0 + h2) / (1.0 + w2 + h2);
     let b = w2 * (1.0 + w2 + h2) / ((1.0 + w2) * (w2 + h2));
     let c = h2 * (1.0 + h2 + w2) / ((1.0 + h2) * (h2 + w2));

@@ -25,8 +25,8 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::item_buffer::shoot_with_item_buffer;
-use super::{mix_seed, unit_interval, Projector, ReceiverSet, Shooter, ShotLoss};
-use crate::dome::{uniform_rotation, DeltaRule, Dome, SphericalRegion};
+use super::{Projector, ReceiverSet, Shooter, ShotLoss, mix_seed, unit_interval};
+use crate::dome::{DeltaRule, Dome, SphericalRegion, uniform_rotation};
 use crate::geometry::{Frame, SmallPolygon};
 
 /// How a dome varies from shot to shot.
@@ -51,7 +51,11 @@ pub struct DomeSettings {
 
 impl Default for DomeSettings {
     fn default() -> Self {
-        Self { frequency: 32, rotation: DomeRotation::Full, delta_rule: DeltaRule::Exact }
+        Self {
+            frequency: 32,
+            rotation: DomeRotation::Full,
+            delta_rule: DeltaRule::Exact,
+        }
     }
 }
 
@@ -65,7 +69,11 @@ impl DomeProjector {
     pub fn new(settings: DomeSettings) -> Self {
         let dome = match settings.rotation {
             DomeRotation::Full => Dome::sphere(settings.frequency),
-            _ => Dome::hemisphere(settings.frequency, glam::DQuat::IDENTITY, settings.delta_rule),
+            _ => Dome::hemisphere(
+                settings.frequency,
+                glam::DQuat::IDENTITY,
+                settings.delta_rule,
+            ),
         };
         Self { dome, settings }
     }
@@ -76,31 +84,57 @@ impl DomeProjector {
 
     /// Cells of one shot's dome (above the horizon): the hemisphere's, or half the sphere's.
     pub fn cells_per_shot(&self) -> usize {
-        if self.dome.is_sphere() { self.dome.len() / 2 } else { self.dome.len() }
+        if self.dome.is_sphere() {
+            self.dome.len() / 2
+        } else {
+            self.dome.len()
+        }
     }
 
     pub fn settings(&self) -> &DomeSettings {
         &self.settings
     }
 
-    fn shoot_hemisphere(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+    fn shoot_hemisphere(
+        &self,
+        shooter: &Shooter,
+        receivers: &ReceiverSet,
+        form_factors: &mut [f64],
+    ) -> ShotLoss {
         let dome = &self.dome;
         let frame = shooter.frame(self.settings.rotation == DomeRotation::Azimuth);
-        shoot_with_item_buffer(dome.len(), &dome.deltas, shooter, receivers, form_factors, |receiver, index, buffer| {
-            let Some((local, height, normal)) =
-                to_local_above_horizon(receiver.vertices(), receiver.normal, shooter.origin, &frame)
-            else {
-                return;
-            };
-            let Some(region) = SphericalRegion::new(&local) else { return };
-            dome.covered_cells(&region, |slot| {
-                // Distance along d to the receiver's plane: n·(o + t d − v0) = 0.
-                buffer.offer(slot, height / normal.dot(dome.directions[slot]), index);
-            });
-        })
+        shoot_with_item_buffer(
+            dome.len(),
+            &dome.deltas,
+            shooter,
+            receivers,
+            form_factors,
+            |receiver, index, buffer| {
+                let Some((local, height, normal)) = to_local_above_horizon(
+                    receiver.vertices(),
+                    receiver.normal,
+                    shooter.origin,
+                    &frame,
+                ) else {
+                    return;
+                };
+                let Some(region) = SphericalRegion::new(&local) else {
+                    return;
+                };
+                dome.covered_cells(&region, |slot| {
+                    // Distance along d to the receiver's plane: n·(o + t d − v0) = 0.
+                    buffer.offer(slot, height / normal.dot(dome.directions[slot]), index);
+                });
+            },
+        )
     }
 
-    fn shoot_sphere(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+    fn shoot_sphere(
+        &self,
+        shooter: &Shooter,
+        receivers: &ReceiverSet,
+        form_factors: &mut [f64],
+    ) -> ShotLoss {
         let dome = &self.dome;
         let u = |k: u64| unit_interval(mix_seed(shooter.seed, k));
         let rotation = uniform_rotation(u(1), u(2), u(3));
@@ -113,39 +147,61 @@ impl DomeProjector {
         };
         let horizon = frame.to_local(shooter.normal);
         // ΔF_c = cosθ_c Ω_c / π above the horizon, normalized to sum to 1 for this shot.
-        let mut deltas: Vec<f64> =
-            dome.directions.iter().zip(&dome.deltas).map(|(d, w)| horizon.dot(*d).max(0.0) * w).collect();
+        let mut deltas: Vec<f64> = dome
+            .directions
+            .iter()
+            .zip(&dome.deltas)
+            .map(|(d, w)| horizon.dot(*d).max(0.0) * w)
+            .collect();
         let sum: f64 = deltas.iter().sum();
         deltas.iter_mut().for_each(|d| *d /= sum);
         let mirror = |v: DVec3| DVec3::new(v.x, v.y, -v.z);
-        shoot_with_item_buffer(dome.len(), &deltas, shooter, receivers, form_factors, |receiver, index, buffer| {
-            let Some((local, height, normal)) =
-                to_local_clipped(receiver.vertices(), receiver.normal, shooter.origin, &frame, horizon)
-            else {
-                return;
-            };
-            let mut offer = |slot: usize| buffer.offer(slot, height / normal.dot(dome.directions[slot]), index);
-            let upper = local.clip_at_equator(1.0);
-            if let Some(region) = SphericalRegion::new(&upper) {
-                dome.covered_cells(&region, &mut offer);
-            }
-            let lower = local.clip_at_equator(-1.0);
-            if !lower.is_empty() {
-                let mut mirrored = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
-                for (m, v) in mirrored.iter_mut().zip(lower.vertices()) {
-                    *m = mirror(*v);
+        shoot_with_item_buffer(
+            dome.len(),
+            &deltas,
+            shooter,
+            receivers,
+            form_factors,
+            |receiver, index, buffer| {
+                let Some((local, height, normal)) = to_local_clipped(
+                    receiver.vertices(),
+                    receiver.normal,
+                    shooter.origin,
+                    &frame,
+                    horizon,
+                ) else {
+                    return;
+                };
+                let mut offer = |slot: usize| {
+                    buffer.offer(slot, height / normal.dot(dome.directions[slot]), index)
+                };
+                let upper = local.clip_at_equator(1.0);
+                if let Some(region) = SphericalRegion::new(&upper) {
+                    dome.covered_cells(&region, &mut offer);
                 }
-                let mirrored = SmallPolygon::from_slice(&mirrored[..lower.len()]);
-                if let Some(region) = SphericalRegion::new(&mirrored) {
-                    dome.covered_cells_lower(&region, &mut offer);
+                let lower = local.clip_at_equator(-1.0);
+                if !lower.is_empty() {
+                    let mut mirrored = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
+                    for (m, v) in mirrored.iter_mut().zip(lower.vertices()) {
+                        *m = mirror(*v);
+                    }
+                    let mirrored = SmallPolygon::from_slice(&mirrored[..lower.len()]);
+                    if let Some(region) = SphericalRegion::new(&mirrored) {
+                        dome.covered_cells_lower(&region, &mut offer);
+                    }
                 }
-            }
-        })
+            },
+        )
     }
 }
 
 impl Projector for DomeProjector {
-    fn shoot(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+    fn shoot(
+        &self,
+        shooter: &Shooter,
+        receivers: &ReceiverSet,
+        form_factors: &mut [f64],
+    ) -> ShotLoss {
         match self.settings.rotation {
             DomeRotation::Full => self.shoot_sphere(shooter, receivers, form_factors),
             _ => self.shoot_hemisphere(shooter, receivers, form_factors),
@@ -194,7 +250,7 @@ pub(crate) fn to_local_clipped(
     let local_normal = frame.to_local(normal);
     let height = local_normal.dot(local[0]);
     // Seen edge-on (the shooter in the receiver's plane, up to rounding): zero solid angle.
-    if !(height.abs() > 1e-12 * extent) {
+    if height.is_nan() || height.abs() <= 1e-12 * extent {
         return None;
     }
     let clipped = SmallPolygon::from_slice(&local[..vertices.len()]).clip_through_origin(horizon);
@@ -203,4 +259,3 @@ pub(crate) fn to_local_clipped(
     }
     Some((clipped, height, local_normal))
 }
-

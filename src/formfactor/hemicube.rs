@@ -19,7 +19,7 @@ use super::dome_projector::to_local_above_horizon;
 use super::item_buffer::shoot_with_item_buffer;
 use super::{Projector, ReceiverSet, Shooter, ShotLoss};
 use crate::dome::DeltaRule;
-use crate::geometry::{projected_solid_angle, SmallPolygon};
+use crate::geometry::{SmallPolygon, projected_solid_angle};
 
 /// Hemicube parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -33,7 +33,11 @@ pub struct HemicubeSettings {
 
 impl Default for HemicubeSettings {
     fn default() -> Self {
-        Self { resolution: 128, rotate: true, delta_rule: DeltaRule::Exact }
+        Self {
+            resolution: 128,
+            rotate: true,
+            delta_rule: DeltaRule::Exact,
+        }
     }
 }
 
@@ -62,9 +66,23 @@ impl HemicubeProjector {
     pub fn new(settings: HemicubeSettings) -> Self {
         let n = (settings.resolution.max(2) as usize).div_ceil(2) * 2;
         let half = n / 2;
-        let side = |a: DVec3, c: DVec3, first_pixel| Face { a, b: DVec3::Z, c, rows: half, b_min: 0.0, first_pixel };
+        let side = |a: DVec3, c: DVec3, first_pixel| Face {
+            a,
+            b: DVec3::Z,
+            c,
+            rows: half,
+            b_min: 0.0,
+            first_pixel,
+        };
         let faces = [
-            Face { a: DVec3::X, b: DVec3::Y, c: DVec3::Z, rows: n, b_min: -1.0, first_pixel: 0 },
+            Face {
+                a: DVec3::X,
+                b: DVec3::Y,
+                c: DVec3::Z,
+                rows: n,
+                b_min: -1.0,
+                first_pixel: 0,
+            },
             side(DVec3::Y, DVec3::X, n * n),
             side(-DVec3::Y, -DVec3::X, n * n + n * half),
             side(-DVec3::X, DVec3::Y, n * n + 2 * n * half),
@@ -78,7 +96,12 @@ impl HemicubeProjector {
                 for col in 0..n {
                     let (a0, b0) = (-1.0 + col as f64 * pixel, face.b_min + row as f64 * pixel);
                     let corner = |a: f64, b: f64| face.a * a + face.b * b + face.c;
-                    let square = [corner(a0, b0), corner(a0 + pixel, b0), corner(a0 + pixel, b0 + pixel), corner(a0, b0 + pixel)];
+                    let square = [
+                        corner(a0, b0),
+                        corner(a0 + pixel, b0),
+                        corner(a0 + pixel, b0 + pixel),
+                        corner(a0, b0 + pixel),
+                    ];
                     exact.push(projected_solid_angle(&square, DVec3::Z) / PI);
                     let (ac, bc) = (a0 + 0.5 * pixel, b0 + 0.5 * pixel);
                     let r2 = ac * ac + bc * bc + 1.0;
@@ -93,7 +116,13 @@ impl HemicubeProjector {
             DeltaRule::Exact => exact,
             DeltaRule::CellCentre => centre.iter().map(|d| d / raw_centre_rule_sum).collect(),
         };
-        Self { settings, resolution: n, faces, deltas, raw_centre_rule_sum }
+        Self {
+            settings,
+            resolution: n,
+            faces,
+            deltas,
+            raw_centre_rule_sum,
+        }
     }
 
     pub fn pixel_count(&self) -> usize {
@@ -111,45 +140,73 @@ impl HemicubeProjector {
 }
 
 impl Projector for HemicubeProjector {
-    fn shoot(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+    fn shoot(
+        &self,
+        shooter: &Shooter,
+        receivers: &ReceiverSet,
+        form_factors: &mut [f64],
+    ) -> ShotLoss {
         let frame = shooter.frame(self.settings.rotate);
         let n = self.resolution;
         let pixel = 2.0 / n as f64;
-        shoot_with_item_buffer(self.deltas.len(), &self.deltas, shooter, receivers, form_factors, |receiver, index, buffer| {
-            let Some((local, height, normal)) = to_local_above_horizon(receiver.vertices(), receiver.normal, shooter.origin, &frame)
-            else {
-                return;
-            };
-            for face in &self.faces {
-                // Face coordinates, then the view pyramid |a| ≤ c, b ≤ c, and b ≥ −c (top) or b ≥ 0 (side).
-                let mut in_face = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
-                for (f, v) in in_face.iter_mut().zip(local.vertices()) {
-                    *f = DVec3::new(face.a.dot(*v), face.b.dot(*v), face.c.dot(*v));
+        shoot_with_item_buffer(
+            self.deltas.len(),
+            &self.deltas,
+            shooter,
+            receivers,
+            form_factors,
+            |receiver, index, buffer| {
+                let Some((local, height, normal)) = to_local_above_horizon(
+                    receiver.vertices(),
+                    receiver.normal,
+                    shooter.origin,
+                    &frame,
+                ) else {
+                    return;
+                };
+                for face in &self.faces {
+                    // Face coordinates, then the view pyramid |a| ≤ c, b ≤ c, and b ≥ −c (top) or b ≥ 0 (side).
+                    let mut in_face = [DVec3::ZERO; crate::geometry::SMALL_POLYGON_MAX];
+                    for (f, v) in in_face.iter_mut().zip(local.vertices()) {
+                        *f = DVec3::new(face.a.dot(*v), face.b.dot(*v), face.c.dot(*v));
+                    }
+                    let polygon = SmallPolygon::from_slice(&in_face[..local.len()])
+                        .clip(|v| v.z - v.x)
+                        .clip(|v| v.z + v.x)
+                        .clip(|v| v.z - v.y);
+                    let polygon = if face.b_min < 0.0 {
+                        polygon.clip(|v| v.z + v.y)
+                    } else {
+                        polygon.clip(|v| v.y)
+                    };
+                    if polygon.is_empty() {
+                        continue;
+                    }
+                    let face_normal =
+                        DVec3::new(face.a.dot(normal), face.b.dot(normal), face.c.dot(normal));
+                    let mut projected = [[0.0f64; 2]; crate::geometry::SMALL_POLYGON_MAX];
+                    let count = polygon.len();
+                    for (p, v) in projected.iter_mut().zip(polygon.vertices()) {
+                        *p = [v.x / v.z, v.y / v.z];
+                    }
+                    scan_convex(
+                        &projected[..count],
+                        n,
+                        face.rows,
+                        face.b_min,
+                        pixel,
+                        |row, col| {
+                            let a = -1.0 + (col as f64 + 0.5) * pixel;
+                            let b = face.b_min + (row as f64 + 0.5) * pixel;
+                            // Ray parameter along (a, b, 1) in face coordinates; comparable across faces
+                            // only within a pixel, which is all the z-buffer needs.
+                            let t = height / face_normal.dot(DVec3::new(a, b, 1.0));
+                            buffer.offer(face.first_pixel + row * n + col, t, index);
+                        },
+                    );
                 }
-                let polygon = SmallPolygon::from_slice(&in_face[..local.len()])
-                    .clip(|v| v.z - v.x)
-                    .clip(|v| v.z + v.x)
-                    .clip(|v| v.z - v.y);
-                let polygon = if face.b_min < 0.0 { polygon.clip(|v| v.z + v.y) } else { polygon.clip(|v| v.y) };
-                if polygon.is_empty() {
-                    continue;
-                }
-                let face_normal = DVec3::new(face.a.dot(normal), face.b.dot(normal), face.c.dot(normal));
-                let mut projected = [[0.0f64; 2]; crate::geometry::SMALL_POLYGON_MAX];
-                let count = polygon.len();
-                for (p, v) in projected.iter_mut().zip(polygon.vertices()) {
-                    *p = [v.x / v.z, v.y / v.z];
-                }
-                scan_convex(&projected[..count], n, face.rows, face.b_min, pixel, |row, col| {
-                    let a = -1.0 + (col as f64 + 0.5) * pixel;
-                    let b = face.b_min + (row as f64 + 0.5) * pixel;
-                    // Ray parameter along (a, b, 1) in face coordinates; comparable across faces
-                    // only within a pixel, which is all the z-buffer needs.
-                    let t = height / face_normal.dot(DVec3::new(a, b, 1.0));
-                    buffer.offer(face.first_pixel + row * n + col, t, index);
-                });
-            }
-        })
+            },
+        )
     }
 
     fn name(&self) -> &'static str {
@@ -160,7 +217,14 @@ impl Projector for HemicubeProjector {
 /// Calls `visit(row, col)` for each pixel whose centre lies in the convex polygon (borders
 /// included). Columns cover [−1, 1] in `cols` pixels, rows cover [b_min, b_min + rows·pixel].
 #[inline]
-fn scan_convex(polygon: &[[f64; 2]], cols: usize, rows: usize, b_min: f64, pixel: f64, mut visit: impl FnMut(usize, usize)) {
+fn scan_convex(
+    polygon: &[[f64; 2]],
+    cols: usize,
+    rows: usize,
+    b_min: f64,
+    pixel: f64,
+    mut visit: impl FnMut(usize, usize),
+) {
     let (mut y_lo, mut y_hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for p in polygon {
         y_lo = y_lo.min(p[1]);
@@ -211,11 +275,17 @@ mod tests {
     #[test]
     fn exact_pixel_deltas_sum_to_one_and_the_classic_ones_nearly() {
         for resolution in [2, 16, 64] {
-            let exact = HemicubeProjector::new(HemicubeSettings { resolution, ..Default::default() });
+            let exact = HemicubeProjector::new(HemicubeSettings {
+                resolution,
+                ..Default::default()
+            });
             assert_eq!(exact.pixel_count(), 3 * (resolution as usize).pow(2));
             assert!((exact.deltas.iter().sum::<f64>() - 1.0).abs() < 1e-12);
             let raw = exact.raw_centre_rule_sum();
-            assert!((raw - 1.0).abs() < 2.0 / (resolution as f64).powi(2), "N={resolution}: {raw}");
+            assert!(
+                (raw - 1.0).abs() < 2.0 / (resolution as f64).powi(2),
+                "N={resolution}: {raw}"
+            );
         }
     }
 
@@ -227,7 +297,14 @@ mod tests {
         scan_convex(&square, 8, 8, -1.0, 0.25, |_, _| count += 1);
         assert_eq!(count, 16);
         let mut count = 0;
-        scan_convex(&[[-2.0, -2.0], [2.0, -2.0], [0.0, 2.0]], 8, 8, -1.0, 0.25, |_, _| count += 1);
+        scan_convex(
+            &[[-2.0, -2.0], [2.0, -2.0], [0.0, 2.0]],
+            8,
+            8,
+            -1.0,
+            0.25,
+            |_, _| count += 1,
+        );
         assert!(count > 32 && count < 64);
     }
 }

@@ -21,7 +21,10 @@ pub(crate) struct ItemBuffer {
 
 impl ItemBuffer {
     fn new(cells: usize) -> Self {
-        Self { depth: vec![f64::INFINITY; cells], item: vec![NONE; cells] }
+        Self {
+            depth: vec![f64::INFINITY; cells],
+            item: vec![NONE; cells],
+        }
     }
 
     /// Offers receiver `index` at `depth` to `cell`.

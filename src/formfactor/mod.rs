@@ -52,7 +52,10 @@ pub struct Receiver {
 impl Receiver {
     /// `vertices` must be planar, convex and counter-clockwise seen from the front; 3 or 4 of them.
     pub fn new(vertices: &[DVec3], id: u32, surface: u32) -> Self {
-        assert!((3..=4).contains(&vertices.len()), "a receiver has 3 or 4 vertices");
+        assert!(
+            (3..=4).contains(&vertices.len()),
+            "a receiver has 3 or 4 vertices"
+        );
         let mut stored = [DVec3::ZERO; 4];
         stored[..vertices.len()].copy_from_slice(vertices);
         Self {
@@ -82,7 +85,7 @@ impl Receiver {
             return None;
         }
         let t = self.normal.dot(self.vertices[0] - origin) / denominator;
-        if !(t > 0.0) {
+        if t.is_nan() || t <= 0.0 {
             return None;
         }
         let p = origin + direction * t;
@@ -108,14 +111,28 @@ pub struct ReceiverSet {
 impl ReceiverSet {
     /// `id_count` is one more than the largest id (ids may repeat: a polygon split in pieces).
     pub fn new(receivers: Vec<Receiver>) -> Self {
-        let id_count = receivers.iter().map(|r| r.id as usize + 1).max().unwrap_or(0);
+        let id_count = receivers
+            .iter()
+            .map(|r| r.id as usize + 1)
+            .max()
+            .unwrap_or(0);
         let bvh = raycast::ReceiverBvh::build(&receivers);
-        Self { receivers, id_count, bvh }
+        Self {
+            receivers,
+            id_count,
+            bvh,
+        }
     }
 
     /// One receiver per element, id = element index.
     pub fn from_elements(elements: &[crate::patches::Element]) -> Self {
-        Self::new(elements.iter().enumerate().map(|(i, e)| Receiver::new(e.vertices(), i as u32, e.surface)).collect())
+        Self::new(
+            elements
+                .iter()
+                .enumerate()
+                .map(|(i, e)| Receiver::new(e.vertices(), i as u32, e.surface))
+                .collect(),
+        )
     }
 
     pub fn receivers(&self) -> &[Receiver] {
@@ -145,7 +162,11 @@ impl Shooter {
     /// fixed cell or pixel layout turns into unbiased noise across shots.
     pub fn frame(&self, rotate: bool) -> Frame {
         let frame = Frame::from_normal(self.normal);
-        if rotate { frame.rotated(unit_interval(mix_seed(self.seed, 0x5eed)) * std::f64::consts::TAU) } else { frame }
+        if rotate {
+            frame.rotated(unit_interval(mix_seed(self.seed, 0x5eed)) * std::f64::consts::TAU)
+        } else {
+            frame
+        }
     }
 }
 
@@ -162,7 +183,12 @@ pub struct ShotLoss {
 pub trait Projector: Send + Sync {
     /// Adds F(shooter → receiver) into `form_factors[receiver.id]` for every receiver, with
     /// occlusion, and returns what was lost. `form_factors.len()` must be `receivers.id_count()`.
-    fn shoot(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss;
+    fn shoot(
+        &self,
+        shooter: &Shooter,
+        receivers: &ReceiverSet,
+        form_factors: &mut [f64],
+    ) -> ShotLoss;
 
     /// A short name for reports.
     fn name(&self) -> &'static str;
@@ -181,7 +207,10 @@ pub enum Method {
 /// splitmix64 of `seed` and `index` (Steele, Lea & Flood 2014): independent-looking streams
 /// from one seed, the same on every platform and thread count.
 pub fn mix_seed(seed: u64, index: u64) -> u64 {
-    let mut z = seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C909);
+    let mut z = seed
+        ^ index
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(0x6A09_E667_F3BC_C909);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -198,7 +227,11 @@ mod tests {
 
     #[test]
     fn receiver_intersection_includes_borders_and_rejects_outside() {
-        let r = Receiver::new(&[DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y], 0, 0);
+        let r = Receiver::new(
+            &[DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y],
+            0,
+            0,
+        );
         let down = -DVec3::Z;
         assert_eq!(r.intersect(DVec3::new(0.5, 0.5, 2.0), down), Some(2.0));
         assert_eq!(r.intersect(DVec3::new(1.0, 0.5, 1.0), down), Some(1.0));

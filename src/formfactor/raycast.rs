@@ -14,7 +14,7 @@ use glam::DVec3;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::Bvh2;
 use obvhs::ray::{Ray, RayHit};
-use obvhs::{BvhBuildParams, Boundable};
+use obvhs::{Boundable, BvhBuildParams};
 use obvhs_glam::Vec3A;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -45,7 +45,12 @@ impl RayCastProjector {
 }
 
 impl Projector for RayCastProjector {
-    fn shoot(&self, shooter: &Shooter, receivers: &ReceiverSet, form_factors: &mut [f64]) -> ShotLoss {
+    fn shoot(
+        &self,
+        shooter: &Shooter,
+        receivers: &ReceiverSet,
+        form_factors: &mut [f64],
+    ) -> ShotLoss {
         let frame = shooter.frame(false);
         let side = (self.settings.rays.max(1) as f64).sqrt().ceil() as usize;
         let weight = 1.0 / (side * side) as f64;
@@ -58,7 +63,12 @@ impl Projector for RayCastProjector {
                 let (x, y) = concentric_disk(u, v);
                 let z = (1.0 - x * x - y * y).max(0.0).sqrt();
                 let direction = frame.to_world(DVec3::new(x, y, z));
-                match receivers.bvh.nearest(receivers.receivers(), shooter.origin, direction, shooter.surface) {
+                match receivers.bvh.nearest(
+                    receivers.receivers(),
+                    shooter.origin,
+                    direction,
+                    shooter.surface,
+                ) {
                     None => loss.escaped += weight,
                     Some(index) => {
                         let receiver = &receivers.receivers()[index];
@@ -86,7 +96,11 @@ fn concentric_disk(u: f64, v: f64) -> (f64, f64) {
         return (0.0, 0.0);
     }
     let quarter = std::f64::consts::FRAC_PI_4;
-    let (r, theta) = if a.abs() > b.abs() { (a, quarter * (b / a)) } else { (b, 2.0 * quarter - quarter * (a / b)) };
+    let (r, theta) = if a.abs() > b.abs() {
+        (a, quarter * (b / a))
+    } else {
+        (b, 2.0 * quarter - quarter * (a / b))
+    };
     (r * theta.cos(), r * theta.sin())
 }
 
@@ -116,12 +130,22 @@ impl ReceiverBvh {
                     lo = lo.min(*v);
                     hi = hi.max(*v);
                 }
-                let pad = (hi - lo).max_element().max(lo.abs().max(hi.abs()).max_element()) * 1e-6;
+                let pad = (hi - lo)
+                    .max_element()
+                    .max(lo.abs().max(hi.abs()).max_element())
+                    * 1e-6;
                 let to32 = |v: DVec3| Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
-                Bounds(Aabb { min: to32(lo - DVec3::splat(pad)), max: to32(hi + DVec3::splat(pad)) })
+                Bounds(Aabb {
+                    min: to32(lo - DVec3::splat(pad)),
+                    max: to32(hi + DVec3::splat(pad)),
+                })
             })
             .collect();
-        let bvh = obvhs::bvh2::builder::build_bvh2(&bounds, BvhBuildParams::medium_build(), &mut Default::default());
+        let bvh = obvhs::bvh2::builder::build_bvh2(
+            &bounds,
+            BvhBuildParams::medium_build(),
+            &mut Default::default(),
+        );
         Self { bvh: Some(bvh) }
     }
 
@@ -157,7 +181,9 @@ impl ReceiverBvh {
             }
             // The exact f64 comparison above decides; the f32 ray only shrinks to a bound safely
             // beyond the best hit, so rounding never culls a box holding an f64-nearer hit.
-            best.map_or(f32::INFINITY, |(t, _)| (t * (1.0 + 1e-5)) as f32 * (1.0 + 1e-6))
+            best.map_or(f32::INFINITY, |(t, _)| {
+                (t * (1.0 + 1e-5)) as f32 * (1.0 + 1e-6)
+            })
         });
         best.map(|(_, index)| index)
     }

@@ -2,7 +2,8 @@
 #![allow(dead_code)]
 
 use bevy_radiosity::formfactor::{
-    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, Receiver, ReceiverSet, Shooter,
+    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, Receiver,
+    ReceiverSet, Shooter,
 };
 use bevy_radiosity::pair::Pair;
 use glam::DVec3;
@@ -10,18 +11,31 @@ use glam::DVec3;
 /// Axis-aligned rectangle in the plane z = `z`, x ∈ [x0, x1], y ∈ [y0, y1], facing `up` or down.
 pub fn rect_z(x0: f64, x1: f64, y0: f64, y1: f64, z: f64, up: bool) -> Vec<[f64; 3]> {
     let ccw_up = vec![[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]];
-    if up { ccw_up } else { ccw_up.into_iter().rev().collect() }
+    if up {
+        ccw_up
+    } else {
+        ccw_up.into_iter().rev().collect()
+    }
 }
 
 /// The unit floor [0,1]² facing +z and the wall y = 0, x ∈ [0,1], z ∈ [0,h], facing +y (Howell C-14).
 pub fn floor_and_wall(w: f64, h: f64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     let floor = rect_z(0.0, 1.0, 0.0, w, 0.0, true);
-    let wall = vec![[0.0, 0.0, 0.0], [0.0, 0.0, h], [1.0, 0.0, h], [1.0, 0.0, 0.0]];
+    let wall = vec![
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, h],
+        [1.0, 0.0, h],
+        [1.0, 0.0, 0.0],
+    ];
     (floor, wall)
 }
 
 pub fn pair(from: Vec<[f64; 3]>, to: Vec<[f64; 3]>, occluders: Vec<Vec<[f64; 3]>>) -> Pair {
-    Pair { from, to, occluders }
+    Pair {
+        from,
+        to,
+        occluders,
+    }
 }
 
 pub fn points(p: &[[f64; 3]]) -> Vec<DVec3> {
@@ -44,7 +58,11 @@ pub fn receivers(polygons: &[Vec<DVec3>]) -> ReceiverSet {
             list.push(Receiver::new(v, id as u32, id as u32 + 1000));
         } else {
             for k in 1..v.len() - 1 {
-                list.push(Receiver::new(&[v[0], v[k], v[k + 1]], id as u32, id as u32 + 1000));
+                list.push(Receiver::new(
+                    &[v[0], v[k], v[k + 1]],
+                    id as u32,
+                    id as u32 + 1000,
+                ));
             }
         }
     }
@@ -60,7 +78,16 @@ pub fn point_form_factors(
     seed: u64,
 ) -> (Vec<f64>, bevy_radiosity::formfactor::ShotLoss) {
     let mut f = vec![0.0; set.id_count()];
-    let loss = projector.shoot(&Shooter { origin, normal, surface: None, seed }, set, &mut f);
+    let loss = projector.shoot(
+        &Shooter {
+            origin,
+            normal,
+            surface: None,
+            seed,
+        },
+        set,
+        &mut f,
+    );
     (f, loss)
 }
 

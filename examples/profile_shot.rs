@@ -1,0 +1,57 @@
+//! Repeats one kind of shot on the Cornell box, for profilers:
+//! `cargo run --release --example profile_shot -- dome|hemicube [setting] [shots] [patch_size]`.
+
+use bevy_radiosity::formfactor::{
+    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, ReceiverSet,
+    Shooter,
+};
+use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let method = args.get(1).map_or("dome", String::as_str);
+    let setting: u32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(32);
+    let shots: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let patch_size: f64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(0.25);
+    let scene = bevy_radiosity::cornell::cornell_box();
+    let d = Discretization::uniform(
+        &scene,
+        &SubdivisionSettings {
+            patch_size,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let receivers = ReceiverSet::from_elements(&d.elements);
+    let projector: Box<dyn Projector> = match method {
+        "hemicube" => Box::new(HemicubeProjector::new(HemicubeSettings {
+            resolution: setting,
+            ..Default::default()
+        })),
+        _ => Box::new(DomeProjector::new(DomeSettings {
+            frequency: setting,
+            ..Default::default()
+        })),
+    };
+    let light = d
+        .patches
+        .iter()
+        .find(|p| scene.surfaces[p.surface as usize].name == "light")
+        .unwrap();
+    let start = std::time::Instant::now();
+    let mut f = vec![0.0; receivers.id_count()];
+    for seed in 0..shots {
+        let shooter = Shooter {
+            origin: bevy_radiosity::geometry::centroid(&light.vertices),
+            normal: light.normal,
+            surface: Some(light.surface),
+            seed,
+        };
+        projector.shoot(&shooter, &receivers, &mut f);
+    }
+    println!(
+        "{method} {setting}: {:.3e} s/shot over {} elements",
+        start.elapsed().as_secs_f64() / shots as f64,
+        d.elements.len()
+    );
+}
