@@ -11,5 +11,13 @@ fn main() -> std::io::Result<()> {
         "wrote assets/cornell_box.json ({} surfaces)",
         scene.surfaces.len()
     );
+    let room = bevy_radiosity::room::furnished_room(60);
+    room.validate().expect("the furnished room is valid");
+    let json = serde_json::to_string(&room).expect("a scene serializes");
+    std::fs::write("assets/furnished_room.json", json + "\n")?;
+    println!(
+        "wrote assets/furnished_room.json ({} surfaces)",
+        room.surfaces.len()
+    );
     Ok(())
 }

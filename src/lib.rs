@@ -9,9 +9,12 @@
 //! [`formfactor`] (dome / hemicube / ray casting, per shooting point) → [`solver`] (progressive
 //! refinement) → per-element radiosity.
 //!
-//! The core is plain Rust with `glam` (the same 0.32 as Bevy 0.19) and compiles without Bevy.
+//! The core is plain Rust with `glam` (the same 0.32 as Bevy 0.19) and compiles without Bevy;
+//! the `bevy` feature (on by default) adds [`bevy_adapter`], which turns Bevy meshes into scenes.
 
 pub mod benchmark;
+#[cfg(feature = "bevy")]
+pub mod bevy_adapter;
 pub mod cornell;
 pub mod dome;
 pub mod formfactor;
@@ -19,5 +22,6 @@ pub mod geometry;
 pub mod kdtree;
 pub mod pair;
 pub mod patches;
+pub mod room;
 pub mod scene;
 pub mod solver;

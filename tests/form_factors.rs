@@ -15,6 +15,18 @@ use glam::DVec3;
 
 const TOLERANCE: f64 = 0.01;
 
+/// Mean of the point form factor from the origin (facing +z) to receiver 0 over `seeds` shots.
+fn mean_over_seeds(
+    projector: &dyn bevy_radiosity::formfactor::Projector,
+    set: &bevy_radiosity::formfactor::ReceiverSet,
+    seeds: u64,
+) -> f64 {
+    (0..seeds)
+        .map(|seed| point_form_factors(projector, DVec3::ZERO, DVec3::Z, set, seed).0[0])
+        .sum::<f64>()
+        / seeds as f64
+}
+
 fn evaluate(pair: &bevy_radiosity::pair::Pair, method: PairMethod) -> f64 {
     let result = pair
         .evaluate(&PairSettings {
@@ -135,12 +147,7 @@ fn a_receiver_straddling_the_horizon_counts_only_above_it() {
     assert!((point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &wall) - truth).abs() < 1e-12);
     let set = receivers(&[wall]);
     for projector in default_projectors() {
-        let mean: f64 = (0..8)
-            .map(|seed| {
-                point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]
-            })
-            .sum::<f64>()
-            / 8.0;
+        let mean = mean_over_seeds(projector.as_ref(), &set, 8);
         assert!(
             relative_error(mean, truth) < TOLERANCE,
             "{}: {mean} vs {truth}",
@@ -186,12 +193,7 @@ fn an_occluder_hiding_half_the_receiver() {
         rays: 1 << 16,
     })));
     for projector in projectors {
-        let mean: f64 = (0..8)
-            .map(|seed| {
-                point_form_factors(projector.as_ref(), DVec3::ZERO, DVec3::Z, &set, seed).0[0]
-            })
-            .sum::<f64>()
-            / 8.0;
+        let mean = mean_over_seeds(projector.as_ref(), &set, 8);
         assert!(
             relative_error(mean, truth) < TOLERANCE,
             "{}: {mean} vs {truth}",

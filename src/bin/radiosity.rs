@@ -353,13 +353,50 @@ fn run(command: Command) -> Result<String, String> {
                 std::thread::available_parallelism().map_or(1, |n| n.get()),
                 std::env::consts::ARCH
             );
-            let markdown = result.markdown(command, &machine);
+            let mut markdown = result.markdown(command, &machine);
+            use bevy_radiosity::formfactor::Method;
+            let solve_settings: Vec<(Method, u32)> = if quick {
+                vec![(Method::Dome, 8), (Method::Hemicube, 16)]
+            } else {
+                vec![
+                    (Method::Dome, 8),
+                    (Method::Dome, 16),
+                    (Method::Dome, 32),
+                    (Method::Hemicube, 32),
+                    (Method::Hemicube, 64),
+                    (Method::Hemicube, 128),
+                    (Method::Raycast, 256),
+                    (Method::Raycast, 1024),
+                ]
+            };
+            eprintln!(
+                "solving the Cornell box with {} settings",
+                solve_settings.len()
+            );
+            markdown +=
+                &bevy_radiosity::benchmark::cornell_solves(&solve_settings, quick).markdown();
+            let (per_edge, shots): (Vec<usize>, usize) = if quick {
+                (vec![1, 2], 5)
+            } else {
+                (vec![1, 2, 3, 5, 7, 10], 300)
+            };
+            eprintln!("scaling on the furnished room");
+            let (points, slope) = bevy_radiosity::benchmark::room_scaling(&per_edge, shots);
+            markdown += &bevy_radiosity::benchmark::scaling_markdown(&points, slope);
             if let Some(parent) = out.parent() {
                 std::fs::create_dir_all(parent)
                     .map_err(|e| format!("{}: {e}", parent.display()))?;
             }
             write_atomically(&out, markdown.as_bytes())
                 .map_err(|e| format!("{}: {e}", out.display()))?;
+            let plot = out.with_extension("png");
+            if let Err(message) = result.plot(&plot) {
+                eprintln!("warning: no plot written: {message}");
+            }
+            let plot = out.with_extension("png");
+            if let Err(message) = result.plot(&plot) {
+                eprintln!("warning: no plot written: {message}");
+            }
             let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
             write_atomically(&out.with_extension("json"), json.as_bytes())
                 .map_err(|e| format!("{}: {e}", out.display()))?;

@@ -25,7 +25,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::item_buffer::shoot_with_item_buffer;
-use super::{Projector, ReceiverSet, Shooter, ShotLoss, mix_seed, unit_interval};
+use super::{Projector, Receiver, ReceiverSet, Shooter, ShotLoss, mix_seed, unit_interval};
 use crate::dome::{DeltaRule, Dome, SphericalRegion, uniform_rotation};
 use crate::geometry::{Frame, SmallPolygon};
 
@@ -110,12 +110,9 @@ impl DomeProjector {
             receivers,
             form_factors,
             |receiver, index, buffer| {
-                let Some((local, height, normal)) = to_local_above_horizon(
-                    receiver.vertices(),
-                    receiver.normal,
-                    shooter.origin,
-                    &frame,
-                ) else {
+                let Some((local, height, normal)) =
+                    to_local_above_horizon(receiver, shooter.origin, &frame)
+                else {
                     return;
                 };
                 let Some(region) = SphericalRegion::new(&local) else {
@@ -163,13 +160,9 @@ impl DomeProjector {
             receivers,
             form_factors,
             |receiver, index, buffer| {
-                let Some((local, height, normal)) = to_local_clipped(
-                    receiver.vertices(),
-                    receiver.normal,
-                    shooter.origin,
-                    &frame,
-                    horizon,
-                ) else {
+                let Some((local, height, normal)) =
+                    to_local_clipped(receiver, shooter.origin, &frame, horizon)
+                else {
                     return;
                 };
                 let mut offer = |slot: usize| {
@@ -216,12 +209,11 @@ impl Projector for DomeProjector {
 /// The receiver in the shooter's frame, clipped to z ≥ 0; see [`to_local_clipped`].
 #[inline]
 pub(crate) fn to_local_above_horizon(
-    vertices: &[DVec3],
-    normal: DVec3,
+    receiver: &Receiver,
     origin: DVec3,
     frame: &Frame,
 ) -> Option<(SmallPolygon, f64, DVec3)> {
-    to_local_clipped(vertices, normal, origin, frame, DVec3::Z)
+    to_local_clipped(receiver, origin, frame, DVec3::Z)
 }
 
 /// The receiver in `frame`'s coordinates, clipped to the shooter's upper half-space
@@ -230,12 +222,12 @@ pub(crate) fn to_local_above_horizon(
 /// the horizon or the shooter lies in the receiver's plane.
 #[inline]
 pub(crate) fn to_local_clipped(
-    vertices: &[DVec3],
-    normal: DVec3,
+    receiver: &Receiver,
     origin: DVec3,
     frame: &Frame,
     horizon: DVec3,
 ) -> Option<(SmallPolygon, f64, DVec3)> {
+    let (vertices, normal) = (receiver.vertices(), receiver.normal);
     let mut local = [DVec3::ZERO; 4];
     let mut any_above = false;
     let mut extent: f64 = 0.0;

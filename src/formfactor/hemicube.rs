@@ -156,12 +156,9 @@ impl Projector for HemicubeProjector {
             receivers,
             form_factors,
             |receiver, index, buffer| {
-                let Some((local, height, normal)) = to_local_above_horizon(
-                    receiver.vertices(),
-                    receiver.normal,
-                    shooter.origin,
-                    &frame,
-                ) else {
+                let Some((local, height, normal)) =
+                    to_local_above_horizon(receiver, shooter.origin, &frame)
+                else {
                     return;
                 };
                 for face in &self.faces {
