@@ -75,9 +75,9 @@ pub struct PairResult {
     pub samples: usize,
     /// Dome cells, hemicube pixels or rays per shooting point (0 for analytic).
     pub resolution: usize,
-    /// Fraction of `from`'s power that left the scene.
-    pub escaped: f64,
-    /// Reciprocal value F(to → from) · A_to / A_from is not computed; this is A_from.
+    /// Fraction of `from`'s power that left the scene (none for `analytic`, which ignores the scene).
+    pub escaped: Option<f64>,
+    /// Areas of the two polygons, for reciprocity: A_from F(from → to) = A_to F(to → from).
     pub from_area: f64,
     pub to_area: f64,
 }
@@ -144,11 +144,7 @@ impl Pair {
             .max(1);
         let start = Instant::now();
         let (value, escaped, resolution) = if settings.method == PairMethod::Analytic {
-            (
-                area_to_polygon_form_factor(&from, &to, samples),
-                f64::NAN,
-                0,
-            )
+            (area_to_polygon_form_factor(&from, &to, samples), None, 0)
         } else {
             let receivers = self.receivers();
             let (projector, resolution): (Box<dyn Projector>, usize) = match settings.method {
@@ -196,7 +192,7 @@ impl Pair {
                 placement,
                 settings.seed,
             );
-            (form_factors[0], loss.escaped, resolution)
+            (form_factors[0], Some(loss.escaped), resolution)
         };
         Ok(PairResult {
             method: settings.method,

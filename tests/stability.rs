@@ -325,3 +325,65 @@ fn degenerate_triangles_mixed_in_are_dropped_and_counted_and_nan_is_an_error() {
         Problem::AlbedoOutOfRange(_)
     ));
 }
+
+#[test]
+fn unit_receivers_a_micrometre_and_a_thousand_kilometres_away() {
+    let unit = |z: f64, up: bool| {
+        let v = vec![[0.0, 0.0, z], [1.0, 0.0, z], [1.0, 1.0, z], [0.0, 1.0, z]];
+        if up {
+            v
+        } else {
+            v.into_iter().rev().collect::<Vec<_>>()
+        }
+    };
+    for distance in [1e-6, 1e6] {
+        let pair = Pair {
+            from: unit(0.0, true),
+            to: unit(distance, false),
+            occluders: vec![],
+        };
+        // Howell's C-11 cancels catastrophically when X = Y = 1e-6 (it returns 0); there the
+        // far-field limit A / (π d²) is exact to 1e-12.
+        let truth = if distance > 1e3 {
+            1.0 / (std::f64::consts::PI * distance * distance)
+        } else {
+            parallel_rectangles(1.0, 1.0, distance)
+        };
+        let exact = pair
+            .evaluate(&PairSettings {
+                method: PairMethod::Analytic,
+                ..Default::default()
+            })
+            .unwrap()
+            .value;
+        assert!(
+            (exact - truth).abs() / truth < 1e-3,
+            "{distance}: {exact} vs {truth}"
+        );
+        for method in [PairMethod::Dome, PairMethod::Hemicube, PairMethod::Raycast] {
+            let result = pair
+                .evaluate(&PairSettings {
+                    method,
+                    ..Default::default()
+                })
+                .unwrap();
+            assert!(result.value.is_finite() && result.value >= 0.0 && result.value <= 1.0 + 1e-12, "{method:?} {distance}: {result:?}");
+            assert!((result.value + result.escaped.unwrap() - 1.0).abs() < 1e-9);
+            if distance < 1.0 {
+                // Almost the whole hemisphere: every method resolves it.
+                assert!(
+                    (result.value - truth).abs() / truth < 0.01,
+                    "{method:?} {distance}: {}",
+                    result.value
+                );
+            } else {
+                // 3e-13, a trillionth of a cell: hit-or-miss, bounded by one cell's delta.
+                assert!(
+                    result.value < 1e-3,
+                    "{method:?} {distance}: {}",
+                    result.value
+                );
+            }
+        }
+    }
+}

@@ -5,6 +5,8 @@
 use std::f64::consts::PI;
 
 /// C-11: between identical, parallel, directly opposed rectangles a × b at distance c.
+/// Numerically, the bracket cancels catastrophically once X, Y ≲ 1e-4 (at X = Y = 1e-6 it returns
+/// 0 against the true 3.2e-13); use the far-field limit XY/π there.
 /// With X = a/c, Y = b/c:
 /// F = 2/(πXY) { ln √[(1+X²)(1+Y²)/(1+X²+Y²)] + X√(1+Y²) atan(X/√(1+Y²))
 ///               + Y√(1+X²) atan(Y/√(1+X²)) − X atan X − Y atan Y }.
