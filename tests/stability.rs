@@ -367,7 +367,10 @@ fn unit_receivers_a_micrometre_and_a_thousand_kilometres_away() {
                     ..Default::default()
                 })
                 .unwrap();
-            assert!(result.value.is_finite() && result.value >= 0.0 && result.value <= 1.0 + 1e-12, "{method:?} {distance}: {result:?}");
+            assert!(
+                result.value.is_finite() && result.value >= 0.0 && result.value <= 1.0 + 1e-12,
+                "{method:?} {distance}: {result:?}"
+            );
             assert!((result.value + result.escaped.unwrap() - 1.0).abs() < 1e-9);
             if distance < 1.0 {
                 // Almost the whole hemisphere: every method resolves it.
