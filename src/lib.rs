@@ -25,3 +25,4 @@ pub mod patches;
 pub mod room;
 pub mod scene;
 pub mod solver;
+pub mod xatlas;
