@@ -14,7 +14,6 @@ use bevy_radiosity::formfactor::{
 };
 use bevy_radiosity::geometry::{Frame, point_to_polygon_form_factor};
 use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
-use bevy_radiosity::scene::{Scene, Surface};
 use bevy_radiosity::solver::{Solver, SolverSettings};
 use glam::{DQuat, DVec3};
 use std::f64::consts::PI;
@@ -159,23 +158,9 @@ fn main() {
         "\n## Closed uniform box (ρ = 0.5, 3×3 patches, 6×6 elements a face): worst element error\n"
     );
     println!(
-        "| method | shooting points | jitter | near-field points | worst |B/B_exact − 1| | seconds |\n|---|---|---|---|---|---|"
+        "| method | shooting points | jitter | near-field points | worst relative error | seconds |\n|---|---|---|---|---|---|"
     );
-    let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
-    let faces = [
-        [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)],
-        [v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)],
-        [v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)],
-        [v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)],
-        [v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)],
-        [v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)],
-    ];
-    let scene = Scene::new(
-        faces
-            .iter()
-            .map(|q| Surface::new("face", q.to_vec(), DVec3::splat(0.5), DVec3::ONE))
-            .collect(),
-    );
+    let scene = bevy_radiosity::room::closed_box(1.0, DVec3::splat(0.5), DVec3::ONE);
     let truth = PI / 0.5;
     let subdivision = SubdivisionSettings {
         patch_size: 0.34,

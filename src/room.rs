@@ -99,6 +99,45 @@ fn box_faces(
     }
 }
 
+/// The six faces of the closed box [0, size]³, all facing inward, in the order bottom (z = 0),
+/// front (y = 0), back (y = 1), left (x = 0), right (x = 1), top (z = 1), each with `albedo` and
+/// `emission`: the closed-form test scene (uniform ρ and E give B = πE/(1 − ρ) everywhere).
+pub fn closed_box(size: f64, albedo: DVec3, emission: DVec3) -> Scene {
+    let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * size;
+    let faces = [
+        (
+            "bottom",
+            [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)],
+        ),
+        (
+            "front",
+            [v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)],
+        ),
+        (
+            "back",
+            [v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)],
+        ),
+        (
+            "left",
+            [v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)],
+        ),
+        (
+            "right",
+            [v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)],
+        ),
+        (
+            "top",
+            [v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)],
+        ),
+    ];
+    Scene::new(
+        faces
+            .iter()
+            .map(|(name, q)| Surface::new(*name, q.to_vec(), albedo, emission))
+            .collect(),
+    )
+}
+
 /// The furnished room; `books_per_shelf` (≥ 0) scales the polygon count by six faces a book.
 pub fn furnished_room(books_per_shelf: usize) -> Scene {
     let v = DVec3::new;

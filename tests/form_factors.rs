@@ -322,17 +322,13 @@ fn from_the_centre_of_a_closed_cube_face_the_form_factors_sum_to_one() {
     }
 }
 
-/// Six inward-facing faces of [0,1]³: bottom, four sides, top.
+/// The six inward faces of [0,1]³: bottom, four sides, top.
 fn closed_unit_cube() -> Vec<Vec<DVec3>> {
-    let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
-    vec![
-        vec![v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)], // bottom, +z
-        vec![v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)], // y = 0, +y
-        vec![v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)], // y = 1, −y
-        vec![v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)], // x = 0, +x
-        vec![v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)], // x = 1, −x
-        vec![v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)], // top, −z
-    ]
+    bevy_radiosity::room::closed_box(1.0, DVec3::ZERO, DVec3::ZERO)
+        .surfaces
+        .into_iter()
+        .map(|s| s.vertices)
+        .collect()
 }
 
 #[test]

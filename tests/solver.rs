@@ -2,48 +2,12 @@
 
 use bevy_radiosity::formfactor::Method;
 use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::room::closed_box;
 use bevy_radiosity::scene::{Scene, Surface};
 use bevy_radiosity::solver::{Solver, SolverSettings, StopReason};
 use glam::DVec3;
 use std::f64::consts::PI;
 use std::ops::ControlFlow;
-
-/// Six inward-facing faces of the box [0, s]³, all with the same albedo and emission.
-fn closed_box(size: f64, albedo: DVec3, emission: DVec3) -> Scene {
-    let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * size;
-    let faces = [
-        (
-            "bottom",
-            [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)],
-        ),
-        (
-            "front",
-            [v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)],
-        ),
-        (
-            "back",
-            [v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)],
-        ),
-        (
-            "left",
-            [v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)],
-        ),
-        (
-            "right",
-            [v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)],
-        ),
-        (
-            "top",
-            [v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)],
-        ),
-    ];
-    Scene::new(
-        faces
-            .iter()
-            .map(|(name, q)| Surface::new(*name, q.to_vec(), albedo, emission))
-            .collect(),
-    )
-}
 
 fn solve(
     scene: &Scene,

@@ -131,22 +131,9 @@ fn solve(scene: &Scene, settings: SolverSettings, subdivision: SubdivisionSettin
     solution
 }
 
+/// The closed box of `bevy_radiosity::room::closed_box` lit by its top face alone.
 fn closed_box(size: f64, albedo: f64, emission: f64) -> Scene {
-    let v = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * size;
-    let faces = [
-        [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)],
-        [v(0., 0., 0.), v(0., 0., 1.), v(1., 0., 1.), v(1., 0., 0.)],
-        [v(0., 1., 0.), v(1., 1., 0.), v(1., 1., 1.), v(0., 1., 1.)],
-        [v(0., 0., 0.), v(0., 1., 0.), v(0., 1., 1.), v(0., 0., 1.)],
-        [v(1., 0., 0.), v(1., 0., 1.), v(1., 1., 1.), v(1., 1., 0.)],
-        [v(0., 0., 1.), v(0., 1., 1.), v(1., 1., 1.), v(1., 0., 1.)],
-    ];
-    let mut scene = Scene::new(
-        faces
-            .iter()
-            .map(|q| Surface::new("face", q.to_vec(), DVec3::splat(albedo), DVec3::ZERO))
-            .collect(),
-    );
+    let mut scene = bevy_radiosity::room::closed_box(size, DVec3::splat(albedo), DVec3::ZERO);
     scene.surfaces[5].emission = DVec3::splat(emission);
     scene
 }
@@ -316,7 +303,7 @@ fn degenerate_triangles_mixed_in_are_dropped_and_counted_and_nan_is_an_error() {
     let error = Discretization::uniform(&nan, &SubdivisionSettings::default()).unwrap_err();
     assert_eq!(
         error.to_string(),
-        "surface 3 (\"face\"): vertex 1 is NaN or infinite"
+        "surface 3 (\"left\"): vertex 1 is NaN or infinite"
     );
     let mut bad_albedo = closed_box(1.0, 0.5, 1.0);
     bad_albedo.surfaces[0].albedo.x = f64::NAN;
