@@ -54,8 +54,9 @@ pub struct PairSettings {
     pub seed: u64,
 }
 
-/// Recommended shooting points per method: enough that the area average is within 0.1% on the
-/// closed-form suite (see docs/design.md for the measurement).
+/// Recommended shooting points per method: with 64 (dome, hemicube) the midpoint rule's error is
+/// well inside the 1% closed-form tolerance (`tests/form_factors.rs`; 256 points are within 0.1%
+/// for C-11); ray casting averages its noise over more points; `analytic` is the reference.
 pub fn default_samples(method: PairMethod) -> usize {
     match method {
         PairMethod::Dome | PairMethod::Hemicube => 64,
