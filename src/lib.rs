@@ -12,6 +12,7 @@
 //! The core is plain Rust with `glam` (the same 0.32 as Bevy 0.19) and compiles without Bevy;
 //! the `bevy` feature (on by default) adds [`bevy_adapter`], which turns Bevy meshes into scenes.
 
+pub mod bake;
 pub mod benchmark;
 #[cfg(feature = "bevy")]
 pub mod bevy_adapter;
@@ -19,9 +20,15 @@ pub mod cornell;
 pub mod dome;
 pub mod formfactor;
 pub mod geometry;
+pub mod gltf_export;
+pub mod gltf_import;
 pub mod kdtree;
+pub mod lightmap;
+pub mod lights;
+pub mod output;
 pub mod pair;
 pub mod patches;
+pub mod reconstruct;
 pub mod room;
 pub mod scene;
 pub mod solver;

@@ -141,7 +141,11 @@ pub struct Solver {
     radiosity: Vec<DVec3>,
     /// Element irradiance H_j (incident power per area), W/m² per channel.
     irradiance: Vec<DVec3>,
+    /// The part of H_j that came straight from emitters (their emitted, not reflected, power).
+    direct_irradiance: Vec<DVec3>,
     patch_unshot: Vec<DVec3>,
+    /// The part of each patch's unshot radiosity that is its own emission, not yet shot.
+    patch_unshot_emitted: Vec<DVec3>,
     energy: EnergyBalance,
     shots: usize,
 }
@@ -153,6 +157,9 @@ pub struct Solution {
     pub radiosity: Vec<DVec3>,
     /// Per element, incident irradiance H_j (direct + indirect).
     pub irradiance: Vec<DVec3>,
+    /// Per element, the part of H_j received straight from emitting surfaces' emission, and
+    /// from light added with [`Solver::add_direct_irradiance`].
+    pub direct_irradiance: Vec<DVec3>,
     /// Per element, the ambient correction ρ_j · ambient for display of an unconverged state.
     pub ambient: Vec<DVec3>,
     pub shots: usize,
@@ -195,6 +202,8 @@ impl Solver {
             element_albedo,
             radiosity,
             irradiance: vec![DVec3::ZERO; element_count],
+            direct_irradiance: vec![DVec3::ZERO; element_count],
+            patch_unshot_emitted: patch_unshot.clone(),
             patch_unshot,
             energy: EnergyBalance {
                 emitted,
@@ -206,8 +215,84 @@ impl Solver {
         }
     }
 
+    /// Replaces the per-surface albedo with one per element (e.g. a texture averaged over each
+    /// element's footprint). Only before the first shot: what was shot already used the old one.
+    pub fn set_element_albedo(&mut self, albedo: Vec<DVec3>) {
+        assert_eq!(
+            albedo.len(),
+            self.element_albedo.len(),
+            "one albedo per element"
+        );
+        assert_eq!(self.shots, 0, "albedo must be set before shooting");
+        self.element_albedo = albedo;
+    }
+
+    /// Adds irradiance that arrives from outside the patch model (punctual lights), per element:
+    /// it is received (H_j += E_j), reflected (ΔB_j += ρ_j E_j, into the element's patch's unshot
+    /// radiosity) and booked as emitted power Σ E_j A_j, so the ledger and the convergence test
+    /// include it. Counted as direct light.
+    pub fn add_direct_irradiance(&mut self, per_element: &[DVec3]) {
+        assert_eq!(
+            per_element.len(),
+            self.irradiance.len(),
+            "one value per element"
+        );
+        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
+        for (j, e) in per_element.iter().enumerate() {
+            if *e == DVec3::ZERO {
+                continue;
+            }
+            let element = &elements[j];
+            let rho = self.element_albedo[j];
+            let incident = *e * element.area;
+            self.irradiance[j] += *e;
+            self.direct_irradiance[j] += *e;
+            self.radiosity[j] += rho * *e;
+            let p = element.patch as usize;
+            self.patch_unshot[p] += rho * *e * (element.area / patches[p].area);
+            self.energy.emitted += incident;
+            self.energy.unshot += rho * incident;
+            self.energy.absorbed += (DVec3::ONE - rho) * incident;
+        }
+    }
+
+    /// Replaces the first shots of the emitters by irradiance computed elsewhere (exactly, by the
+    /// baker: Lambert's formula with shadow rays), per element: every emitting patch's own
+    /// emission is taken out of the unshot radiosity, `per_element` is received as in
+    /// [`Solver::add_direct_irradiance`], and the emitted power that lands nowhere is booked as
+    /// escaped, so the ledger stays exact. Only before the first shot.
+    pub fn replace_emission_with(&mut self, per_element: &[DVec3]) {
+        assert_eq!(
+            self.shots, 0,
+            "emission can be replaced only before shooting"
+        );
+        let mut emitted = DVec3::ZERO;
+        for (i, patch) in self.discretization.patches.iter().enumerate() {
+            let own = self.patch_unshot_emitted[i];
+            emitted += own * patch.area;
+            self.patch_unshot[i] -= own;
+            self.patch_unshot_emitted[i] = DVec3::ZERO;
+        }
+        self.energy.unshot -= emitted;
+        let landed: DVec3 = per_element
+            .iter()
+            .zip(&self.discretization.elements)
+            .map(|(e, element)| *e * element.area)
+            .sum();
+        let before = self.energy.emitted;
+        self.add_direct_irradiance(per_element);
+        // add_direct_irradiance booked the landed power as new emission: it is not.
+        self.energy.emitted = before;
+        self.energy.escaped += emitted - landed;
+    }
+
     pub fn discretization(&self) -> &Discretization {
         &self.discretization
+    }
+
+    /// The elements as ray-traceable receivers (shadow rays for texels and probes).
+    pub fn receivers(&self) -> &ReceiverSet {
+        &self.receivers
     }
 
     pub fn settings(&self) -> &SolverSettings {
@@ -246,6 +331,7 @@ impl Solver {
         Solution {
             radiosity: self.radiosity.clone(),
             irradiance: self.irradiance.clone(),
+            direct_irradiance: self.direct_irradiance.clone(),
             ambient: self.ambient(),
             shots: self.shots,
             stop,
@@ -309,7 +395,16 @@ impl Solver {
             },
             seed,
         );
+        // Per channel, the share of this shot that is emission rather than reflected light.
+        let emitted_share = (self.patch_unshot_emitted[patch_index] / shot_radiosity).map(|x| {
+            if x.is_finite() {
+                x.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        });
         self.patch_unshot[patch_index] = DVec3::ZERO;
+        self.patch_unshot_emitted[patch_index] = DVec3::ZERO;
         self.energy.unshot -= shot_power;
         let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
         for (j, &f) in form_factors.iter().enumerate() {
@@ -323,6 +418,7 @@ impl Solver {
             let gained_irradiance = incident / element.area;
             let gained_radiosity = rho * gained_irradiance;
             self.irradiance[j] += gained_irradiance;
+            self.direct_irradiance[j] += gained_irradiance * emitted_share;
             self.radiosity[j] += gained_radiosity;
             let receiving_patch = element.patch as usize;
             self.patch_unshot[receiving_patch] +=

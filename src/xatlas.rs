@@ -225,6 +225,13 @@ pub fn unwrap(
     meshes: &[MeshInput],
     settings: &UnwrapSettings,
 ) -> Result<UnwrappedAtlas, UnwrapError> {
+    // One atlas at a time, process-wide: xatlas runs its own worker threads, and two atlases
+    // built concurrently (e.g. from rayon workers) were seen to deadlock in xatlas::Destroy,
+    // joining a worker that never wakes. A poisoned lock only means another unwrap panicked.
+    static XATLAS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _serialized = XATLAS
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     // SAFETY: xatlas_create has no preconditions.
     let atlas = unsafe { xatlas_create() };
     if atlas.is_null() {

@@ -10,6 +10,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use bevy_radiosity::bake::{BakeMode, BakeSettings, Probe};
 use bevy_radiosity::dome::{DeltaRule, Dome};
 use bevy_radiosity::formfactor::{DomeRotation, DomeSettings, HemicubeSettings, Method};
 use bevy_radiosity::pair::{Pair, PairMethod, PairSettings};
@@ -72,6 +73,42 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Bake lightmaps for a glTF scene (.gltf or .glb) into DIR: one half-float EXR and a PNG
+    /// preview per mesh instance, manifest.json, and the unwrapped scene lightmapped.glb.
+    Bake {
+        scene: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Lightmap texels per world unit (metres).
+        #[arg(long, default_value_t = BakeSettings::default().texels_per_unit)]
+        texels_per_unit: f32,
+        /// Texels of padding around each chart.
+        #[arg(long, default_value_t = BakeSettings::default().padding)]
+        padding: u32,
+        /// Largest lightmap side, texels.
+        #[arg(long, default_value_t = BakeSettings::default().max_atlas_size)]
+        max_atlas_size: u32,
+        /// Keep the meshes' own TEXCOORD_1 where valid instead of unwrapping.
+        #[arg(long)]
+        keep_uv1: bool,
+        /// full: direct + indirect; indirect: without punctual lights' direct light.
+        #[arg(long, value_enum, default_value_t = BakeMode::Full)]
+        mode: BakeMode,
+        #[command(flatten)]
+        solver: SolverArgs,
+        /// Also write the report to this file.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Probe points: [{"p": [x,y,z], "n": [x,y,z]}, ...] in the glTF's coordinates.
+        #[arg(long, requires = "probes_out")]
+        probes: Option<PathBuf>,
+        /// Where the probes' irradiance goes.
+        #[arg(long, requires = "probes")]
+        probes_out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Speed against error of every method in one run; writes a Markdown report (and JSON).
     Bench {
         /// Where the report goes.
@@ -108,12 +145,13 @@ struct SolverArgs {
     /// Element edges per patch edge.
     #[arg(long, default_value_t = SubdivisionSettings::default().elements_per_patch_edge)]
     elements_per_patch: usize,
-    /// Stratified shooting points per patch and shot.
-    #[arg(long, default_value_t = SolverSettings::default().shooting_points)]
-    shooting_points: usize,
-    /// Lambert points of the near-field correction (0: off).
-    #[arg(long, default_value_t = SolverSettings::default().near_field_points)]
-    near_field_points: usize,
+    /// Stratified shooting points per patch and shot [default: 4 for solve; 1 for bake, which
+    /// computes direct light exactly and shoots only reflected light].
+    #[arg(long)]
+    shooting_points: Option<usize>,
+    /// Lambert points of the near-field correction, 0: off [default: 64 for solve, 16 for bake].
+    #[arg(long)]
+    near_field_points: Option<usize>,
     /// Stop when unshot power ≤ this × emitted power.
     #[arg(long, default_value_t = SolverSettings::default().convergence)]
     converge: f64,
@@ -133,10 +171,15 @@ impl SolverArgs {
     }
 
     fn settings(&self) -> SolverSettings {
+        self.settings_over(SolverSettings::default())
+    }
+
+    /// These arguments over `base` (whose shooting and near-field points apply when not given).
+    fn settings_over(&self, base: SolverSettings) -> SolverSettings {
         let mut settings = SolverSettings {
             method: self.method,
-            shooting_points: self.shooting_points,
-            near_field_points: self.near_field_points,
+            shooting_points: self.shooting_points.unwrap_or(base.shooting_points),
+            near_field_points: self.near_field_points.unwrap_or(base.near_field_points),
             convergence: self.converge,
             max_shots: self.max_shots,
             ..Default::default()
@@ -323,6 +366,58 @@ fn run(command: Command) -> Result<String, String> {
             }
             Ok(json)
         }
+        Command::Bake {
+            scene,
+            out,
+            texels_per_unit,
+            padding,
+            max_atlas_size,
+            keep_uv1,
+            mode,
+            solver,
+            report,
+            probes,
+            probes_out,
+            quiet,
+        } => {
+            if let Some(threads) = solver.threads {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build_global()
+                    .map_err(|e| e.to_string())?;
+            }
+            let settings = BakeSettings {
+                texels_per_unit,
+                padding,
+                max_atlas_size,
+                keep_uv1,
+                mode,
+                subdivision: solver.subdivision(),
+                solver: solver.settings_over(BakeSettings::default().solver),
+                ..Default::default()
+            };
+            let probes: Vec<Probe> = match &probes {
+                Some(path) => {
+                    let text = std::fs::read_to_string(path)
+                        .map_err(|e| format!("{}: {e}", path.display()))?;
+                    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
+                }
+                None => Vec::new(),
+            };
+            let result = bake_command(&scene, &out, &settings, &probes, quiet)?;
+            if let Some(path) = probes_out {
+                let json =
+                    serde_json::to_string_pretty(&result.probes).map_err(|e| e.to_string())?;
+                write_atomically(&path, json.as_bytes())
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+            }
+            let json = serde_json::to_string_pretty(&result.report).map_err(|e| e.to_string())?;
+            if let Some(path) = report {
+                write_atomically(&path, json.as_bytes())
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+            }
+            Ok(json)
+        }
         Command::Bench { out, quick } => {
             let mut sweep = bevy_radiosity::benchmark::Sweep::default();
             if quick {
@@ -418,8 +513,102 @@ fn run(command: Command) -> Result<String, String> {
 /// Writes to a temporary file beside `path`, then renames it over `path`: a reader sees the old
 /// file or the new one, never half of one.
 fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
-    let mut temporary = path.as_os_str().to_owned();
-    temporary.push(".tmp");
-    std::fs::write(&temporary, bytes)?;
-    std::fs::rename(&temporary, path)
+    bevy_radiosity::output::write_atomic(path, bytes)
+}
+
+#[derive(Serialize)]
+struct BakeCommandReport {
+    scene: String,
+    out: String,
+    #[serde(flatten)]
+    bake: bevy_radiosity::bake::BakeReport,
+    /// Seconds to read the glTF, to render and write the files, and end to end.
+    load_seconds: f64,
+    write_seconds: f64,
+    total_seconds: f64,
+    /// Peak resident memory of the process (Linux VmHWM), MiB.
+    peak_memory_mib: Option<f64>,
+    files: Vec<String>,
+    settings: BakeSettings,
+}
+
+struct BakeCommandResult {
+    report: BakeCommandReport,
+    probes: Vec<bevy_radiosity::bake::ProbeResult>,
+}
+
+fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+fn bake_command(
+    scene_path: &PathBuf,
+    out: &PathBuf,
+    settings: &BakeSettings,
+    probes: &[Probe],
+    quiet: bool,
+) -> Result<BakeCommandResult, String> {
+    use bevy_radiosity::bake::{BakeProgress, Phase};
+    let start = Instant::now();
+    let scene = bevy_radiosity::gltf_import::load(scene_path).map_err(|e| e.to_string())?;
+    let load_seconds = start.elapsed().as_secs_f64();
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(1000)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:30}] {msg} ETA {eta}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let convergence = settings.solver.convergence.max(1e-300);
+    let baked = bevy_radiosity::bake::bake(&scene, settings, probes, |progress| {
+        match progress {
+            BakeProgress::Phase(phase) => {
+                bar.set_prefix(match phase {
+                    Phase::Unwrap => "unwrap",
+                    Phase::Subdivide => "subdivide",
+                    Phase::Solve => "solve",
+                    Phase::Texels => "texels",
+                });
+                bar.set_message("");
+            }
+            BakeProgress::Shot(p) => {
+                let done =
+                    (p.unshot_fraction.max(convergence).ln() / convergence.ln()).clamp(0.0, 1.0);
+                bar.set_position((done * 1000.0) as u64);
+                bar.set_message(format!(
+                    "{} shots, unshot {:.2e}",
+                    p.shots, p.unshot_fraction
+                ));
+            }
+        }
+        ControlFlow::Continue(())
+    })
+    .map_err(|e| format!("{}: {e}", scene_path.display()))?;
+    bar.set_prefix("write");
+    let write_start = Instant::now();
+    let files = bevy_radiosity::output::render_bake_files(&scene, &baked, settings)?;
+    let written = bevy_radiosity::output::write_bake_files(out, &files)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    bar.finish_and_clear();
+    let write_seconds = write_start.elapsed().as_secs_f64();
+    Ok(BakeCommandResult {
+        report: BakeCommandReport {
+            scene: scene_path.display().to_string(),
+            out: out.display().to_string(),
+            bake: baked.report,
+            load_seconds,
+            write_seconds,
+            total_seconds: start.elapsed().as_secs_f64(),
+            peak_memory_mib: peak_memory_mib(),
+            files: written.iter().map(|p| p.display().to_string()).collect(),
+            settings: *settings,
+        },
+        probes: baked.probes,
+    })
 }

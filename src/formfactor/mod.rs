@@ -139,6 +139,35 @@ impl ReceiverSet {
         &self.receivers
     }
 
+    /// The nearest receiver the ray `origin + t·direction`, t > 0, hits (not on `skip_surface`),
+    /// and its ray parameter.
+    pub fn nearest_hit(
+        &self,
+        origin: DVec3,
+        direction: DVec3,
+        skip_surface: Option<u32>,
+    ) -> Option<(usize, f64)> {
+        let index = self
+            .bvh
+            .nearest(&self.receivers, origin, direction, skip_surface)?;
+        let t = self.receivers[index].intersect(origin, direction)?;
+        Some((index, t))
+    }
+
+    /// Whether the segment `origin + t·direction`, 0 < t < `t_max` (∞ for a ray), crosses a
+    /// receiver that is not on one of the `skip` surfaces: a shadow ray. Skipping the surfaces at
+    /// both ends is exact, not a bias: a planar convex surface cannot shadow its own points.
+    pub fn occluded(
+        &self,
+        origin: DVec3,
+        direction: DVec3,
+        t_max: f64,
+        skip: [Option<u32>; 2],
+    ) -> bool {
+        self.bvh
+            .any_hit(&self.receivers, origin, direction, t_max, skip)
+    }
+
     pub fn id_count(&self) -> usize {
         self.id_count
     }

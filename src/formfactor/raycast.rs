@@ -149,6 +149,43 @@ impl ReceiverBvh {
         Self { bvh: Some(bvh) }
     }
 
+    /// Whether any receiver not on a `skip` surface crosses the ray strictly before `t_max`
+    /// (a shadow ray; `direction` need not be unit, `t_max` is in its units).
+    pub(crate) fn any_hit(
+        &self,
+        receivers: &[Receiver],
+        origin: DVec3,
+        direction: DVec3,
+        t_max: f64,
+        skip: [Option<u32>; 2],
+    ) -> bool {
+        let Some(bvh) = self.bvh.as_ref() else {
+            return false;
+        };
+        let limit = if t_max.is_finite() {
+            (t_max * (1.0 + 1e-5)) as f32
+        } else {
+            f32::INFINITY
+        };
+        let ray = Ray::new(
+            Vec3A::new(origin.x as f32, origin.y as f32, origin.z as f32),
+            Vec3A::new(direction.x as f32, direction.y as f32, direction.z as f32),
+            0.0,
+            limit,
+        );
+        let missed = bvh.ray_traverse_miss(ray, |_, slot| {
+            let receiver = &receivers[bvh.primitive_indices[slot] as usize];
+            if skip.contains(&Some(receiver.surface)) {
+                return f32::INFINITY;
+            }
+            match receiver.intersect(origin, direction) {
+                Some(t) if t < t_max * (1.0 - 1e-9) => 0.0,
+                _ => f32::INFINITY,
+            }
+        });
+        !missed
+    }
+
     /// Index of the nearest receiver hit by the ray (skipping `skip_surface`), ties to the lower index.
     pub(crate) fn nearest(
         &self,

@@ -1,0 +1,784 @@
+//! The lightmap bake: a glTF scene in, one lightmap per mesh instance out.
+//!
+//! Data flow, one phase after another ([`Phase`]):
+//! 1. **unwrap** — each mesh instance's primitives go into one xatlas atlas in world space at
+//!    `texels_per_unit` (or keep their TEXCOORD_1 with `keep_uv1`), shrunk if the atlas would
+//!    exceed `max_atlas_size`;
+//! 2. **subdivide** — triangles become radiosity surfaces (pairs of coplanar triangles that form
+//!    a convex quad are merged, so a wall is one quad, not two slivers), cut into patches and
+//!    elements ([`crate::patches`]); albedo = baseColor × (1 − metallic), the texture averaged
+//!    over each element's footprint, capped at `max_albedo`;
+//! 3. **solve** — punctual lights' direct irradiance is added to the elements
+//!    ([`Solver::add_direct_irradiance`]), then progressive refinement runs to convergence;
+//! 4. **texels** — every covered texel ([`crate::lightmap::cover`]) gets E / π at the surface
+//!    point it stands for ([`crate::reconstruct`]: exact direct + interpolated indirect), then the
+//!    padding is dilated.
+//!
+//! Modes: `full` bakes all light; `indirect` leaves out the direct light of punctual lights,
+//! which Bevy's realtime lights draw at runtime (emissive surfaces have no realtime counterpart:
+//! their direct light stays baked). Probes follow the same mode.
+//!
+//! Determinism: every phase is a pure function of the scene and the settings; parallel loops
+//! (rayon) write by index and every reduction runs in a fixed order.
+
+use glam::{DVec2, DVec3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+use crate::geometry::{Placement, stratified_points};
+use crate::gltf_import::{ImportedScene, barycentric};
+use crate::lightmap::{Lightmap, cover, dilate};
+use crate::patches::{Discretization, SubdivisionSettings};
+use crate::reconstruct::{DirectLight, ElementField};
+use crate::scene::{Scene, SceneError, Surface};
+use crate::solver::{EnergyBalance, Progress, Solver, SolverSettings, StopReason};
+use crate::xatlas::{MeshInput, UnwrapSettings, unwrap};
+
+/// What goes into the lightmaps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum BakeMode {
+    /// Direct and indirect light.
+    #[default]
+    Full,
+    /// Everything but punctual lights' direct light (Bevy's realtime lights add that).
+    Indirect,
+}
+
+/// Everything that decides a bake.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BakeSettings {
+    /// Lightmap texels per world unit (metres in glTF).
+    pub texels_per_unit: f32,
+    /// Texels of padding around each chart, filled by dilation.
+    pub padding: u32,
+    /// Largest lightmap side; a bigger atlas is re-packed at a lower density.
+    pub max_atlas_size: u32,
+    /// Use the meshes' own TEXCOORD_1 where every primitive of an instance has one in [0, 1].
+    pub keep_uv1: bool,
+    pub mode: BakeMode,
+    pub subdivision: SubdivisionSettings,
+    pub solver: SolverSettings,
+    /// Shadow-ray targets per emitting patch for the texels' exact direct light.
+    pub visibility_points: usize,
+    /// Albedo is capped here: an albedo of 1 (a common glTF white) would never converge.
+    pub max_albedo: f64,
+}
+
+impl Default for BakeSettings {
+    fn default() -> Self {
+        Self {
+            texels_per_unit: 64.0,
+            padding: 2,
+            max_atlas_size: 4096,
+            keep_uv1: false,
+            mode: BakeMode::Full,
+            subdivision: SubdivisionSettings::default(),
+            // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
+            // point with a 16-point near-field correction is as accurate for it as four with 64
+            // (Cornell box: 0.75% vs 0.72% RMS from a converged reference, docs/lightmaps.md).
+            solver: SolverSettings {
+                shooting_points: 1,
+                near_field_points: 16,
+                ..SolverSettings::default()
+            },
+            visibility_points: 16,
+            max_albedo: 0.95,
+        }
+    }
+}
+
+/// The bake's phases, in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    Unwrap,
+    Subdivide,
+    Solve,
+    Texels,
+}
+
+/// What a progress callback sees.
+#[derive(Clone, Copy, Debug)]
+pub enum BakeProgress<'a> {
+    /// A phase begins.
+    Phase(Phase),
+    /// A shot of the solve finished.
+    Shot(&'a Progress),
+}
+
+/// A probe point: position and unit normal, in the glTF's world coordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Probe {
+    pub p: DVec3,
+    pub n: DVec3,
+}
+
+/// A probe's answer: incident irradiance (glTF emission units × sr), or why there is none.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProbeResult {
+    pub p: DVec3,
+    pub n: DVec3,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub irradiance: Option<DVec3>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// One mesh instance's lightmap and the UVs that address it.
+#[derive(Clone, Debug)]
+pub struct InstanceLightmap {
+    /// Index into [`ImportedScene::instances`].
+    pub instance: usize,
+    pub lightmap: Lightmap,
+    /// Per primitive: the unwrapped vertices (each refers to an input vertex) and triangles.
+    pub primitives: Vec<UnwrappedPrimitive>,
+    /// blake3 of the instance's local-space triangle corners (see [`geometry_hash`]).
+    pub geometry_hash: String,
+}
+
+/// A primitive after unwrapping: xatlas splits vertices along chart seams.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnwrappedPrimitive {
+    /// Input vertex of each output vertex.
+    pub xref: Vec<u32>,
+    /// TEXCOORD_1, normalized to [0, 1] (v down, as glTF).
+    pub uv1: Vec<[f32; 2]>,
+    pub indices: Vec<u32>,
+}
+
+/// Counts and times of a bake.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BakeReport {
+    pub meshes: usize,
+    pub triangles: usize,
+    pub degenerate_triangles: usize,
+    pub surfaces: usize,
+    pub patches: usize,
+    pub elements: usize,
+    pub texels: usize,
+    pub covered_texels: usize,
+    pub lights: usize,
+    pub shots: usize,
+    pub unshot_fraction: f64,
+    pub stop: Option<StopReason>,
+    pub energy: EnergyBalance,
+    pub energy_relative_error: f64,
+    pub albedo_capped_surfaces: usize,
+    /// Seconds per phase.
+    pub seconds: PhaseSeconds,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseSeconds {
+    pub unwrap: f64,
+    pub subdivide: f64,
+    pub solve: f64,
+    pub texels: f64,
+}
+
+/// The bake's result, in memory.
+pub struct Baked {
+    pub lightmaps: Vec<InstanceLightmap>,
+    pub probes: Vec<ProbeResult>,
+    pub report: BakeReport,
+}
+
+/// Why a bake failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("unwrapping {instance}: {error}")]
+    Unwrap { instance: String, error: String },
+    #[error("the scene has no light: no emissive material and no KHR_lights_punctual light")]
+    NoLight,
+    #[error("the bake was cancelled")]
+    Cancelled,
+}
+
+/// Where each radiosity surface came from.
+#[derive(Clone, Copy, Debug)]
+struct SurfaceSource {
+    instance: u32,
+    primitive: u32,
+    /// One or two triangles (a merged quad).
+    triangles: [u32; 2],
+    count: u8,
+}
+
+/// blake3 over an instance's triangles' corner positions (local space, f32 little-endian, in
+/// triangle order), hex: unchanged by re-indexing or seam splitting, changed by any edit of
+/// the geometry.
+pub fn geometry_hash(instance: &crate::gltf_import::MeshInstance) -> String {
+    let mut hasher = blake3::Hasher::new();
+    for primitive in &instance.primitives {
+        for &i in &primitive.indices {
+            for c in primitive.positions[i as usize] {
+                hasher.update(&c.to_le_bytes());
+            }
+        }
+    }
+    hasher.finalize().to_hex().to_string()
+}
+
+/// Bakes `scene`; `on_progress` may cancel during the solve by returning `Break`.
+pub fn bake(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+    probes: &[Probe],
+    mut on_progress: impl FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<Baked, BakeError> {
+    let mut report = BakeReport {
+        meshes: scene.instances.len(),
+        triangles: scene.triangle_count(),
+        lights: scene.lights.len(),
+        ..Default::default()
+    };
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Unwrap));
+    let clock = Instant::now();
+    let atlases = scene
+        .instances
+        .iter()
+        .map(|instance| unwrap_instance(instance, settings))
+        .collect::<Result<Vec<_>, _>>()?;
+    report.seconds.unwrap = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Subdivide));
+    let clock = Instant::now();
+    let (radiosity_scene, sources, triangle_surface, stats) = build_surfaces(scene, settings);
+    report.degenerate_triangles = stats.degenerate;
+    report.albedo_capped_surfaces = stats.capped;
+    report.surfaces = radiosity_scene.surfaces.len();
+    if radiosity_scene.emitted_power() == DVec3::ZERO && scene.lights.is_empty() {
+        return Err(BakeError::NoLight);
+    }
+    let discretization = Discretization::uniform(&radiosity_scene, &settings.subdivision)?;
+    report.patches = discretization.patches.len();
+    report.elements = discretization.elements.len();
+    let element_albedo =
+        element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
+    let mut solver = Solver::new(&radiosity_scene, discretization, settings.solver);
+    solver.set_element_albedo(element_albedo);
+    report.seconds.subdivide = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Solve));
+    let clock = Instant::now();
+    // Direct light is computed exactly at each element's stratified points (Lambert × shadow
+    // rays for emitting patches, Bevy's falloffs for punctual lights) instead of being shot
+    // through the dome: it is the least smooth part of the solution, and the texels get the same
+    // exact values, so elements and texels agree. The solver then shoots reflected light only.
+    let (from_emitters, from_lights) = {
+        let direct = DirectLight::new(
+            &radiosity_scene,
+            solver.discretization(),
+            &scene.lights,
+            solver.receivers(),
+            settings.visibility_points,
+        );
+        let points = settings.solver.shooting_points.max(4);
+        let per_element: Vec<(DVec3, DVec3)> = solver
+            .discretization()
+            .elements
+            .par_iter()
+            .map(|e| {
+                let mut sum = (DVec3::ZERO, DVec3::ZERO);
+                for w in stratified_points(e.vertices(), points, Placement::Centroid) {
+                    let d = direct.at(w.position, e.normal, e.surface);
+                    sum.0 += d.emitters * w.weight;
+                    sum.1 += d.lights * w.weight;
+                }
+                sum
+            })
+            .collect();
+        per_element.into_iter().unzip::<_, _, Vec<_>, Vec<_>>()
+    };
+    solver.replace_emission_with(&from_emitters);
+    solver.add_direct_irradiance(&from_lights);
+    let mut cancelled = false;
+    let solution = solver.solve(|progress| {
+        let flow = on_progress(BakeProgress::Shot(progress));
+        cancelled |= flow.is_break();
+        flow
+    });
+    if cancelled {
+        return Err(BakeError::Cancelled);
+    }
+    report.shots = solution.shots;
+    report.stop = Some(solution.stop);
+    report.energy = solution.energy;
+    report.energy_relative_error = solution.energy.relative_error();
+    let emitted = solution.energy.emitted.element_sum();
+    report.unshot_fraction = if emitted > 0.0 {
+        solution.energy.unshot.element_sum() / emitted
+    } else {
+        0.0
+    };
+    report.seconds.solve = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Texels));
+    let clock = Instant::now();
+    let discretization = solver.discretization();
+    let indirect: Vec<DVec3> = solution
+        .irradiance
+        .iter()
+        .zip(&solution.direct_irradiance)
+        .map(|(h, d)| (*h - *d).max(DVec3::ZERO))
+        .collect();
+    let field = ElementField::new(discretization, radiosity_scene.surfaces.len(), &indirect);
+    let direct = DirectLight::new(
+        &radiosity_scene,
+        discretization,
+        &scene.lights,
+        solver.receivers(),
+        settings.visibility_points,
+    );
+    let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {
+        let normal = radiosity_scene.surfaces[surface as usize].normal();
+        let d = direct.at(point, normal, surface);
+        let mut e = d.emitters + field.sample(surface as usize, point);
+        if settings.mode == BakeMode::Full {
+            e += d.lights;
+        }
+        e
+    };
+
+    let mut lightmaps = Vec::with_capacity(atlases.len());
+    for (index, atlas) in atlases.into_iter().enumerate() {
+        let instance = &scene.instances[index];
+        let mut triangles = Vec::new();
+        let mut owners = Vec::new();
+        for (p, primitive) in atlas.primitives.iter().enumerate() {
+            for (t, corners) in primitive.indices.chunks_exact(3).enumerate() {
+                let uv = |k: usize| {
+                    let [u, v] = primitive.uv1[corners[k] as usize];
+                    DVec2::new(
+                        u as f64 * atlas.width as f64,
+                        v as f64 * atlas.height as f64,
+                    )
+                };
+                triangles.push([uv(0), uv(1), uv(2)]);
+                owners.push((p, t));
+            }
+        }
+        let samples = cover(atlas.width, atlas.height, &triangles);
+        let texels: Vec<Option<DVec3>> = samples
+            .par_iter()
+            .map(|sample| {
+                let sample = (*sample)?;
+                let (p, t) = owners[sample.triangle as usize];
+                let surface = triangle_surface[index][p][t]?;
+                let source = &instance.primitives[p];
+                let corners = &source.indices[3 * t..3 * t + 3];
+                let world =
+                    |k: usize| instance.world_position(source.positions[corners[k] as usize]);
+                // A hair inside the triangle: a point exactly on an edge lies in the plane of
+                // the neighbouring face, which Lambert's formula then sees edge-on (zero), while
+                // every point near the edge sees it at full size.
+                let inset = 1e-4;
+                let b = sample.barycentric * (1.0 - inset) + DVec3::splat(inset / 3.0);
+                let point = world(0) * b.x + world(1) * b.y + world(2) * b.z;
+                Some(irradiance_at(point, surface) / std::f64::consts::PI)
+            })
+            .collect();
+        let covered: Vec<bool> = texels.iter().map(Option::is_some).collect();
+        report.covered_texels += covered.iter().filter(|c| **c).count();
+        report.texels += texels.len();
+        let mut lightmap = Lightmap {
+            width: atlas.width,
+            height: atlas.height,
+            texels: texels
+                .into_iter()
+                .map(|t| t.unwrap_or(DVec3::ZERO))
+                .collect(),
+            covered,
+        };
+        dilate(&mut lightmap, settings.padding.max(1));
+        lightmaps.push(InstanceLightmap {
+            instance: index,
+            lightmap,
+            primitives: atlas.primitives,
+            geometry_hash: geometry_hash(instance),
+        });
+    }
+
+    let probes = probes
+        .iter()
+        .map(|probe| evaluate_probe(probe, &radiosity_scene, &irradiance_at))
+        .collect();
+    report.seconds.texels = clock.elapsed().as_secs_f64();
+    Ok(Baked {
+        lightmaps,
+        probes,
+        report,
+    })
+}
+
+/// The probe's surface: the nearest plane within a small distance whose polygon holds the point
+/// and whose normal agrees with the probe's.
+fn evaluate_probe(
+    probe: &Probe,
+    scene: &Scene,
+    irradiance_at: &impl Fn(DVec3, u32) -> DVec3,
+) -> ProbeResult {
+    let mut out = ProbeResult {
+        p: probe.p,
+        n: probe.n,
+        irradiance: None,
+        surface: None,
+        error: None,
+    };
+    let n = probe.n.normalize_or_zero();
+    if !probe.p.is_finite() || n == DVec3::ZERO || !n.is_finite() {
+        out.error = Some("the point or normal is not finite, or the normal is zero".into());
+        return out;
+    }
+    let extent = scene
+        .surfaces
+        .iter()
+        .flat_map(|s| &s.vertices)
+        .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
+        .max(1e-9);
+    let tolerance = 1e-4 * extent;
+    let mut best: Option<(f64, usize)> = None;
+    for (index, surface) in scene.surfaces.iter().enumerate() {
+        let normal = surface.normal();
+        if normal.dot(n) < 0.9 {
+            continue;
+        }
+        let height = normal.dot(probe.p - surface.vertices[0]);
+        if height.abs() > tolerance {
+            continue;
+        }
+        let v = &surface.vertices;
+        let inside = (0..v.len()).all(|k| {
+            let (a, b) = (v[k], v[(k + 1) % v.len()]);
+            let edge = b - a;
+            edge.cross(probe.p - a).dot(normal) >= -tolerance * edge.length()
+        });
+        if inside && best.is_none_or(|(h, _)| height.abs() < h) {
+            best = Some((height.abs(), index));
+        }
+    }
+    match best {
+        Some((_, index)) => {
+            let surface = &scene.surfaces[index];
+            let on_plane =
+                probe.p - surface.normal() * surface.normal().dot(probe.p - surface.vertices[0]);
+            out.irradiance = Some(irradiance_at(on_plane, index as u32));
+            out.surface = Some(surface.name.clone());
+        }
+        None => {
+            out.error = Some(format!(
+                "no surface facing {:?} within {tolerance:.2e} of the point",
+                n.to_array()
+            ));
+        }
+    }
+    out
+}
+
+struct Atlas {
+    width: u32,
+    height: u32,
+    primitives: Vec<UnwrappedPrimitive>,
+}
+
+fn unwrap_instance(
+    instance: &crate::gltf_import::MeshInstance,
+    settings: &BakeSettings,
+) -> Result<Atlas, BakeError> {
+    let fail = |error: String| BakeError::Unwrap {
+        instance: instance.node_name.clone(),
+        error,
+    };
+    if settings.keep_uv1
+        && instance.primitives.iter().all(|p| {
+            p.uv1.as_ref().is_some_and(|uv| {
+                uv.iter()
+                    .flatten()
+                    .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
+            })
+        })
+    {
+        // Size the existing atlas for the density: side = √(world area / UV area) × density.
+        let (mut world_area, mut uv_area) = (0.0, 0.0);
+        for p in &instance.primitives {
+            let uv = p.uv1.as_ref().expect("checked above");
+            for t in p.indices.chunks_exact(3) {
+                let w = |k: usize| instance.world_position(p.positions[t[k] as usize]);
+                world_area += 0.5 * (w(1) - w(0)).cross(w(2) - w(0)).length();
+                let u = |k: usize| DVec2::from(uv[t[k] as usize].map(f64::from));
+                uv_area += 0.5 * (u(1) - u(0)).perp_dot(u(2) - u(0)).abs();
+            }
+        }
+        let side = if uv_area > 0.0 {
+            ((world_area / uv_area).sqrt() * settings.texels_per_unit as f64).ceil() as u32
+        } else {
+            1
+        };
+        let side = side.clamp(1, settings.max_atlas_size);
+        return Ok(Atlas {
+            width: side,
+            height: side,
+            primitives: instance
+                .primitives
+                .iter()
+                .map(|p| UnwrappedPrimitive {
+                    xref: (0..p.positions.len() as u32).collect(),
+                    uv1: p.uv1.clone().expect("checked above"),
+                    indices: p.indices.clone(),
+                })
+                .collect(),
+        });
+    }
+    let world: Vec<Vec<[f32; 3]>> = instance
+        .primitives
+        .iter()
+        .map(|p| {
+            p.positions
+                .iter()
+                .map(|v| instance.world_position(*v).as_vec3().to_array())
+                .collect()
+        })
+        .collect();
+    let inputs: Vec<MeshInput> = world
+        .iter()
+        .zip(&instance.primitives)
+        .map(|(positions, p)| MeshInput {
+            positions,
+            indices: &p.indices,
+        })
+        .collect();
+    let mut density = settings.texels_per_unit;
+    for _ in 0..8 {
+        let atlas = unwrap(
+            &inputs,
+            &UnwrapSettings {
+                texels_per_unit: density,
+                padding: settings.padding,
+                max_chart_size: settings
+                    .max_atlas_size
+                    .saturating_sub(2 * settings.padding)
+                    .max(1),
+            },
+        )
+        .map_err(|e| fail(e.to_string()))?;
+        let side = atlas.width.max(atlas.height);
+        if side > settings.max_atlas_size {
+            density *= settings.max_atlas_size as f32 / side as f32 * 0.95;
+            continue;
+        }
+        let (w, h) = (atlas.width.max(1) as f32, atlas.height.max(1) as f32);
+        return Ok(Atlas {
+            width: atlas.width.max(1),
+            height: atlas.height.max(1),
+            primitives: atlas
+                .meshes
+                .into_iter()
+                .map(|m| UnwrappedPrimitive {
+                    xref: m.vertices.iter().map(|v| v.xref).collect(),
+                    uv1: m
+                        .vertices
+                        .iter()
+                        .map(|v| [v.uv[0] / w, v.uv[1] / h])
+                        .collect(),
+                    indices: m.indices,
+                })
+                .collect(),
+        });
+    }
+    Err(fail(format!(
+        "no packing fits in {0}×{0} texels",
+        settings.max_atlas_size
+    )))
+}
+
+struct SurfaceStats {
+    degenerate: usize,
+    capped: usize,
+}
+
+type TriangleSurfaces = Vec<Vec<Vec<Option<u32>>>>;
+
+/// Triangles → surfaces, merging each triangle with the next one of its primitive when the two
+/// share an edge and form a planar convex quad.
+fn build_surfaces(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+) -> (Scene, Vec<SurfaceSource>, TriangleSurfaces, SurfaceStats) {
+    let mut surfaces = Vec::new();
+    let mut sources = Vec::new();
+    let mut stats = SurfaceStats {
+        degenerate: 0,
+        capped: 0,
+    };
+    let mut map: TriangleSurfaces = Vec::new();
+    for (i, instance) in scene.instances.iter().enumerate() {
+        let mut per_primitive = Vec::new();
+        for (p, primitive) in instance.primitives.iter().enumerate() {
+            let material = scene.material(primitive.material);
+            let albedo_raw =
+                material.base_colour * (1.0 - material.metallic as f64).clamp(0.0, 1.0);
+            let albedo = albedo_raw.clamp(DVec3::ZERO, DVec3::splat(settings.max_albedo));
+            let triangle = |t: usize| -> [DVec3; 3] {
+                let c = &primitive.indices[3 * t..3 * t + 3];
+                let mut v =
+                    [0, 1, 2].map(|k| instance.world_position(primitive.positions[c[k] as usize]));
+                if instance.mirrors() {
+                    v.swap(1, 2);
+                }
+                v
+            };
+            let count = primitive.indices.len() / 3;
+            let mut assigned = vec![None; count];
+            let mut t = 0;
+            while t < count {
+                let a = triangle(t);
+                if !is_proper_triangle(&a) {
+                    stats.degenerate += 1;
+                    t += 1;
+                    continue;
+                }
+                let merged = (t + 1 < count)
+                    .then(|| merge_quad(&a, &triangle(t + 1)))
+                    .flatten();
+                let name = format!("{}/{}#{}", instance.node_name, p, t);
+                let index = surfaces.len() as u32;
+                if albedo != albedo_raw {
+                    stats.capped += 1;
+                }
+                match merged {
+                    Some(quad) => {
+                        surfaces.push(Surface::new(name, quad.to_vec(), albedo, material.emission));
+                        sources.push(SurfaceSource {
+                            instance: i as u32,
+                            primitive: p as u32,
+                            triangles: [t as u32, t as u32 + 1],
+                            count: 2,
+                        });
+                        assigned[t] = Some(index);
+                        assigned[t + 1] = Some(index);
+                        t += 2;
+                    }
+                    None => {
+                        surfaces.push(Surface::new(name, a.to_vec(), albedo, material.emission));
+                        sources.push(SurfaceSource {
+                            instance: i as u32,
+                            primitive: p as u32,
+                            triangles: [t as u32, t as u32],
+                            count: 1,
+                        });
+                        assigned[t] = Some(index);
+                        t += 1;
+                    }
+                }
+            }
+            per_primitive.push(assigned);
+        }
+        map.push(per_primitive);
+    }
+    (Scene::new(surfaces), sources, map, stats)
+}
+
+/// Not too thin to have a normal: area above 1e-12 of its longest edge squared.
+fn is_proper_triangle(t: &[DVec3; 3]) -> bool {
+    let longest = (0..3)
+        .map(|k| (t[(k + 1) % 3] - t[k]).length_squared())
+        .fold(0.0, f64::max);
+    let doubled_area = (t[1] - t[0]).cross(t[2] - t[0]).length();
+    t.iter().all(|v| v.is_finite()) && doubled_area > 1e-12 * longest && longest > 0.0
+}
+
+/// The convex quad of two triangles sharing an edge (traversed in opposite directions), if the
+/// four points are coplanar and the quad is strictly convex.
+fn merge_quad(a: &[DVec3; 3], b: &[DVec3; 3]) -> Option<[DVec3; 4]> {
+    if !is_proper_triangle(b) {
+        return None;
+    }
+    for i in 0..3 {
+        let (x, y) = (a[i], a[(i + 1) % 3]);
+        for j in 0..3 {
+            if b[j] == y && b[(j + 1) % 3] == x {
+                let q = b[(j + 2) % 3];
+                let quad = [x, q, y, a[(i + 2) % 3]];
+                let normal = (a[1] - a[0]).cross(a[2] - a[0]).normalize();
+                let other = (b[1] - b[0]).cross(b[2] - b[0]).normalize();
+                if normal.dot(other) < 1.0 - 1e-9 {
+                    return None;
+                }
+                let convex = (0..4).all(|k| {
+                    let (p0, p1, p2) = (quad[k], quad[(k + 1) % 4], quad[(k + 2) % 4]);
+                    (p1 - p0).cross(p2 - p1).dot(normal)
+                        > 1e-9 * (p1 - p0).length() * (p2 - p1).length()
+                });
+                return convex.then_some(quad);
+            }
+        }
+    }
+    None
+}
+
+/// Per element: the surface's albedo, or with a base colour texture, factor × the texture's mean
+/// over 16 stratified points of the element, × (1 − metallic), capped.
+fn element_albedo(
+    scene: &ImportedScene,
+    radiosity_scene: &Scene,
+    sources: &[SurfaceSource],
+    discretization: &Discretization,
+    settings: &BakeSettings,
+) -> Vec<DVec3> {
+    discretization
+        .elements
+        .par_iter()
+        .map(|element| {
+            let surface = &radiosity_scene.surfaces[element.surface as usize];
+            let source = sources[element.surface as usize];
+            let instance = &scene.instances[source.instance as usize];
+            let primitive = &instance.primitives[source.primitive as usize];
+            let material = scene.material(primitive.material);
+            let Some((texture, set)) = material.base_colour_texture else {
+                return surface.albedo;
+            };
+            let uvs = match set {
+                0 => primitive.uv0.as_ref(),
+                1 => primitive.uv1.as_ref(),
+                _ => None,
+            };
+            let (Some(uvs), Some(texture)) = (uvs, scene.textures.get(texture)) else {
+                return surface.albedo;
+            };
+            let corners = |t: u32| {
+                let c: [u32; 3] = primitive.indices[3 * t as usize..3 * t as usize + 3]
+                    .try_into()
+                    .expect("three corners");
+                let world = c.map(|k| instance.world_position(primitive.positions[k as usize]));
+                let uv = c.map(|k| DVec2::from(uvs[k as usize].map(f64::from)));
+                (world, uv)
+            };
+            let points = stratified_points(element.vertices(), 16, Placement::Centroid);
+            let mut sum = DVec3::ZERO;
+            for w in &points {
+                // The source triangle holding the point (of a merged quad's two).
+                let mut best: Option<(f64, DVec2)> = None;
+                for &t in &source.triangles[..source.count as usize] {
+                    let (world, uv) = corners(t);
+                    let b = barycentric(w.position, world[0], world[1], world[2]);
+                    let outside = (-b.min_element()).max(0.0);
+                    if best.is_none_or(|(o, _)| outside < o) {
+                        best = Some((outside, uv[0] * b.x + uv[1] * b.y + uv[2] * b.z));
+                    }
+                }
+                let uv = best.expect("one triangle at least").1;
+                sum += texture.sample(uv) * w.weight;
+            }
+            let base = material.base_colour * (1.0 - material.metallic as f64).clamp(0.0, 1.0);
+            (base * sum).clamp(DVec3::ZERO, DVec3::splat(settings.max_albedo))
+        })
+        .collect()
+}

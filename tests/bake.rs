@@ -1,0 +1,510 @@
+//! The lightmap bake end to end: glTF in (written with the crate's glb writer), unwrap, texels,
+//! values against closed forms, probes against texels, files, determinism, bad input.
+
+use bevy_radiosity::bake::{BakeSettings, Baked, Probe, bake};
+use bevy_radiosity::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
+use bevy_radiosity::gltf_import::{ImportedScene, load};
+use bevy_radiosity::lightmap::texel_touches_triangle;
+use bevy_radiosity::scene::{Scene, Surface};
+use glam::{DVec2, DVec3};
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::process::Command;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("radiosity-bake-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn write_glb(name: &str, scene: &ExportScene) -> PathBuf {
+    let path = temp_dir(name).join(format!("{name}.glb"));
+    std::fs::write(&path, glb_bytes(scene)).unwrap();
+    path
+}
+
+fn import(name: &str, scene: &Scene, lights: &[ExportLight]) -> ImportedScene {
+    load(&write_glb(name, &from_scene(scene, lights))).unwrap()
+}
+
+fn quick_settings() -> BakeSettings {
+    let mut settings = BakeSettings::default();
+    settings.subdivision.patch_size = 0.5;
+    settings
+}
+
+fn run(scene: &ImportedScene, settings: &BakeSettings, probes: &[Probe]) -> Baked {
+    bake(scene, settings, probes, |_| ControlFlow::Continue(())).unwrap()
+}
+
+/// Per instance and covered texel whose centre lies inside a triangle: (texel index, world point).
+fn texel_points(scene: &ImportedScene, baked: &Baked, instance: usize) -> Vec<(usize, DVec3)> {
+    let lm = &baked.lightmaps[instance];
+    let source = &scene.instances[lm.instance];
+    let (w, h) = (lm.lightmap.width as usize, lm.lightmap.height as usize);
+    let mut out = Vec::new();
+    for (p, unwrapped) in lm.primitives.iter().enumerate() {
+        let primitive = &source.primitives[p];
+        for (t, corners) in unwrapped.indices.chunks_exact(3).enumerate() {
+            let uv: Vec<DVec2> = corners
+                .iter()
+                .map(|&c| {
+                    let [u, v] = unwrapped.uv1[c as usize];
+                    DVec2::new(u as f64 * w as f64, v as f64 * h as f64)
+                })
+                .collect();
+            let world: Vec<DVec3> = primitive.indices[3 * t..3 * t + 3]
+                .iter()
+                .map(|&i| source.world_position(primitive.positions[i as usize]))
+                .collect();
+            for y in 0..h {
+                for x in 0..w {
+                    let c = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                    let area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]);
+                    let l0 = (uv[2] - uv[1]).perp_dot(c - uv[1]) / area;
+                    let l1 = (uv[0] - uv[2]).perp_dot(c - uv[2]) / area;
+                    let l2 = 1.0 - l0 - l1;
+                    if l0 > 1e-6 && l1 > 1e-6 && l2 > 1e-6 {
+                        out.push((y * w + x, world[0] * l0 + world[1] * l1 + world[2] * l2));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn rect_y(x0: f64, x1: f64, z0: f64, z1: f64, y: f64, up: bool) -> Vec<DVec3> {
+    // Counter-clockwise seen from +y: (x0,z1) → (x1,z1) → (x1,z0) → (x0,z0).
+    let v = vec![
+        DVec3::new(x0, y, z1),
+        DVec3::new(x1, y, z1),
+        DVec3::new(x1, y, z0),
+        DVec3::new(x0, y, z0),
+    ];
+    if up { v } else { v.into_iter().rev().collect() }
+}
+
+/// Howell B-3 corner formula: form factor from a differential area to a parallel rectangle
+/// a × b at distance c with the normal through one corner; odd in a and in b, so rectangles
+/// anywhere follow by superposition.
+fn corner_form_factor(a: f64, b: f64, c: f64) -> f64 {
+    let (x, y) = (a / c, b / c);
+    let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
+    (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)
+}
+
+fn parallel_rectangle_form_factor(p: DVec3, x0: f64, x1: f64, z0: f64, z1: f64, c: f64) -> f64 {
+    let f = |x: f64, z: f64| corner_form_factor(x - p.x, z - p.z, c);
+    f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0)
+}
+
+#[test]
+fn a_plane_under_one_emitter_matches_lamberts_direct_irradiance() {
+    // Black floor 2 × 2 at y = 0, black emitter 0.5 × 0.5 at y = 1 facing down: all light is
+    // direct, and E(p) = π L F_dA→rect.
+    let radiance = 3.0;
+    let scene = Scene::new(vec![
+        Surface::new(
+            "floor",
+            rect_y(-1.0, 1.0, -1.0, 1.0, 0.0, true),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        ),
+        Surface::new(
+            "lamp",
+            rect_y(-0.25, 0.25, -0.25, 0.25, 1.0, false),
+            DVec3::ZERO,
+            DVec3::splat(radiance),
+        ),
+    ]);
+    let imported = import("plane", &scene, &[]);
+    let mut settings = quick_settings();
+    settings.texels_per_unit = 16.0;
+    let baked = run(&imported, &settings, &[]);
+    let floor = baked
+        .lightmaps
+        .iter()
+        .position(|l| imported.instances[l.instance].node_name == "floor")
+        .unwrap();
+    let mut checked = 0;
+    let mut worst: f64 = 0.0;
+    for (texel, p) in texel_points(&imported, &baked, floor) {
+        if p.x.abs() > 0.9 || p.z.abs() > 0.9 {
+            continue;
+        }
+        let truth = std::f64::consts::PI
+            * radiance
+            * parallel_rectangle_form_factor(p, -0.25, 0.25, -0.25, 0.25, 1.0);
+        let value = baked.lightmaps[floor].lightmap.texels[texel].x * std::f64::consts::PI;
+        worst = worst.max((value - truth).abs() / truth);
+        checked += 1;
+    }
+    assert!(checked > 500, "{checked} texels checked");
+    assert!(worst < 0.01, "worst relative error {worst}");
+}
+
+#[test]
+fn a_point_light_bakes_bevys_inverse_square_law() {
+    // KHR point light of I cd at height 1 over a black floor: E = I cosθ / d² × Bevy's range
+    // window (range 100 → factor within 1e-8 of 1 here).
+    let scene = Scene::new(vec![Surface::new(
+        "floor",
+        rect_y(-1.0, 1.0, -1.0, 1.0, 0.0, true),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    )]);
+    let light = ExportLight {
+        name: "bulb".into(),
+        kind: "point",
+        colour: [1.0, 1.0, 1.0],
+        intensity: 5.0,
+        range: Some(100.0),
+        cone: None,
+        position: DVec3::new(0.0, 1.0, 0.0),
+        direction: DVec3::NEG_Y,
+    };
+    let imported = import("point", &scene, &[light]);
+    assert_eq!(imported.lights.len(), 1);
+    let mut settings = quick_settings();
+    settings.texels_per_unit = 8.0;
+    let probes = [Probe {
+        p: DVec3::new(0.3, 0.0, -0.4),
+        n: DVec3::Y,
+    }];
+    let baked = run(&imported, &settings, &probes);
+    let mut checked = 0;
+    for (texel, p) in texel_points(&imported, &baked, 0) {
+        let d2 = 1.0 + p.x * p.x + p.z * p.z;
+        let truth = 5.0 / d2 * (1.0 / d2.sqrt());
+        let value = baked.lightmaps[0].lightmap.texels[texel].x * std::f64::consts::PI;
+        assert!(
+            (value - truth).abs() < 2e-3 * truth,
+            "{value} vs {truth} at {p}"
+        );
+        checked += 1;
+    }
+    assert!(checked > 100);
+    let e = baked.probes[0].irradiance.unwrap().x;
+    let d2: f64 = 1.0 + 0.09 + 0.16;
+    assert!((e - 5.0 / d2.powf(1.5)).abs() < 1e-6);
+    // Indirect mode leaves the punctual light's direct light to Bevy's realtime light.
+    settings.mode = bevy_radiosity::bake::BakeMode::Indirect;
+    let indirect = run(&imported, &settings, &probes);
+    assert!(
+        indirect.lightmaps[0]
+            .lightmap
+            .texels
+            .iter()
+            .all(|t| *t == DVec3::ZERO)
+    );
+}
+
+#[test]
+fn every_texel_of_a_closed_box_holds_the_closed_form() {
+    // Uniform emission L and albedo ρ: H = πL / (1 − ρ) everywhere, so every texel is L/(1 − ρ).
+    let (radiance, albedo) = (1.0, 0.5);
+    let scene = bevy_radiosity::room::closed_box(1.0, DVec3::splat(albedo), DVec3::splat(radiance));
+    let imported = import("box", &scene, &[]);
+    let mut settings = quick_settings();
+    settings.texels_per_unit = 16.0;
+    let baked = run(&imported, &settings, &[]);
+    let truth = radiance / (1.0 - albedo);
+    for lm in &baked.lightmaps {
+        let map = &lm.lightmap;
+        let covered = map.covered.iter().filter(|c| **c).count();
+        assert!(covered > 200);
+        for (t, c) in map.texels.iter().zip(&map.covered) {
+            if *c {
+                assert!((t.x - truth).abs() < 0.01 * truth, "texel {t} vs {truth}");
+            }
+        }
+    }
+}
+
+/// Unwraps the scene and checks the atlas: UVs inside, every texel a triangle touches is covered
+/// (has a value), and no texel is touched by two triangles that share no UV vertex (triangles of
+/// different charts never meet within a texel).
+fn check_atlas(name: &str, scene: &Scene) {
+    let imported = import(name, scene, &[]);
+    let baked = run(&imported, &quick_settings(), &[]);
+    assert_eq!(baked.lightmaps.len(), imported.instances.len());
+    for lm in &baked.lightmaps {
+        let map = &lm.lightmap;
+        let (w, h) = (map.width as usize, map.height as usize);
+        let mut triangles = Vec::new();
+        for (p, prim) in lm.primitives.iter().enumerate() {
+            for uv in &prim.uv1 {
+                assert!(
+                    uv.iter().all(|c| (0.0..=1.0).contains(c)),
+                    "{name}: uv {uv:?}"
+                );
+            }
+            for corners in prim.indices.chunks_exact(3) {
+                let tri: Vec<(usize, u32, DVec2)> = corners
+                    .iter()
+                    .map(|&c| {
+                        let [u, v] = prim.uv1[c as usize];
+                        (p, c, DVec2::new(u as f64 * w as f64, v as f64 * h as f64))
+                    })
+                    .collect();
+                triangles.push(tri);
+            }
+        }
+        let mut touching: Vec<Vec<usize>> = vec![Vec::new(); w * h];
+        for (k, t) in triangles.iter().enumerate() {
+            let uv = [t[0].2, t[1].2, t[2].2];
+            for y in 0..h {
+                for x in 0..w {
+                    if texel_touches_triangle(x as f64, y as f64, &uv) {
+                        touching[y * w + x].push(k);
+                    }
+                }
+            }
+        }
+        for (texel, list) in touching.iter().enumerate() {
+            assert_eq!(
+                !list.is_empty(),
+                map.covered[texel],
+                "{name}: texel {texel} coverage"
+            );
+            if !list.is_empty() {
+                let v = map.texels[texel];
+                assert!(v.is_finite() && v.min_element() >= 0.0);
+            }
+            for (i, &a) in list.iter().enumerate() {
+                for &b in &list[i + 1..] {
+                    // Adjacent in a chart: a corner in common (xatlas may keep duplicate
+                    // vertices of one position apart, so compare UVs, not indices).
+                    let shares = triangles[a]
+                        .iter()
+                        .any(|(_, _, ua)| triangles[b].iter().any(|(_, _, ub)| ua == ub));
+                    assert!(
+                        shares,
+                        "{name}: triangles {a} and {b} overlap at texel {texel}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn cube_plane_and_cornell_box_unwrap_without_overlap_and_cover_every_touched_texel() {
+    let light = Surface::new(
+        "lamp",
+        rect_y(-0.2, 0.2, -0.2, 0.2, 2.0, false),
+        DVec3::ZERO,
+        DVec3::ONE,
+    );
+    let plane = Scene::new(vec![
+        Surface::new(
+            "plane",
+            rect_y(-1.0, 1.0, -1.0, 1.0, 0.0, true),
+            DVec3::splat(0.5),
+            DVec3::ZERO,
+        ),
+        light.clone(),
+    ]);
+    check_atlas("plane", &plane);
+    let mut cube = bevy_radiosity::room::closed_box(1.0, DVec3::splat(0.5), DVec3::ZERO);
+    for s in &mut cube.surfaces {
+        s.name = format!("cube_{}", s.name);
+        s.vertices.reverse(); // outward-facing
+    }
+    cube.surfaces.push(light);
+    check_atlas("cube", &cube);
+    check_atlas("cornell", &bevy_radiosity::cornell::cornell_box());
+}
+
+#[test]
+fn probes_agree_with_the_lightmap() {
+    let imported =
+        load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
+    let mut settings = quick_settings();
+    settings.solver.convergence = 1e-2;
+    let floor = imported
+        .instances
+        .iter()
+        .position(|i| i.node_name == "floor")
+        .unwrap();
+    // First pass: where the floor's texel centres are.
+    let baked = run(&imported, &settings, &[]);
+    let lm = baked
+        .lightmaps
+        .iter()
+        .position(|l| l.instance == floor)
+        .unwrap();
+    let points: Vec<(usize, DVec3)> = texel_points(&imported, &baked, lm)
+        .into_iter()
+        .step_by(7)
+        .collect();
+    let probes: Vec<Probe> = points
+        .iter()
+        .map(|(_, p)| Probe { p: *p, n: DVec3::Y })
+        .collect();
+    let baked = run(&imported, &settings, &probes);
+    for ((texel, _), probe) in points.iter().zip(&baked.probes) {
+        let e = probe.irradiance.expect("on the floor");
+        let texel = baked.lightmaps[lm].lightmap.texels[*texel] * std::f64::consts::PI;
+        // The texel samples a hair inside its triangle (see `bake`): 1e-4 of its size.
+        assert!(
+            (e - texel).abs().max_element() <= 1e-3 * e.max_element(),
+            "{e} vs {texel}"
+        );
+    }
+    assert!(points.len() > 50);
+    // Between texel centres the lightmap is bilinear: it follows the probes within a few
+    // percent on the open floor, away from the blocks' shadows and the walls.
+    let lm_map = &baked.lightmaps[lm];
+    let source = &imported.instances[floor];
+    let primitive = &source.primitives[0];
+    let unwrapped = &lm_map.primitives[0];
+    let corner = |k: u32| {
+        let i = unwrapped.indices[k as usize] as usize;
+        (
+            source.world_position(primitive.positions[unwrapped.xref[i] as usize]),
+            DVec2::from(unwrapped.uv1[i].map(f64::from)),
+        )
+    };
+    let (a, b, c) = (corner(0), corner(1), corner(2));
+    let mut open = Vec::new();
+    for (s, t) in [
+        (0.2, 0.1),
+        (0.15, 0.2),
+        (0.1, 0.6),
+        (0.3, 0.3),
+        (0.6, 0.15),
+        (0.12, 0.12),
+    ] {
+        let w = DVec3::new(1.0 - s - t, s, t);
+        open.push((
+            a.0 * w.x + b.0 * w.y + c.0 * w.z,
+            a.1 * w.x + b.1 * w.y + c.1 * w.z,
+        ));
+    }
+    let probes: Vec<Probe> = open
+        .iter()
+        .map(|(p, _)| Probe { p: *p, n: DVec3::Y })
+        .collect();
+    let baked = run(&imported, &settings, &probes);
+    for ((p, uv), probe) in open.iter().zip(&baked.probes) {
+        let e = probe.irradiance.unwrap().element_sum();
+        let texel = baked.lightmaps[lm].lightmap.sample(*uv).element_sum() * std::f64::consts::PI;
+        assert!(
+            (e - texel).abs() < 0.05 * e,
+            "at {p}: probe {e} vs lightmap {texel}"
+        );
+    }
+    // A point in mid-air is an error for that point, not a guess.
+    let off = run(
+        &imported,
+        &settings,
+        &[Probe {
+            p: DVec3::new(0.2, 0.2, -0.2),
+            n: DVec3::Y,
+        }],
+    );
+    assert!(off.probes[0].irradiance.is_none() && off.probes[0].error.is_some());
+}
+
+fn radiosity(args: &[&str]) -> (i32, String, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_radiosity"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        output.status.code().unwrap_or(-1),
+        String::from_utf8(output.stdout).unwrap(),
+        String::from_utf8(output.stderr).unwrap(),
+    )
+}
+
+#[test]
+fn a_broken_gltf_is_a_one_line_error_and_keeps_the_previous_outputs() {
+    let dir = temp_dir("broken");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("manifest.json"), "previous").unwrap();
+    let garbage = dir.join("garbage.glb");
+    std::fs::write(&garbage, b"glTF\x02\0\0\0 this is not a glb").unwrap();
+    let text = dir.join("bad.gltf");
+    std::fs::write(&text, "{\"asset\": {\"version\": \"2.0\"}, \"meshes\": [{\"primitives\": [{\"attributes\": {\"POSITION\": 7}}]}]").unwrap();
+    for path in [garbage, text, dir.join("missing.glb")] {
+        let (code, stdout, stderr) = radiosity(&[
+            "bake",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert_ne!(code, 0, "{}", path.display());
+        assert!(stdout.is_empty());
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+        assert!(stderr.starts_with("error: "), "{stderr}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("manifest.json")).unwrap(),
+        "previous"
+    );
+}
+
+#[test]
+fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
+    let dir = temp_dir("determinism");
+    let mut listings = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.join(threads);
+        let (code, _, stderr) = radiosity(&[
+            "bake",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--converge",
+            "1e-2",
+            "--threads",
+            threads,
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+        for sub in ["", "lightmaps"] {
+            for entry in std::fs::read_dir(out.join(sub)).unwrap() {
+                let path = entry.unwrap().path();
+                if path.is_file() {
+                    let name = path.strip_prefix(&out).unwrap().display().to_string();
+                    files.push((name, std::fs::read(&path).unwrap()));
+                }
+            }
+        }
+        files.sort();
+        listings.push(files);
+    }
+    assert!(
+        listings[0].len() >= 2 * 8 + 2,
+        "{} files",
+        listings[0].len()
+    );
+    assert!(listings[0].iter().all(|(name, _)| !name.contains(".tmp")));
+    assert_eq!(listings[0], listings[1]);
+    // The manifest names every lightmap, and the glb carries TEXCOORD_1.
+    let out = dir.join("1");
+    let manifest: bevy_radiosity::output::Manifest =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest.lightmaps.len(), 8);
+    for entry in &manifest.lightmaps {
+        let map = bevy_radiosity::output::read_exr(&out.join(&entry.file)).unwrap();
+        assert_eq!((map.width, map.height), (entry.width, entry.height));
+        assert!(out.join(&entry.preview).exists());
+    }
+    let glb = load(&out.join("lightmapped.glb")).unwrap();
+    assert_eq!(glb.instances.len(), 8);
+    assert!(
+        glb.instances
+            .iter()
+            .flat_map(|i| &i.primitives)
+            .all(|p| p.uv1.is_some())
+    );
+}
