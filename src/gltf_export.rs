@@ -79,7 +79,7 @@ struct Binary {
 
 impl Binary {
     fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        while self.data.len() % 4 != 0 {
+        while !self.data.len().is_multiple_of(4) {
             self.data.push(0);
         }
         let mut view =
@@ -219,7 +219,7 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
     if scene.materials.iter().any(|m| m.emissive_strength != 1.0) {
         used.push("KHR_materials_emissive_strength");
     }
-    while bin.data.len() % 4 != 0 {
+    while !bin.data.len().is_multiple_of(4) {
         bin.data.push(0);
     }
     let mut root = json!({
@@ -248,7 +248,7 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
         root["extensionsUsed"] = json!(used);
     }
     let mut text = serde_json::to_vec(&root).expect("JSON of plain values");
-    while text.len() % 4 != 0 {
+    while !text.len().is_multiple_of(4) {
         text.push(b' ');
     }
     let total = 12 + 8 + text.len() + 8 + bin.data.len();

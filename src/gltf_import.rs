@@ -7,7 +7,8 @@
 //! triangles into radiosity surfaces and samples albedo per element.
 //!
 //! Material conventions, as Bevy's loader:
-//! - albedo = baseColorFactor (linear) × base colour texture (sRGB-decoded), alpha ignored;
+//! - albedo = baseColorFactor (linear) × base colour texture (sRGB-decoded) × (1 − metallic),
+//!   alpha ignored;
 //! - emitted radiance = emissiveFactor × KHR_materials_emissive_strength (default 1), in the
 //!   same units as the lights' candela / lux (Bevy's emissive is nits = cd/m²);
 //! - light colours are sRGB (`Color::srgb_from_array`), made linear; point and spot intensity in
@@ -94,7 +95,8 @@ pub struct Material {
 }
 
 impl Default for Material {
-    /// glTF's default material: white, rough, not metallic, not emissive.
+    /// glTF's default material (which Bevy's loader loads too, as `DefaultMaterial`): white,
+    /// fully metallic and rough, not emissive — so no diffuse albedo.
     fn default() -> Self {
         Self {
             name: "default".into(),
@@ -257,7 +259,8 @@ pub fn load(path: &Path) -> Result<ImportedScene, ImportError> {
                     Some(i) => i.into_u32().collect(),
                     None => (0..positions.len() as u32).collect(),
                 };
-                if indices.len() % 3 != 0 || indices.iter().any(|&i| i as usize >= positions.len())
+                if !indices.len().is_multiple_of(3)
+                    || indices.iter().any(|&i| i as usize >= positions.len())
                 {
                     return Err(unsupported(format!(
                         "mesh {:?}: indices out of range or not a multiple of 3",

@@ -545,8 +545,8 @@ fn peak_memory_mib() -> Option<f64> {
 }
 
 fn bake_command(
-    scene_path: &PathBuf,
-    out: &PathBuf,
+    scene_path: &std::path::Path,
+    out: &std::path::Path,
     settings: &BakeSettings,
     probes: &[Probe],
     quiet: bool,

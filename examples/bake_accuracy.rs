@@ -1,0 +1,87 @@
+//! Speed against error of the lightmap bake on the bundled Cornell box: bakes it at several
+//! solver settings and compares every covered texel with a converged fine reference (dome
+//! f = 64, 16 shooting points, 64 near-field points, unshot 1e-5), all in one run.
+//!
+//! `cargo run --release --no-default-features --example bake_accuracy` (about 2 minutes on 2
+//! cores) prints the Markdown table in docs/lightmaps.md.
+
+use bevy_radiosity::bake::{BakeSettings, Baked, bake};
+use bevy_radiosity::formfactor::Method;
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+fn run(
+    scene: &bevy_radiosity::gltf_import::ImportedScene,
+    settings: &BakeSettings,
+) -> (Baked, f64) {
+    let start = Instant::now();
+    let baked = bake(scene, settings, &[], |_| ControlFlow::Continue(())).expect("bakes");
+    (baked, start.elapsed().as_secs_f64())
+}
+
+/// √(Σ (a − b)² / Σ b²) over covered texels, channels summed.
+fn relative_rms(a: &Baked, reference: &Baked) -> f64 {
+    let (mut error, mut norm) = (0.0, 0.0);
+    for (x, y) in a.lightmaps.iter().zip(&reference.lightmaps) {
+        for ((p, q), covered) in x
+            .lightmap
+            .texels
+            .iter()
+            .zip(&y.lightmap.texels)
+            .zip(&y.lightmap.covered)
+        {
+            if *covered {
+                error += (p.element_sum() - q.element_sum()).powi(2);
+                norm += q.element_sum().powi(2);
+            }
+        }
+    }
+    (error / norm).sqrt()
+}
+
+fn main() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
+    let scene = bevy_radiosity::gltf_import::load(&path).expect("the bundled Cornell box");
+    let mut reference = BakeSettings::default();
+    reference.solver.dome.frequency = 64;
+    reference.solver.shooting_points = 16;
+    reference.solver.near_field_points = 64;
+    reference.solver.convergence = 1e-5;
+    let (truth, seconds) = run(&scene, &reference);
+    eprintln!("reference: {seconds:.1} s, {} shots", truth.report.shots);
+
+    println!(
+        "| method | setting | shooting points | near-field points | shots | bake s (total) | solve s | texel RMS error |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut configurations = Vec::new();
+    for (points, near) in [(1, 16), (1, 0), (1, 64), (4, 64)] {
+        let mut s = BakeSettings::default();
+        s.solver.shooting_points = points;
+        s.solver.near_field_points = near;
+        configurations.push((format!("f = {}", s.solver.dome.frequency), s));
+    }
+    for frequency in [16, 24] {
+        let mut s = BakeSettings::default();
+        s.solver.dome.frequency = frequency;
+        configurations.push((format!("f = {frequency}"), s));
+    }
+    for resolution in [64, 128] {
+        let mut s = BakeSettings::default();
+        s.solver.method = Method::Hemicube;
+        s.solver.hemicube.resolution = resolution;
+        configurations.push((format!("N = {resolution}"), s));
+    }
+    for (label, settings) in configurations {
+        let (baked, seconds) = run(&scene, &settings);
+        println!(
+            "| {:?} | {label} | {} | {} | {} | {seconds:.2} | {:.2} | {:.2}% |",
+            settings.solver.method,
+            settings.solver.shooting_points,
+            settings.solver.near_field_points,
+            baked.report.shots,
+            baked.report.seconds.solve,
+            100.0 * relative_rms(&baked, &truth),
+        );
+    }
+}

@@ -1,0 +1,216 @@
+//! glTF input read as Bevy 0.19's loader reads it: light units and colours, emissive strength,
+//! base colour textures (sRGB-decoded), node transforms (mirroring included), bad files.
+
+use bevy_radiosity::gltf_export::{
+    ExportLight, ExportMaterial, ExportMesh, ExportPrimitive, ExportScene, glb_bytes,
+};
+use bevy_radiosity::gltf_import::load;
+use bevy_radiosity::lights::LightKind;
+use glam::{DMat4, DVec2, DVec3};
+
+fn write(name: &str, scene: &ExportScene) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("radiosity-import-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, glb_bytes(scene)).unwrap();
+    path
+}
+
+fn quad(material: Option<usize>) -> ExportPrimitive {
+    ExportPrimitive {
+        positions: vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 0.0, -1.0],
+            [0.0, 0.0, -1.0],
+        ],
+        normals: Some(vec![[0.0, 1.0, 0.0]; 4]),
+        uv0: Some(vec![[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]]),
+        uv1: None,
+        indices: vec![0, 1, 2, 0, 2, 3],
+        material,
+    }
+}
+
+fn png(width: u32, height: u32, rgb: &[[u8; 3]]) -> Vec<u8> {
+    let pixels: Vec<u8> = rgb.iter().flatten().copied().collect();
+    let image = image::RgbImage::from_raw(width, height, pixels).unwrap();
+    let mut bytes = Vec::new();
+    image
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
+        .unwrap();
+    bytes
+}
+
+#[test]
+fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
+    let scene = ExportScene {
+        meshes: vec![
+            ExportMesh {
+                node_name: "floor".into(),
+                mesh_name: "floor_mesh".into(),
+                world_from_local: DMat4::from_translation(DVec3::new(0.0, 2.0, 0.0)),
+                primitives: vec![quad(Some(0))],
+            },
+            ExportMesh {
+                node_name: "mirrored".into(),
+                mesh_name: "m".into(),
+                world_from_local: DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0)),
+                primitives: vec![quad(None)],
+            },
+        ],
+        materials: vec![ExportMaterial {
+            name: "lamp".into(),
+            base_colour_factor: [0.5, 0.5, 0.5, 1.0],
+            base_colour_texture: Some((0, 0)),
+            emissive_factor: [1.0, 0.5, 0.25],
+            emissive_strength: 8.0,
+            metallic: 0.0,
+            roughness: 1.0,
+        }],
+        images: vec![png(2, 1, &[[255, 255, 255], [128, 0, 0]])],
+        lights: vec![
+            ExportLight {
+                name: "sun".into(),
+                kind: "directional",
+                colour: [1.0, 0.5, 1.0],
+                intensity: 1000.0,
+                range: None,
+                cone: None,
+                position: DVec3::ZERO,
+                direction: DVec3::new(0.0, -1.0, 0.0),
+            },
+            ExportLight {
+                name: "spot".into(),
+                kind: "spot",
+                colour: [1.0, 1.0, 1.0],
+                intensity: 50.0,
+                range: None,
+                cone: Some((0.2, 0.4)),
+                position: DVec3::new(1.0, 3.0, 0.0),
+                direction: DVec3::new(0.0, 0.0, 1.0),
+            },
+        ],
+    };
+    let imported = load(&write("scene.glb", &scene)).unwrap();
+    assert_eq!(imported.instances.len(), 2);
+    let floor = &imported.instances[0];
+    assert_eq!(
+        (floor.node_name.as_str(), floor.mesh_name.as_str()),
+        ("floor", "floor_mesh")
+    );
+    assert_eq!(
+        floor.world_position([1.0, 0.0, 0.0]),
+        DVec3::new(1.0, 2.0, 0.0)
+    );
+    assert!(!floor.mirrors() && imported.instances[1].mirrors());
+
+    let material = imported.material(Some(0));
+    // emissiveFactor × KHR_materials_emissive_strength, as Bevy's loader.
+    assert_eq!(material.emission, DVec3::new(8.0, 4.0, 2.0));
+    // The texture is sRGB: 128 decodes to 0.2158; texel centres read exactly.
+    let texture = &imported.textures[0];
+    assert_eq!(texture.sample(DVec2::new(0.25, 0.5)), DVec3::ONE);
+    let red = texture.sample(DVec2::new(0.75, 0.5));
+    assert!((red.x - 0.215_861).abs() < 1e-5 && red.y == 0.0);
+    // No material: glTF's default, metallic 1, which Bevy's loader also loads (so no diffuse).
+    assert_eq!(imported.material(None).metallic, 1.0);
+
+    // Light colours are sRGB (Color::srgb_from_array), intensities in lux / candela.
+    let sun = &imported.lights[0];
+    assert!(
+        (sun.intensity - DVec3::new(1000.0, 214.041, 1000.0))
+            .abs()
+            .max_element()
+            < 0.01
+    );
+    let LightKind::Directional { direction } = sun.kind else {
+        panic!("directional")
+    };
+    assert!((direction - DVec3::NEG_Y).length() < 1e-6);
+    let LightKind::Spot {
+        position,
+        direction,
+        range,
+        inner_angle,
+        outer_angle,
+    } = imported.lights[1].kind
+    else {
+        panic!("spot")
+    };
+    assert!((position - DVec3::new(1.0, 3.0, 0.0)).length() < 1e-6);
+    assert!((direction - DVec3::Z).length() < 1e-6);
+    // Bevy's default range when the glTF gives none.
+    assert_eq!(range, 20.0);
+    assert!((inner_angle - 0.2).abs() < 1e-6 && (outer_angle - 0.4).abs() < 1e-6);
+}
+
+#[test]
+fn a_mirrored_instance_keeps_its_front_face() {
+    // A lamp facing down over a floor; the floor's node mirrors x. Mirroring turns triangles
+    // clockwise; the importer must reverse them, or the floor would face down and stay dark.
+    use bevy_radiosity::bake::{BakeSettings, bake};
+    let mut floor = quad(None);
+    floor.positions = vec![
+        [-1.0, 0.0, 1.0],
+        [1.0, 0.0, 1.0],
+        [1.0, 0.0, -1.0],
+        [-1.0, 0.0, -1.0],
+    ];
+    let lamp = ExportPrimitive {
+        positions: vec![
+            [-0.2, 1.0, -0.2],
+            [0.2, 1.0, -0.2],
+            [0.2, 1.0, 0.2],
+            [-0.2, 1.0, 0.2],
+        ],
+        normals: Some(vec![[0.0, -1.0, 0.0]; 4]),
+        uv0: None,
+        uv1: None,
+        indices: vec![0, 1, 2, 0, 2, 3],
+        material: Some(0),
+    };
+    let scene = ExportScene {
+        meshes: vec![
+            ExportMesh {
+                node_name: "floor".into(),
+                mesh_name: "floor".into(),
+                world_from_local: DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0)),
+                primitives: vec![floor],
+            },
+            ExportMesh {
+                node_name: "lamp".into(),
+                mesh_name: "lamp".into(),
+                world_from_local: DMat4::IDENTITY,
+                primitives: vec![lamp],
+            },
+        ],
+        materials: vec![ExportMaterial {
+            name: "lamp".into(),
+            base_colour_factor: [0.0, 0.0, 0.0, 1.0],
+            base_colour_texture: None,
+            emissive_factor: [1.0, 1.0, 1.0],
+            emissive_strength: 1.0,
+            metallic: 0.0,
+            roughness: 1.0,
+        }],
+        ..Default::default()
+    };
+    let imported = load(&write("mirrored.glb", &scene)).unwrap();
+    let baked = bake(&imported, &BakeSettings::default(), &[], |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let floor = &baked.lightmaps[0].lightmap;
+    let lit = floor
+        .texels
+        .iter()
+        .zip(&floor.covered)
+        .filter(|(t, c)| **c && t.x > 0.0)
+        .count();
+    let covered = floor.covered.iter().filter(|c| **c).count();
+    assert_eq!(lit, covered);
+}
