@@ -17,6 +17,8 @@ pub mod benchmark;
 #[cfg(feature = "bevy")]
 pub mod bevy_adapter;
 pub mod cornell;
+#[cfg(feature = "bake")]
+pub mod demo;
 pub mod dome;
 pub mod formfactor;
 pub mod geometry;
@@ -28,8 +30,12 @@ pub mod lights;
 pub mod output;
 pub mod pair;
 pub mod patches;
+#[cfg(feature = "bake")]
+pub mod plugin;
 pub mod reconstruct;
 pub mod room;
+#[cfg(feature = "bevy")]
+pub mod runtime;
 pub mod scene;
 pub mod solver;
 pub mod xatlas;

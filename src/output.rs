@@ -20,7 +20,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let mut file = std::fs::File::create(&temporary)?;
         file.write_all(bytes)?;
         file.sync_all()?;
-        std::fs::rename(&temporary, path)
+        std::fs::rename(&temporary, path)?;
+        // Bevy's file watcher reports a rename within its folder as a renamed asset, not a
+        // changed one, so a loaded lightmap would not reload; a metadata change on the final
+        // path (and closing it after opening it for writing) is reported as a modification.
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)?
+            .set_modified(std::time::SystemTime::now())
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&temporary);
@@ -341,7 +348,14 @@ pub fn export_scene(
                     ExportPrimitive {
                         positions: pick3(&source.positions),
                         normals: source.normals.as_ref().map(pick3),
-                        uv0: source.uv0.as_ref().map(pick2),
+                        // Bevy 0.19's PBR shader needs UV_0 wherever UV_1 is (see
+                        // plugin::mesh_with_uv1): without one, TEXCOORD_0 repeats TEXCOORD_1.
+                        uv0: Some(
+                            source
+                                .uv0
+                                .as_ref()
+                                .map_or_else(|| unwrapped.uv1.clone(), pick2),
+                        ),
                         uv1: Some(unwrapped.uv1.clone()),
                         indices: unwrapped.indices.clone(),
                         material: source.material,

@@ -508,3 +508,49 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
             .all(|p| p.uv1.is_some())
     );
 }
+
+#[test]
+fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical() {
+    // What the plugin's CancelBake does: the progress callback breaks, `bake` returns Cancelled,
+    // and only a finished bake renders and writes files.
+    let imported =
+        load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
+    let dir = temp_dir("cancel");
+    let mut settings = quick_settings();
+    settings.solver.convergence = 1e-2;
+    let first = run(&imported, &settings, &[]);
+    let files = bevy_radiosity::output::render_bake_files(&imported, &first, &settings).unwrap();
+    bevy_radiosity::output::write_bake_files(&dir, &files).unwrap();
+    let snapshot = |dir: &std::path::Path| -> Vec<(String, Vec<u8>)> {
+        let mut out = Vec::new();
+        for sub in ["", "lightmaps"] {
+            for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
+                let path = entry.unwrap().path();
+                if path.is_file() {
+                    out.push((path.display().to_string(), std::fs::read(&path).unwrap()));
+                }
+            }
+        }
+        out.sort();
+        out
+    };
+    let before = snapshot(&dir);
+    let mut shots = 0;
+    settings.texels_per_unit = 32.0; // a different bake, so a write would show
+    let result = bake(&imported, &settings, &[], |p| {
+        if let bevy_radiosity::bake::BakeProgress::Shot(_) = p {
+            shots += 1;
+        }
+        if shots >= 5 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    });
+    assert!(matches!(
+        result,
+        Err(bevy_radiosity::bake::BakeError::Cancelled)
+    ));
+    assert_eq!(shots, 5);
+    assert_eq!(snapshot(&dir), before);
+}

@@ -1,0 +1,644 @@
+//! `RadiosityPlugin`: bake lightmaps from inside a running Bevy app and show them.
+//!
+//! Data flow: entities with [`BakeLightmap`], a `Mesh3d` and a `MeshMaterial3d<StandardMaterial>`,
+//! and Bevy's point, spot and directional lights, are read from the `World` into the core's
+//! [`ImportedScene`] (meshes under their `GlobalTransform`; albedo = base colour × (1 − metallic);
+//! emitted radiance = `emissive`, in Bevy's units, nits; lights converted back to glTF's units:
+//! candela = lumens / 4π, lux as is, colours linear) → [`crate::bake::bake`] runs on the
+//! `AsyncComputeTaskPool`, so frames keep rendering → the files are written atomically under
+//! [`RadiositySettings::output_dir`] → each entity gets a mesh with `ATTRIBUTE_UV_1` and a
+//! [`Lightmap`] whose image holds irradiance / π, and lights stop lighting baked diffuse twice
+//! (`affects_lightmapped_mesh_diffuse`) when the lightmaps hold their direct light.
+//!
+//! Start a bake with `commands.trigger(BakeLightmaps)` or the hotkey ([`RadiositySettings::hotkey`],
+//! default F9); cancel with `commands.trigger(CancelBake)`. A request while a bake runs is refused
+//! with a warning. [`BakeStatus`] has the phase, shots and unshot fraction.
+//!
+//! Limits: base colour textures are not sampled here (the glTF path of `radiosity bake` does
+//! that); no live preview of intermediate solutions yet; a re-bake whose lightmap changes size
+//! re-inserts the `Lightmap` a frame later (bevy#20299: extraction skips entities already
+//! extracted), one of the same size is written into the existing image in place.
+
+use bevy::asset::RenderAssetUsages;
+use bevy::image::Image;
+use bevy::light::{DirectionalLight, PointLight, SpotLight};
+use bevy::math::Rect;
+use bevy::mesh::{Indices, Mesh, Mesh3d, VertexAttributeValues};
+use bevy::pbr::{Lightmap, MeshMaterial3d, StandardMaterial};
+use bevy::prelude::*;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
+use glam::{DMat4, DVec3};
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use crate::bake::{BakeMode, BakeProgress, BakeSettings, Baked, Phase, bake};
+use crate::gltf_import::{ImportedScene, Material, MeshInstance, Primitive};
+use crate::lights::{LightKind, PunctualLight};
+
+/// Bakes and applies lightmaps; see the module docs.
+pub struct RadiosityPlugin;
+
+/// Marks a static mesh entity for baking.
+#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Component)]
+pub struct BakeLightmap {
+    /// Multiplies [`RadiositySettings::texels_per_unit`] for this mesh.
+    pub texel_density_scale: f32,
+}
+
+impl Default for BakeLightmap {
+    fn default() -> Self {
+        Self {
+            texel_density_scale: 1.0,
+        }
+    }
+}
+
+/// Which form factors the solver uses.
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FormFactorMethod {
+    /// The geodesic dome with its 2D tree (the paper's method).
+    #[default]
+    Dome,
+    /// The hemicube (Cohen & Greenberg 1985).
+    Hemicube,
+    /// Monte Carlo ray casting.
+    RayCast,
+}
+
+/// What the lightmaps hold.
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightmapMode {
+    /// Direct and indirect light; realtime lights then skip lightmapped diffuse.
+    #[default]
+    Full,
+    /// Everything but punctual lights' direct light, which Bevy's realtime lights keep drawing.
+    Indirect,
+}
+
+/// How bakes run.
+#[derive(Resource, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Resource)]
+pub struct RadiositySettings {
+    pub method: FormFactorMethod,
+    pub dome_frequency: u32,
+    /// Stop when unshot power ≤ this × emitted power.
+    pub convergence: f64,
+    pub texels_per_unit: f32,
+    pub mode: LightmapMode,
+    /// Where the files go (EXR, PNG previews, manifest, glb), e.g. `assets/lightmaps`; `None`
+    /// keeps the bake in memory only.
+    pub output_dir: Option<PathBuf>,
+    /// Key that starts a bake; `None` turns the hotkey off.
+    pub hotkey: Option<KeyCode>,
+}
+
+impl Default for RadiositySettings {
+    fn default() -> Self {
+        let core = BakeSettings::default();
+        Self {
+            method: FormFactorMethod::Dome,
+            dome_frequency: core.solver.dome.frequency,
+            convergence: core.solver.convergence,
+            texels_per_unit: core.texels_per_unit,
+            mode: LightmapMode::Full,
+            output_dir: Some(PathBuf::from("assets/lightmaps")),
+            hotkey: Some(KeyCode::F9),
+        }
+    }
+}
+
+impl RadiositySettings {
+    /// The core's settings for these.
+    pub fn bake_settings(&self) -> BakeSettings {
+        let mut settings = BakeSettings {
+            texels_per_unit: self.texels_per_unit,
+            mode: match self.mode {
+                LightmapMode::Full => BakeMode::Full,
+                LightmapMode::Indirect => BakeMode::Indirect,
+            },
+            ..Default::default()
+        };
+        settings.solver.method = match self.method {
+            FormFactorMethod::Dome => crate::formfactor::Method::Dome,
+            FormFactorMethod::Hemicube => crate::formfactor::Method::Hemicube,
+            FormFactorMethod::RayCast => crate::formfactor::Method::Raycast,
+        };
+        settings.solver.dome.frequency = self.dome_frequency;
+        settings.solver.convergence = self.convergence;
+        settings
+    }
+}
+
+/// Starts a bake of every [`BakeLightmap`] entity (refused while one runs).
+#[derive(Event, Clone, Copy, Debug, Default)]
+pub struct BakeLightmaps;
+
+/// Cancels the running bake; the previous lightmaps and files stay as they were.
+#[derive(Event, Clone, Copy, Debug, Default)]
+pub struct CancelBake;
+
+/// Where the bake stands.
+#[derive(Resource, Reflect, Clone, Debug, Default, PartialEq)]
+#[reflect(Resource)]
+pub struct BakeStatus {
+    pub running: bool,
+    /// "unwrap", "subdivide", "solve", "texels", "write" or "" when idle.
+    pub phase: String,
+    pub shots: usize,
+    pub unshot_fraction: f64,
+    /// Bakes finished and applied since the app started.
+    pub completed: u32,
+    /// The last bake's outcome, for a UI or a log.
+    pub message: String,
+}
+
+#[derive(Resource)]
+struct RunningBake {
+    task: Task<Result<(ImportedScene, Baked), String>>,
+    entities: Vec<Entity>,
+    progress: Arc<Mutex<(String, usize, f64)>>,
+    cancel: Arc<AtomicBool>,
+    mode: LightmapMode,
+}
+
+/// A lightmap waiting one frame to be inserted (see the module docs on bevy#20299).
+#[derive(Component)]
+struct PendingLightmap(Lightmap);
+
+impl Plugin for RadiosityPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_type::<BakeLightmap>()
+            .register_type::<RadiositySettings>()
+            .register_type::<BakeStatus>()
+            .init_resource::<RadiositySettings>()
+            .init_resource::<BakeStatus>()
+            .add_observer(start_bake)
+            .add_observer(cancel_bake)
+            .add_systems(
+                Update,
+                (bake_hotkey, insert_pending_lightmaps, poll_bake).chain(),
+            );
+    }
+}
+
+fn bake_hotkey(
+    keys: Option<Res<ButtonInput<KeyCode>>>,
+    settings: Res<RadiositySettings>,
+    mut commands: Commands,
+) {
+    if let (Some(keys), Some(key)) = (keys, settings.hotkey)
+        && keys.just_pressed(key)
+    {
+        commands.trigger(BakeLightmaps);
+    }
+}
+
+fn cancel_bake(_: On<CancelBake>, running: Option<Res<RunningBake>>) {
+    if let Some(running) = running {
+        running.cancel.store(true, Ordering::Relaxed);
+    }
+}
+
+/// A Bevy mesh as the core's primitive (local space).
+pub fn primitive_from_mesh(name: &str, mesh: &Mesh) -> Result<Primitive, String> {
+    use bevy::mesh::PrimitiveTopology;
+    if mesh.primitive_topology() != PrimitiveTopology::TriangleList {
+        return Err(format!("mesh {name:?}: only triangle lists can be baked"));
+    }
+    let positions = match mesh.try_attribute_option(Mesh::ATTRIBUTE_POSITION) {
+        Ok(Some(VertexAttributeValues::Float32x3(p))) => p.clone(),
+        Ok(_) => return Err(format!("mesh {name:?}: no Float32x3 positions")),
+        Err(_) => {
+            return Err(format!(
+                "mesh {name:?}: its data is in the render world only (keep RenderAssetUsages::MAIN_WORLD)"
+            ));
+        }
+    };
+    let indices: Vec<u32> = match mesh.indices() {
+        Some(i) => i.iter().map(|k| k as u32).collect(),
+        None => (0..positions.len() as u32).collect(),
+    };
+    if !indices.len().is_multiple_of(3) || indices.iter().any(|&i| i as usize >= positions.len()) {
+        return Err(format!("mesh {name:?}: bad indices"));
+    }
+    let normals = match mesh.attribute(Mesh::ATTRIBUTE_NORMAL) {
+        Some(VertexAttributeValues::Float32x3(n)) => Some(n.clone()),
+        _ => None,
+    };
+    let uv0 = match mesh.attribute(Mesh::ATTRIBUTE_UV_0) {
+        Some(VertexAttributeValues::Float32x2(uv)) => Some(uv.clone()),
+        _ => None,
+    };
+    Ok(Primitive {
+        positions,
+        normals,
+        uv0,
+        uv1: None,
+        indices,
+        material: None,
+    })
+}
+
+/// Bevy's material as the core's (albedo, emission; textures not sampled).
+pub fn material_from_standard(name: &str, m: &StandardMaterial) -> Material {
+    let base = m.base_color.to_linear();
+    let emissive = m.emissive;
+    Material {
+        name: name.into(),
+        base_colour: DVec3::new(base.red as f64, base.green as f64, base.blue as f64),
+        base_colour_texture: None,
+        emission: DVec3::new(
+            emissive.red as f64,
+            emissive.green as f64,
+            emissive.blue as f64,
+        )
+        .max(DVec3::ZERO),
+        emissive_factor: [emissive.red, emissive.green, emissive.blue],
+        emissive_strength: 1.0,
+        base_colour_factor: [base.red, base.green, base.blue, base.alpha],
+        metallic: m.metallic,
+        roughness: m.perceptual_roughness,
+    }
+}
+
+fn linear(color: Color) -> DVec3 {
+    let c = color.to_linear();
+    DVec3::new(c.red as f64, c.green as f64, c.blue as f64)
+}
+
+fn world_matrix(transform: &GlobalTransform) -> DMat4 {
+    transform.to_matrix().as_dmat4()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn start_bake(
+    _: On<BakeLightmaps>,
+    mut commands: Commands,
+    running: Option<Res<RunningBake>>,
+    mut status: ResMut<BakeStatus>,
+    settings: Res<RadiositySettings>,
+    targets: Query<(
+        Entity,
+        &Mesh3d,
+        &MeshMaterial3d<StandardMaterial>,
+        &GlobalTransform,
+        &BakeLightmap,
+        Option<&Name>,
+    )>,
+    meshes: Res<Assets<Mesh>>,
+    materials: Res<Assets<StandardMaterial>>,
+    points: Query<(&PointLight, &GlobalTransform, Option<&Name>)>,
+    spots: Query<(&SpotLight, &GlobalTransform, Option<&Name>)>,
+    suns: Query<(&DirectionalLight, &GlobalTransform, Option<&Name>)>,
+) {
+    if running.is_some() {
+        warn!("radiosity: a bake is already running; request refused");
+        status.message = "refused: a bake is already running".into();
+        return;
+    }
+    let mut scene = ImportedScene::default();
+    let mut entities = Vec::new();
+    let mut densities = Vec::new();
+    // A fixed order (by entity) so the same scene bakes the same files.
+    let mut targets: Vec<_> = targets.iter().collect();
+    targets.sort_by_key(|t| t.0);
+    for (entity, mesh, material, transform, marker, name) in targets {
+        let name = name.map_or_else(|| format!("entity{}", entity.index()), |n| n.to_string());
+        let Some(mesh) = meshes.get(&mesh.0) else {
+            warn!("radiosity: {name}: mesh not loaded, skipped");
+            continue;
+        };
+        let mut primitive = match primitive_from_mesh(&name, mesh) {
+            Ok(p) => p,
+            Err(e) => {
+                warn!("radiosity: {e}; skipped");
+                continue;
+            }
+        };
+        let material = materials
+            .get(&material.0)
+            .map(|m| material_from_standard(&name, m))
+            .unwrap_or_default();
+        primitive.material = Some(scene.materials.len());
+        scene.materials.push(material);
+        scene.instances.push(MeshInstance {
+            node_index: scene.instances.len(),
+            node_name: name.clone(),
+            mesh_index: scene.instances.len(),
+            mesh_name: name,
+            world_from_local: world_matrix(transform),
+            primitives: vec![primitive],
+        });
+        entities.push(entity);
+        densities.push(marker.texel_density_scale);
+    }
+    let name = |n: Option<&Name>, kind: &str| n.map_or_else(|| kind.to_string(), |n| n.to_string());
+    let four_pi = 4.0 * std::f64::consts::PI;
+    for (light, transform, n) in &points {
+        scene.lights.push(PunctualLight {
+            name: name(n, "point"),
+            kind: LightKind::Point {
+                position: transform.translation().as_dvec3(),
+                range: light.range as f64,
+            },
+            // Bevy's lumens back to candela: its renderer divides by 4π too.
+            intensity: linear(light.color) * (light.intensity as f64 / four_pi),
+        });
+    }
+    for (light, transform, n) in &spots {
+        scene.lights.push(PunctualLight {
+            name: name(n, "spot"),
+            kind: LightKind::Spot {
+                position: transform.translation().as_dvec3(),
+                direction: transform.forward().as_vec3().as_dvec3(),
+                range: light.range as f64,
+                inner_angle: light.inner_angle as f64,
+                outer_angle: light.outer_angle as f64,
+            },
+            intensity: linear(light.color) * (light.intensity as f64 / four_pi),
+        });
+    }
+    for (light, transform, n) in &suns {
+        scene.lights.push(PunctualLight {
+            name: name(n, "directional"),
+            kind: LightKind::Directional {
+                direction: transform.forward().as_vec3().as_dvec3(),
+            },
+            intensity: linear(light.color) * light.illuminance as f64,
+        });
+    }
+    if scene.instances.is_empty() {
+        warn!("radiosity: nothing to bake (no BakeLightmap entity with a loaded mesh)");
+        status.message = "nothing to bake".into();
+        return;
+    }
+    let mut bake_settings = settings.bake_settings();
+    // One density for the bake: the largest scale asked for (per-mesh densities would need one
+    // atlas setting per instance, which the core takes per bake).
+    let scale = densities.iter().cloned().fold(0.0f32, f32::max).max(1e-3);
+    bake_settings.texels_per_unit *= scale;
+    let progress = Arc::new(Mutex::new(("unwrap".to_string(), 0usize, 1.0f64)));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let output_dir = settings.output_dir.clone();
+    let (task_progress, task_cancel) = (progress.clone(), cancel.clone());
+    let task = AsyncComputeTaskPool::get().spawn(async move {
+        let baked = bake(&scene, &bake_settings, &[], |p| {
+            let mut shared = task_progress.lock().expect("progress lock");
+            match p {
+                BakeProgress::Phase(phase) => {
+                    shared.0 = match phase {
+                        Phase::Unwrap => "unwrap",
+                        Phase::Subdivide => "subdivide",
+                        Phase::Solve => "solve",
+                        Phase::Texels => "texels",
+                    }
+                    .into()
+                }
+                BakeProgress::Shot(s) => {
+                    shared.1 = s.shots;
+                    shared.2 = s.unshot_fraction;
+                }
+            }
+            if task_cancel.load(Ordering::Relaxed) {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        })
+        .map_err(|e| e.to_string())?;
+        if let Some(dir) = output_dir {
+            task_progress.lock().expect("progress lock").0 = "write".into();
+            let files = crate::output::render_bake_files(&scene, &baked, &bake_settings)?;
+            crate::output::write_bake_files(&dir, &files)
+                .map_err(|e| format!("{}: {e}", dir.display()))?;
+        }
+        Ok((scene, baked))
+    });
+    info!(
+        "radiosity: baking {} meshes, {} lights",
+        entities.len(),
+        points.iter().count() + spots.iter().count() + suns.iter().count()
+    );
+    *status = BakeStatus {
+        running: true,
+        phase: "unwrap".into(),
+        completed: status.completed,
+        ..Default::default()
+    };
+    commands.insert_resource(RunningBake {
+        task,
+        entities,
+        progress,
+        cancel,
+        mode: settings.mode,
+    });
+}
+
+/// The lightmap as an `Rgba16Float` image (filterable everywhere), values clamped to half range.
+pub fn lightmap_image(lightmap: &crate::lightmap::Lightmap) -> Image {
+    let mut data = Vec::with_capacity(lightmap.texels.len() * 8);
+    for t in &lightmap.texels {
+        for c in [t.x, t.y, t.z, 1.0] {
+            let c = if c.is_finite() {
+                c.clamp(0.0, 65504.0)
+            } else {
+                0.0
+            };
+            data.extend_from_slice(&half::f16::from_f64(c).to_le_bytes());
+        }
+    }
+    Image::new(
+        Extent3d {
+            width: lightmap.width,
+            height: lightmap.height,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        data,
+        TextureFormat::Rgba16Float,
+        RenderAssetUsages::default(),
+    )
+}
+
+/// The mesh re-indexed by the unwrap (vertices split along chart seams: each output vertex
+/// copies input vertex `xref`), with `ATTRIBUTE_UV_1`.
+pub fn mesh_with_uv1(mesh: &Mesh, unwrapped: &crate::bake::UnwrappedPrimitive) -> Mesh {
+    let mut out = Mesh::new(mesh.primitive_topology(), mesh.asset_usage);
+    for (attribute, values) in mesh.attributes() {
+        if attribute.id == Mesh::ATTRIBUTE_UV_1.id {
+            continue;
+        }
+        out.insert_attribute(attribute.clone(), remap(values, &unwrapped.xref));
+    }
+    // Bevy 0.19's pbr_fragment.wgsl reads `uv` whenever the mesh has UV_1 (VERTEX_UVS_B) but
+    // declares it only with UV_0: a mesh with UV_1 and no UV_0 fails to compile its shader.
+    if mesh.attribute(Mesh::ATTRIBUTE_UV_0).is_none() {
+        out.insert_attribute(Mesh::ATTRIBUTE_UV_0, unwrapped.uv1.clone());
+    }
+    out.insert_attribute(Mesh::ATTRIBUTE_UV_1, unwrapped.uv1.clone());
+    out.insert_indices(Indices::U32(unwrapped.indices.clone()));
+    out
+}
+
+fn remap(values: &VertexAttributeValues, xref: &[u32]) -> VertexAttributeValues {
+    use VertexAttributeValues as V;
+    macro_rules! pick {
+        ($($variant:ident),*) => {
+            match values {
+                $(V::$variant(v) => V::$variant(xref.iter().map(|&i| v[i as usize]).collect()),)*
+            }
+        };
+    }
+    pick!(
+        Float32,
+        Sint32,
+        Uint32,
+        Float32x2,
+        Sint32x2,
+        Uint32x2,
+        Float32x3,
+        Sint32x3,
+        Uint32x3,
+        Float32x4,
+        Sint32x4,
+        Uint32x4,
+        Sint16x2,
+        Snorm16x2,
+        Uint16x2,
+        Unorm16x2,
+        Sint16x4,
+        Snorm16x4,
+        Uint16x4,
+        Unorm16x4,
+        Sint8x2,
+        Snorm8x2,
+        Uint8x2,
+        Unorm8x2,
+        Sint8x4,
+        Snorm8x4,
+        Uint8x4,
+        Unorm8x4,
+        Uint8,
+        Sint8,
+        Unorm8,
+        Snorm8,
+        Uint16,
+        Sint16,
+        Unorm16,
+        Snorm16,
+        Float16,
+        Float16x2,
+        Float16x4,
+        Float64,
+        Float64x2,
+        Float64x3,
+        Float64x4,
+        Unorm10_10_10_2,
+        Unorm8x4Bgra
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn poll_bake(
+    mut commands: Commands,
+    running: Option<ResMut<RunningBake>>,
+    mut status: ResMut<BakeStatus>,
+    mut images: ResMut<Assets<Image>>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    targets: Query<(&Mesh3d, Option<&Lightmap>)>,
+    mut points: Query<&mut PointLight>,
+    mut spots: Query<&mut SpotLight>,
+    mut suns: Query<&mut DirectionalLight>,
+) {
+    let Some(mut running) = running else {
+        return;
+    };
+    {
+        let progress = running.progress.lock().expect("progress lock");
+        status.phase = progress.0.clone();
+        status.shots = progress.1;
+        status.unshot_fraction = progress.2;
+    }
+    let Some(result) = check_ready(&mut running.task) else {
+        return;
+    };
+    let entities = std::mem::take(&mut running.entities);
+    let mode = running.mode;
+    commands.remove_resource::<RunningBake>();
+    status.running = false;
+    status.phase.clear();
+    let (_, baked) = match result {
+        Ok(done) => done,
+        Err(message) => {
+            warn!("radiosity: bake failed or cancelled ({message}); previous lightmaps kept");
+            status.message = message;
+            return;
+        }
+    };
+    for lm in &baked.lightmaps {
+        let entity = entities[lm.instance];
+        let Ok((mesh3d, existing)) = targets.get(entity) else {
+            continue;
+        };
+        let Some(source) = meshes.get(&mesh3d.0) else {
+            continue;
+        };
+        let mesh = mesh_with_uv1(source, &lm.primitives[0]);
+        let image = lightmap_image(&lm.lightmap);
+        let same_size = existing
+            .and_then(|l| images.get(&l.image))
+            .is_some_and(|i| i.width() == image.width() && i.height() == image.height());
+        let mesh_handle = meshes.add(mesh);
+        if same_size {
+            let existing = existing.expect("checked above");
+            let _ = images.insert(existing.image.id(), image);
+            commands.entity(entity).insert(Mesh3d(mesh_handle));
+        } else {
+            let lightmap = Lightmap {
+                image: images.add(image),
+                uv_rect: Rect::new(0.0, 0.0, 1.0, 1.0),
+                bicubic_sampling: false,
+            };
+            let mut e = commands.entity(entity);
+            e.insert(Mesh3d(mesh_handle));
+            if existing.is_some() {
+                e.remove::<Lightmap>().insert(PendingLightmap(lightmap));
+            } else {
+                e.insert(lightmap);
+            }
+        }
+    }
+    // With direct light baked in, realtime lights must not add it again to lightmapped diffuse.
+    let realtime_diffuse = mode == LightmapMode::Indirect;
+    for mut l in &mut points {
+        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+    }
+    for mut l in &mut spots {
+        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+    }
+    for mut l in &mut suns {
+        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+    }
+    status.completed += 1;
+    status.message = format!(
+        "baked {} lightmaps: {} shots, unshot {:.1e}, {:.2} s solve",
+        baked.lightmaps.len(),
+        baked.report.shots,
+        baked.report.unshot_fraction,
+        baked.report.seconds.solve
+    );
+    info!("radiosity: {}", status.message);
+}
+
+fn insert_pending_lightmaps(mut commands: Commands, pending: Query<(Entity, &PendingLightmap)>) {
+    for (entity, p) in &pending {
+        commands
+            .entity(entity)
+            .remove::<PendingLightmap>()
+            .insert(p.0.clone());
+    }
+}

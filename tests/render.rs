@@ -1,0 +1,358 @@
+//! The plugin end to end, rendered headless (Mesa lavapipe in CI): bake in the app, apply, render,
+//! read pixels back.
+#![cfg(feature = "bevy")]
+
+use bevy::core_pipeline::tonemapping::Tonemapping;
+use bevy::prelude::*;
+use bevy_radiosity::demo::{CaptureFrame, Captured, DemoOptions, demo_app};
+use bevy_radiosity::gltf_export::{ExportLight, from_scene, glb_bytes};
+use bevy_radiosity::plugin::{BakeLightmap, BakeLightmaps, BakeStatus};
+use bevy_radiosity::scene::{Scene, Surface};
+use glam::DVec3;
+use std::time::{Duration, Instant};
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("radiosity-render-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Steps the app until `done` holds (panics after `limit`).
+fn run_until(app: &mut App, limit: Duration, what: &str, mut done: impl FnMut(&mut World) -> bool) {
+    let start = Instant::now();
+    while !done(app.world_mut()) {
+        assert!(start.elapsed() < limit, "timed out waiting for {what}");
+        app.update();
+    }
+}
+
+fn frames(app: &mut App, n: usize) {
+    for _ in 0..n {
+        app.update();
+    }
+}
+
+/// Steps the app until a capture shows more than the clear colour (shader pipelines compile in the
+/// background, slowly on a software rasterizer; until then nothing is drawn), then `extra`
+/// seconds more so every pipeline is in.
+fn settle(app: &mut App, extra: f32) {
+    let start = Instant::now();
+    loop {
+        frames(app, 5);
+        let image = capture(app);
+        let drawn = (0..image.width()).step_by(7).any(|x| {
+            (0..image.height()).step_by(7).any(|y| {
+                let c = image.get_color_at(x, y).unwrap().to_linear();
+                (c.red - 0.0241).abs() > 0.01 || (c.blue - 0.0284).abs() > 0.01
+            })
+        });
+        if drawn {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(180),
+            "nothing was drawn in 180 s"
+        );
+    }
+    let start = Instant::now();
+    while start.elapsed().as_secs_f32() < extra {
+        frames(app, 5);
+    }
+}
+
+fn capture(app: &mut App) -> Image {
+    app.world_mut().trigger(CaptureFrame);
+    let captured = app.world().resource::<Captured>().0.clone();
+    run_until(app, Duration::from_secs(60), "the screenshot", |_| {
+        captured.lock().unwrap().is_some()
+    });
+    captured.lock().unwrap().clone().unwrap()
+}
+
+fn start(options: DemoOptions) -> App {
+    let mut app = demo_app(options);
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// Linear RGB of the pixel where the camera sees world point `p`.
+fn pixel_at(image: &Image, options: &DemoOptions, p: Vec3) -> Vec3 {
+    let forward = (options.target - options.eye).normalize();
+    let right = forward.cross(options.up).normalize();
+    let up = right.cross(forward);
+    let d = p - options.eye;
+    let tan = (options.vertical_fov_degrees.to_radians() / 2.0).tan();
+    let aspect = options.size.0 as f32 / options.size.1 as f32;
+    let x = d.dot(right) / d.dot(forward) / (tan * aspect);
+    let y = d.dot(up) / d.dot(forward) / tan;
+    let px = ((x + 1.0) / 2.0 * options.size.0 as f32) as u32;
+    let py = ((1.0 - y) / 2.0 * options.size.1 as f32) as u32;
+    let c = image.get_color_at(px, py).unwrap().to_linear();
+    Vec3::new(c.red, c.green, c.blue)
+}
+
+#[test]
+fn the_baked_cornell_box_renders_with_colour_bleeding_and_shadows() {
+    let dir = temp_dir("cornell");
+    let mut options = DemoOptions::cornell_box();
+    options.headless = true;
+    options.size = (256, 256);
+    options.tonemapping = Some(Tonemapping::None);
+    options.settings.output_dir = Some(dir.clone());
+    options.screenshot = Some(dir.join("cornell.png"));
+    let mut app = start(options.clone());
+    run_until(&mut app, Duration::from_secs(600), "the bake", |w| {
+        w.resource::<BakeStatus>().completed > 0
+    });
+    settle(&mut app, 5.0);
+    let image = capture(&mut app);
+    assert!(dir.join("manifest.json").exists());
+
+    let cornell = bevy_radiosity::cornell::cornell_box();
+    let mean_x = |prefix: &str| {
+        let s: Vec<f64> = cornell
+            .surfaces
+            .iter()
+            .filter(|s| s.name.starts_with(prefix))
+            .flat_map(|s| s.vertices.iter().map(|v| v.x))
+            .collect();
+        s.iter().sum::<f64>() / s.len() as f64
+    };
+    let (red_x, green_x) = (mean_x("red_wall") as f32, mean_x("green_wall") as f32);
+    let inward = (green_x - red_x).signum();
+    // Front floor, 4 cm from each side wall.
+    let near_red = pixel_at(
+        &image,
+        &options,
+        Vec3::new(red_x + 0.04 * inward, 0.0, 0.06),
+    );
+    let near_green = pixel_at(
+        &image,
+        &options,
+        Vec3::new(green_x - 0.04 * inward, 0.0, 0.06),
+    );
+    let redness = |c: Vec3| c.x / c.y.max(1e-6);
+    assert!(near_red.max_element() > 0.01 && near_green.max_element() > 0.01);
+    assert!(
+        redness(near_red) > 1.15 * redness(near_green),
+        "red side {near_red}, green side {near_green}"
+    );
+    // Floor points the light cannot see (behind the blocks) against points it sees whole,
+    // found with the core's own shadow rays, each seen unoccluded by the camera.
+    let receivers = bevy_radiosity::formfactor::ReceiverSet::new(
+        cornell
+            .surfaces
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                bevy_radiosity::formfactor::Receiver::new(&s.vertices, i as u32, i as u32)
+            })
+            .collect(),
+    );
+    let floor = cornell
+        .surfaces
+        .iter()
+        .position(|s| s.name.starts_with("floor"))
+        .unwrap() as u32;
+    let light = cornell.surfaces.iter().find(|s| s.name == "light").unwrap();
+    let light_points: Vec<DVec3> = bevy_radiosity::geometry::stratified_points(
+        &light.vertices,
+        9,
+        bevy_radiosity::geometry::Placement::Centroid,
+    )
+    .into_iter()
+    .map(|w| w.position)
+    .collect();
+    let eye = options.eye.as_dvec3();
+    let (mut dark, mut open) = (Vec::new(), Vec::new());
+    for i in 1..28 {
+        for j in 1..28 {
+            let p = DVec3::new(i as f64 * 0.02, 1e-4, j as f64 * 0.02);
+            if receivers.occluded(eye, p - eye, 1.0, [Some(floor), None]) {
+                continue;
+            }
+            let seen = light_points
+                .iter()
+                .filter(|q| !receivers.occluded(p, **q - p, 1.0, [Some(floor), None]))
+                .count();
+            if seen == 0 {
+                dark.push(p);
+            } else if seen == light_points.len() {
+                open.push(p);
+            }
+        }
+    }
+    assert!(
+        dark.len() >= 3 && open.len() >= 10,
+        "{} dark, {} open",
+        dark.len(),
+        open.len()
+    );
+    let mean_luminance = |points: &[DVec3]| {
+        points
+            .iter()
+            .map(|p| pixel_at(&image, &options, p.as_vec3()).dot(Vec3::new(0.2126, 0.7152, 0.0722)))
+            .sum::<f32>()
+            / points.len() as f32
+    };
+    let (shadow, lit) = (mean_luminance(&dark), mean_luminance(&open));
+    assert!(
+        shadow < 0.6 * lit,
+        "shadowed floor {shadow} vs open floor {lit}"
+    );
+}
+
+#[test]
+fn a_baked_point_light_renders_like_bevys_realtime_point_light() {
+    // A grey floor under a KHR point light, camera straight above: first Bevy's realtime light,
+    // then the bake (full mode: the light stops lighting lightmapped diffuse, keeps its specular).
+    let dir = temp_dir("parity");
+    let floor = Scene::new(vec![Surface::new(
+        "floor",
+        vec![
+            DVec3::new(-2.0, 0.0, 2.0),
+            DVec3::new(2.0, 0.0, 2.0),
+            DVec3::new(2.0, 0.0, -2.0),
+            DVec3::new(-2.0, 0.0, -2.0),
+        ],
+        DVec3::splat(0.5),
+        DVec3::ZERO,
+    )]);
+    let light = ExportLight {
+        name: "bulb".into(),
+        kind: "point",
+        colour: [1.0, 1.0, 1.0],
+        intensity: 2.0,
+        range: Some(20.0),
+        cone: None,
+        position: DVec3::new(0.1, 1.0, 0.0),
+        direction: DVec3::NEG_Y,
+    };
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let name = format!("test_parity_{}.glb", std::process::id());
+    std::fs::write(assets.join(&name), glb_bytes(&from_scene(&floor, &[light]))).unwrap();
+    let mut options = DemoOptions::cornell_box();
+    options.scene = name.clone();
+    options.headless = true;
+    options.bake_on_load = false;
+    options.size = (128, 128);
+    options.eye = Vec3::new(0.0, 2.0, 0.0);
+    options.target = Vec3::ZERO;
+    options.up = Vec3::Z;
+    options.vertical_fov_degrees = 40.0;
+    options.ev100 = 0.0;
+    options.tonemapping = Some(Tonemapping::None);
+    options.settings.output_dir = Some(dir);
+    options.settings.texels_per_unit = 32.0;
+    let mut app = start(options.clone());
+    let mut marked = app.world_mut().query::<&BakeLightmap>();
+    run_until(&mut app, Duration::from_secs(120), "the scene", |w| {
+        marked.iter(w).count() > 0
+    });
+    settle(&mut app, 3.0);
+    let realtime = capture(&mut app);
+    app.world_mut().trigger(BakeLightmaps);
+    run_until(&mut app, Duration::from_secs(300), "the bake", |w| {
+        w.resource::<BakeStatus>().completed > 0
+    });
+    settle(&mut app, 3.0);
+    let baked = capture(&mut app);
+    let _ = std::fs::remove_file(assets.join(&name));
+
+    let mut worst: f32 = 0.0;
+    let mut count = 0;
+    for i in -4..=4 {
+        for j in -4..=4 {
+            // Within 0.4 m of the light's foot: light and view within ~22° of the normal.
+            let p = Vec3::new(0.1 + i as f32 * 0.05, 0.0, j as f32 * 0.05);
+            let a = pixel_at(&realtime, &options, p).x;
+            let b = pixel_at(&baked, &options, p).x;
+            assert!(a > 0.05, "realtime pixel {a} at {p}");
+            worst = worst.max((a - b).abs() / a);
+            count += 1;
+        }
+    }
+    eprintln!("unit parity: worst relative pixel difference {worst:.4} over {count} pixels");
+    assert!(worst < 0.05, "worst relative difference {worst}");
+}
+
+#[test]
+fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
+    // Bake the Cornell box with the CLI's library path into assets/baked/…, then show it the way
+    // a game does: the runtime plugin alone, from lightmapped.glb and the manifest.
+    let folder = format!("baked/test_runtime_{}", std::process::id());
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let out = assets.join(&folder);
+    let scene = bevy_radiosity::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
+    let mut settings = bevy_radiosity::bake::BakeSettings::default();
+    settings.solver.convergence = 1e-2;
+    let baked = bevy_radiosity::bake::bake(&scene, &settings, &[], |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let files = bevy_radiosity::output::render_bake_files(&scene, &baked, &settings).unwrap();
+    bevy_radiosity::output::write_bake_files(&out, &files).unwrap();
+
+    let mut options = DemoOptions::cornell_box();
+    options.scene = format!("{folder}/lightmapped.glb");
+    options.apply_bake = Some(folder.clone());
+    options.headless = true;
+    options.size = (128, 128);
+    options.tonemapping = Some(Tonemapping::None);
+    let mut app = start(options.clone());
+    let mut applied = app
+        .world_mut()
+        .query::<&bevy_radiosity::runtime::AppliedBakedLightmaps>();
+    run_until(&mut app, Duration::from_secs(120), "the manifest", |w| {
+        applied.iter(w).count() > 0
+    });
+    let report = applied.iter(app.world()).next().unwrap().clone();
+    assert_eq!(report.applied, 8, "{report:?}");
+    assert!(
+        report.missing_nodes.is_empty() && report.stale.is_empty(),
+        "{report:?}"
+    );
+    settle(&mut app, 3.0);
+    let before = capture(&mut app);
+    let floor = Vec3::new(0.28, 0.0, 0.1);
+    let a = pixel_at(&before, &options, floor);
+    assert!(a.max_element() > 0.02, "floor pixel {a}");
+
+    // Rewrite the floor's lightmap at half brightness (atomically, as a bake does).
+    let manifest: bevy_radiosity::output::Manifest =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let entry = manifest
+        .lightmaps
+        .iter()
+        .find(|e| e.node == "floor")
+        .unwrap();
+    let mut map = bevy_radiosity::output::read_exr(&out.join(&entry.file)).unwrap();
+    for t in &mut map.texels {
+        *t *= 0.5;
+    }
+    bevy_radiosity::output::write_atomic(
+        &out.join(&entry.file),
+        &bevy_radiosity::output::exr_bytes(&map).unwrap(),
+    )
+    .unwrap();
+    let start_time = Instant::now();
+    let mut after;
+    let mut frames_waited = 0;
+    loop {
+        frames(&mut app, 10);
+        frames_waited += 10;
+        after = capture(&mut app);
+        let b = pixel_at(&after, &options, floor);
+        if (b.x / a.x - 0.5).abs() < 0.1 {
+            break;
+        }
+        assert!(
+            start_time.elapsed() < Duration::from_secs(60),
+            "no reload after {frames_waited} frames: {a} → {b}"
+        );
+    }
+    eprintln!("hot reload: the new lightmap showed after {frames_waited} frames");
+    let _ = std::fs::remove_dir_all(&out);
+}
