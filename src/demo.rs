@@ -84,6 +84,9 @@ struct Demo {
     render_target: Option<Handle<Image>>,
     frames_since_bake: u32,
     requested: bool,
+    stage: ScreenshotStage,
+    /// The next capture is the one to save to the screenshot path.
+    save: bool,
 }
 
 /// The app, ready to `run()` (or to `update()` step by step).
@@ -119,6 +122,8 @@ pub fn demo_app(options: DemoOptions) -> App {
             render_target: None,
             frames_since_bake: 0,
             requested: false,
+            stage: ScreenshotStage::Probing,
+            save: false,
         })
         .init_resource::<Captured>()
         // The bake is all the indirect light there is: no constant ambient on top.
@@ -226,7 +231,7 @@ pub struct CaptureFrame;
 fn capture_frame(
     _: On<CaptureFrame>,
     mut commands: Commands,
-    demo: Res<Demo>,
+    mut demo: ResMut<Demo>,
     captured: Res<Captured>,
 ) {
     *captured.0.lock().expect("capture lock") = None;
@@ -234,7 +239,12 @@ fn capture_frame(
         Some(handle) => Screenshot::image(handle.clone()),
         None => Screenshot::primary_window(),
     };
-    let path = demo.options.screenshot.clone();
+    // Only the capture the demo marked final goes to the screenshot file.
+    let path = if std::mem::take(&mut demo.save) {
+        demo.options.screenshot.clone()
+    } else {
+        None
+    };
     let shared = captured.0.clone();
     commands
         .spawn(screenshot)
@@ -252,8 +262,28 @@ fn capture_frame(
         });
 }
 
-/// With a screenshot path (or headless), captures one frame 10 frames after the first bake is
-/// applied, then quits 30 frames later if asked to.
+/// Whether an image shows more than one flat colour (shader pipelines compile in the background,
+/// slowly on a software rasterizer, and until then only the clear colour is drawn).
+pub fn is_drawn(image: &Image) -> bool {
+    let Ok(first) = image.get_color_at(0, 0).map(|c| c.to_linear()) else {
+        return false;
+    };
+    (0..image.width()).step_by(5).any(|x| {
+        (0..image.height()).step_by(5).any(|y| {
+            image.get_color_at(x, y).is_ok_and(|c| {
+                let c = c.to_linear();
+                (c.red - first.red).abs()
+                    + (c.green - first.green).abs()
+                    + (c.blue - first.blue).abs()
+                    > 0.01
+            })
+        })
+    })
+}
+
+/// With a screenshot path: once the bake is applied, probes a frame every 10 until one is drawn,
+/// waits 2 s more for the remaining pipelines, saves the final frame, and quits 30 frames later
+/// if asked to.
 fn screenshot_after_bake(
     mut commands: Commands,
     mut demo: ResMut<Demo>,
@@ -266,17 +296,41 @@ fn screenshot_after_bake(
         return;
     }
     demo.frames_since_bake += 1;
-    if !demo.requested {
-        // Let the new meshes and lightmaps reach the GPU first.
-        if demo.frames_since_bake >= 10 {
-            demo.requested = true;
-            demo.frames_since_bake = 0;
-            commands.trigger(CaptureFrame);
+    let latest = captured.0.lock().expect("capture lock").clone();
+    match demo.stage {
+        ScreenshotStage::Probing => {
+            if latest.as_ref().is_some_and(is_drawn) {
+                demo.stage = ScreenshotStage::Settling(std::time::Instant::now());
+            } else if demo.frames_since_bake % 10 == 0 && (latest.is_some() || !demo.requested) {
+                demo.requested = true;
+                commands.trigger(CaptureFrame);
+            }
         }
-        return;
+        ScreenshotStage::Settling(since) => {
+            if since.elapsed().as_secs_f32() > 2.0 {
+                demo.stage = ScreenshotStage::Saving;
+                demo.save = true;
+                commands.trigger(CaptureFrame);
+            }
+        }
+        ScreenshotStage::Saving => {
+            if latest.is_some() {
+                demo.stage = ScreenshotStage::Done;
+                demo.frames_since_bake = 0;
+            }
+        }
+        ScreenshotStage::Done => {
+            if demo.options.exit_after_screenshot && demo.frames_since_bake > 30 {
+                exit.write(AppExit::Success);
+            }
+        }
     }
-    let done = captured.0.lock().expect("capture lock").is_some();
-    if done && demo.options.exit_after_screenshot && demo.frames_since_bake > 30 {
-        exit.write(AppExit::Success);
-    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum ScreenshotStage {
+    Probing,
+    Settling(std::time::Instant),
+    Saving,
+    Done,
 }
