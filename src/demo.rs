@@ -301,7 +301,9 @@ fn screenshot_after_bake(
         ScreenshotStage::Probing => {
             if latest.as_ref().is_some_and(is_drawn) {
                 demo.stage = ScreenshotStage::Settling(std::time::Instant::now());
-            } else if demo.frames_since_bake % 10 == 0 && (latest.is_some() || !demo.requested) {
+            } else if demo.frames_since_bake.is_multiple_of(10)
+                && (latest.is_some() || !demo.requested)
+            {
                 demo.requested = true;
                 commands.trigger(CaptureFrame);
             }

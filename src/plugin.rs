@@ -274,6 +274,16 @@ fn world_matrix(transform: &GlobalTransform) -> DMat4 {
     transform.to_matrix().as_dmat4()
 }
 
+/// What a [`BakeLightmap`] entity contributes.
+type BakeTarget = (
+    Entity,
+    &'static Mesh3d,
+    &'static MeshMaterial3d<StandardMaterial>,
+    &'static GlobalTransform,
+    &'static BakeLightmap,
+    Option<&'static Name>,
+);
+
 #[allow(clippy::too_many_arguments)]
 fn start_bake(
     _: On<BakeLightmaps>,
@@ -281,14 +291,7 @@ fn start_bake(
     running: Option<Res<RunningBake>>,
     mut status: ResMut<BakeStatus>,
     settings: Res<RadiositySettings>,
-    targets: Query<(
-        Entity,
-        &Mesh3d,
-        &MeshMaterial3d<StandardMaterial>,
-        &GlobalTransform,
-        &BakeLightmap,
-        Option<&Name>,
-    )>,
+    targets: Query<BakeTarget>,
     meshes: Res<Assets<Mesh>>,
     materials: Res<Assets<StandardMaterial>>,
     points: Query<(&PointLight, &GlobalTransform, Option<&Name>)>,
@@ -472,7 +475,7 @@ pub fn mesh_with_uv1(mesh: &Mesh, unwrapped: &crate::bake::UnwrappedPrimitive) -
         if attribute.id == Mesh::ATTRIBUTE_UV_1.id {
             continue;
         }
-        out.insert_attribute(attribute.clone(), remap(values, &unwrapped.xref));
+        out.insert_attribute(*attribute, remap(values, &unwrapped.xref));
     }
     // Bevy 0.19's pbr_fragment.wgsl reads `uv` whenever the mesh has UV_1 (VERTEX_UVS_B) but
     // declares it only with UV_0: a mesh with UV_1 and no UV_0 fails to compile its shader.
