@@ -13,6 +13,11 @@
 //! ((1 − ρ_j) of what they receive), what they reflect (it becomes unshot), what escapes the scene
 //! and what lands on back faces, so emitted = absorbed + escaped + back-face + unshot at every step.
 //!
+//! Direct light computed elsewhere (the baker's exact Lambert and punctual-light irradiance) enters
+//! through [`Solver::add_direct_irradiance`] and [`Solver::replace_emission_with`]; the solver
+//! keeps each element's directly received part apart ([`Solution::direct_irradiance`]) so that a
+//! reconstruction can recompute it exactly and interpolate only the smooth indirect rest.
+//!
 //! The ambient term (ibid. §4) is for intermediate display only; the solution never includes it:
 //!   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg),  ρ_avg = Σ ρ_i A_i / Σ A_i.
 //!

@@ -210,6 +210,8 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
     let mut settings = quick_settings();
     settings.texels_per_unit = 16.0;
     let baked = run(&imported, &settings, &[]);
+    // Exact direct light replaced the emitters' first shots; the ledger still balances.
+    assert!(baked.report.energy_relative_error < 1e-9, "{:?}", baked.report.energy);
     let truth = radiance / (1.0 - albedo);
     for lm in &baked.lightmaps {
         let map = &lm.lightmap;
