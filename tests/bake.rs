@@ -211,7 +211,11 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
     settings.texels_per_unit = 16.0;
     let baked = run(&imported, &settings, &[]);
     // Exact direct light replaced the emitters' first shots; the ledger still balances.
-    assert!(baked.report.energy_relative_error < 1e-9, "{:?}", baked.report.energy);
+    assert!(
+        baked.report.energy_relative_error < 1e-9,
+        "{:?}",
+        baked.report.energy
+    );
     let truth = radiance / (1.0 - albedo);
     for lm in &baked.lightmaps {
         let map = &lm.lightmap;
@@ -555,4 +559,71 @@ fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical(
     ));
     assert_eq!(shots, 5);
     assert_eq!(snapshot(&dir), before);
+}
+
+#[test]
+fn the_bake_command_writes_probes_and_a_report() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
+    let dir = temp_dir("probes-cli");
+    let probes = dir.join("points.json");
+    std::fs::write(
+        &probes,
+        r#"[{"p": [0.28, 0.0, 0.28], "n": [0, 1, 0]}, {"p": [0.28, 0.3, 0.28], "n": [0, 1, 0]}]"#,
+    )
+    .unwrap();
+    let (out, report, probes_out) = (
+        dir.join("out"),
+        dir.join("report.json"),
+        dir.join("probes_out.json"),
+    );
+    let (code, stdout, stderr) = radiosity(&[
+        "bake",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--converge",
+        "1e-2",
+        "--report",
+        report.to_str().unwrap(),
+        "--probes",
+        probes.to_str().unwrap(),
+        "--probes-out",
+        probes_out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let printed: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(printed, written);
+    for key in [
+        "meshes",
+        "triangles",
+        "patches",
+        "elements",
+        "texels",
+        "shots",
+        "unshot_fraction",
+        "stop",
+        "energy",
+        "seconds",
+    ] {
+        assert!(!written[key].is_null(), "report lacks {key}");
+    }
+    assert_eq!(written["stop"], "converged");
+    let answers: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&probes_out).unwrap()).unwrap();
+    let floor = &answers[0];
+    let e: Vec<f64> = floor["irradiance"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(e.len() == 3 && e.iter().all(|c| *c > 0.0), "{floor}");
+    assert!(
+        answers[1]["irradiance"].is_null() && answers[1]["error"].is_string(),
+        "{}",
+        answers[1]
+    );
 }
