@@ -7,12 +7,11 @@
 //! `cargo run --release --example in_game_bake -- --headless --screenshot OUT.png` bakes, moves
 //! the light to the other side, re-bakes, saves a screenshot and exits.
 
-use bevy::app::ScheduleRunnerPlugin;
 use bevy::camera::{Exposure, RenderTarget};
 use bevy::prelude::*;
 use bevy::render::render_resource::TextureFormat;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
-use bevy::window::ExitCondition;
+use bevy_radiosity::demo::add_default_plugins;
 use bevy_radiosity::plugin::{
     BakeLightmap, BakeLightmaps, BakeStatus, RadiosityPlugin, RadiositySettings,
 };
@@ -34,22 +33,7 @@ fn main() {
         .position(|a| a == "--screenshot")
         .and_then(|i| args.get(i + 1).cloned());
     let mut app = App::new();
-    if headless {
-        app.add_plugins(
-            DefaultPlugins
-                .set(WindowPlugin {
-                    primary_window: None,
-                    exit_condition: ExitCondition::DontExit,
-                    ..default()
-                })
-                .disable::<bevy::winit::WinitPlugin>(),
-        )
-        .add_plugins(ScheduleRunnerPlugin::run_loop(
-            std::time::Duration::from_millis(5),
-        ));
-    } else {
-        app.add_plugins(DefaultPlugins);
-    }
+    add_default_plugins(&mut app, (!headless).then(Window::default));
     app.add_plugins(RadiosityPlugin)
         .insert_resource(RadiositySettings {
             output_dir: Some("assets/baked/in_game_bake".into()),

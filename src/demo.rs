@@ -89,32 +89,42 @@ struct Demo {
     save: bool,
 }
 
+/// Bevy's `DefaultPlugins` with this window, or headless with `None`: no window and no winit
+/// (cameras render into `Image` targets), the schedule run in a loop.
+pub fn add_default_plugins(app: &mut App, window: Option<Window>) {
+    match window {
+        Some(window) => {
+            app.add_plugins(DefaultPlugins.set(WindowPlugin {
+                primary_window: Some(window),
+                ..default()
+            }));
+        }
+        None => {
+            app.add_plugins(
+                DefaultPlugins
+                    .set(WindowPlugin {
+                        primary_window: None,
+                        exit_condition: ExitCondition::DontExit,
+                        ..default()
+                    })
+                    .disable::<bevy::winit::WinitPlugin>(),
+            )
+            .add_plugins(ScheduleRunnerPlugin::run_loop(
+                std::time::Duration::from_millis(5),
+            ));
+        }
+    }
+}
+
 /// The app, ready to `run()` (or to `update()` step by step).
 pub fn demo_app(options: DemoOptions) -> App {
     let mut app = App::new();
-    if options.headless {
-        app.add_plugins(
-            DefaultPlugins
-                .set(WindowPlugin {
-                    primary_window: None,
-                    exit_condition: ExitCondition::DontExit,
-                    ..default()
-                })
-                .disable::<bevy::winit::WinitPlugin>(),
-        )
-        .add_plugins(ScheduleRunnerPlugin::run_loop(
-            std::time::Duration::from_millis(5),
-        ));
-    } else {
-        app.add_plugins(DefaultPlugins.set(WindowPlugin {
-            primary_window: Some(Window {
-                title: "bevy_radiosity".into(),
-                resolution: (options.size.0, options.size.1).into(),
-                ..default()
-            }),
-            ..default()
-        }));
-    }
+    let window = (!options.headless).then(|| Window {
+        title: "bevy_radiosity".into(),
+        resolution: (options.size.0, options.size.1).into(),
+        ..default()
+    });
+    add_default_plugins(&mut app, window);
     app.add_plugins((RadiosityPlugin, BakedLightmapsPlugin))
         .insert_resource(options.settings.clone())
         .insert_resource(Demo {

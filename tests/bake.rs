@@ -75,6 +75,22 @@ fn texel_points(scene: &ImportedScene, baked: &Baked, instance: usize) -> Vec<(u
     out
 }
 
+/// Every file a bake wrote under `dir` (its folder and `lightmaps/`), by relative name, sorted.
+fn snapshot(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let mut files = Vec::new();
+    for sub in ["", "lightmaps"] {
+        for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_file() {
+                let name = path.strip_prefix(dir).unwrap().display().to_string();
+                files.push((name, std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
 fn rect_y(x0: f64, x1: f64, z0: f64, z1: f64, y: f64, up: bool) -> Vec<DVec3> {
     // Counter-clockwise seen from +y: (x0,z1) → (x1,z1) → (x1,z0) → (x0,z0).
     let v = vec![
@@ -475,18 +491,7 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
             "--quiet",
         ]);
         assert_eq!(code, 0, "{stderr}");
-        let mut files: Vec<(String, Vec<u8>)> = Vec::new();
-        for sub in ["", "lightmaps"] {
-            for entry in std::fs::read_dir(out.join(sub)).unwrap() {
-                let path = entry.unwrap().path();
-                if path.is_file() {
-                    let name = path.strip_prefix(&out).unwrap().display().to_string();
-                    files.push((name, std::fs::read(&path).unwrap()));
-                }
-            }
-        }
-        files.sort();
-        listings.push(files);
+        listings.push(snapshot(&out));
     }
     assert!(
         listings[0].len() >= 2 * 8 + 2,
@@ -527,19 +532,6 @@ fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical(
     let first = run(&imported, &settings, &[]);
     let files = bevy_radiosity::output::render_bake_files(&imported, &first, &settings).unwrap();
     bevy_radiosity::output::write_bake_files(&dir, &files).unwrap();
-    let snapshot = |dir: &std::path::Path| -> Vec<(String, Vec<u8>)> {
-        let mut out = Vec::new();
-        for sub in ["", "lightmaps"] {
-            for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
-                let path = entry.unwrap().path();
-                if path.is_file() {
-                    out.push((path.display().to_string(), std::fs::read(&path).unwrap()));
-                }
-            }
-        }
-        out.sort();
-        out
-    };
     let before = snapshot(&dir);
     let mut shots = 0;
     settings.texels_per_unit = 32.0; // a different bake, so a write would show

@@ -223,6 +223,28 @@ struct SurfaceResult {
     irradiance: [f64; 3],
 }
 
+/// The stderr progress bar of `solve` and `bake` (hidden with `--quiet`): 1000 steps, see
+/// [`solve_position`].
+fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(1000)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:30}] {msg} ETA {eta}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+/// Progress on a log scale from 1 (nothing shot) to the convergence threshold, in 1000 steps.
+fn solve_position(unshot_fraction: f64, convergence: f64) -> u64 {
+    let done = (unshot_fraction.max(convergence).ln() / convergence.ln()).clamp(0.0, 1.0);
+    (done * 1000.0) as u64
+}
+
 fn solve(path: &PathBuf, args: &SolverArgs, quiet: bool) -> Result<SolveReport, String> {
     let start = Instant::now();
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -233,23 +255,12 @@ fn solve(path: &PathBuf, args: &SolverArgs, quiet: bool) -> Result<SolveReport, 
     let discretized = start.elapsed().as_secs_f64();
     let (patches, elements) = (discretization.patches.len(), discretization.elements.len());
     let mut solver = Solver::new(&scene, discretization, args.settings());
-    let bar = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(1000)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {msg} ETA {eta}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(quiet);
     bar.set_prefix("solve");
     let solve_start = Instant::now();
     let convergence = args.converge.max(1e-300);
     let solution = solver.solve(|p| {
-        // Progress on a log scale from 1 (nothing shot) to the convergence threshold.
-        let done = (p.unshot_fraction.max(convergence).ln() / convergence.ln()).clamp(0.0, 1.0);
-        bar.set_position((done * 1000.0) as u64);
+        bar.set_position(solve_position(p.unshot_fraction, convergence));
         bar.set_message(format!(
             "{} shots, unshot {:.2e}",
             p.shots, p.unshot_fraction
@@ -555,16 +566,7 @@ fn bake_command(
     let start = Instant::now();
     let scene = bevy_radiosity::gltf_import::load(scene_path).map_err(|e| e.to_string())?;
     let load_seconds = start.elapsed().as_secs_f64();
-    let bar = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(1000)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:30}] {msg} ETA {eta}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(quiet);
     let convergence = settings.solver.convergence.max(1e-300);
     let baked = bevy_radiosity::bake::bake(&scene, settings, probes, |progress| {
         match progress {
@@ -578,9 +580,7 @@ fn bake_command(
                 bar.set_message("");
             }
             BakeProgress::Shot(p) => {
-                let done =
-                    (p.unshot_fraction.max(convergence).ln() / convergence.ln()).clamp(0.0, 1.0);
-                bar.set_position((done * 1000.0) as u64);
+                bar.set_position(solve_position(p.unshot_fraction, convergence));
                 bar.set_message(format!(
                     "{} shots, unshot {:.2e}",
                     p.shots, p.unshot_fraction
