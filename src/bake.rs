@@ -338,9 +338,14 @@ pub fn bake(
         solver.receivers(),
         settings.visibility_points,
     );
+    // Once per surface, not per texel.
+    let normals: Vec<DVec3> = radiosity_scene
+        .surfaces
+        .iter()
+        .map(Surface::normal)
+        .collect();
     let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {
-        let normal = radiosity_scene.surfaces[surface as usize].normal();
-        let d = direct.at(point, normal, surface);
+        let d = direct.at(point, normals[surface as usize], surface);
         let mut e = d.emitters + field.sample(surface as usize, point);
         if settings.mode == BakeMode::Full {
             e += d.lights;
@@ -407,9 +412,17 @@ pub fn bake(
         });
     }
 
+    // A probe may sit this far off its surface: 1e-4 of the scene's extent.
+    let tolerance = 1e-4
+        * radiosity_scene
+            .surfaces
+            .iter()
+            .flat_map(|s| &s.vertices)
+            .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
+            .max(1e-9);
     let probes = probes
         .iter()
-        .map(|probe| evaluate_probe(probe, &radiosity_scene, &irradiance_at))
+        .map(|probe| evaluate_probe(probe, &radiosity_scene, &normals, tolerance, &irradiance_at))
         .collect();
     report.seconds.texels = clock.elapsed().as_secs_f64();
     Ok(Baked {
@@ -424,6 +437,8 @@ pub fn bake(
 fn evaluate_probe(
     probe: &Probe,
     scene: &Scene,
+    normals: &[DVec3],
+    tolerance: f64,
     irradiance_at: &impl Fn(DVec3, u32) -> DVec3,
 ) -> ProbeResult {
     let mut out = ProbeResult {
@@ -438,16 +453,8 @@ fn evaluate_probe(
         out.error = Some("the point or normal is not finite, or the normal is zero".into());
         return out;
     }
-    let extent = scene
-        .surfaces
-        .iter()
-        .flat_map(|s| &s.vertices)
-        .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
-        .max(1e-9);
-    let tolerance = 1e-4 * extent;
     let mut best: Option<(f64, usize)> = None;
-    for (index, surface) in scene.surfaces.iter().enumerate() {
-        let normal = surface.normal();
+    for (index, (surface, &normal)) in scene.surfaces.iter().zip(normals).enumerate() {
         if normal.dot(n) < 0.9 {
             continue;
         }
@@ -467,9 +474,8 @@ fn evaluate_probe(
     }
     match best {
         Some((_, index)) => {
-            let surface = &scene.surfaces[index];
-            let on_plane =
-                probe.p - surface.normal() * surface.normal().dot(probe.p - surface.vertices[0]);
+            let (surface, normal) = (&scene.surfaces[index], normals[index]);
+            let on_plane = probe.p - normal * normal.dot(probe.p - surface.vertices[0]);
             out.irradiance = Some(irradiance_at(on_plane, index as u32));
             out.surface = Some(surface.name.clone());
         }

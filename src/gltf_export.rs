@@ -31,15 +31,8 @@ pub struct ExportMesh {
     pub primitives: Vec<ExportPrimitive>,
 }
 
-#[derive(Clone, Debug, Default)]
-pub struct ExportPrimitive {
-    pub positions: Vec<[f32; 3]>,
-    pub normals: Option<Vec<[f32; 3]>>,
-    pub uv0: Option<Vec<[f32; 2]>>,
-    pub uv1: Option<Vec<[f32; 2]>>,
-    pub indices: Vec<u32>,
-    pub material: Option<usize>,
-}
+/// A primitive to write: the same data [`crate::gltf_import`] reads (local space, triangle list).
+pub type ExportPrimitive = crate::gltf_import::Primitive;
 
 #[derive(Clone, Debug)]
 pub struct ExportMaterial {

@@ -52,27 +52,13 @@ impl Texture {
     /// Bilinear lookup at glTF UV (u right, v down), with the sampler's wrap modes (mirrored
     /// repeat is read as repeat).
     pub fn sample(&self, uv: DVec2) -> DVec3 {
-        let x = uv.x * self.width as f64 - 0.5;
-        let y = uv.y * self.height as f64 - 0.5;
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let fetch = |i: f64, j: f64| {
-            let wrap = |k: f64, n: u32, repeat: bool| -> usize {
-                let n = n as i64;
-                let k = k as i64;
-                if repeat {
-                    k.rem_euclid(n) as usize
-                } else {
-                    k.clamp(0, n - 1) as usize
-                }
-            };
-            let i = wrap(i, self.width, self.repeat_s);
-            let j = wrap(j, self.height, self.repeat_t);
-            self.texels[j * self.width as usize + i]
-        };
-        let top = fetch(x0, y0).lerp(fetch(x0 + 1.0, y0), fx);
-        let bottom = fetch(x0, y0 + 1.0).lerp(fetch(x0 + 1.0, y0 + 1.0), fx);
-        top.lerp(bottom, fy)
+        crate::lightmap::bilinear(
+            &self.texels,
+            self.width,
+            self.height,
+            uv,
+            [self.repeat_s, self.repeat_t],
+        )
     }
 }
 

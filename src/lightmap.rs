@@ -40,19 +40,31 @@ pub struct Lightmap {
 impl Lightmap {
     /// Bilinear lookup at normalized UV, as a GPU sampler with clamp-to-edge reads it.
     pub fn sample(&self, uv: DVec2) -> DVec3 {
-        let x = uv.x * self.width as f64 - 0.5;
-        let y = uv.y * self.height as f64 - 0.5;
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let fetch = |i: f64, j: f64| {
-            let i = (i as i64).clamp(0, self.width as i64 - 1) as usize;
-            let j = (j as i64).clamp(0, self.height as i64 - 1) as usize;
-            self.texels[j * self.width as usize + i]
-        };
-        let top = fetch(x0, y0).lerp(fetch(x0 + 1.0, y0), fx);
-        let bottom = fetch(x0, y0 + 1.0).lerp(fetch(x0 + 1.0, y0 + 1.0), fx);
-        top.lerp(bottom, fy)
+        bilinear(&self.texels, self.width, self.height, uv, [false, false])
     }
+}
+
+/// Bilinear lookup of a row-major RGB image at normalized UV (texel centres at (i + ½) / size),
+/// each axis repeating or clamped to the edge, as a GPU sampler does.
+pub fn bilinear(texels: &[DVec3], width: u32, height: u32, uv: DVec2, repeat: [bool; 2]) -> DVec3 {
+    let x = uv.x * width as f64 - 0.5;
+    let y = uv.y * height as f64 - 0.5;
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let wrap = |k: f64, n: u32, repeat: bool| -> usize {
+        let (k, n) = (k as i64, n as i64);
+        if repeat {
+            k.rem_euclid(n) as usize
+        } else {
+            k.clamp(0, n - 1) as usize
+        }
+    };
+    let fetch = |i: f64, j: f64| {
+        texels[wrap(j, height, repeat[1]) * width as usize + wrap(i, width, repeat[0])]
+    };
+    let top = fetch(x0, y0).lerp(fetch(x0 + 1.0, y0), fx);
+    let bottom = fetch(x0, y0 + 1.0).lerp(fetch(x0 + 1.0, y0 + 1.0), fx);
+    top.lerp(bottom, fy)
 }
 
 /// Whether the unit texel square [x, x+1] × [y, y+1] and the triangle overlap (separating axes:

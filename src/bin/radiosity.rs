@@ -223,6 +223,17 @@ struct SurfaceResult {
     irradiance: [f64; 3],
 }
 
+/// `--threads N`: rayon's global pool gets N workers (the results do not depend on it).
+fn use_threads(threads: Option<usize>) -> Result<(), String> {
+    match threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| e.to_string()),
+        None => Ok(()),
+    }
+}
+
 /// The stderr progress bar of `solve` and `bake` (hidden with `--quiet`): 1000 steps, see
 /// [`solve_position`].
 fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
@@ -363,12 +374,7 @@ fn run(command: Command) -> Result<String, String> {
             report,
             quiet,
         } => {
-            if let Some(threads) = solver.threads {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build_global()
-                    .map_err(|e| e.to_string())?;
-            }
+            use_threads(solver.threads)?;
             let result = solve(&scene, &solver, quiet)?;
             let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
             if let Some(path) = report {
@@ -391,12 +397,7 @@ fn run(command: Command) -> Result<String, String> {
             probes_out,
             quiet,
         } => {
-            if let Some(threads) = solver.threads {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build_global()
-                    .map_err(|e| e.to_string())?;
-            }
+            use_threads(solver.threads)?;
             let settings = BakeSettings {
                 texels_per_unit,
                 padding,
