@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the form-factor kernels: `cargo bench --no-default-features`.
+//! Criterion benchmarks of the form-factor kernels: `cargo bench --no-default-features --features baker`.
 //!
 //! - `kdtree_query`: one 2D-tree rectangle query on the default dome's cells;
 //! - `dome_projection_per_element`: one receiving element projected onto the dome (clip, region,
@@ -80,6 +80,7 @@ fn kernels(c: &mut Criterion) {
         &SubdivisionSettings {
             patch_size: 0.1,
             elements_per_patch_edge: 2,
+            ..Default::default()
         },
     )
     .unwrap();

@@ -2,7 +2,7 @@
 //! solver settings and compares every covered texel with a converged fine reference (dome
 //! f = 64, 16 shooting points, 64 near-field points, unshot 1e-5), all in one run.
 //!
-//! `cargo run --release --no-default-features --example bake_accuracy` (about 2 minutes on 2
+//! `cargo run --release --no-default-features --features baker --example bake_accuracy` (about 2 minutes on 2
 //! cores) prints the Markdown table in docs/lightmaps.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, bake};
@@ -47,18 +47,24 @@ fn main() {
     reference.solver.shooting_points = 16;
     reference.solver.near_field_points = 64;
     reference.solver.convergence = 1e-5;
+    reference.solver.weak_shot_resolution = 1.0;
     let (truth, seconds) = run(&scene, &reference);
     eprintln!("reference: {seconds:.1} s, {} shots", truth.report.shots);
 
     println!(
-        "| method | setting | shooting points | near-field points | shots | bake s (total) | solve s | texel RMS error |"
+        "| method | setting | weak-shot resolution | shooting points | near-field points | shots | bake s (total) | solve s | texel RMS error |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut configurations = Vec::new();
     for (points, near) in [(1, 16), (1, 0), (1, 64), (4, 64)] {
         let mut s = BakeSettings::default();
         s.solver.shooting_points = points;
         s.solver.near_field_points = near;
+        configurations.push((format!("f = {}", s.solver.dome.frequency), s));
+    }
+    for weak in [1.0, 0.25] {
+        let mut s = BakeSettings::default();
+        s.solver.weak_shot_resolution = weak;
         configurations.push((format!("f = {}", s.solver.dome.frequency), s));
     }
     for frequency in [16, 24] {
@@ -75,8 +81,9 @@ fn main() {
     for (label, settings) in configurations {
         let (baked, seconds) = run(&scene, &settings);
         println!(
-            "| {:?} | {label} | {} | {} | {} | {seconds:.2} | {:.2} | {:.2}% |",
+            "| {:?} | {label} | {} | {} | {} | {} | {seconds:.2} | {:.2} | {:.2}% |",
             settings.solver.method,
+            settings.solver.weak_shot_resolution,
             settings.solver.shooting_points,
             settings.solver.near_field_points,
             baked.report.shots,

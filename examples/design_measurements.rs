@@ -165,6 +165,7 @@ fn main() {
     let subdivision = SubdivisionSettings {
         patch_size: 0.34,
         elements_per_patch_edge: 2,
+        ..Default::default()
     };
     for method in [Method::Dome, Method::Hemicube] {
         for (points, jitter, near) in [

@@ -1,9 +1,10 @@
 //! Repeats one kind of shot on the Cornell box, for profilers:
-//! `cargo run --release --example profile_shot -- dome|hemicube [setting] [shots] [patch_size]`.
+//! `cargo run --release --example profile_shot -- dome|dome-project|dome-trace|hemicube [setting] [shots]
+//! [patch_size]` (`dome` chooses its visibility by itself, see `DomeVisibility::Auto`).
 
 use bevy_radiosity::formfactor::{
-    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, ReceiverSet,
-    Shooter,
+    DomeProjector, DomeSettings, DomeVisibility, HemicubeProjector, HemicubeSettings, Projector,
+    ReceiverSet, Shooter,
 };
 use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
 
@@ -30,6 +31,11 @@ fn main() {
         })),
         _ => Box::new(DomeProjector::new(DomeSettings {
             frequency: setting,
+            visibility: match method {
+                "dome-project" => DomeVisibility::Project,
+                "dome-trace" => DomeVisibility::Trace,
+                _ => DomeVisibility::Auto,
+            },
             ..Default::default()
         })),
     };

@@ -3,7 +3,7 @@
 //! lightmap (bilinear at TEXCOORD_1) + emission, Reinhard-tonemapped, sRGB. It reads only the
 //! files a game ships, so the picture checks them, not the baker's memory.
 //!
-//! `cargo run --release --no-default-features --example render_bake -- OUT_DIR IMAGE.png
+//! `cargo run --release --no-default-features --features baker --example render_bake -- OUT_DIR IMAGE.png
 //!  [eye_x eye_y eye_z target_x target_y target_z vertical_fov_degrees]`
 //! (default: Cornell's published camera, in metres).
 

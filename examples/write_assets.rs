@@ -18,7 +18,7 @@ fn main() -> std::io::Result<()> {
         scene.surfaces.len()
     );
 
-    let room = bevy_radiosity::room::furnished_room(60);
+    let room = bevy_radiosity::room::furnished_room(60, Some(bevy_radiosity::room::ROUND_DETAIL));
     room.validate().expect("the furnished room is valid");
     let json = serde_json::to_string(&room).expect("a scene serializes");
     std::fs::write("assets/furnished_room.json", json + "\n")?;

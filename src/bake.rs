@@ -36,16 +36,7 @@ use crate::scene::{Scene, SceneError, Surface};
 use crate::solver::{EnergyBalance, Progress, Solver, SolverSettings, StopReason};
 use crate::xatlas::{MeshInput, UnwrapSettings, unwrap};
 
-/// What goes into the lightmaps.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum BakeMode {
-    /// Direct and indirect light.
-    #[default]
-    Full,
-    /// Everything but punctual lights' direct light (Bevy's realtime lights add that).
-    Indirect,
-}
+pub use crate::manifest::BakeMode;
 
 /// Everything that decides a bake.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -65,6 +56,9 @@ pub struct BakeSettings {
     pub visibility_points: usize,
     /// Albedo is capped here: an albedo of 1 (a common glTF white) would never converge.
     pub max_albedo: f64,
+    /// Hand a [`BakeProgress::Preview`] to the progress callback every this many shots; 0: never.
+    /// Previews do not change the result.
+    pub preview_every_shots: usize,
 }
 
 impl Default for BakeSettings {
@@ -79,13 +73,19 @@ impl Default for BakeSettings {
             // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
             // point with a 16-point near-field correction is as accurate for it as four with 64
             // (Cornell box: 0.75% vs 0.72% RMS from a converged reference, docs/lightmaps.md).
+            // Reflected shots weaken fast, and each needs cells only in proportion to its power
+            // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
+            // 0.125 and 0.25 are equally far from a full-resolution reference, 0.125 is 20% faster;
+            // docs/lightmaps.md).
             solver: SolverSettings {
                 shooting_points: 1,
                 near_field_points: 16,
+                weak_shot_resolution: 0.125,
                 ..SolverSettings::default()
             },
             visibility_points: 16,
             max_albedo: 0.95,
+            preview_every_shots: 0,
         }
     }
 }
@@ -96,8 +96,24 @@ impl Default for BakeSettings {
 pub enum Phase {
     Unwrap,
     Subdivide,
+    /// Exact direct light at every element and texel.
+    Direct,
     Solve,
+    /// Indirect light interpolated into the texels, dilation.
     Texels,
+}
+
+impl Phase {
+    /// Lower-case name for progress bars and status lines.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Unwrap => "unwrap",
+            Phase::Subdivide => "subdivide",
+            Phase::Direct => "direct",
+            Phase::Solve => "solve",
+            Phase::Texels => "texels",
+        }
+    }
 }
 
 /// What a progress callback sees.
@@ -107,6 +123,9 @@ pub enum BakeProgress<'a> {
     Phase(Phase),
     /// A shot of the solve finished.
     Shot(&'a Progress),
+    /// Every [`BakeSettings::preview_every_shots`] shots: the lightmaps of the solution so far,
+    /// with the ambient term for what is still unshot (display only; the bake goes on unchanged).
+    Preview(&'a [InstanceLightmap]),
 }
 
 /// A probe point: position and unit normal, in the glTF's world coordinates.
@@ -164,6 +183,9 @@ pub struct BakeReport {
     pub covered_texels: usize,
     pub lights: usize,
     pub shots: usize,
+    /// Shots per resolution level: level k at 2^(−k/2) of the configured frequency per side
+    /// (resolution by power, see [`crate::solver`]).
+    pub shots_by_resolution: Vec<usize>,
     pub unshot_fraction: f64,
     pub stop: Option<StopReason>,
     pub energy: EnergyBalance,
@@ -177,6 +199,8 @@ pub struct BakeReport {
 pub struct PhaseSeconds {
     pub unwrap: f64,
     pub subdivide: f64,
+    #[serde(default)]
+    pub direct: f64,
     pub solve: f64,
     pub texels: f64,
 }
@@ -265,15 +289,23 @@ pub fn bake(
         element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
     let mut solver = Solver::new(&radiosity_scene, discretization, settings.solver);
     solver.set_element_albedo(element_albedo);
+    // Once per surface, not per texel.
+    let normals: Vec<DVec3> = radiosity_scene
+        .surfaces
+        .iter()
+        .map(Surface::normal)
+        .collect();
     report.seconds.subdivide = clock.elapsed().as_secs_f64();
 
-    let _ = on_progress(BakeProgress::Phase(Phase::Solve));
+    let _ = on_progress(BakeProgress::Phase(Phase::Direct));
     let clock = Instant::now();
     // Direct light is computed exactly at each element's stratified points (Lambert × shadow
     // rays for emitting patches, Bevy's falloffs for punctual lights) instead of being shot
     // through the dome: it is the least smooth part of the solution, and the texels get the same
     // exact values, so elements and texels agree. The solver then shoots reflected light only.
-    let (from_emitters, from_lights) = {
+    // The texels' direct light does not depend on the solve either: it is computed here, once,
+    // so that a preview during the solve only adds the indirect field.
+    let ((from_emitters, from_lights), plans) = {
         let direct = DirectLight::new(
             &radiosity_scene,
             solver.discretization(),
@@ -296,20 +328,81 @@ pub fn bake(
                 sum
             })
             .collect();
-        per_element.into_iter().unzip::<_, _, Vec<_>, Vec<_>>()
+        let plans: Vec<TexelPlan> = atlases
+            .iter()
+            .enumerate()
+            .map(|(index, atlas)| {
+                plan_texels(
+                    &scene.instances[index],
+                    atlas,
+                    &triangle_surface[index],
+                    &normals,
+                    &|point, normal, surface| {
+                        let d = direct.at(point, normal, surface);
+                        match settings.mode {
+                            BakeMode::Full => d.emitters + d.lights,
+                            BakeMode::Indirect => d.emitters,
+                        }
+                    },
+                )
+            })
+            .collect();
+        (
+            per_element.into_iter().unzip::<_, _, Vec<_>, Vec<_>>(),
+            plans,
+        )
     };
     solver.replace_emission_with(&from_emitters);
     solver.add_direct_irradiance(&from_lights);
-    let mut cancelled = false;
-    let solution = solver.solve(|progress| {
-        let flow = on_progress(BakeProgress::Shot(progress));
-        cancelled |= flow.is_break();
-        flow
-    });
-    if cancelled {
-        return Err(BakeError::Cancelled);
-    }
+    report.seconds.direct = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Solve));
+    let clock = Instant::now();
+    let surface_count = radiosity_scene.surfaces.len();
+    let solution = loop {
+        let (mut cancelled, mut preview_due, mut shots_since) = (false, false, 0usize);
+        let solution = solver.solve(|progress| {
+            if on_progress(BakeProgress::Shot(progress)).is_break() {
+                cancelled = true;
+                return ControlFlow::Break(());
+            }
+            shots_since += 1;
+            if settings.preview_every_shots > 0 && shots_since >= settings.preview_every_shots {
+                preview_due = true;
+                return ControlFlow::Break(());
+            }
+            ControlFlow::Continue(())
+        });
+        if cancelled {
+            return Err(BakeError::Cancelled);
+        }
+        if !preview_due || solution.stop != StopReason::Cancelled {
+            break solution;
+        }
+        // A preview: the indirect light so far plus the ambient term (what is still unshot,
+        // spread evenly), so the picture starts about as bright as it ends. Reading the state
+        // changes nothing: the solve resumes where it stopped, with the same shots.
+        let ambient = solver.ambient_irradiance();
+        let indirect: Vec<DVec3> = indirect_part(&solution)
+            .into_iter()
+            .map(|h| h + ambient)
+            .collect();
+        let field = ElementField::new(solver.discretization(), surface_count, &indirect);
+        let previews: Vec<InstanceLightmap> = plans
+            .iter()
+            .zip(&atlases)
+            .enumerate()
+            .map(|(index, (plan, atlas))| InstanceLightmap {
+                instance: index,
+                lightmap: plan.lightmap(&field, settings.padding),
+                primitives: atlas.primitives.clone(),
+                geometry_hash: geometry_hash(&scene.instances[index]),
+            })
+            .collect();
+        let _ = on_progress(BakeProgress::Preview(&previews));
+    };
     report.shots = solution.shots;
+    report.shots_by_resolution = solver.shots_by_level().to_vec();
     report.stop = Some(solution.stop);
     report.energy = solution.energy;
     report.energy_relative_error = solution.energy.relative_error();
@@ -324,13 +417,21 @@ pub fn bake(
     let _ = on_progress(BakeProgress::Phase(Phase::Texels));
     let clock = Instant::now();
     let discretization = solver.discretization();
-    let indirect: Vec<DVec3> = solution
-        .irradiance
-        .iter()
-        .zip(&solution.direct_irradiance)
-        .map(|(h, d)| (*h - *d).max(DVec3::ZERO))
-        .collect();
-    let field = ElementField::new(discretization, radiosity_scene.surfaces.len(), &indirect);
+    let field = ElementField::new(discretization, surface_count, &indirect_part(&solution));
+    let mut lightmaps = Vec::with_capacity(atlases.len());
+    for (index, (atlas, plan)) in atlases.into_iter().zip(&plans).enumerate() {
+        let lightmap = plan.lightmap(&field, settings.padding);
+        report.covered_texels += lightmap.covered.iter().filter(|c| **c).count();
+        report.texels += lightmap.texels.len();
+        lightmaps.push(InstanceLightmap {
+            instance: index,
+            lightmap,
+            primitives: atlas.primitives,
+            geometry_hash: geometry_hash(&scene.instances[index]),
+        });
+    }
+    drop(plans);
+
     let direct = DirectLight::new(
         &radiosity_scene,
         discretization,
@@ -338,12 +439,6 @@ pub fn bake(
         solver.receivers(),
         settings.visibility_points,
     );
-    // Once per surface, not per texel.
-    let normals: Vec<DVec3> = radiosity_scene
-        .surfaces
-        .iter()
-        .map(Surface::normal)
-        .collect();
     let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {
         let d = direct.at(point, normals[surface as usize], surface);
         let mut e = d.emitters + field.sample(surface as usize, point);
@@ -352,65 +447,6 @@ pub fn bake(
         }
         e
     };
-
-    let mut lightmaps = Vec::with_capacity(atlases.len());
-    for (index, atlas) in atlases.into_iter().enumerate() {
-        let instance = &scene.instances[index];
-        let mut triangles = Vec::new();
-        let mut owners = Vec::new();
-        for (p, primitive) in atlas.primitives.iter().enumerate() {
-            for (t, corners) in primitive.indices.chunks_exact(3).enumerate() {
-                let uv = |k: usize| {
-                    let [u, v] = primitive.uv1[corners[k] as usize];
-                    DVec2::new(
-                        u as f64 * atlas.width as f64,
-                        v as f64 * atlas.height as f64,
-                    )
-                };
-                triangles.push([uv(0), uv(1), uv(2)]);
-                owners.push((p, t));
-            }
-        }
-        let samples = cover(atlas.width, atlas.height, &triangles);
-        let texels: Vec<Option<DVec3>> = samples
-            .par_iter()
-            .map(|sample| {
-                let sample = (*sample)?;
-                let (p, t) = owners[sample.triangle as usize];
-                let surface = triangle_surface[index][p][t]?;
-                let source = &instance.primitives[p];
-                let corners = &source.indices[3 * t..3 * t + 3];
-                let world =
-                    |k: usize| instance.world_position(source.positions[corners[k] as usize]);
-                // A hair inside the triangle: a point exactly on an edge lies in the plane of
-                // the neighbouring face, which Lambert's formula then sees edge-on (zero), while
-                // every point near the edge sees it at full size.
-                let inset = 1e-4;
-                let b = sample.barycentric * (1.0 - inset) + DVec3::splat(inset / 3.0);
-                let point = world(0) * b.x + world(1) * b.y + world(2) * b.z;
-                Some(irradiance_at(point, surface) / std::f64::consts::PI)
-            })
-            .collect();
-        let covered: Vec<bool> = texels.iter().map(Option::is_some).collect();
-        report.covered_texels += covered.iter().filter(|c| **c).count();
-        report.texels += texels.len();
-        let mut lightmap = Lightmap {
-            width: atlas.width,
-            height: atlas.height,
-            texels: texels
-                .into_iter()
-                .map(|t| t.unwrap_or(DVec3::ZERO))
-                .collect(),
-            covered,
-        };
-        dilate(&mut lightmap, settings.padding.max(1));
-        lightmaps.push(InstanceLightmap {
-            instance: index,
-            lightmap,
-            primitives: atlas.primitives,
-            geometry_hash: geometry_hash(instance),
-        });
-    }
 
     // A probe may sit this far off its surface: 1e-4 of the scene's extent.
     let tolerance = 1e-4
@@ -430,6 +466,110 @@ pub fn bake(
         probes,
         report,
     })
+}
+
+/// Per element, the irradiance that did not come straight from a light: what the field
+/// interpolates (direct light is exact per texel).
+fn indirect_part(solution: &crate::solver::Solution) -> Vec<DVec3> {
+    solution
+        .irradiance
+        .iter()
+        .zip(&solution.direct_irradiance)
+        .map(|(h, d)| (*h - *d).max(DVec3::ZERO))
+        .collect()
+}
+
+/// One covered texel: the surface and world point it samples and its exact direct irradiance.
+struct PlannedTexel {
+    surface: u32,
+    point: DVec3,
+    direct: DVec3,
+}
+
+/// An instance's atlas, texel by texel, before the solve: everything a lightmap needs but the
+/// indirect field.
+struct TexelPlan {
+    width: u32,
+    height: u32,
+    texels: Vec<Option<PlannedTexel>>,
+}
+
+impl TexelPlan {
+    /// The lightmap: per covered texel (direct + field) / π — Bevy's `Lightmap` holds E/π —
+    /// then dilation into the padding.
+    fn lightmap(&self, field: &ElementField, padding: u32) -> Lightmap {
+        let texels: Vec<DVec3> = self
+            .texels
+            .par_iter()
+            .map(|t| {
+                t.as_ref().map_or(DVec3::ZERO, |t| {
+                    (t.direct + field.sample(t.surface as usize, t.point)) / std::f64::consts::PI
+                })
+            })
+            .collect();
+        let mut lightmap = Lightmap {
+            width: self.width,
+            height: self.height,
+            texels,
+            covered: self.texels.iter().map(Option::is_some).collect(),
+        };
+        dilate(&mut lightmap, padding.max(1));
+        lightmap
+    }
+}
+
+/// Which texels of `atlas` the instance's triangles cover, where they land in the world, and
+/// their direct irradiance `direct(point, normal, surface)`.
+fn plan_texels(
+    instance: &crate::gltf_import::MeshInstance,
+    atlas: &Atlas,
+    triangle_surface: &[Vec<Option<u32>>],
+    normals: &[DVec3],
+    direct: &(dyn Fn(DVec3, DVec3, u32) -> DVec3 + Sync),
+) -> TexelPlan {
+    let mut triangles = Vec::new();
+    let mut owners = Vec::new();
+    for (p, primitive) in atlas.primitives.iter().enumerate() {
+        for (t, corners) in primitive.indices.chunks_exact(3).enumerate() {
+            let uv = |k: usize| {
+                let [u, v] = primitive.uv1[corners[k] as usize];
+                DVec2::new(
+                    u as f64 * atlas.width as f64,
+                    v as f64 * atlas.height as f64,
+                )
+            };
+            triangles.push([uv(0), uv(1), uv(2)]);
+            owners.push((p, t));
+        }
+    }
+    let samples = cover(atlas.width, atlas.height, &triangles);
+    let texels = samples
+        .par_iter()
+        .map(|sample| {
+            let sample = (*sample)?;
+            let (p, t) = owners[sample.triangle as usize];
+            let surface = triangle_surface[p][t]?;
+            let source = &instance.primitives[p];
+            let corners = &source.indices[3 * t..3 * t + 3];
+            let world = |k: usize| instance.world_position(source.positions[corners[k] as usize]);
+            // A hair inside the triangle: a point exactly on an edge lies in the plane of the
+            // neighbouring face, which Lambert's formula then sees edge-on (zero), while every
+            // point near the edge sees it at full size.
+            let inset = 1e-4;
+            let b = sample.barycentric * (1.0 - inset) + DVec3::splat(inset / 3.0);
+            let point = world(0) * b.x + world(1) * b.y + world(2) * b.z;
+            Some(PlannedTexel {
+                surface,
+                point,
+                direct: direct(point, normals[surface as usize], surface),
+            })
+        })
+        .collect();
+    TexelPlan {
+        width: atlas.width,
+        height: atlas.height,
+        texels,
+    }
 }
 
 /// The probe's surface: the nearest plane within a small distance whose polygon holds the point
@@ -711,13 +851,32 @@ fn merge_quad(a: &[DVec3; 3], b: &[DVec3; 3]) -> Option<[DVec3; 4]> {
         let (x, y) = (a[i], a[(i + 1) % 3]);
         for j in 0..3 {
             if b[j] == y && b[(j + 1) % 3] == x {
-                let q = b[(j + 2) % 3];
-                let quad = [x, q, y, a[(i + 2) % 3]];
                 let normal = (a[1] - a[0]).cross(a[2] - a[0]).normalize();
                 let other = (b[1] - b[0]).cross(b[2] - b[0]).normalize();
                 if normal.dot(other) < 1.0 - 1e-9 {
                     return None;
                 }
+                // glTF stores f32 positions, so an exactly planar quad comes back up to a few f32
+                // ulps of its coordinates off its plane — more than `Scene::validate`'s 1e-6 of
+                // the polygon's size when the quad is small and far from the origin. Within that
+                // rounding, snap the fourth vertex onto the first triangle's plane.
+                let q = b[(j + 2) % 3];
+                let off_plane = (q - x).dot(normal);
+                let size = a
+                    .iter()
+                    .chain(b)
+                    .map(|v| (*v - x).length())
+                    .fold(0.0, f64::max);
+                let magnitude = a
+                    .iter()
+                    .chain(b)
+                    .map(|v| v.abs().max_element())
+                    .fold(0.0, f64::max);
+                if off_plane.abs() > (1e-7 * size).max(4.0 * f32::EPSILON as f64 * magnitude) {
+                    return None;
+                }
+                let q = q - normal * off_plane;
+                let quad = [x, q, y, a[(i + 2) % 3]];
                 let convex = (0..4).all(|k| {
                     let (p0, p1, p2) = (quad[k], quad[(k + 1) % 4], quad[(k + 2) % 4]);
                     (p1 - p0).cross(p2 - p1).dot(normal)

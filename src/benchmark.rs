@@ -19,8 +19,8 @@ use std::time::Instant;
 
 use crate::formfactor::area::{AreaSampling, area_form_factors};
 use crate::formfactor::{
-    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, RayCastProjector,
-    RayCastSettings, Receiver, ReceiverSet, Shooter,
+    DomeProjector, DomeSettings, DomeVisibility, HemicubeProjector, HemicubeSettings, Projector,
+    RayCastProjector, RayCastSettings, Receiver, ReceiverSet, Shooter,
 };
 use crate::geometry::{Placement, newell, point_to_polygon_form_factor, stratified_points};
 use crate::patches::{Discretization, SubdivisionSettings};
@@ -311,7 +311,7 @@ impl Default for Sweep {
             shooting_points: 64,
             repetitions: 8,
             timing_seconds: 0.3,
-            workload_patch_sizes: vec![0.25, 0.05],
+            workload_patch_sizes: vec![0.25, 0.05, 0.0125],
         }
     }
 }
@@ -384,9 +384,18 @@ pub fn measure(sweep: &Sweep, mut progress: impl FnMut(&Measurement)) -> SpeedVs
     for &frequency in &sweep.dome_frequencies {
         let dome = DomeProjector::new(DomeSettings {
             frequency,
+            visibility: DomeVisibility::Project,
             ..Default::default()
         });
         run("dome", frequency, dome.cells_per_shot(), &dome);
+    }
+    for &frequency in &sweep.dome_frequencies {
+        let dome = DomeProjector::new(DomeSettings {
+            frequency,
+            visibility: DomeVisibility::Trace,
+            ..Default::default()
+        });
+        run("dome-traced", frequency, dome.cells_per_shot(), &dome);
     }
     for &resolution in &sweep.hemicube_resolutions {
         let cube = HemicubeProjector::new(HemicubeSettings {
@@ -440,11 +449,12 @@ impl SpeedVsError {
         None
     }
 
-    /// Hemicube seconds over dome seconds at the same RMS error, on one workload.
-    pub fn hemicube_over_dome(&self, target: f64, workload: usize) -> Option<f64> {
+    /// Hemicube seconds over `dome` ("dome" or "dome-traced") seconds at the same RMS error, on
+    /// one workload.
+    pub fn hemicube_over_dome(&self, dome: &str, target: f64, workload: usize) -> Option<f64> {
         Some(
             self.seconds_at_error("hemicube", target, workload)?
-                / self.seconds_at_error("dome", target, workload)?,
+                / self.seconds_at_error(dome, target, workload)?,
         )
     }
 
@@ -475,27 +485,32 @@ impl SpeedVsError {
                 .join(" and ")
         ));
         out.push_str("## Headline: hemicube time over dome time at equal error\n\n");
-        out.push_str("A ratio above 1 means the dome is faster. Interpolated log-log between measured settings.\n\n| RMS error |");
+        out.push_str("A ratio above 1 means the dome is faster. Interpolated log-log between measured settings. \
+            `dome` fills its item buffer as the paper does (every element projected, the 2D tree finds its cells); \
+            `traced` fills the same buffer with one ray per cell through a BVH; the hemicube z-buffers every element.\n\n| RMS error |");
         for (_, elements) in &self.workloads {
             out.push_str(&format!(
-                " dome s/shot ({elements} el.) | hemicube s/shot | hemicube / dome |"
+                " dome s/shot ({elements} el.) | traced s/shot | hemicube s/shot | hemicube / dome | hemicube / traced |"
             ));
         }
         out.push_str("\n|---|");
-        out.push_str(&"---|---|---|".repeat(self.workloads.len()));
+        out.push_str(&"---|---|---|---|---|".repeat(self.workloads.len()));
         out.push('\n');
         let cell = |v: Option<f64>| v.map_or("out of range".to_string(), |s| format!("{s:.3e}"));
         for target in Self::TARGETS {
             out.push_str(&format!("| {:.2}% |", target * 100.0));
             for w in 0..self.workloads.len() {
-                let ratio = self
-                    .hemicube_over_dome(target, w)
-                    .map_or("—".to_string(), |r| format!("**{r:.2}×**"));
+                let ratio = |dome: &str| {
+                    self.hemicube_over_dome(dome, target, w)
+                        .map_or("—".to_string(), |r| format!("**{r:.2}×**"))
+                };
                 out.push_str(&format!(
-                    " {} | {} | {} |",
+                    " {} | {} | {} | {} | {} |",
                     cell(self.seconds_at_error("dome", target, w)),
+                    cell(self.seconds_at_error("dome-traced", target, w)),
                     cell(self.seconds_at_error("hemicube", target, w)),
-                    ratio
+                    ratio("dome"),
+                    ratio("dome-traced"),
                 ));
             }
             out.push('\n');
@@ -567,6 +582,7 @@ impl SpeedVsError {
         let panels = root.split_evenly((1, self.workloads.len()));
         let colours = [
             ("dome", RGBColor(200, 40, 40)),
+            ("dome-traced", RGBColor(230, 150, 20)),
             ("hemicube", RGBColor(40, 80, 200)),
             ("raycast", RGBColor(60, 150, 60)),
         ];
@@ -739,7 +755,7 @@ pub struct ScalingPoint {
 /// each number of elements per patch edge; the log-log slope of seconds per shot is returned too.
 pub fn room_scaling(elements_per_patch_edge: &[usize], shots: usize) -> (Vec<ScalingPoint>, f64) {
     use crate::solver::{Solver, SolverSettings};
-    let scene = crate::room::furnished_room(20);
+    let scene = crate::room::furnished_room(20, None);
     let points: Vec<ScalingPoint> = elements_per_patch_edge
         .iter()
         .map(|&per_edge| {
@@ -748,6 +764,7 @@ pub fn room_scaling(elements_per_patch_edge: &[usize], shots: usize) -> (Vec<Sca
                 &SubdivisionSettings {
                     patch_size: 0.5,
                     elements_per_patch_edge: per_edge,
+                    ..Default::default()
                 },
             )
             .expect("the room is valid");

@@ -9,33 +9,58 @@
 //! [`formfactor`] (dome / hemicube / ray casting, per shooting point) → [`solver`] (progressive
 //! refinement) → per-element radiosity.
 //!
-//! The core is plain Rust with `glam` (the same 0.32 as Bevy 0.19) and compiles without Bevy;
-//! the `bevy` feature (on by default) adds [`bevy_adapter`], which turns Bevy meshes into scenes.
+//! Features (all on by default): `baker` — the engine-independent core and the `radiosity` CLI,
+//! plain Rust with `glam` (the same 0.32 as Bevy 0.19), no Bevy; `bevy` — the runtime plugin
+//! (`runtime`) a game ships, which with `baker` off compiles none of the baking code (only
+//! [`manifest`]); `bake` — baking inside a Bevy app (`plugin`, `bevy_adapter`, `demo`); `remote` —
+//! Bevy Remote Protocol methods for it (`remote`).
 
+#[cfg(feature = "baker")]
 pub mod bake;
+#[cfg(feature = "baker")]
 pub mod benchmark;
-#[cfg(feature = "bevy")]
+#[cfg(feature = "bake")]
 pub mod bevy_adapter;
+#[cfg(feature = "baker")]
 pub mod cornell;
 #[cfg(feature = "bake")]
 pub mod demo;
+#[cfg(feature = "baker")]
 pub mod dome;
+#[cfg(feature = "baker")]
 pub mod formfactor;
+#[cfg(feature = "baker")]
 pub mod geometry;
+#[cfg(feature = "baker")]
 pub mod gltf_export;
+#[cfg(feature = "baker")]
 pub mod gltf_import;
+#[cfg(feature = "baker")]
 pub mod kdtree;
+#[cfg(feature = "baker")]
 pub mod lightmap;
+#[cfg(feature = "baker")]
 pub mod lights;
+pub mod manifest;
+#[cfg(feature = "baker")]
 pub mod output;
+#[cfg(feature = "baker")]
 pub mod pair;
+#[cfg(feature = "baker")]
 pub mod patches;
 #[cfg(feature = "bake")]
 pub mod plugin;
+#[cfg(feature = "baker")]
 pub mod reconstruct;
+#[cfg(feature = "remote")]
+pub mod remote;
+#[cfg(feature = "baker")]
 pub mod room;
 #[cfg(feature = "bevy")]
 pub mod runtime;
+#[cfg(feature = "baker")]
 pub mod scene;
+#[cfg(feature = "baker")]
 pub mod solver;
+#[cfg(feature = "baker")]
 pub mod xatlas;

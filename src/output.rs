@@ -147,77 +147,13 @@ pub fn preview_exposure<'a>(lightmaps: impl IntoIterator<Item = &'a Lightmap>) -
     1.0 / p99
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn exr_round_trips_at_half_precision_and_clamps_what_half_cannot_hold() {
-        let dir = std::env::temp_dir().join(format!("radiosity-exr-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let map = Lightmap {
-            width: 3,
-            height: 2,
-            texels: vec![
-                DVec3::new(0.5, 1.0, 2.0),
-                DVec3::new(1e6, 0.0, 0.25),
-                DVec3::new(f64::NAN, -1.0, 3.0),
-                DVec3::splat(0.1),
-                DVec3::ZERO,
-                DVec3::ONE,
-            ],
-            covered: vec![true; 6],
-        };
-        let path = dir.join("map.exr");
-        write_atomic(&path, &exr_bytes(&map).unwrap()).unwrap();
-        assert!(!temporary_path(&path).exists());
-        let back = read_exr(&path).unwrap();
-        assert_eq!((back.width, back.height), (3, 2));
-        assert_eq!(back.texels[0], DVec3::new(0.5, 1.0, 2.0));
-        assert_eq!(back.texels[1].x, HALF_MAX);
-        assert_eq!(back.texels[2], DVec3::new(0.0, 0.0, 3.0));
-        assert!((back.texels[3].x - 0.1).abs() < 1e-4);
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
 /// The files of one bake, rendered in memory: relative path → bytes, in writing order (the
 /// manifest last, so a reader that finds a manifest finds the files it names).
 pub struct BakeFiles {
     pub files: Vec<(PathBuf, Vec<u8>)>,
 }
 
-/// One entry of the manifest: which lightmap belongs to which mesh instance.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ManifestEntry {
-    /// glTF node name (Bevy names the node's entity so) and index.
-    pub node: String,
-    pub node_index: usize,
-    pub mesh: String,
-    pub mesh_index: usize,
-    /// EXR, relative to the manifest.
-    pub file: String,
-    pub preview: String,
-    /// Bevy's `Lightmap::uv_rect`: the part of the image this mesh's TEXCOORD_1 spans.
-    pub uv_rect: [f32; 4],
-    pub width: u32,
-    pub height: u32,
-    /// See [`crate::bake::geometry_hash`].
-    pub geometry_hash: String,
-}
-
-/// The manifest a bake writes beside its lightmaps.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Manifest {
-    pub generator: String,
-    /// "irradiance / pi": what Bevy's `Lightmap` multiplies by the diffuse colour.
-    pub convention: String,
-    pub mode: crate::bake::BakeMode,
-    pub texels_per_unit: f32,
-    /// The unwrapped scene with TEXCOORD_1, relative to the manifest.
-    pub scene: String,
-    pub lightmaps: Vec<ManifestEntry>,
-}
+pub use crate::manifest::{Manifest, ManifestEntry};
 
 /// File-name-safe: letters, digits, `-` and `_`; anything else becomes `_`.
 pub fn safe_name(name: &str) -> String {
@@ -444,4 +380,38 @@ pub fn srgb_png_bytes(map: &Lightmap) -> Result<Vec<u8>, String> {
         .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
         .map_err(|e| e.to_string())?;
     Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trips_at_half_precision_and_clamps_what_half_cannot_hold() {
+        let dir = std::env::temp_dir().join(format!("radiosity-exr-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let map = Lightmap {
+            width: 3,
+            height: 2,
+            texels: vec![
+                DVec3::new(0.5, 1.0, 2.0),
+                DVec3::new(1e6, 0.0, 0.25),
+                DVec3::new(f64::NAN, -1.0, 3.0),
+                DVec3::splat(0.1),
+                DVec3::ZERO,
+                DVec3::ONE,
+            ],
+            covered: vec![true; 6],
+        };
+        let path = dir.join("map.exr");
+        write_atomic(&path, &exr_bytes(&map).unwrap()).unwrap();
+        assert!(!temporary_path(&path).exists());
+        let back = read_exr(&path).unwrap();
+        assert_eq!((back.width, back.height), (3, 2));
+        assert_eq!(back.texels[0], DVec3::new(0.5, 1.0, 2.0));
+        assert_eq!(back.texels[1].x, HALF_MAX);
+        assert_eq!(back.texels[2], DVec3::new(0.0, 0.0, 3.0));
+        assert!((back.texels[3].x - 0.1).abs() < 1e-4);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -4,8 +4,9 @@
 //! and Bevy's point, spot and directional lights, are read from the `World` into the core's
 //! [`ImportedScene`] (meshes under their `GlobalTransform`; albedo = base colour × (1 − metallic);
 //! emitted radiance = `emissive`, in Bevy's units, nits; lights converted back to glTF's units:
-//! candela = lumens / 4π, lux as is, colours linear) → [`crate::bake::bake`] runs on the
-//! `AsyncComputeTaskPool`, so frames keep rendering → the files are written atomically under
+//! candela = lumens / 4π, lux as is, colours linear) → [`crate::bake::bake`] runs on a thread of
+//! its own (its inner loops on rayon's pool), so frames keep rendering → the files are written
+//! atomically under
 //! [`RadiositySettings::output_dir`] → each entity gets a mesh with `ATTRIBUTE_UV_1` and a
 //! [`Lightmap`] whose image holds irradiance / π, and lights stop lighting baked diffuse twice
 //! (`affects_lightmapped_mesh_diffuse`) when the lightmaps hold their direct light.
@@ -14,8 +15,17 @@
 //! default F9); cancel with `commands.trigger(CancelBake)`. A request while a bake runs is refused
 //! with a warning. [`BakeStatus`] has the phase, shots and unshot fraction.
 //!
+//! Live preview: every [`RadiositySettings::preview_every_shots`] shots the core hands over the
+//! lightmaps of the solution so far, with the ambient term for the light still unshot (Cohen et
+//! al. 1988 §4), and the app shows them at once: the meshes get their UV_1 and `Lightmap` at the
+//! first preview, and later previews (and the result, which has the same size) are written into
+//! those images in place, so the light spreads through the scene as it is shot. What the app
+//! showed before the bake is kept aside; a bake that fails or is cancelled puts it back (meshes,
+//! lightmaps, lights), so only a finished bake replaces the last good lightmaps, on screen and on
+//! disk.
+//!
 //! Limits: base colour textures are not sampled here (the glTF path of `radiosity bake` does
-//! that); no live preview of intermediate solutions yet; a re-bake whose lightmap changes size
+//! that); a re-bake whose lightmap changes size
 //! re-inserts the `Lightmap` a frame later (bevy#20299: extraction skips entities already
 //! extracted), one of the same size is written into the existing image in place.
 
@@ -27,14 +37,13 @@ use bevy::mesh::{Indices, Mesh, Mesh3d, VertexAttributeValues};
 use bevy::pbr::{Lightmap, MeshMaterial3d, StandardMaterial};
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
-use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
 use glam::{DMat4, DVec3};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use crate::bake::{BakeMode, BakeProgress, BakeSettings, Baked, Phase, bake};
+use crate::bake::{BakeMode, BakeProgress, BakeSettings, Baked, InstanceLightmap, bake};
 use crate::gltf_import::{ImportedScene, Material, MeshInstance, Primitive};
 use crate::lights::{LightKind, PunctualLight};
 
@@ -94,6 +103,8 @@ pub struct RadiositySettings {
     pub output_dir: Option<PathBuf>,
     /// Key that starts a bake; `None` turns the hotkey off.
     pub hotkey: Option<KeyCode>,
+    /// Show the solution so far every this many shots (live preview); 0 turns previews off.
+    pub preview_every_shots: usize,
 }
 
 impl Default for RadiositySettings {
@@ -107,6 +118,7 @@ impl Default for RadiositySettings {
             mode: LightmapMode::Full,
             output_dir: Some(PathBuf::from("assets/lightmaps")),
             hotkey: Some(KeyCode::F9),
+            preview_every_shots: 25,
         }
     }
 }
@@ -120,6 +132,7 @@ impl RadiositySettings {
                 LightmapMode::Full => BakeMode::Full,
                 LightmapMode::Indirect => BakeMode::Indirect,
             },
+            preview_every_shots: self.preview_every_shots,
             ..Default::default()
         };
         settings.solver.method = match self.method {
@@ -150,6 +163,8 @@ pub struct BakeStatus {
     pub phase: String,
     pub shots: usize,
     pub unshot_fraction: f64,
+    /// Previews shown during the running (or last) bake.
+    pub previews: u32,
     /// Bakes finished and applied since the app started.
     pub completed: u32,
     /// The last bake's outcome, for a UI or a log.
@@ -158,11 +173,32 @@ pub struct BakeStatus {
 
 #[derive(Resource)]
 struct RunningBake {
-    task: Task<Result<(ImportedScene, Baked), String>>,
+    /// The bake runs on its own thread, not a task of Bevy's `AsyncComputeTaskPool`: a bake
+    /// holds its thread for seconds to minutes, and that pool (one thread on a two-core
+    /// machine) also compiles Bevy's render pipelines and reads screenshots back, which would
+    /// wait for the whole bake (seen in the preview render test).
+    task: Option<std::thread::JoinHandle<Result<(ImportedScene, Baked), String>>>,
     entities: Vec<Entity>,
     progress: Arc<Mutex<(String, usize, f64)>>,
+    /// The latest preview not yet shown (older ones are dropped: only the newest matters).
+    preview: Arc<Mutex<Option<Vec<InstanceLightmap>>>>,
     cancel: Arc<AtomicBool>,
     mode: LightmapMode,
+    /// What the app showed before the first preview changed it, to put back on failure.
+    before: Option<Shown>,
+}
+
+/// The meshes, lightmaps (with their images' contents) and light flags the app showed.
+struct Shown {
+    meshes: Vec<ShownMesh>,
+    lights: Vec<(Entity, bool)>,
+}
+
+/// One entity's mesh and lightmap, with a copy of the lightmap's image.
+struct ShownMesh {
+    entity: Entity,
+    mesh: Handle<Mesh>,
+    lightmap: Option<(Lightmap, Option<Image>)>,
 }
 
 /// A lightmap waiting one frame to be inserted (see the module docs on bevy#20299).
@@ -385,42 +421,49 @@ fn start_bake(
     let scale = densities.iter().cloned().fold(0.0f32, f32::max).max(1e-3);
     bake_settings.texels_per_unit *= scale;
     let progress = Arc::new(Mutex::new(("unwrap".to_string(), 0usize, 1.0f64)));
+    let preview = Arc::new(Mutex::new(None));
     let cancel = Arc::new(AtomicBool::new(false));
     let output_dir = settings.output_dir.clone();
-    let (task_progress, task_cancel) = (progress.clone(), cancel.clone());
-    let task = AsyncComputeTaskPool::get().spawn(async move {
-        let baked = bake(&scene, &bake_settings, &[], |p| {
-            let mut shared = task_progress.lock().expect("progress lock");
-            match p {
-                BakeProgress::Phase(phase) => {
-                    shared.0 = match phase {
-                        Phase::Unwrap => "unwrap",
-                        Phase::Subdivide => "subdivide",
-                        Phase::Solve => "solve",
-                        Phase::Texels => "texels",
+    let (task_progress, task_preview, task_cancel) =
+        (progress.clone(), preview.clone(), cancel.clone());
+    let spawned = std::thread::Builder::new()
+        .name("radiosity bake".into())
+        .spawn(move || {
+            let baked = bake(&scene, &bake_settings, &[], |p| {
+                let mut shared = task_progress.lock().expect("progress lock");
+                match p {
+                    BakeProgress::Phase(phase) => shared.0 = phase.name().into(),
+                    BakeProgress::Shot(s) => {
+                        shared.1 = s.shots;
+                        shared.2 = s.unshot_fraction;
                     }
-                    .into()
+                    BakeProgress::Preview(lightmaps) => {
+                        *task_preview.lock().expect("preview lock") = Some(lightmaps.to_vec());
+                    }
                 }
-                BakeProgress::Shot(s) => {
-                    shared.1 = s.shots;
-                    shared.2 = s.unshot_fraction;
+                if task_cancel.load(Ordering::Relaxed) {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
                 }
+            })
+            .map_err(|e| e.to_string())?;
+            if let Some(dir) = output_dir {
+                task_progress.lock().expect("progress lock").0 = "write".into();
+                let files = crate::output::render_bake_files(&scene, &baked, &bake_settings)?;
+                crate::output::write_bake_files(&dir, &files)
+                    .map_err(|e| format!("{}: {e}", dir.display()))?;
             }
-            if task_cancel.load(Ordering::Relaxed) {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
-        })
-        .map_err(|e| e.to_string())?;
-        if let Some(dir) = output_dir {
-            task_progress.lock().expect("progress lock").0 = "write".into();
-            let files = crate::output::render_bake_files(&scene, &baked, &bake_settings)?;
-            crate::output::write_bake_files(&dir, &files)
-                .map_err(|e| format!("{}: {e}", dir.display()))?;
+            Ok((scene, baked))
+        });
+    let task = match spawned {
+        Ok(handle) => handle,
+        Err(error) => {
+            warn!("radiosity: could not start the bake thread: {error}");
+            status.message = format!("could not start the bake thread: {error}");
+            return;
         }
-        Ok((scene, baked))
-    });
+    };
     info!(
         "radiosity: baking {} meshes, {} lights",
         entities.len(),
@@ -433,11 +476,13 @@ fn start_bake(
         ..Default::default()
     };
     commands.insert_resource(RunningBake {
-        task,
+        task: Some(task),
         entities,
         progress,
+        preview,
         cancel,
         mode: settings.mode,
+        before: None,
     });
 }
 
@@ -545,17 +590,155 @@ fn remap(values: &VertexAttributeValues, xref: &[u32]) -> VertexAttributeValues 
     )
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What `poll_bake` changes in the world.
+#[derive(bevy::ecs::system::SystemParam)]
+struct Shows<'w, 's> {
+    commands: Commands<'w, 's>,
+    images: ResMut<'w, Assets<Image>>,
+    meshes: ResMut<'w, Assets<Mesh>>,
+    targets: Query<'w, 's, (&'static Mesh3d, Option<&'static Lightmap>)>,
+    points: Query<'w, 's, (Entity, &'static mut PointLight)>,
+    spots: Query<'w, 's, (Entity, &'static mut SpotLight)>,
+    suns: Query<'w, 's, (Entity, &'static mut DirectionalLight)>,
+}
+
+impl Shows<'_, '_> {
+    /// What the app shows now for `entities`, with copies of the lightmaps' images.
+    fn snapshot(&self, entities: &[Entity]) -> Shown {
+        let meshes = entities
+            .iter()
+            .filter_map(|&entity| {
+                let (mesh, lightmap) = self.targets.get(entity).ok()?;
+                let lightmap = lightmap.map(|l| (l.clone(), self.images.get(&l.image).cloned()));
+                Some(ShownMesh {
+                    entity,
+                    mesh: mesh.0.clone(),
+                    lightmap,
+                })
+            })
+            .collect();
+        let lights = self
+            .points
+            .iter()
+            .map(|(e, l)| (e, l.affects_lightmapped_mesh_diffuse))
+            .chain(
+                self.spots
+                    .iter()
+                    .map(|(e, l)| (e, l.affects_lightmapped_mesh_diffuse)),
+            )
+            .chain(
+                self.suns
+                    .iter()
+                    .map(|(e, l)| (e, l.affects_lightmapped_mesh_diffuse)),
+            )
+            .collect();
+        Shown { meshes, lights }
+    }
+
+    /// Shows `lightmaps` on `entities`: with `new_meshes`, each gets a mesh with UV_1 made from
+    /// its current mesh (only once per bake: the unwrap refers to the mesh the bake read), then
+    /// the lightmap, in place when an image of the same size is there (see the module docs on
+    /// bevy#20299).
+    fn show(&mut self, entities: &[Entity], lightmaps: &[InstanceLightmap], new_meshes: bool) {
+        for lm in lightmaps {
+            let entity = entities[lm.instance];
+            let Ok((mesh3d, existing)) = self.targets.get(entity) else {
+                continue;
+            };
+            let image = lightmap_image(&lm.lightmap);
+            let same_size = existing
+                .and_then(|l| self.images.get(&l.image))
+                .is_some_and(|i| i.width() == image.width() && i.height() == image.height());
+            if new_meshes {
+                let Some(source) = self.meshes.get(&mesh3d.0) else {
+                    continue;
+                };
+                let mesh = mesh_with_uv1(source, &lm.primitives[0]);
+                let handle = self.meshes.add(mesh);
+                self.commands.entity(entity).insert(Mesh3d(handle));
+            }
+            if same_size {
+                let existing = existing.expect("checked above");
+                let _ = self.images.insert(existing.image.id(), image);
+            } else {
+                let lightmap = Lightmap {
+                    image: self.images.add(image),
+                    uv_rect: Rect::new(0.0, 0.0, 1.0, 1.0),
+                    bicubic_sampling: false,
+                };
+                let mut e = self.commands.entity(entity);
+                if existing.is_some() {
+                    e.remove::<Lightmap>().insert(PendingLightmap(lightmap));
+                } else {
+                    // A preview's lightmap may still wait a frame: this one supersedes it.
+                    e.remove::<PendingLightmap>().insert(lightmap);
+                }
+            }
+        }
+    }
+
+    /// With direct light baked in, realtime lights must not add it again to lightmapped diffuse.
+    fn set_realtime_diffuse(&mut self, mode: LightmapMode) {
+        let realtime_diffuse = mode == LightmapMode::Indirect;
+        for (_, mut l) in &mut self.points {
+            l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+        }
+        for (_, mut l) in &mut self.spots {
+            l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+        }
+        for (_, mut l) in &mut self.suns {
+            l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+        }
+    }
+
+    /// Puts back what a snapshot holds.
+    fn restore(&mut self, shown: Shown) {
+        for ShownMesh {
+            entity,
+            mesh,
+            lightmap,
+        } in shown.meshes
+        {
+            let current = self.targets.get(entity).ok().and_then(|(_, l)| l.cloned());
+            let mut e = self.commands.entity(entity);
+            e.insert(Mesh3d(mesh));
+            match (lightmap, current) {
+                (Some((lightmap, image)), Some(current)) if current.image == lightmap.image => {
+                    if let Some(image) = image {
+                        let _ = self.images.insert(lightmap.image.id(), image);
+                    }
+                }
+                (Some((lightmap, image)), current) => {
+                    if let Some(image) = image {
+                        let _ = self.images.insert(lightmap.image.id(), image);
+                    }
+                    if current.is_some() {
+                        e.remove::<Lightmap>();
+                    }
+                    e.insert(PendingLightmap(lightmap));
+                }
+                (None, Some(_)) => {
+                    e.remove::<Lightmap>();
+                }
+                (None, None) => {}
+            }
+        }
+        for (entity, flag) in shown.lights {
+            if let Ok((_, mut l)) = self.points.get_mut(entity) {
+                l.affects_lightmapped_mesh_diffuse = flag;
+            } else if let Ok((_, mut l)) = self.spots.get_mut(entity) {
+                l.affects_lightmapped_mesh_diffuse = flag;
+            } else if let Ok((_, mut l)) = self.suns.get_mut(entity) {
+                l.affects_lightmapped_mesh_diffuse = flag;
+            }
+        }
+    }
+}
+
 fn poll_bake(
-    mut commands: Commands,
     running: Option<ResMut<RunningBake>>,
     mut status: ResMut<BakeStatus>,
-    mut images: ResMut<Assets<Image>>,
-    mut meshes: ResMut<Assets<Mesh>>,
-    targets: Query<(&Mesh3d, Option<&Lightmap>)>,
-    mut points: Query<&mut PointLight>,
-    mut spots: Query<&mut SpotLight>,
-    mut suns: Query<&mut DirectionalLight>,
+    mut shows: Shows,
 ) {
     let Some(mut running) = running else {
         return;
@@ -566,66 +749,41 @@ fn poll_bake(
         status.shots = progress.1;
         status.unshot_fraction = progress.2;
     }
-    let Some(result) = check_ready(&mut running.task) else {
+    let preview = running.preview.lock().expect("preview lock").take();
+    if let Some(lightmaps) = preview {
+        let first = running.before.is_none();
+        if first {
+            running.before = Some(shows.snapshot(&running.entities));
+        }
+        shows.show(&running.entities, &lightmaps, first);
+        shows.set_realtime_diffuse(running.mode);
+        status.previews += 1;
+    }
+    if !running.task.as_ref().is_some_and(|t| t.is_finished()) {
         return;
+    }
+    let result = match running.task.take().map(std::thread::JoinHandle::join) {
+        Some(Ok(result)) => result,
+        _ => Err("the bake thread panicked".to_string()),
     };
     let entities = std::mem::take(&mut running.entities);
-    let mode = running.mode;
-    commands.remove_resource::<RunningBake>();
+    let (mode, before) = (running.mode, running.before.take());
+    shows.commands.remove_resource::<RunningBake>();
     status.running = false;
     status.phase.clear();
     let (_, baked) = match result {
         Ok(done) => done,
         Err(message) => {
+            if let Some(before) = before {
+                shows.restore(before);
+            }
             warn!("radiosity: bake failed or cancelled ({message}); previous lightmaps kept");
             status.message = message;
             return;
         }
     };
-    for lm in &baked.lightmaps {
-        let entity = entities[lm.instance];
-        let Ok((mesh3d, existing)) = targets.get(entity) else {
-            continue;
-        };
-        let Some(source) = meshes.get(&mesh3d.0) else {
-            continue;
-        };
-        let mesh = mesh_with_uv1(source, &lm.primitives[0]);
-        let image = lightmap_image(&lm.lightmap);
-        let same_size = existing
-            .and_then(|l| images.get(&l.image))
-            .is_some_and(|i| i.width() == image.width() && i.height() == image.height());
-        let mesh_handle = meshes.add(mesh);
-        if same_size {
-            let existing = existing.expect("checked above");
-            let _ = images.insert(existing.image.id(), image);
-            commands.entity(entity).insert(Mesh3d(mesh_handle));
-        } else {
-            let lightmap = Lightmap {
-                image: images.add(image),
-                uv_rect: Rect::new(0.0, 0.0, 1.0, 1.0),
-                bicubic_sampling: false,
-            };
-            let mut e = commands.entity(entity);
-            e.insert(Mesh3d(mesh_handle));
-            if existing.is_some() {
-                e.remove::<Lightmap>().insert(PendingLightmap(lightmap));
-            } else {
-                e.insert(lightmap);
-            }
-        }
-    }
-    // With direct light baked in, realtime lights must not add it again to lightmapped diffuse.
-    let realtime_diffuse = mode == LightmapMode::Indirect;
-    for mut l in &mut points {
-        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
-    }
-    for mut l in &mut spots {
-        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
-    }
-    for mut l in &mut suns {
-        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
-    }
+    shows.show(&entities, &baked.lightmaps, before.is_none());
+    shows.set_realtime_diffuse(mode);
     status.completed += 1;
     status.message = format!(
         "baked {} lightmaps: {} shots, unshot {:.1e}, {:.2} s solve",

@@ -1,10 +1,15 @@
-//! A furnished room built from boxes, for scale: the larger bundled scene.
+//! A furnished room, for scale: the larger bundled scene.
 //!
 //! A 5 × 2.8 × 4 m room (y up) lit by a ceiling panel and a window-sized warm emitter on one wall,
-//! with a bed, a table and four chairs, a sofa under the window, and a bookshelf whose shelves hold rows of books.
-//! Every piece is an axis-aligned box whose six faces point outward (the room's point inward), so
-//! the scene is closed and consistently wound. `books_per_shelf` sets the size: the default gives
-//! about 2,000 polygons.
+//! with a bed and two pillows, a table with a vase and a bowl of fruit, four chairs, a sofa under
+//! the window with a floor lamp beside it, a potted plant, a round rug, and a bookshelf whose
+//! shelves hold rows of books. The straight pieces are axis-aligned boxes; the round ones are
+//! surfaces of revolution about a vertical axis ([`lathe`]), whose facets between two rings are
+//! exactly planar trapezoids (each is symmetric about the meridian plane through its middle), so
+//! every polygon is planar and convex as the scene model requires. Every piece is closed with its
+//! faces pointing outward (the room's point inward), so the scene is closed and consistently
+//! wound. [`furnished_room`] with [`ROUND_DETAIL`] (the bundled asset) has about 17,000 polygons,
+//! 35,000 triangles once triangulated.
 
 use glam::DVec3;
 
@@ -99,6 +104,88 @@ fn box_faces(
     }
 }
 
+/// A closed surface of revolution about the vertical axis through `base`: `profile` lists
+/// (radius, height above `base`) from the bottom pole (radius 0) up to the top pole (radius 0),
+/// turned in `segments` steps. Facets between consecutive rings are planar trapezoids (triangles
+/// at a pole), wound to face outward: with the profile running bottom → outside → top, outward is
+/// to the right of its direction of travel, and each facet lists ring i, ring i + 1 at the same
+/// angle, then ring i + 1 and ring i at the next angle. Each facet is named `{name}_{ring}_{step}`.
+pub fn lathe(
+    name: &str,
+    base: DVec3,
+    profile: &[(f64, f64)],
+    segments: usize,
+    albedo: DVec3,
+    out: &mut Vec<Surface>,
+) {
+    let at = |(radius, height): (f64, f64), step: usize| {
+        let angle = std::f64::consts::TAU * (step % segments) as f64 / segments as f64;
+        base + DVec3::new(radius * angle.cos(), height, radius * angle.sin())
+    };
+    for ring in 0..profile.len().saturating_sub(1) {
+        let (a, b) = (profile[ring], profile[ring + 1]);
+        if a == b {
+            continue;
+        }
+        for step in 0..segments {
+            let mut vertices = vec![at(a, step), at(b, step), at(b, step + 1), at(a, step + 1)];
+            if b.0 == 0.0 {
+                vertices.remove(2);
+            }
+            if a.0 == 0.0 {
+                vertices.remove(if b.0 == 0.0 { 2 } else { 3 });
+            }
+            if vertices.len() < 3 {
+                continue;
+            }
+            out.push(Surface::new(
+                format!("{name}_{ring}_{step}"),
+                vertices,
+                albedo,
+                DVec3::ZERO,
+            ));
+        }
+    }
+}
+
+/// An ellipsoid of horizontal radius `radius` and vertical semi-axis `half_height` resting on
+/// `base` (its bottom pole there), as a [`lathe`] of `rings` bands.
+fn spheroid(
+    name: &str,
+    base: DVec3,
+    (radius, half_height): (f64, f64),
+    rings: usize,
+    segments: usize,
+    albedo: DVec3,
+    out: &mut Vec<Surface>,
+) {
+    let profile: Vec<(f64, f64)> = (0..=rings)
+        .map(|k| {
+            let polar = std::f64::consts::PI * k as f64 / rings as f64;
+            let r = if k == 0 || k == rings {
+                0.0
+            } else {
+                radius * polar.sin()
+            };
+            (r, half_height * (1.0 - polar.cos()))
+        })
+        .collect();
+    lathe(name, base, &profile, segments, albedo, out);
+}
+
+/// Rings and steps of the round furniture in the bundled room.
+pub const ROUND_DETAIL: RoundDetail = RoundDetail {
+    rings: 32,
+    segments: 64,
+};
+
+/// How finely the round pieces are tessellated: bands along the profile and steps around.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RoundDetail {
+    pub rings: usize,
+    pub segments: usize,
+}
+
 /// The six faces of the closed box [0, size]³, all facing inward, in the order bottom (z = 0),
 /// front (y = 0), back (y = 1), left (x = 0), right (x = 1), top (z = 1), each with `albedo` and
 /// `emission`: the closed-form test scene (uniform ρ and E give B = πE/(1 − ρ) everywhere).
@@ -138,8 +225,9 @@ pub fn closed_box(size: f64, albedo: DVec3, emission: DVec3) -> Scene {
     )
 }
 
-/// The furnished room; `books_per_shelf` (≥ 0) scales the polygon count by six faces a book.
-pub fn furnished_room(books_per_shelf: usize) -> Scene {
+/// The furnished room; `books_per_shelf` (≥ 0) scales the polygon count by six faces a book,
+/// `round` the tessellation of the round pieces (`None` leaves them out: boxes only).
+pub fn furnished_room(books_per_shelf: usize, round: Option<RoundDetail>) -> Scene {
     let v = DVec3::new;
     let mut s = Vec::new();
     box_faces(
@@ -311,7 +399,148 @@ pub fn furnished_room(books_per_shelf: usize) -> Scene {
             );
         }
     }
+    if let Some(detail) = round {
+        round_pieces(detail, &mut s);
+    }
     Scene::new(s)
+}
+
+/// The room's surfaces of revolution: pillows, vase, fruit, lamp, plant and rug.
+fn round_pieces(detail: RoundDetail, s: &mut Vec<Surface>) {
+    let v = DVec3::new;
+    let RoundDetail { rings, segments } = detail;
+    let smooth = |f: &dyn Fn(f64) -> (f64, f64)| -> Vec<(f64, f64)> {
+        (0..=rings).map(|k| f(k as f64 / rings as f64)).collect()
+    };
+    // Two flattened pillows at the head of the bed, resting on the mattress (top y = 0.5).
+    for (i, x) in [3.62, 4.38].iter().enumerate() {
+        spheroid(
+            &format!("pillow{i}"),
+            v(*x, 0.5, 0.62),
+            (0.3, 0.07),
+            rings,
+            segments,
+            LINEN,
+            s,
+        );
+    }
+    // A vase on the table (top y = 0.76): flat foot, bulging body, narrow neck, closed lid.
+    let mut vase = vec![(0.0, 0.0)];
+    vase.extend(smooth(&|t| {
+        let bulge = (std::f64::consts::PI * t).sin();
+        (0.045 + 0.045 * bulge - 0.02 * t, 0.3 * t)
+    }));
+    vase.push((0.0, 0.3));
+    lathe(
+        "vase",
+        v(1.55, 0.76, 2.85),
+        &vase,
+        segments,
+        DVec3::new(0.20, 0.35, 0.60),
+        s,
+    );
+    // A shallow bowl (a closed, flattened dish) with three pieces of fruit beside it.
+    spheroid(
+        "bowl",
+        v(2.05, 0.76, 3.1),
+        (0.14, 0.025),
+        rings / 2,
+        segments,
+        LINEN,
+        s,
+    );
+    for (i, (x, z, tint)) in [
+        (1.85, 3.2, DVec3::new(0.70, 0.12, 0.08)),
+        (1.95, 2.8, DVec3::new(0.55, 0.60, 0.10)),
+        (2.25, 2.82, DVec3::new(0.80, 0.45, 0.05)),
+    ]
+    .iter()
+    .enumerate()
+    {
+        spheroid(
+            &format!("fruit{i}"),
+            v(*x, 0.76, *z),
+            (0.04, 0.04),
+            rings / 2,
+            segments / 2,
+            *tint,
+            s,
+        );
+    }
+    // A floor lamp beside the sofa: base disc, a square pole (a round one this thin would be
+    // slivers), and a closed conical shade.
+    let lamp = v(0.45, 0.0, 2.85);
+    lathe(
+        "lamp_base",
+        lamp,
+        &[
+            (0.0, 0.0),
+            (0.08, 0.0),
+            (0.15, 0.0),
+            (0.15, 0.03),
+            (0.08, 0.03),
+            (0.0, 0.03),
+        ],
+        segments,
+        LINEN,
+        s,
+    );
+    box_faces(
+        "lamp_pole",
+        lamp + v(-0.015, 0.03, -0.015),
+        lamp + v(0.015, 1.45, 0.015),
+        WOOD,
+        false,
+        s,
+    );
+    lathe(
+        "lamp_shade",
+        lamp + v(0.0, 1.45, 0.0),
+        &[
+            (0.0, 0.0),
+            (0.1, 0.0),
+            (0.2, 0.0),
+            (0.16, 0.15),
+            (0.12, 0.3),
+            (0.06, 0.3),
+            (0.0, 0.3),
+        ],
+        segments,
+        LINEN,
+        s,
+    );
+    // A potted plant in the gap between rug and bed: a tapered pot and a round crown of leaves.
+    lathe(
+        "plant_pot",
+        v(2.85, 0.0, 0.35),
+        &[(0.0, 0.0), (0.12, 0.0), (0.16, 0.3), (0.0, 0.3)],
+        segments,
+        DVec3::new(0.55, 0.30, 0.20),
+        s,
+    );
+    spheroid(
+        "plant_leaves",
+        v(2.85, 0.3, 0.35),
+        (0.28, 0.3),
+        rings,
+        segments,
+        DVec3::new(0.12, 0.35, 0.10),
+        s,
+    );
+    // A round rug 1 cm thick in front of the sofa, in rings so that no facet is a sliver.
+    let radii = [0.2, 0.4, 0.6, 0.8];
+    let mut rug = vec![(0.0, 0.0)];
+    rug.extend(radii.iter().map(|r| (*r, 0.0)));
+    rug.extend(radii.iter().rev().map(|r| (*r, 0.01)));
+    rug.push((0.0, 0.01));
+    lathe(
+        "rug",
+        v(2.1, 0.0, 1.15),
+        &rug,
+        segments,
+        DVec3::new(0.55, 0.20, 0.18),
+        s,
+    );
 }
 
 #[cfg(test)]
@@ -320,13 +549,16 @@ mod tests {
 
     #[test]
     fn the_room_is_valid_and_scales_with_its_books() {
-        let room = furnished_room(60);
+        let room = furnished_room(60, Some(ROUND_DETAIL));
         room.validate().unwrap();
-        assert!(room.surfaces.len() > 1500, "{}", room.surfaces.len());
+        assert!(room.surfaces.len() > 12_000, "{}", room.surfaces.len());
         assert_eq!(
-            furnished_room(61).surfaces.len(),
+            furnished_room(61, Some(ROUND_DETAIL)).surfaces.len(),
             room.surfaces.len() + 4 * 6
         );
+        let boxes = furnished_room(60, None);
+        boxes.validate().unwrap();
+        assert!(boxes.surfaces.len() < 2000);
         let floor = room.surfaces.iter().find(|s| s.name == "room_y-").unwrap();
         assert!((floor.normal() - DVec3::Y).length() < 1e-12);
         let top = room

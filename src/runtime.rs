@@ -21,8 +21,7 @@ use bevy::pbr::Lightmap;
 use bevy::prelude::*;
 use bevy::world_serialization::WorldInstanceReady;
 
-use crate::bake::BakeMode;
-use crate::output::Manifest;
+use crate::manifest::{BakeMode, Manifest};
 
 /// Applies bakes' manifests to scenes; see the module docs.
 pub struct BakedLightmapsPlugin;
@@ -51,7 +50,7 @@ impl Plugin for BakedLightmapsPlugin {
     }
 }
 
-/// The blake3 geometry hash of meshes, as [`crate::bake::geometry_hash`] computes it for a glTF
+/// The blake3 geometry hash of meshes, as the baker's `bake::geometry_hash` computes it for a glTF
 /// mesh instance: the local-space corner positions of every triangle, primitives in order.
 pub fn mesh_geometry_hash<'a>(meshes: impl IntoIterator<Item = &'a Mesh>) -> Option<String> {
     let mut hasher = blake3::Hasher::new();

@@ -18,6 +18,15 @@
 //! keeps each element's directly received part apart ([`Solution::direct_irradiance`]) so that a
 //! reconstruction can recompute it exactly and interpolate only the smooth indirect rest.
 //!
+//! Resolution by power: a shot's form-factor noise reaches the solution scaled by its power P_s,
+//! so the solution's variance is Σ_s P_s² σ²(C_s) with σ² ∝ 1/C_s for C_s dome cells (hemicube
+//! pixels, rays). Minimizing Σ P_s²/C_s at a fixed total cost Σ C_s gives C_s ∝ P_s (Lagrange):
+//! cells in proportion to the power shot. With `weak_shot_resolution` = m < 1 a shot uses the
+//! configured resolution scaled by s = clamp(√(P_s / P_first), m, 1) on each side (so cells scale
+//! by s²), quantized to steps of 1/√2; P_first is the first shot's power, the largest there is in
+//! progressive refinement. Each shot stays unbiased (the dome's random rotation); weak shots are
+//! only noisier, in proportion to how little they carry.
+//!
 //! The ambient term (ibid. §4) is for intermediate display only; the solution never includes it:
 //!   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg),  ρ_avg = Σ ρ_i A_i / Σ A_i.
 //!
@@ -54,6 +63,11 @@ pub struct SolverSettings {
     /// of using the strata's centroids. Unbiased, but near contacts its noise is far larger than
     /// the midpoint rule's bias (measured in docs/design.md), so it is off by default.
     pub jitter: bool,
+    /// The smallest fraction of the configured resolution (dome frequency, hemicube side; rays
+    /// scale by its square) a weak shot uses — see the module docs. 1 shoots everything at the
+    /// configured resolution.
+    #[serde(default = "full_resolution")]
+    pub weak_shot_resolution: f64,
     /// Stop when unshot power ≤ this × emitted power.
     pub convergence: f64,
     /// Stop after this many shots whatever the unshot power.
@@ -71,6 +85,7 @@ impl Default for SolverSettings {
             shooting_points: 4,
             near_field_points: 64,
             jitter: false,
+            weak_shot_resolution: 1.0,
             convergence: 1e-3,
             max_shots: 100_000,
             seed: 0x5ad1_0517,
@@ -78,13 +93,69 @@ impl Default for SolverSettings {
     }
 }
 
+fn full_resolution() -> f64 {
+    1.0
+}
+
 impl SolverSettings {
     /// The projector these settings name.
     pub fn projector(&self) -> Box<dyn Projector> {
+        self.projector_at_level(0)
+    }
+
+    /// The projector at resolution level `level`: each side scaled by 2^(−level/2).
+    fn projector_at_level(&self, level: u32) -> Box<dyn Projector> {
+        let side = 0.5f64.powf(level as f64 / 2.0);
+        let scale = |n: u32, least: u32| ((n as f64 * side).round() as u32).max(least);
         match self.method {
-            Method::Dome => Box::new(DomeProjector::new(self.dome)),
-            Method::Hemicube => Box::new(HemicubeProjector::new(self.hemicube)),
-            Method::Raycast => Box::new(RayCastProjector::new(self.raycast)),
+            Method::Dome => Box::new(DomeProjector::new(DomeSettings {
+                frequency: scale(self.dome.frequency, 1),
+                ..self.dome
+            })),
+            Method::Hemicube => Box::new(HemicubeProjector::new(HemicubeSettings {
+                // The side faces are half as tall as the top face is wide: keep it even.
+                resolution: scale(self.hemicube.resolution / 2, 1) * 2,
+                ..self.hemicube
+            })),
+            Method::Raycast => Box::new(RayCastProjector::new(RayCastSettings {
+                rays: ((self.raycast.rays as f64 * side * side).round() as u32).max(1),
+            })),
+        }
+    }
+
+    /// The near-field correction's points at `level`, scaled like a side of the resolution: the
+    /// correction removes the shooting points' quadrature bias near the shooter, which matters in
+    /// proportion to the shot's power too.
+    fn near_field_points_at_level(&self, level: u32) -> usize {
+        let n = self.near_field_points;
+        if level == 0 || n <= self.shooting_points {
+            return n;
+        }
+        let side = 0.5f64.powf(level as f64 / 2.0);
+        ((n as f64 * side).round() as usize).max(self.shooting_points + 1)
+    }
+
+    /// The coarsest level `weak_shot_resolution` allows.
+    fn coarsest_level(&self) -> u32 {
+        let m = self.weak_shot_resolution;
+        if !(m > 0.0 && m < 1.0) {
+            return 0;
+        }
+        (-2.0 * m.log2()).floor() as u32
+    }
+
+    /// The level of a shot of power `power` when the first shot carried `first`.
+    fn level_for(&self, power: f64, first: f64) -> u32 {
+        let coarsest = self.coarsest_level();
+        if coarsest == 0 || !(power > 0.0 && first > 0.0) {
+            return 0;
+        }
+        // s = √(P / P_first) = 2^(−level/2)  ⇒  level = −log2(P / P_first).
+        let level = (-(power / first).log2()).floor();
+        if level.is_nan() || level <= 0.0 {
+            0
+        } else {
+            (level as u32).min(coarsest)
         }
     }
 }
@@ -139,7 +210,12 @@ pub struct Progress {
 pub struct Solver {
     discretization: Discretization,
     receivers: ReceiverSet,
-    projector: Box<dyn Projector>,
+    /// Projectors by resolution level (0: the configured one), built when first needed.
+    projectors: Vec<Option<Box<dyn Projector>>>,
+    /// The first shot's power (channels summed), the reference of resolution by power.
+    first_shot_power: Option<f64>,
+    /// Shots per resolution level.
+    shots_by_level: Vec<usize>,
     settings: SolverSettings,
     element_albedo: Vec<DVec3>,
     /// Element radiosity B_j (emitted + reflected), W/m² per channel.
@@ -201,7 +277,9 @@ impl Solver {
             .sum();
         let element_count = discretization.elements.len();
         Self {
-            projector: settings.projector(),
+            projectors: (0..=settings.coarsest_level()).map(|_| None).collect(),
+            first_shot_power: None,
+            shots_by_level: vec![0; settings.coarsest_level() as usize + 1],
             receivers,
             settings,
             element_albedo,
@@ -304,6 +382,12 @@ impl Solver {
         &self.settings
     }
 
+    /// Shots so far at each resolution level: level k scales each side of the configured
+    /// resolution by 2^(−k/2) (see the module docs).
+    pub fn shots_by_level(&self) -> &[usize] {
+        &self.shots_by_level
+    }
+
     /// Shoots until converged, capped or cancelled; `on_shot` runs after every shot and may stop
     /// the run by returning `ControlFlow::Break(())` (the state stays valid and can be resumed).
     pub fn solve(&mut self, mut on_shot: impl FnMut(&Progress) -> ControlFlow<()>) -> Solution {
@@ -346,6 +430,17 @@ impl Solver {
 
     /// Per element ρ_j · ambient (Cohen et al. 1988 §4), zero once converged.
     pub fn ambient(&self) -> Vec<DVec3> {
+        let ambient = self.ambient_irradiance();
+        self.element_albedo
+            .iter()
+            .map(|rho| *rho * ambient)
+            .collect()
+    }
+
+    /// The ambient term as irradiance, the same on every element (Cohen et al. 1988 §4): the
+    /// unshot power spread over all the area and reflected on and on at the mean albedo,
+    ///   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg).
+    pub fn ambient_irradiance(&self) -> DVec3 {
         let elements = &self.discretization.elements;
         let total_area: f64 = elements.iter().map(|e| e.area).sum();
         let rho_avg: DVec3 = elements
@@ -355,11 +450,7 @@ impl Solver {
             .sum::<DVec3>()
             / total_area;
         let interreflection = (DVec3::ONE - rho_avg).recip();
-        let ambient = interreflection * self.energy.unshot / total_area;
-        self.element_albedo
-            .iter()
-            .map(|rho| *rho * ambient)
-            .collect()
+        interreflection * self.energy.unshot / total_area
     }
 
     fn brightest_patch(&self) -> usize {
@@ -384,14 +475,21 @@ impl Solver {
         let shot_radiosity = self.patch_unshot[patch_index];
         let shot_power = shot_radiosity * patch.area;
         let seed = mix_seed(self.settings.seed, self.shots as u64);
+        let power = shot_power.element_sum();
+        let first = *self.first_shot_power.get_or_insert(power);
+        let level = self.settings.level_for(power, first);
+        self.shots_by_level[level as usize] += 1;
+        let settings = self.settings;
+        let projector = self.projectors[level as usize]
+            .get_or_insert_with(|| settings.projector_at_level(level));
         let (form_factors, loss) = area_form_factors(
-            self.projector.as_ref(),
+            projector.as_ref(),
             &patch.vertices,
             Some(patch.surface),
             &self.receivers,
             &AreaSampling {
                 points: self.settings.shooting_points,
-                near_field_points: self.settings.near_field_points,
+                near_field_points: self.settings.near_field_points_at_level(level),
             },
             if self.settings.jitter {
                 Placement::Jittered(mix_seed(seed, 0x717))

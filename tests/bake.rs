@@ -619,3 +619,75 @@ fn the_bake_command_writes_probes_and_a_report() {
         answers[1]
     );
 }
+
+#[test]
+fn previews_show_the_solve_so_far_and_do_not_change_the_result() {
+    let imported =
+        load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
+    let settings = quick_settings();
+    let plain = run(&imported, &settings, &[]);
+    let mut with_previews = settings;
+    with_previews.preview_every_shots = 10;
+    let mut previews: Vec<(usize, f64)> = Vec::new();
+    let mut shots = 0;
+    let previewed = bake(&imported, &with_previews, &[], |p| {
+        match p {
+            bevy_radiosity::bake::BakeProgress::Shot(s) => shots = s.shots,
+            bevy_radiosity::bake::BakeProgress::Preview(lightmaps) => {
+                assert_eq!(lightmaps.len(), plain.lightmaps.len());
+                let mut sum = 0.0;
+                for (preview, last) in lightmaps.iter().zip(&plain.lightmaps) {
+                    assert_eq!(preview.lightmap.width, last.lightmap.width);
+                    assert_eq!(preview.lightmap.height, last.lightmap.height);
+                    assert_eq!(preview.primitives, last.primitives);
+                    assert!(preview.lightmap.texels.iter().all(|t| t.is_finite()));
+                    sum += preview
+                        .lightmap
+                        .texels
+                        .iter()
+                        .map(|t| t.element_sum())
+                        .sum::<f64>();
+                }
+                previews.push((shots, sum));
+            }
+            _ => {}
+        }
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    // Byte-identical with and without previews.
+    for (a, b) in previewed.lightmaps.iter().zip(&plain.lightmaps) {
+        assert_eq!(a.lightmap, b.lightmap);
+    }
+    assert_eq!(previewed.report.shots, plain.report.shots);
+    // One preview every 10 shots, at 10, 20, ...
+    assert_eq!(previews.len(), (plain.report.shots - 1) / 10);
+    assert!(
+        previews
+            .iter()
+            .enumerate()
+            .all(|(k, (s, _))| *s == 10 * (k + 1))
+    );
+    // With the ambient term the first preview is already about as bright as the result (the
+    // ambient term is an estimate, not exact: within 25%), and the previews approach the result.
+    let total = |b: &Baked| -> f64 {
+        b.lightmaps
+            .iter()
+            .map(|l| {
+                l.lightmap
+                    .texels
+                    .iter()
+                    .map(|t| t.element_sum())
+                    .sum::<f64>()
+            })
+            .sum()
+    };
+    let last = total(&plain);
+    let first = previews[0].1;
+    assert!((first / last - 1.0).abs() < 0.25, "{first} vs {last}");
+    let final_preview = previews.last().unwrap().1;
+    assert!(
+        (final_preview / last - 1.0).abs() <= (first / last - 1.0).abs() + 1e-3,
+        "{final_preview} vs {last}"
+    );
+}

@@ -388,3 +388,57 @@ fn centre_only_shooting_shows_the_proximity_error() {
     assert!(relative_error(centre_only, truth) > 0.19);
     assert!(relative_error(area_to_polygon_form_factor(&from, &to, 256), truth) < 1e-3);
 }
+
+/// The dome's item buffer filled by projection (the paper) and by one ray per cell (large
+/// scenes) is the same buffer: on the Cornell box, blocks occluding, every element's form factor
+/// agrees from the light, the floor and a block's side, over several rotations. A cell centre
+/// lying exactly on an edge shared by two elements could go either way; allow one cell's delta.
+#[test]
+fn traced_and_projected_dome_item_buffers_agree() {
+    use bevy_radiosity::formfactor::{DomeVisibility, Projector, ReceiverSet, Shooter};
+    use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+    let scene = bevy_radiosity::cornell::cornell_box();
+    let d = Discretization::uniform(&scene, &SubdivisionSettings::default()).unwrap();
+    let set = ReceiverSet::from_elements(&d.elements);
+    let dome = |visibility| {
+        DomeProjector::new(DomeSettings {
+            frequency: 16,
+            visibility,
+            ..Default::default()
+        })
+    };
+    let (project, trace) = (dome(DomeVisibility::Project), dome(DomeVisibility::Trace));
+    let largest_delta = 4.0 / project.cells_per_shot() as f64;
+    let shooters: Vec<&bevy_radiosity::patches::Patch> = ["light", "floor", "short_block"]
+        .iter()
+        .map(|name| {
+            d.patches
+                .iter()
+                .find(|p| scene.surfaces[p.surface as usize].name.starts_with(name))
+                .unwrap_or_else(|| panic!("no {name} patch"))
+        })
+        .collect();
+    for patch in shooters {
+        for seed in 0..4 {
+            let shooter = Shooter {
+                origin: bevy_radiosity::geometry::centroid(&patch.vertices),
+                normal: patch.normal,
+                surface: Some(patch.surface),
+                seed,
+            };
+            let mut a = vec![0.0f64; set.id_count()];
+            let mut b = vec![0.0f64; set.id_count()];
+            let loss_a = project.shoot(&shooter, &set, &mut a);
+            let loss_b = trace.shoot(&shooter, &set, &mut b);
+            let difference: f64 = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).sum();
+            assert!(
+                difference <= 2.0 * largest_delta,
+                "{}: Σ|ΔF| = {difference}",
+                scene.surfaces[patch.surface as usize].name
+            );
+            assert!((loss_a.escaped - loss_b.escaped).abs() <= largest_delta);
+            let total: f64 = b.iter().sum::<f64>() + loss_b.escaped + loss_b.back_face;
+            assert!((total - 1.0).abs() < 1e-9, "traced deltas sum to {total}");
+        }
+    }
+}

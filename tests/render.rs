@@ -6,7 +6,9 @@ use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::prelude::*;
 use bevy_radiosity::demo::{CaptureFrame, Captured, DemoOptions, demo_app};
 use bevy_radiosity::gltf_export::{ExportLight, from_scene, glb_bytes};
-use bevy_radiosity::plugin::{BakeLightmap, BakeLightmaps, BakeStatus};
+use bevy_radiosity::plugin::{
+    BakeLightmap, BakeLightmaps, BakeStatus, CancelBake, RadiositySettings,
+};
 use bevy_radiosity::scene::{Scene, Surface};
 use glam::DVec3;
 use std::time::{Duration, Instant};
@@ -355,4 +357,214 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
     }
     eprintln!("hot reload: the new lightmap showed after {frames_waited} frames");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Every file under `dir` (and its lightmaps/), sorted, with its bytes.
+fn snapshot(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let mut files = Vec::new();
+    for sub in ["", "lightmaps"] {
+        for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_file() {
+                let name = path.strip_prefix(dir).unwrap().display().to_string();
+                files.push((name, std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+/// The lightmap images the baked entities show now, by entity.
+fn shown_lightmaps(app: &mut App) -> Vec<(Entity, Vec<u8>)> {
+    let mut query = app
+        .world_mut()
+        .query_filtered::<(Entity, &bevy::pbr::Lightmap), With<BakeLightmap>>();
+    let handles: Vec<(Entity, Handle<Image>)> = query
+        .iter(app.world())
+        .map(|(e, l)| (e, l.image.clone()))
+        .collect();
+    let images = app.world().resource::<Assets<Image>>();
+    let mut shown: Vec<(Entity, Vec<u8>)> = handles
+        .into_iter()
+        .map(|(e, h)| {
+            (
+                e,
+                images
+                    .get(&h)
+                    .and_then(|i| i.data.clone())
+                    .unwrap_or_default(),
+            )
+        })
+        .collect();
+    shown.sort_by_key(|(e, _)| *e);
+    shown
+}
+
+#[test]
+fn previews_show_the_light_spreading_and_a_cancelled_bake_puts_the_last_good_lightmaps_back() {
+    let dir = temp_dir("preview");
+    let mut options = DemoOptions::cornell_box();
+    options.headless = true;
+    options.size = (128, 128);
+    options.tonemapping = Some(Tonemapping::None);
+    options.settings.output_dir = Some(dir.clone());
+    options.settings.convergence = 1e-2;
+    options.settings.preview_every_shots = 0;
+    let mut app = start(options.clone());
+    run_until(&mut app, Duration::from_secs(600), "the first bake", |w| {
+        w.resource::<BakeStatus>().completed > 0
+    });
+    frames(&mut app, 3);
+    let good = shown_lightmaps(&mut app);
+    assert_eq!(good.len(), 8);
+    let files = snapshot(&dir);
+
+    // A bake that never converges (no unshot power is below −1 × the emitted), previewed every 5
+    // shots, until it is cancelled.
+    {
+        let mut settings = app.world_mut().resource_mut::<RadiositySettings>();
+        settings.convergence = -1.0;
+        settings.preview_every_shots = 5;
+    }
+    app.world_mut().trigger(BakeLightmaps);
+    run_until(&mut app, Duration::from_secs(300), "two previews", |w| {
+        w.resource::<BakeStatus>().previews >= 2
+    });
+    frames(&mut app, 3);
+    assert!(app.world().resource::<BakeStatus>().running);
+    let preview = shown_lightmaps(&mut app);
+    assert_eq!(preview.len(), good.len());
+    assert_ne!(
+        preview, good,
+        "the preview shows the solve so far, not the last bake"
+    );
+    // The preview renders: the open floor is lit while the bake runs, and previews keep coming.
+    let seen = app.world().resource::<BakeStatus>().previews;
+    settle(&mut app, 1.0);
+    let image = capture(&mut app);
+    let floor = pixel_at(&image, &options, Vec3::new(0.28, 0.0, 0.1));
+    assert!(
+        floor.max_element() > 0.02,
+        "floor pixel {floor} during the preview"
+    );
+    let status = app.world().resource::<BakeStatus>().clone();
+    assert!(status.running && status.previews > seen, "{status:?}");
+
+    // Cancel: the last good lightmaps come back, on screen and on disk.
+    app.world_mut().trigger(CancelBake);
+    run_until(&mut app, Duration::from_secs(120), "the cancel", |w| {
+        !w.resource::<BakeStatus>().running
+    });
+    frames(&mut app, 3);
+    assert_eq!(shown_lightmaps(&mut app), good);
+    assert_eq!(snapshot(&dir), files);
+}
+
+/// One Bevy Remote Protocol request through BRP's own channel (what every transport feeds),
+/// stepping the app until the reply comes.
+#[cfg(feature = "remote")]
+fn remote_call(
+    app: &mut App,
+    method: &str,
+    params: Option<serde_json::Value>,
+) -> Result<serde_json::Value, bevy_remote::BrpError> {
+    let (reply, replies) = async_channel::bounded(1);
+    let sender: async_channel::Sender<bevy_remote::BrpMessage> =
+        (**app.world().resource::<bevy_remote::BrpSender>()).clone();
+    sender
+        .try_send(bevy_remote::BrpMessage {
+            method: method.into(),
+            params,
+            sender: reply,
+        })
+        .unwrap();
+    let start = Instant::now();
+    loop {
+        app.update();
+        if let Ok(result) = replies.try_recv() {
+            return result;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no reply to {method}"
+        );
+    }
+}
+
+#[cfg(feature = "remote")]
+#[test]
+fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
+    use bevy_radiosity::remote::{BAKE_METHOD, CANCEL_METHOD, STATUS_METHOD};
+    let dir = temp_dir("remote");
+    let mut options = DemoOptions::cornell_box();
+    options.headless = true;
+    options.size = (64, 64);
+    options.bake_on_load = false;
+    options.settings.output_dir = Some(dir.clone());
+    let mut app = demo_app(options);
+    app.add_plugins((
+        bevy_remote::RemotePlugin::default(),
+        bevy_radiosity::remote::RadiosityRemotePlugin,
+    ));
+    app.finish();
+    app.cleanup();
+    // Wait for the scene's meshes to carry BakeLightmap.
+    run_until(&mut app, Duration::from_secs(60), "the scene", |w| {
+        w.query::<&BakeLightmap>().iter(w).count() == 8
+    });
+    let idle = remote_call(&mut app, STATUS_METHOD, None).unwrap();
+    assert_eq!(idle["running"], false);
+    assert_eq!(idle["completed"], 0);
+
+    // A bad param changes nothing.
+    let error = remote_call(
+        &mut app,
+        BAKE_METHOD,
+        Some(serde_json::json!({"mode": "both"})),
+    )
+    .unwrap_err();
+    assert_eq!(error.code, bevy_remote::error_codes::INVALID_PARAMS);
+    assert!(!app.world().resource::<BakeStatus>().running);
+
+    // Start a bake; a second request while it runs is refused; it finishes and writes files.
+    let started = remote_call(
+        &mut app,
+        BAKE_METHOD,
+        Some(serde_json::json!({"convergence": 0.01, "preview_every_shots": 0})),
+    )
+    .unwrap();
+    assert_eq!(started["started"], true);
+    assert_eq!(
+        app.world().resource::<RadiositySettings>().convergence,
+        0.01
+    );
+    let running = remote_call(&mut app, STATUS_METHOD, None).unwrap();
+    assert_eq!(running["running"], true, "{running}");
+    assert!(remote_call(&mut app, BAKE_METHOD, None).is_err());
+    run_until(&mut app, Duration::from_secs(300), "the bake", |w| {
+        w.resource::<BakeStatus>().completed > 0
+    });
+    let done = remote_call(&mut app, STATUS_METHOD, None).unwrap();
+    assert_eq!(done["completed"], 1, "{done}");
+    assert!(dir.join("manifest.json").exists());
+
+    // A bake that never converges, cancelled remotely: files untouched.
+    let files = snapshot(&dir);
+    remote_call(
+        &mut app,
+        BAKE_METHOD,
+        Some(serde_json::json!({"convergence": -1.0})),
+    )
+    .unwrap();
+    let cancelled = remote_call(&mut app, CANCEL_METHOD, None).unwrap();
+    assert_eq!(cancelled["cancelled"], true);
+    run_until(&mut app, Duration::from_secs(60), "the cancel", |w| {
+        !w.resource::<BakeStatus>().running
+    });
+    let after = remote_call(&mut app, STATUS_METHOD, None).unwrap();
+    assert_eq!(after["completed"], 1, "{after}");
+    assert_eq!(snapshot(&dir), files);
+    let none = remote_call(&mut app, CANCEL_METHOD, None).unwrap();
+    assert_eq!(none["cancelled"], false);
 }

@@ -27,11 +27,19 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
     let subdivision = SubdivisionSettings {
         patch_size: 0.34,
         elements_per_patch_edge: 2,
+        ..Default::default()
     };
-    for method in [Method::Dome, Method::Hemicube] {
+    // Resolution by power (weak shots at down to 1/8 of the frequency, as the bake runs) must
+    // keep the closed form too: weak shots are noisier, not biased.
+    for (method, weak_shot_resolution) in [
+        (Method::Dome, 1.0),
+        (Method::Hemicube, 1.0),
+        (Method::Dome, 0.125),
+    ] {
         let settings = SolverSettings {
             method,
             convergence: 1e-6,
+            weak_shot_resolution,
             ..Default::default()
         };
         let solution = solve(&scene, subdivision, settings);
@@ -81,6 +89,7 @@ fn in_an_open_scene_absorbed_plus_escaped_is_emitted() {
         SubdivisionSettings {
             patch_size: 0.25,
             elements_per_patch_edge: 2,
+            ..Default::default()
         },
         settings,
     );
@@ -116,6 +125,7 @@ fn one_and_two_threads_give_byte_identical_solutions() {
     let subdivision = SubdivisionSettings {
         patch_size: 0.5,
         elements_per_patch_edge: 4,
+        ..Default::default()
     };
     for method in [Method::Dome, Method::Hemicube, Method::Raycast] {
         let settings = SolverSettings {
@@ -189,6 +199,7 @@ fn a_dark_scene_converges_at_once_and_a_bright_one_stops_at_the_cap() {
         SubdivisionSettings {
             patch_size: 0.5,
             elements_per_patch_edge: 1,
+            ..Default::default()
         },
         settings,
     );

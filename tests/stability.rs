@@ -143,6 +143,7 @@ fn albedo_zero_is_one_bounce_and_albedo_0999_ends_at_the_cap() {
     let coarse = SubdivisionSettings {
         patch_size: 0.5,
         elements_per_patch_edge: 1,
+        ..Default::default()
     };
     let black = solve(
         &closed_box(1.0, 0.0, 1.0),
@@ -166,6 +167,7 @@ fn results_scale_linearly_with_emission_from_1e_minus_6_to_1e6() {
     let coarse = SubdivisionSettings {
         patch_size: 0.5,
         elements_per_patch_edge: 2,
+        ..Default::default()
     };
     let reference = solve(
         &closed_box(1.0, 0.5, 1.0),
@@ -199,6 +201,7 @@ fn scenes_a_millimetre_and_ten_kilometres_across_give_the_same_radiosity() {
         let subdivision = SubdivisionSettings {
             patch_size: 0.25 * scale,
             elements_per_patch_edge: 2,
+            ..Default::default()
         };
         solve(
             &scene,
@@ -294,6 +297,7 @@ fn degenerate_triangles_mixed_in_are_dropped_and_counted_and_nan_is_an_error() {
         SubdivisionSettings {
             patch_size: 0.5,
             elements_per_patch_edge: 2,
+            ..Default::default()
         },
     );
     assert_eq!(solution.stop, StopReason::Converged);

@@ -12,7 +12,9 @@ use std::process::ExitCode;
 
 use bevy_radiosity::bake::{BakeMode, BakeSettings, Probe};
 use bevy_radiosity::dome::{DeltaRule, Dome};
-use bevy_radiosity::formfactor::{DomeRotation, DomeSettings, HemicubeSettings, Method};
+use bevy_radiosity::formfactor::{
+    DomeRotation, DomeSettings, DomeVisibility, HemicubeSettings, Method,
+};
 use bevy_radiosity::pair::{Pair, PairMethod, PairSettings};
 use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
 use bevy_radiosity::scene::Scene;
@@ -134,6 +136,10 @@ struct SolverArgs {
     dome_frequency: u32,
     #[arg(long, value_enum, default_value_t = DomeRotation::Full)]
     dome_rotation: DomeRotation,
+    /// How the dome finds what each cell sees: project every element (the paper's 2D tree),
+    /// trace one ray per cell, or auto (trace above one element per cell).
+    #[arg(long, value_enum, default_value_t = DomeVisibility::Auto)]
+    dome_visibility: DomeVisibility,
     #[arg(long, default_value_t = HemicubeSettings::default().resolution)]
     hemicube_resolution: u32,
     /// Rays per shooting point (raycast).
@@ -145,6 +151,10 @@ struct SolverArgs {
     /// Element edges per patch edge.
     #[arg(long, default_value_t = SubdivisionSettings::default().elements_per_patch_edge)]
     elements_per_patch: usize,
+    /// Facets smaller than a patch whose normals lie within this many degrees are shot as one
+    /// patch (0: every facet on its own).
+    #[arg(long, default_value_t = SubdivisionSettings::default().cluster_angle_degrees)]
+    cluster_angle: f64,
     /// Stratified shooting points per patch and shot [default: 4 for solve; 1 for bake, which
     /// computes direct light exactly and shoots only reflected light].
     #[arg(long)]
@@ -152,6 +162,10 @@ struct SolverArgs {
     /// Lambert points of the near-field correction, 0: off [default: 64 for solve, 16 for bake].
     #[arg(long)]
     near_field_points: Option<usize>,
+    /// Smallest fraction of the resolution a weak shot uses (cells ∝ the shot's power, at least
+    /// this squared; 1: every shot at full resolution) [default: 1 for solve, 0.125 for bake].
+    #[arg(long)]
+    weak_shot_resolution: Option<f64>,
     /// Stop when unshot power ≤ this × emitted power.
     #[arg(long, default_value_t = SolverSettings::default().convergence)]
     converge: f64,
@@ -167,6 +181,7 @@ impl SolverArgs {
         SubdivisionSettings {
             patch_size: self.patch_size,
             elements_per_patch_edge: self.elements_per_patch,
+            cluster_angle_degrees: self.cluster_angle,
         }
     }
 
@@ -180,12 +195,16 @@ impl SolverArgs {
             method: self.method,
             shooting_points: self.shooting_points.unwrap_or(base.shooting_points),
             near_field_points: self.near_field_points.unwrap_or(base.near_field_points),
+            weak_shot_resolution: self
+                .weak_shot_resolution
+                .unwrap_or(base.weak_shot_resolution),
             convergence: self.converge,
             max_shots: self.max_shots,
             ..Default::default()
         };
         settings.dome.frequency = self.dome_frequency;
         settings.dome.rotation = self.dome_rotation;
+        settings.dome.visibility = self.dome_visibility;
         settings.hemicube.resolution = self.hemicube_resolution;
         settings.raycast.rays = self.rays;
         settings
@@ -453,7 +472,7 @@ fn run(command: Command) -> Result<String, String> {
             let command = if quick {
                 "radiosity bench --quick"
             } else {
-                "cargo run --release --no-default-features -- bench"
+                "cargo run --release --no-default-features --features baker -- bench"
             };
             let machine = format!(
                 "{} cores ({})",
@@ -500,20 +519,20 @@ fn run(command: Command) -> Result<String, String> {
             if let Err(message) = result.plot(&plot) {
                 eprintln!("warning: no plot written: {message}");
             }
-            let plot = out.with_extension("png");
-            if let Err(message) = result.plot(&plot) {
-                eprintln!("warning: no plot written: {message}");
-            }
             let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
             write_atomically(&out.with_extension("json"), json.as_bytes())
                 .map_err(|e| format!("{}: {e}", out.display()))?;
-            let ratios: Vec<Option<f64>> = (0..result.workloads.len())
-                .map(|w| result.hemicube_over_dome(0.001, w))
-                .collect();
-            Ok(
-                serde_json::json!({"report": out, "hemicube_over_dome_at_0.1_percent": ratios})
-                    .to_string(),
-            )
+            let ratios = |dome: &str| -> Vec<Option<f64>> {
+                (0..result.workloads.len())
+                    .map(|w| result.hemicube_over_dome(dome, 0.001, w))
+                    .collect()
+            };
+            Ok(serde_json::json!({
+                "report": out,
+                "hemicube_over_dome_at_0.1_percent": ratios("dome"),
+                "hemicube_over_traced_dome_at_0.1_percent": ratios("dome-traced"),
+            })
+            .to_string())
         }
         Command::Dome { frequency } => {
             let dome = Dome::hemisphere(frequency, glam::DQuat::IDENTITY, DeltaRule::Exact);
@@ -563,7 +582,7 @@ fn bake_command(
     probes: &[Probe],
     quiet: bool,
 ) -> Result<BakeCommandResult, String> {
-    use bevy_radiosity::bake::{BakeProgress, Phase};
+    use bevy_radiosity::bake::BakeProgress;
     let start = Instant::now();
     let scene = bevy_radiosity::gltf_import::load(scene_path).map_err(|e| e.to_string())?;
     let load_seconds = start.elapsed().as_secs_f64();
@@ -572,12 +591,7 @@ fn bake_command(
     let baked = bevy_radiosity::bake::bake(&scene, settings, probes, |progress| {
         match progress {
             BakeProgress::Phase(phase) => {
-                bar.set_prefix(match phase {
-                    Phase::Unwrap => "unwrap",
-                    Phase::Subdivide => "subdivide",
-                    Phase::Solve => "solve",
-                    Phase::Texels => "texels",
-                });
+                bar.set_prefix(phase.name());
                 bar.set_message("");
             }
             BakeProgress::Shot(p) => {
@@ -587,6 +601,7 @@ fn bake_command(
                     p.shots, p.unshot_fraction
                 ));
             }
+            BakeProgress::Preview(_) => {}
         }
         ControlFlow::Continue(())
     })

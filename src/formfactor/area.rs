@@ -123,12 +123,18 @@ fn correct_near_field(
             .sum()
     };
     // Per receiver id: Σ L(fine) and Σ L(shot points) over its pieces near the shooter.
+    let list = receivers.receivers();
     let near: Vec<(u32, f64, f64)> = receivers
-        .receivers()
+        .near(centre, 2.0 * diameter)
         .par_iter()
+        .map(|&index| &list[index])
         .filter(|r| {
+            // Exact prunings first: a receiver whose front no shooter point sees, or that lies
+            // wholly below the shooter's plane, has F = 0 from every point, and so no error.
             Some(r.surface) != from_surface
-                && distance_to_polygon(centre, r.vertices()) < 2.0 * diameter
+                && from.iter().any(|v| r.height_of(*v) > 0.0)
+                && r.vertices().iter().any(|v| normal.dot(*v - centre) > 0.0)
+                && distance_to_polygon(centre, r.vertices(), r.normal) < 2.0 * diameter
         })
         .map(|r| {
             (
@@ -172,8 +178,7 @@ fn correct_near_field(
 }
 
 /// Distance from `p` to a convex planar polygon (to its plane inside it, else to its nearest edge).
-fn distance_to_polygon(p: DVec3, vertices: &[DVec3]) -> f64 {
-    let normal = newell(vertices).normalize_or_zero();
+fn distance_to_polygon(p: DVec3, vertices: &[DVec3], normal: DVec3) -> f64 {
     let n = vertices.len();
     let projected = p - normal * normal.dot(p - vertices[0]);
     let inside = (0..n).all(|k| {

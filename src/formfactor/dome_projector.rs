@@ -20,11 +20,19 @@
 //!
 //! With `Full`, a receiver's region is split at the sphere's equator and each part is queried in
 //! its half's 2D tree; both halves keep the paper's base-plane tree.
+//!
+//! [`DomeVisibility`] says how the item buffer is filled. `Project` is the paper's: every receiver
+//! is projected and the 2D tree finds its cells, O(receivers) per shot whatever they cover.
+//! `Trace` asks the other way round — one ray per cell along its centre direction, through the
+//! receivers' BVH, which returns the nearest receiver at the same exact ray–plane distance — so a
+//! shot costs O(cells · log receivers). Both give the same buffer (up to ties on shared edges, a
+//! set of measure zero); `Auto` (default) projects while receivers are fewer than
+//! [`TRACE_ABOVE_RECEIVERS_PER_CELL`] per cell and traces beyond (measured in docs/design.md).
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use super::item_buffer::shoot_with_item_buffer;
+use super::item_buffer::{shoot_with_item_buffer, shoot_with_rays};
 use super::{Projector, Receiver, ReceiverSet, Shooter, ShotLoss, mix_seed, unit_interval};
 use crate::dome::{DeltaRule, Dome, SphericalRegion, uniform_rotation};
 use crate::geometry::{Frame, SmallPolygon};
@@ -39,6 +47,25 @@ pub enum DomeRotation {
     Full,
 }
 
+/// How a shot fills the dome's item buffer (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DomeVisibility {
+    /// Project every receiver and query the 2D tree (the paper).
+    Project,
+    /// One ray per cell through the receivers' BVH.
+    Trace,
+    /// `Project` for small scenes, `Trace` for large ones.
+    #[default]
+    Auto,
+}
+
+/// With `Auto`, trace when there are more receivers than this many per cell of a shot. Measured
+/// on the Cornell box and the furnished room (`cargo run --release --example dome_visibility`):
+/// projection costs about the same per receiver as tracing per cell, with tracing winning from
+/// roughly one receiver per cell up.
+pub const TRACE_ABOVE_RECEIVERS_PER_CELL: f64 = 1.0;
+
 /// Dome parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DomeSettings {
@@ -47,6 +74,8 @@ pub struct DomeSettings {
     pub rotation: DomeRotation,
     /// For `Fixed` and `Azimuth` (precomputed deltas); `Full` always uses cosθ·Ω/π.
     pub delta_rule: DeltaRule,
+    #[serde(default)]
+    pub visibility: DomeVisibility,
 }
 
 impl Default for DomeSettings {
@@ -55,6 +84,7 @@ impl Default for DomeSettings {
             frequency: 32,
             rotation: DomeRotation::Full,
             delta_rule: DeltaRule::Exact,
+            visibility: DomeVisibility::Auto,
         }
     }
 }
@@ -95,6 +125,18 @@ impl DomeProjector {
         &self.settings
     }
 
+    /// Whether a shot at these receivers traces rays instead of projecting.
+    fn traces(&self, receivers: &ReceiverSet) -> bool {
+        match self.settings.visibility {
+            DomeVisibility::Project => false,
+            DomeVisibility::Trace => true,
+            DomeVisibility::Auto => {
+                receivers.receivers().len() as f64
+                    > TRACE_ABOVE_RECEIVERS_PER_CELL * self.cells_per_shot() as f64
+            }
+        }
+    }
+
     fn shoot_hemisphere(
         &self,
         shooter: &Shooter,
@@ -103,6 +145,11 @@ impl DomeProjector {
     ) -> ShotLoss {
         let dome = &self.dome;
         let frame = shooter.frame(self.settings.rotation == DomeRotation::Azimuth);
+        if self.traces(receivers) {
+            return shoot_with_rays(&dome.deltas, shooter, receivers, form_factors, |cell| {
+                frame.to_world(dome.directions[cell])
+            });
+        }
         shoot_with_item_buffer(
             dome.len(),
             &dome.deltas,
@@ -152,6 +199,11 @@ impl DomeProjector {
             .collect();
         let sum: f64 = deltas.iter().sum();
         deltas.iter_mut().for_each(|d| *d /= sum);
+        if self.traces(receivers) {
+            return shoot_with_rays(&deltas, shooter, receivers, form_factors, |cell| {
+                frame.to_world(dome.directions[cell])
+            });
+        }
         let mirror = |v: DVec3| DVec3::new(v.x, v.y, -v.z);
         shoot_with_item_buffer(
             dome.len(),

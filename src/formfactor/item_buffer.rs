@@ -82,9 +82,63 @@ where
             .unwrap_or_else(|| ItemBuffer::new(cells))
     };
 
+    accumulate(&buffer.item, deltas, shooter, list, form_factors)
+}
+
+/// Cells per parallel task when tracing.
+const TRACE_CHUNK: usize = 256;
+
+/// The same item buffer filled the other way round: one ray per cell along `direction(cell)`
+/// (world space) through the receivers' BVH, which returns the nearest receiver at the exact f64
+/// ray–plane distance — what projecting every receiver and keeping the nearest per cell gives,
+/// at O(cells · log receivers) instead of O(receivers + covered cells) per shot. Cells whose
+/// delta is zero (below the horizon) are not traced. Each cell is independent and the sum runs in
+/// cell order, so the result does not depend on the thread count.
+pub(crate) fn shoot_with_rays<D>(
+    deltas: &[f64],
+    shooter: &Shooter,
+    receivers: &ReceiverSet,
+    form_factors: &mut [f64],
+    direction: D,
+) -> ShotLoss
+where
+    D: Fn(usize) -> glam::DVec3 + Sync,
+{
+    let trace = |cell: usize| -> u32 {
+        if deltas[cell] <= 0.0 {
+            return NONE;
+        }
+        receivers
+            .nearest_hit(shooter.origin, direction(cell), shooter.surface)
+            .map_or(NONE, |(index, _)| index as u32)
+    };
+    let items: Vec<u32> = if deltas.len() <= TRACE_CHUNK {
+        (0..deltas.len()).map(trace).collect()
+    } else {
+        (0..deltas.len())
+            .into_par_iter()
+            .with_min_len(TRACE_CHUNK)
+            .map(trace)
+            .collect()
+    };
+    accumulate(&items, deltas, shooter, receivers.receivers(), form_factors)
+}
+
+/// Adds each cell's delta to the receiver it sees; what sees nothing escaped, what sees a back
+/// face is lost there.
+fn accumulate(
+    items: &[u32],
+    deltas: &[f64],
+    shooter: &Shooter,
+    list: &[Receiver],
+    form_factors: &mut [f64],
+) -> ShotLoss {
     let mut loss = ShotLoss::default();
-    for (cell, &index) in buffer.item.iter().enumerate() {
+    for (cell, &index) in items.iter().enumerate() {
         let delta = deltas[cell];
+        if delta == 0.0 {
+            continue;
+        }
         if index == NONE {
             loss.escaped += delta;
             continue;

@@ -27,7 +27,9 @@ mod hemicube;
 mod item_buffer;
 mod raycast;
 
-pub use dome_projector::{DomeProjector, DomeRotation, DomeSettings};
+pub use dome_projector::{
+    DomeProjector, DomeRotation, DomeSettings, DomeVisibility, TRACE_ABOVE_RECEIVERS_PER_CELL,
+};
 pub use hemicube::{HemicubeProjector, HemicubeSettings};
 pub use raycast::{RayCastProjector, RayCastSettings};
 
@@ -170,6 +172,14 @@ impl ReceiverSet {
 
     pub fn id_count(&self) -> usize {
         self.id_count
+    }
+
+    /// Indices (ascending) of the receivers that may lie within `radius` of `centre`: those whose
+    /// bounding box meets the cube around the ball, found through the BVH, so a near-field query
+    /// costs O(log n + found) instead of a pass over every receiver.
+    pub fn near(&self, centre: DVec3, radius: f64) -> Vec<usize> {
+        self.bvh
+            .overlapping(centre - DVec3::splat(radius), centre + DVec3::splat(radius))
     }
 }
 

@@ -186,6 +186,30 @@ impl ReceiverBvh {
         !missed
     }
 
+    /// Indices of the receivers whose (padded) bounding box overlaps the axis-aligned box
+    /// [`lo`, `hi`], in ascending order.
+    pub(crate) fn overlapping(&self, lo: DVec3, hi: DVec3) -> Vec<usize> {
+        let Some(bvh) = self.bvh.as_ref() else {
+            return Vec::new();
+        };
+        let to32 = |v: DVec3| Vec3A::new(v.x as f32, v.y as f32, v.z as f32);
+        let query = Aabb {
+            min: to32(lo) - Vec3A::splat(lo.abs().max_element() as f32 * 1e-6),
+            max: to32(hi) + Vec3A::splat(hi.abs().max_element() as f32 * 1e-6),
+        };
+        let mut found = Vec::new();
+        bvh.aabb_traverse(query, |bvh, node_index| {
+            let node = &bvh.nodes[node_index as usize];
+            for slot in node.first_index..node.first_index + node.prim_count {
+                let index = bvh.primitive_indices[slot as usize] as usize;
+                found.push(index);
+            }
+            true
+        });
+        found.sort_unstable();
+        found
+    }
+
     /// Index of the nearest receiver hit by the ray (skipping `skip_surface`), ties to the lower index.
     pub(crate) fn nearest(
         &self,

@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use bevy_radiosity::formfactor::{
-    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, Receiver,
-    ReceiverSet, Shooter,
+    DomeProjector, DomeSettings, DomeVisibility, HemicubeProjector, HemicubeSettings, Projector,
+    Receiver, ReceiverSet, Shooter,
 };
 use bevy_radiosity::pair::Pair;
 use glam::DVec3;
@@ -45,7 +45,15 @@ pub fn points(p: &[[f64; 3]]) -> Vec<DVec3> {
 /// The default dome and hemicube.
 pub fn default_projectors() -> Vec<Box<dyn Projector>> {
     vec![
-        Box::new(DomeProjector::new(DomeSettings::default())),
+        Box::new(DomeProjector::new(DomeSettings {
+            visibility: DomeVisibility::Project,
+            ..Default::default()
+        })),
+        // The same dome, its item buffer filled by one ray per cell (what large scenes use).
+        Box::new(DomeProjector::new(DomeSettings {
+            visibility: DomeVisibility::Trace,
+            ..Default::default()
+        })),
         Box::new(HemicubeProjector::new(HemicubeSettings::default())),
     ]
 }

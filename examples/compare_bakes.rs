@@ -1,0 +1,60 @@
+//! How far one bake's lightmaps are from another's (a reference) of the same scene and unwrap:
+//! `cargo run --release --no-default-features --features baker --example compare_bakes -- REFERENCE_DIR DIR`.
+//!
+//! Both directories are `radiosity bake --out` folders. Texels are compared where the reference
+//! has light (channels summed, E/π as stored); prints one JSON object with the RMS and the mean
+//! absolute difference relative to the reference's mean, over all lightmaps together.
+
+use std::path::Path;
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let [_, reference, candidate] = &args[..] else {
+        return Err("usage: compare_bakes REFERENCE_DIR DIR".into());
+    };
+    let manifest = |dir: &str| -> Result<serde_json::Value, String> {
+        let text = std::fs::read_to_string(Path::new(dir).join("manifest.json"))
+            .map_err(|e| format!("{dir}: {e}"))?;
+        serde_json::from_str(&text).map_err(|e| format!("{dir}: {e}"))
+    };
+    let (a, b) = (manifest(reference)?, manifest(candidate)?);
+    let files = |m: &serde_json::Value| -> Vec<String> {
+        m["lightmaps"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|mesh| mesh["file"].as_str().map(str::to_string))
+            .collect()
+    };
+    let (files_a, files_b) = (files(&a), files(&b));
+    if files_a != files_b {
+        return Err("the two bakes have different lightmap files".into());
+    }
+    let (mut squares, mut absolute, mut sum, mut count) = (0.0, 0.0, 0.0, 0usize);
+    for file in &files_a {
+        let la = bevy_radiosity::output::read_exr(&Path::new(reference).join(file))?;
+        let lb = bevy_radiosity::output::read_exr(&Path::new(candidate).join(file))?;
+        if (la.width, la.height) != (lb.width, lb.height) {
+            return Err(format!("{file}: sizes differ"));
+        }
+        for (ta, tb) in la.texels.iter().zip(&lb.texels) {
+            let (va, vb) = (ta.element_sum(), tb.element_sum());
+            if va > 0.0 {
+                squares += (va - vb) * (va - vb);
+                absolute += (va - vb).abs();
+                sum += va;
+                count += 1;
+            }
+        }
+    }
+    let mean = sum / count.max(1) as f64;
+    println!(
+        "{}",
+        serde_json::json!({
+            "texels": count,
+            "rms_relative": (squares / count.max(1) as f64).sqrt() / mean,
+            "mean_absolute_relative": absolute / count.max(1) as f64 / mean,
+        })
+    );
+    Ok(())
+}
