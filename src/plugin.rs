@@ -201,9 +201,13 @@ struct ShownMesh {
     lightmap: Option<(Lightmap, Option<Image>)>,
 }
 
-/// A lightmap waiting one frame to be inserted (see the module docs on bevy#20299).
+/// A lightmap change waiting one frame (see the module docs on bevy#20299): the lightmap to
+/// insert (`None`: none) and the visibility to give back. Meanwhile the entity is hidden: in the
+/// frame without a `Lightmap`, Bevy 0.19 would draw it with the lightmapped pipeline it
+/// specialized before and the plain mesh bind group, a wgpu validation error that ends the app
+/// (seen in the resized re-bake render test).
 #[derive(Component)]
-struct PendingLightmap(Lightmap);
+struct PendingLightmap(Option<Lightmap>, Visibility);
 
 impl Plugin for RadiosityPlugin {
     fn build(&self, app: &mut App) {
@@ -590,13 +594,21 @@ fn remap(values: &VertexAttributeValues, xref: &[u32]) -> VertexAttributeValues 
     )
 }
 
+/// A baked entity as `poll_bake` sees it: mesh, lightmap, visibility, pending lightmap change.
+type ShowTarget = (
+    &'static Mesh3d,
+    Option<&'static Lightmap>,
+    Option<&'static Visibility>,
+    Option<&'static PendingLightmap>,
+);
+
 /// What `poll_bake` changes in the world.
 #[derive(bevy::ecs::system::SystemParam)]
 struct Shows<'w, 's> {
     commands: Commands<'w, 's>,
     images: ResMut<'w, Assets<Image>>,
     meshes: ResMut<'w, Assets<Mesh>>,
-    targets: Query<'w, 's, (&'static Mesh3d, Option<&'static Lightmap>)>,
+    targets: Query<'w, 's, ShowTarget>,
     points: Query<'w, 's, (Entity, &'static mut PointLight)>,
     spots: Query<'w, 's, (Entity, &'static mut SpotLight)>,
     suns: Query<'w, 's, (Entity, &'static mut DirectionalLight)>,
@@ -608,7 +620,7 @@ impl Shows<'_, '_> {
         let meshes = entities
             .iter()
             .filter_map(|&entity| {
-                let (mesh, lightmap) = self.targets.get(entity).ok()?;
+                let (mesh, lightmap, _, _) = self.targets.get(entity).ok()?;
                 let lightmap = lightmap.map(|l| (l.clone(), self.images.get(&l.image).cloned()));
                 Some(ShownMesh {
                     entity,
@@ -642,9 +654,10 @@ impl Shows<'_, '_> {
     fn show(&mut self, entities: &[Entity], lightmaps: &[InstanceLightmap], new_meshes: bool) {
         for lm in lightmaps {
             let entity = entities[lm.instance];
-            let Ok((mesh3d, existing)) = self.targets.get(entity) else {
+            let Ok((mesh3d, existing, visibility, pending)) = self.targets.get(entity) else {
                 continue;
             };
+            let visible = visible_after(visibility, pending);
             let image = lightmap_image(&lm.lightmap);
             let same_size = existing
                 .and_then(|l| self.images.get(&l.image))
@@ -668,10 +681,11 @@ impl Shows<'_, '_> {
                 };
                 let mut e = self.commands.entity(entity);
                 if existing.is_some() {
-                    e.remove::<Lightmap>().insert(PendingLightmap(lightmap));
+                    e.remove::<Lightmap>()
+                        .insert((PendingLightmap(Some(lightmap), visible), Visibility::Hidden));
                 } else {
                     // A preview's lightmap may still wait a frame: this one supersedes it.
-                    e.remove::<PendingLightmap>().insert(lightmap);
+                    e.remove::<PendingLightmap>().insert((lightmap, visible));
                 }
             }
         }
@@ -699,7 +713,10 @@ impl Shows<'_, '_> {
             lightmap,
         } in shown.meshes
         {
-            let current = self.targets.get(entity).ok().and_then(|(_, l)| l.cloned());
+            let (current, visible) = match self.targets.get(entity) {
+                Ok((_, l, visibility, pending)) => (l.cloned(), visible_after(visibility, pending)),
+                Err(_) => (None, Visibility::default()),
+            };
             let mut e = self.commands.entity(entity);
             e.insert(Mesh3d(mesh));
             match (lightmap, current) {
@@ -715,10 +732,11 @@ impl Shows<'_, '_> {
                     if current.is_some() {
                         e.remove::<Lightmap>();
                     }
-                    e.insert(PendingLightmap(lightmap));
+                    e.insert((PendingLightmap(Some(lightmap), visible), Visibility::Hidden));
                 }
                 (None, Some(_)) => {
-                    e.remove::<Lightmap>();
+                    e.remove::<Lightmap>()
+                        .insert((PendingLightmap(None, visible), Visibility::Hidden));
                 }
                 (None, None) => {}
             }
@@ -796,10 +814,16 @@ fn poll_bake(
 }
 
 fn insert_pending_lightmaps(mut commands: Commands, pending: Query<(Entity, &PendingLightmap)>) {
-    for (entity, p) in &pending {
-        commands
-            .entity(entity)
-            .remove::<PendingLightmap>()
-            .insert(p.0.clone());
+    for (entity, PendingLightmap(lightmap, visibility)) in &pending {
+        let mut e = commands.entity(entity);
+        e.remove::<PendingLightmap>().insert(*visibility);
+        if let Some(lightmap) = lightmap {
+            e.insert(lightmap.clone());
+        }
     }
+}
+
+/// The visibility an entity returns to once its pending lightmap change is done.
+fn visible_after(visibility: Option<&Visibility>, pending: Option<&PendingLightmap>) -> Visibility {
+    pending.map_or_else(|| visibility.copied().unwrap_or_default(), |p| p.1)
 }

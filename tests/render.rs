@@ -356,6 +356,7 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
         );
     }
     eprintln!("hot reload: the new lightmap showed after {frames_waited} frames");
+
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -567,4 +568,58 @@ fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
     assert_eq!(snapshot(&dir), files);
     let none = remote_call(&mut app, CANCEL_METHOD, None).unwrap();
     assert_eq!(none["cancelled"], false);
+}
+
+#[test]
+fn a_rebake_whose_lightmaps_change_size_renders_the_new_ones() {
+    let dir = temp_dir("resize");
+    let mut options = DemoOptions::cornell_box();
+    options.headless = true;
+    options.size = (128, 128);
+    options.tonemapping = Some(Tonemapping::None);
+    options.settings.output_dir = Some(dir.clone());
+    options.settings.convergence = 1e-2;
+    options.settings.preview_every_shots = 0;
+    let mut app = start(options.clone());
+    run_until(&mut app, Duration::from_secs(600), "the first bake", |w| {
+        w.resource::<BakeStatus>().completed > 0
+    });
+    settle(&mut app, 1.0);
+    let floor = Vec3::new(0.28, 0.0, 0.1);
+    let first = pixel_at(&capture(&mut app), &options, floor);
+    let sizes = |app: &mut App| -> Vec<UVec2> {
+        let mut query = app
+            .world_mut()
+            .query_filtered::<&bevy::pbr::Lightmap, With<BakeLightmap>>();
+        let handles: Vec<Handle<Image>> =
+            query.iter(app.world()).map(|l| l.image.clone()).collect();
+        let images = app.world().resource::<Assets<Image>>();
+        handles
+            .iter()
+            .map(|h| images.get(h).unwrap().size())
+            .collect()
+    };
+    let before = sizes(&mut app);
+    // Half the texel density: every lightmap changes size; the light is the same, so the
+    // rendered floor must stay as bright.
+    app.world_mut()
+        .resource_mut::<RadiositySettings>()
+        .texels_per_unit = 32.0;
+    app.world_mut().trigger(BakeLightmaps);
+    run_until(&mut app, Duration::from_secs(600), "the second bake", |w| {
+        w.resource::<BakeStatus>().completed > 1
+    });
+    frames(&mut app, 5);
+    let after = sizes(&mut app);
+    assert_eq!(after.len(), before.len());
+    assert!(
+        after.iter().zip(&before).all(|(a, b)| a != b),
+        "{before:?} → {after:?}"
+    );
+    settle(&mut app, 1.0);
+    let second = pixel_at(&capture(&mut app), &options, floor);
+    assert!(
+        (second.x / first.x - 1.0).abs() < 0.1,
+        "floor {first} before, {second} after the resized re-bake"
+    );
 }
