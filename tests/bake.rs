@@ -1,11 +1,14 @@
 //! The lightmap bake end to end: glTF in (written with the crate's glb writer), unwrap, texels,
 //! values against closed forms, probes against texels, files, determinism, bad input.
 
+mod common;
+
 use bevy_radiosity::bake::{BakeSettings, Baked, Probe, bake};
 use bevy_radiosity::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
 use bevy_radiosity::gltf_import::{ImportedScene, load};
 use bevy_radiosity::lightmap::texel_touches_triangle;
 use bevy_radiosity::scene::{Scene, Surface};
+use common::snapshot;
 use glam::{DVec2, DVec3};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
@@ -73,22 +76,6 @@ fn texel_points(scene: &ImportedScene, baked: &Baked, instance: usize) -> Vec<(u
         }
     }
     out
-}
-
-/// Every file a bake wrote under `dir` (its folder and `lightmaps/`), by relative name, sorted.
-fn snapshot(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
-    let mut files = Vec::new();
-    for sub in ["", "lightmaps"] {
-        for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_file() {
-                let name = path.strip_prefix(dir).unwrap().display().to_string();
-                files.push((name, std::fs::read(&path).unwrap()));
-            }
-        }
-    }
-    files.sort();
-    files
 }
 
 fn rect_y(x0: f64, x1: f64, z0: f64, z1: f64, y: f64, up: bool) -> Vec<DVec3> {

@@ -2,6 +2,8 @@
 //! read pixels back.
 #![cfg(feature = "bevy")]
 
+mod common;
+
 use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::prelude::*;
 use bevy_radiosity::demo::{CaptureFrame, Captured, DemoOptions, demo_app};
@@ -10,6 +12,7 @@ use bevy_radiosity::plugin::{
     BakeLightmap, BakeLightmaps, BakeStatus, CancelBake, RadiositySettings,
 };
 use bevy_radiosity::scene::{Scene, Surface};
+use common::snapshot;
 use glam::DVec3;
 use std::time::{Duration, Instant};
 
@@ -360,22 +363,6 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// Every file under `dir` (and its lightmaps/), sorted, with its bytes.
-fn snapshot(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
-    let mut files = Vec::new();
-    for sub in ["", "lightmaps"] {
-        for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_file() {
-                let name = path.strip_prefix(dir).unwrap().display().to_string();
-                files.push((name, std::fs::read(&path).unwrap()));
-            }
-        }
-    }
-    files.sort();
-    files
-}
-
 /// The lightmap images the baked entities show now, by entity.
 fn shown_lightmaps(app: &mut App) -> Vec<(Entity, Vec<u8>)> {
     let mut query = app
@@ -402,9 +389,10 @@ fn shown_lightmaps(app: &mut App) -> Vec<(Entity, Vec<u8>)> {
     shown
 }
 
-#[test]
-fn previews_show_the_light_spreading_and_a_cancelled_bake_puts_the_last_good_lightmaps_back() {
-    let dir = temp_dir("preview");
+/// A headless Cornell-box app (128², linear pixels, files into a fresh `name` folder) that has
+/// finished one bake at 1e-2 unshot, without previews.
+fn baked_cornell(name: &str) -> (App, DemoOptions, std::path::PathBuf) {
+    let dir = temp_dir(name);
     let mut options = DemoOptions::cornell_box();
     options.headless = true;
     options.size = (128, 128);
@@ -416,6 +404,12 @@ fn previews_show_the_light_spreading_and_a_cancelled_bake_puts_the_last_good_lig
     run_until(&mut app, Duration::from_secs(600), "the first bake", |w| {
         w.resource::<BakeStatus>().completed > 0
     });
+    (app, options, dir)
+}
+
+#[test]
+fn previews_show_the_light_spreading_and_a_cancelled_bake_puts_the_last_good_lightmaps_back() {
+    let (mut app, options, dir) = baked_cornell("preview");
     frames(&mut app, 3);
     let good = shown_lightmaps(&mut app);
     assert_eq!(good.len(), 8);
@@ -572,18 +566,7 @@ fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
 
 #[test]
 fn a_rebake_whose_lightmaps_change_size_renders_the_new_ones() {
-    let dir = temp_dir("resize");
-    let mut options = DemoOptions::cornell_box();
-    options.headless = true;
-    options.size = (128, 128);
-    options.tonemapping = Some(Tonemapping::None);
-    options.settings.output_dir = Some(dir.clone());
-    options.settings.convergence = 1e-2;
-    options.settings.preview_every_shots = 0;
-    let mut app = start(options.clone());
-    run_until(&mut app, Duration::from_secs(600), "the first bake", |w| {
-        w.resource::<BakeStatus>().completed > 0
-    });
+    let (mut app, options, _) = baked_cornell("resize");
     settle(&mut app, 1.0);
     let floor = Vec3::new(0.28, 0.0, 0.1);
     let first = pixel_at(&capture(&mut app), &options, floor);

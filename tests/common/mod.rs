@@ -113,3 +113,19 @@ pub fn disk_facing_down(r: f64, h: f64, n: usize) -> Vec<DVec3> {
 pub fn relative_error(value: f64, truth: f64) -> f64 {
     (value - truth).abs() / truth.abs()
 }
+
+/// Every file a bake wrote under `dir` (its folder and `lightmaps/`), by relative name, sorted.
+pub fn snapshot(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let mut files = Vec::new();
+    for sub in ["", "lightmaps"] {
+        for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_file() {
+                let name = path.strip_prefix(dir).unwrap().display().to_string();
+                files.push((name, std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    files
+}
