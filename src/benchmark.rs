@@ -751,7 +751,7 @@ pub struct ScalingPoint {
     pub peak_resident_bytes: Option<u64>,
 }
 
-/// Solves the furnished room (20 books a shelf, patch size 0.5 m) for a fixed number of shots at
+/// Solves the furnished room of boxes only (20 books a shelf, patch size 0.5 m) for a fixed number of shots at
 /// each number of elements per patch edge; the log-log slope of seconds per shot is returned too.
 pub fn room_scaling(elements_per_patch_edge: &[usize], shots: usize) -> (Vec<ScalingPoint>, f64) {
     use crate::solver::{Solver, SolverSettings};
@@ -836,7 +836,7 @@ impl CornellSolves {
 /// The scaling table as Markdown.
 pub fn scaling_markdown(points: &[ScalingPoint], slope: f64) -> String {
     let mut out = format!(
-        "\n## Scaling on the furnished room\n\nThe furnished room (20 books a shelf, patch size 0.5 m) with more and more \
+        "\n## Scaling on the furnished room\n\nThe furnished room of boxes only (no round pieces; 20 books a shelf, patch size 0.5 m) with more and more \
          elements per patch, each solve capped at the same number of shots (the patches, hence the shots needed to \
          converge, stay the same). Log-log slope of seconds per shot against elements: **{slope:.2}**.\n\n\
          | elements | patches | shots | seconds | seconds/shot | peak resident memory |\n|---|---|---|---|---|---|\n"
