@@ -206,8 +206,13 @@ struct ShownMesh {
 /// frame without a `Lightmap`, Bevy 0.19 would draw it with the lightmapped pipeline it
 /// specialized before and the plain mesh bind group, a wgpu validation error that ends the app
 /// (seen in the resized re-bake render test).
+///
+/// A frame after the lightmap goes back, the `Mesh3d` is re-inserted too (the stage `u8` counts
+/// down 2 → 1): the renderer may give the lightmap another slot, and a mesh whose instance data is
+/// not rebuilt keeps sampling the old slot — another mesh's lightmap (seen in the runtime plugin's
+/// hot-reload test).
 #[derive(Component)]
-struct PendingLightmap(Option<Lightmap>, Visibility);
+struct PendingLightmap(Option<Lightmap>, Visibility, u8);
 
 impl Plugin for RadiosityPlugin {
     fn build(&self, app: &mut App) {
@@ -681,8 +686,10 @@ impl Shows<'_, '_> {
                 };
                 let mut e = self.commands.entity(entity);
                 if existing.is_some() {
-                    e.remove::<Lightmap>()
-                        .insert((PendingLightmap(Some(lightmap), visible), Visibility::Hidden));
+                    e.remove::<Lightmap>().insert((
+                        PendingLightmap(Some(lightmap), visible, 2),
+                        Visibility::Hidden,
+                    ));
                 } else {
                     // A preview's lightmap may still wait a frame: this one supersedes it.
                     e.remove::<PendingLightmap>().insert((lightmap, visible));
@@ -732,11 +739,14 @@ impl Shows<'_, '_> {
                     if current.is_some() {
                         e.remove::<Lightmap>();
                     }
-                    e.insert((PendingLightmap(Some(lightmap), visible), Visibility::Hidden));
+                    e.insert((
+                        PendingLightmap(Some(lightmap), visible, 2),
+                        Visibility::Hidden,
+                    ));
                 }
                 (None, Some(_)) => {
                     e.remove::<Lightmap>()
-                        .insert((PendingLightmap(None, visible), Visibility::Hidden));
+                        .insert((PendingLightmap(None, visible, 2), Visibility::Hidden));
                 }
                 (None, None) => {}
             }
@@ -813,12 +823,22 @@ fn poll_bake(
     info!("radiosity: {}", status.message);
 }
 
-fn insert_pending_lightmaps(mut commands: Commands, pending: Query<(Entity, &PendingLightmap)>) {
-    for (entity, PendingLightmap(lightmap, visibility)) in &pending {
+fn insert_pending_lightmaps(
+    mut commands: Commands,
+    mut pending: Query<(Entity, &mut PendingLightmap, Option<&Mesh3d>)>,
+) {
+    for (entity, mut p, mesh) in &mut pending {
         let mut e = commands.entity(entity);
-        e.remove::<PendingLightmap>().insert(*visibility);
-        if let Some(lightmap) = lightmap {
-            e.insert(lightmap.clone());
+        if p.2 == 2 {
+            if let Some(lightmap) = &p.0 {
+                e.insert(lightmap.clone());
+            }
+            p.2 = 1;
+        } else {
+            if let Some(mesh) = mesh {
+                e.insert(mesh.clone());
+            }
+            e.remove::<PendingLightmap>().insert(p.1);
         }
     }
 }

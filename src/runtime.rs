@@ -12,6 +12,16 @@
 //! Checks: an entry whose node is missing, or whose geometry hash differs from the mesh the app
 //! loaded (the bake is stale), is reported with a warning; the lightmap is still applied.
 //!
+//! Hot reload: with `file_watcher`, a rewritten EXR reloads into the same image. Of the same size,
+//! Bevy updates the GPU texture in place and the lightmap shows it. Of a new size it would not:
+//! the lightmap slab keeps the texture view it took when the entity was first extracted
+//! (extraction skips entities already extracted, bevy#20299). So a reload that changes the size
+//! takes the entity's `Lightmap` off for a frame (the entity hidden: drawn without it, Bevy 0.19
+//! pairs a stale lightmapped pipeline with the plain bind group, a validation error), puts it back
+//! (the renderer allocates it afresh, possibly in another slot), and a frame later re-inserts the
+//! `Mesh3d` so the mesh's instance data picks up that slot (without it the mesh sampled another
+//! mesh's lightmap — seen in the hot-reload render test).
+//!
 //! Limits: the manifest is read from the file system under `assets/` (the default asset root).
 
 use bevy::light::{DirectionalLight, PointLight, SpotLight};
@@ -42,11 +52,22 @@ pub struct AppliedBakedLightmaps {
     pub stale: Vec<String>,
 }
 
+/// On an entity whose `Lightmap` came from a manifest: the image's size when last seen, to tell a
+/// reload that resized it (see the module docs).
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct BakedLightmapSize(pub Option<UVec2>);
+
+/// A `Lightmap` taken off to be put back (see the module docs): the stage (2: put the lightmap
+/// back; 1: re-insert the mesh and restore the visibility), the lightmap, the visibility.
+#[derive(Component)]
+struct ReinsertLightmap(u8, Lightmap, Visibility);
+
 impl Plugin for BakedLightmapsPlugin {
     fn build(&self, app: &mut App) {
         app.register_type::<ApplyBakedLightmaps>()
             .register_type::<AppliedBakedLightmaps>()
-            .add_observer(apply_on_ready);
+            .add_observer(apply_on_ready)
+            .add_systems(Update, (reinsert_lightmaps, follow_resizes).chain());
     }
 }
 
@@ -137,11 +158,14 @@ fn apply_on_ready(
         let image = asset_server.load(format!("{}/{}", apply.folder, entry.file));
         let [x0, y0, x1, y1] = entry.uv_rect;
         for target in targets {
-            commands.entity(target).insert(Lightmap {
-                image: image.clone(),
-                uv_rect: Rect::new(x0, y0, x1, y1),
-                bicubic_sampling: false,
-            });
+            commands.entity(target).insert((
+                Lightmap {
+                    image: image.clone(),
+                    uv_rect: Rect::new(x0, y0, x1, y1),
+                    bicubic_sampling: false,
+                },
+                BakedLightmapSize::default(),
+            ));
             report.applied += 1;
         }
     }
@@ -161,4 +185,67 @@ fn apply_on_ready(
         path.display()
     );
     commands.entity(ready.entity).insert(report);
+}
+
+/// A reloaded lightmap image of a new size: take the `Lightmap` off for this frame.
+fn follow_resizes(
+    mut commands: Commands,
+    mut events: MessageReader<AssetEvent<Image>>,
+    images: Res<Assets<Image>>,
+    mut lightmaps: Query<(
+        Entity,
+        &Lightmap,
+        &mut BakedLightmapSize,
+        Option<&Visibility>,
+    )>,
+) {
+    let changed: Vec<AssetId<Image>> = events
+        .read()
+        .filter_map(|event| match event {
+            AssetEvent::Modified { id } | AssetEvent::LoadedWithDependencies { id } => Some(*id),
+            _ => None,
+        })
+        .collect();
+    if changed.is_empty() {
+        return;
+    }
+    for (entity, lightmap, mut size, visibility) in &mut lightmaps {
+        if !changed.contains(&lightmap.image.id()) {
+            continue;
+        }
+        let Some(image) = images.get(&lightmap.image) else {
+            continue;
+        };
+        let now = image.size();
+        if size.0.is_some_and(|before| before != now) {
+            commands.entity(entity).remove::<Lightmap>().insert((
+                ReinsertLightmap(2, lightmap.clone(), visibility.copied().unwrap_or_default()),
+                Visibility::Hidden,
+            ));
+        }
+        size.0 = Some(now);
+    }
+}
+
+/// The later stages of a resize (see the module docs).
+fn reinsert_lightmaps(
+    mut commands: Commands,
+    mut pending: Query<(Entity, &mut ReinsertLightmap, Option<&Mesh3d>)>,
+) {
+    for (entity, mut reinsert, mesh) in &mut pending {
+        let mut e = commands.entity(entity);
+        match reinsert.0 {
+            2 => {
+                e.insert(reinsert.1.clone());
+                reinsert.0 = 1;
+            }
+            _ => {
+                // A frame after the lightmap, the mesh, so its instance data takes the new slot.
+                if let Some(mesh) = mesh {
+                    e.insert(mesh.clone());
+                }
+                e.remove::<ReinsertLightmap>().insert(reinsert.2);
+            }
+        }
+    }
 }
