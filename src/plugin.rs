@@ -46,6 +46,7 @@ use std::sync::{Arc, Mutex};
 use crate::bake::{BakeMode, BakeProgress, BakeSettings, Baked, InstanceLightmap, bake};
 use crate::gltf_import::{ImportedScene, Material, MeshInstance, Primitive};
 use crate::lights::{LightKind, PunctualLight};
+use crate::runtime::{LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap_lightmap};
 
 /// Bakes and applies lightmaps; see the module docs.
 pub struct RadiosityPlugin;
@@ -201,21 +202,11 @@ struct ShownMesh {
     lightmap: Option<(Lightmap, Option<Image>)>,
 }
 
-/// A lightmap change waiting one frame (see the module docs on bevy#20299): the lightmap to
-/// insert (`None`: none) and the visibility to give back. Meanwhile the entity is hidden: in the
-/// frame without a `Lightmap`, Bevy 0.19 would draw it with the lightmapped pipeline it
-/// specialized before and the plain mesh bind group, a wgpu validation error that ends the app
-/// (seen in the resized re-bake render test).
-///
-/// A frame after the lightmap goes back, the `Mesh3d` is re-inserted too (the stage `u8` counts
-/// down 2 → 1): the renderer may give the lightmap another slot, and a mesh whose instance data is
-/// not rebuilt keeps sampling the old slot — another mesh's lightmap (seen in the runtime plugin's
-/// hot-reload test).
-#[derive(Component)]
-struct PendingLightmap(Option<Lightmap>, Visibility, u8);
-
 impl Plugin for RadiosityPlugin {
     fn build(&self, app: &mut App) {
+        if !app.is_plugin_added::<LightmapSwapPlugin>() {
+            app.add_plugins(LightmapSwapPlugin);
+        }
         app.register_type::<BakeLightmap>()
             .register_type::<RadiositySettings>()
             .register_type::<BakeStatus>()
@@ -225,7 +216,7 @@ impl Plugin for RadiosityPlugin {
             .add_observer(cancel_bake)
             .add_systems(
                 Update,
-                (bake_hotkey, insert_pending_lightmaps, poll_bake).chain(),
+                (bake_hotkey, poll_bake).chain().after(LightmapSwaps),
             );
     }
 }
@@ -604,7 +595,7 @@ type ShowTarget = (
     &'static Mesh3d,
     Option<&'static Lightmap>,
     Option<&'static Visibility>,
-    Option<&'static PendingLightmap>,
+    Option<&'static LightmapSwap>,
 );
 
 /// What `poll_bake` changes in the world.
@@ -662,7 +653,7 @@ impl Shows<'_, '_> {
             let Ok((mesh3d, existing, visibility, pending)) = self.targets.get(entity) else {
                 continue;
             };
-            let visible = visible_after(visibility, pending);
+            let visible = visibility_after_swaps(visibility, pending);
             let image = lightmap_image(&lm.lightmap);
             let same_size = existing
                 .and_then(|l| self.images.get(&l.image))
@@ -686,13 +677,10 @@ impl Shows<'_, '_> {
                 };
                 let mut e = self.commands.entity(entity);
                 if existing.is_some() {
-                    e.remove::<Lightmap>().insert((
-                        PendingLightmap(Some(lightmap), visible, 2),
-                        Visibility::Hidden,
-                    ));
+                    swap_lightmap(&mut e, Some(lightmap), visible);
                 } else {
-                    // A preview's lightmap may still wait a frame: this one supersedes it.
-                    e.remove::<PendingLightmap>().insert((lightmap, visible));
+                    // A preview's lightmap may still be swapping in: this one supersedes it.
+                    e.remove::<LightmapSwap>().insert((lightmap, visible));
                 }
             }
         }
@@ -721,7 +709,9 @@ impl Shows<'_, '_> {
         } in shown.meshes
         {
             let (current, visible) = match self.targets.get(entity) {
-                Ok((_, l, visibility, pending)) => (l.cloned(), visible_after(visibility, pending)),
+                Ok((_, l, visibility, swap)) => {
+                    (l.cloned(), visibility_after_swaps(visibility, swap))
+                }
                 Err(_) => (None, Visibility::default()),
             };
             let mut e = self.commands.entity(entity);
@@ -732,22 +722,13 @@ impl Shows<'_, '_> {
                         let _ = self.images.insert(lightmap.image.id(), image);
                     }
                 }
-                (Some((lightmap, image)), current) => {
+                (Some((lightmap, image)), _) => {
                     if let Some(image) = image {
                         let _ = self.images.insert(lightmap.image.id(), image);
                     }
-                    if current.is_some() {
-                        e.remove::<Lightmap>();
-                    }
-                    e.insert((
-                        PendingLightmap(Some(lightmap), visible, 2),
-                        Visibility::Hidden,
-                    ));
+                    swap_lightmap(&mut e, Some(lightmap), visible);
                 }
-                (None, Some(_)) => {
-                    e.remove::<Lightmap>()
-                        .insert((PendingLightmap(None, visible, 2), Visibility::Hidden));
-                }
+                (None, Some(_)) => swap_lightmap(&mut e, None, visible),
                 (None, None) => {}
             }
         }
@@ -823,27 +804,10 @@ fn poll_bake(
     info!("radiosity: {}", status.message);
 }
 
-fn insert_pending_lightmaps(
-    mut commands: Commands,
-    mut pending: Query<(Entity, &mut PendingLightmap, Option<&Mesh3d>)>,
-) {
-    for (entity, mut p, mesh) in &mut pending {
-        let mut e = commands.entity(entity);
-        if p.2 == 2 {
-            if let Some(lightmap) = &p.0 {
-                e.insert(lightmap.clone());
-            }
-            p.2 = 1;
-        } else {
-            if let Some(mesh) = mesh {
-                e.insert(mesh.clone());
-            }
-            e.remove::<PendingLightmap>().insert(p.1);
-        }
-    }
-}
-
-/// The visibility an entity returns to once its pending lightmap change is done.
-fn visible_after(visibility: Option<&Visibility>, pending: Option<&PendingLightmap>) -> Visibility {
-    pending.map_or_else(|| visibility.copied().unwrap_or_default(), |p| p.1)
+/// The visibility an entity returns to once a running swap is done (or has now).
+fn visibility_after_swaps(
+    visibility: Option<&Visibility>,
+    swap: Option<&LightmapSwap>,
+) -> Visibility {
+    swap.map_or_else(|| visibility.copied().unwrap_or_default(), |s| s.visibility)
 }

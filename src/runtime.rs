@@ -57,17 +57,79 @@ pub struct AppliedBakedLightmaps {
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
 pub struct BakedLightmapSize(pub Option<UVec2>);
 
-/// A `Lightmap` taken off to be put back (see the module docs): the stage (2: put the lightmap
-/// back; 1: re-insert the mesh and restore the visibility), the lightmap, the visibility.
+/// An entity's `Lightmap` being replaced so the renderer takes the new one (bevy#20299; the
+/// baking plugin's re-bakes of a new size use it too). Frame 0: the `Lightmap` comes off and the
+/// entity is hidden — drawn without it, Bevy 0.19 pairs the lightmapped pipeline it specialized
+/// before with the plain mesh bind group, a wgpu validation error that ends the app. Frame 1:
+/// `lightmap` goes on (`None`: none), which the renderer allocates afresh, possibly in another
+/// slot. Frame 2: the `Mesh3d` is re-inserted, so the mesh's instance data takes that slot (without
+/// it the mesh sampled another mesh's lightmap), and `visibility` comes back.
 #[derive(Component)]
-struct ReinsertLightmap(u8, Lightmap, Visibility);
+pub(crate) struct LightmapSwap {
+    lightmap: Option<Lightmap>,
+    pub(crate) visibility: Visibility,
+    lightmap_inserted: bool,
+}
+
+/// Runs the later frames of every [`LightmapSwap`]; the systems that start swaps run after it.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct LightmapSwaps;
+
+/// Registers [`LightmapSwaps`] once, whichever of the two plugins comes first.
+pub(crate) struct LightmapSwapPlugin;
+
+impl Plugin for LightmapSwapPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Update, advance_lightmap_swaps.in_set(LightmapSwaps));
+    }
+}
+
+/// Starts replacing the entity's lightmap with `lightmap` (see [`LightmapSwap`]); `visibility` is
+/// what the entity shows once done.
+pub(crate) fn swap_lightmap(
+    entity: &mut EntityCommands,
+    lightmap: Option<Lightmap>,
+    visibility: Visibility,
+) {
+    entity.remove::<Lightmap>().insert((
+        LightmapSwap {
+            lightmap,
+            visibility,
+            lightmap_inserted: false,
+        },
+        Visibility::Hidden,
+    ));
+}
+
+fn advance_lightmap_swaps(
+    mut commands: Commands,
+    mut swaps: Query<(Entity, &mut LightmapSwap, Option<&Mesh3d>)>,
+) {
+    for (entity, mut swap, mesh) in &mut swaps {
+        let mut e = commands.entity(entity);
+        if !swap.lightmap_inserted {
+            if let Some(lightmap) = &swap.lightmap {
+                e.insert(lightmap.clone());
+            }
+            swap.lightmap_inserted = true;
+        } else {
+            if let Some(mesh) = mesh {
+                e.insert(mesh.clone());
+            }
+            e.remove::<LightmapSwap>().insert(swap.visibility);
+        }
+    }
+}
 
 impl Plugin for BakedLightmapsPlugin {
     fn build(&self, app: &mut App) {
+        if !app.is_plugin_added::<LightmapSwapPlugin>() {
+            app.add_plugins(LightmapSwapPlugin);
+        }
         app.register_type::<ApplyBakedLightmaps>()
             .register_type::<AppliedBakedLightmaps>()
             .add_observer(apply_on_ready)
-            .add_systems(Update, (reinsert_lightmaps, follow_resizes).chain());
+            .add_systems(Update, follow_resizes.after(LightmapSwaps));
     }
 }
 
@@ -218,34 +280,12 @@ fn follow_resizes(
         };
         let now = image.size();
         if size.0.is_some_and(|before| before != now) {
-            commands.entity(entity).remove::<Lightmap>().insert((
-                ReinsertLightmap(2, lightmap.clone(), visibility.copied().unwrap_or_default()),
-                Visibility::Hidden,
-            ));
+            swap_lightmap(
+                &mut commands.entity(entity),
+                Some(lightmap.clone()),
+                visibility.copied().unwrap_or_default(),
+            );
         }
         size.0 = Some(now);
-    }
-}
-
-/// The later stages of a resize (see the module docs).
-fn reinsert_lightmaps(
-    mut commands: Commands,
-    mut pending: Query<(Entity, &mut ReinsertLightmap, Option<&Mesh3d>)>,
-) {
-    for (entity, mut reinsert, mesh) in &mut pending {
-        let mut e = commands.entity(entity);
-        match reinsert.0 {
-            2 => {
-                e.insert(reinsert.1.clone());
-                reinsert.0 = 1;
-            }
-            _ => {
-                // A frame after the lightmap, the mesh, so its instance data takes the new slot.
-                if let Some(mesh) = mesh {
-                    e.insert(mesh.clone());
-                }
-                e.remove::<ReinsertLightmap>().insert(reinsert.2);
-            }
-        }
     }
 }
