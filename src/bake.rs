@@ -359,6 +359,8 @@ pub fn bake(
     let _ = on_progress(BakeProgress::Phase(Phase::Solve));
     let clock = Instant::now();
     let surface_count = radiosity_scene.surfaces.len();
+    // Once per instance, not per preview.
+    let hashes: Vec<String> = scene.instances.iter().map(geometry_hash).collect();
     let solution = loop {
         let (mut cancelled, mut preview_due, mut shots_since) = (false, false, 0usize);
         let solution = solver.solve(|progress| {
@@ -396,7 +398,7 @@ pub fn bake(
                 instance: index,
                 lightmap: plan.lightmap(&field, settings.padding),
                 primitives: atlas.primitives.clone(),
-                geometry_hash: geometry_hash(&scene.instances[index]),
+                geometry_hash: hashes[index].clone(),
             })
             .collect();
         let _ = on_progress(BakeProgress::Preview(&previews));
@@ -427,7 +429,7 @@ pub fn bake(
             instance: index,
             lightmap,
             primitives: atlas.primitives,
-            geometry_hash: geometry_hash(&scene.instances[index]),
+            geometry_hash: hashes[index].clone(),
         });
     }
     drop(plans);
