@@ -9,10 +9,13 @@
 //!    elements ([`crate::patches`]); albedo = baseColor × (1 − metallic), the texture averaged
 //!    over each element's footprint, capped at `max_albedo`;
 //! 3. **solve** — punctual lights' direct irradiance is added to the elements
-//!    ([`Solver::add_direct_irradiance`]), then progressive refinement runs to convergence;
+//!    ([`Solver::add_direct_irradiance`]), then progressive refinement runs to convergence; with
+//!    `refinement.mode` adaptive, solve → mark → split repeats ([`crate::refine`]) and the last
+//!    solve is the result;
 //! 4. **texels** — every covered texel ([`crate::lightmap::cover`]) gets E / π at the surface
-//!    point it stands for ([`crate::reconstruct`]: exact direct + interpolated indirect), then the
-//!    padding is dilated.
+//!    point it stands for ([`crate::reconstruct`]: exact direct + interpolated indirect, none
+//!    where the point is sealed), then the padding is dilated. Occluder-only instances get no
+//!    atlas and no lightmap.
 //!
 //! Modes: `full` bakes all light; `indirect` leaves out the direct light of punctual lights,
 //! which Bevy's realtime lights draw at runtime (emissive surfaces have no realtime counterpart:
@@ -27,11 +30,16 @@ use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 use std::time::Instant;
 
+use crate::formfactor::ReceiverSet;
 use crate::geometry::{Placement, stratified_points};
 use crate::gltf_import::{ImportedScene, barycentric};
 use crate::lightmap::{Lightmap, cover, dilate};
 use crate::patches::{Discretization, SubdivisionSettings};
 use crate::reconstruct::{DirectLight, ElementField};
+use crate::refine::{
+    AdaptiveMesh, Reason, RefinementSettings, Skipped, SubdivisionMode, point_is_sealed,
+    sealed_fractions, sealing_gap,
+};
 use crate::scene::{Scene, SceneError, Surface};
 use crate::solver::{EnergyBalance, Progress, Solver, SolverSettings, StopReason};
 use crate::xatlas::{MeshInput, UnwrapSettings, unwrap};
@@ -51,6 +59,9 @@ pub struct BakeSettings {
     pub keep_uv1: bool,
     pub mode: BakeMode,
     pub subdivision: SubdivisionSettings,
+    /// Uniform elements, or adaptive refinement from `subdivision`'s elements ([`crate::refine`]).
+    #[serde(default)]
+    pub refinement: RefinementSettings,
     pub solver: SolverSettings,
     /// Shadow-ray targets per emitting patch for the texels' exact direct light.
     pub visibility_points: usize,
@@ -70,9 +81,11 @@ impl Default for BakeSettings {
             keep_uv1: false,
             mode: BakeMode::Full,
             subdivision: SubdivisionSettings::default(),
+            refinement: RefinementSettings::default(),
             // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
             // point with a 16-point near-field correction is as accurate for it as four with 64
-            // (Cornell box: 0.75% vs 0.72% RMS from a converged reference, docs/lightmaps.md).
+            // (Cornell box, every shot at full resolution: 0.73% vs 0.72% RMS from a converged
+            // reference, docs/lightmaps.md).
             // Reflected shots weaken fast, and each needs cells only in proportion to its power
             // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
             // 0.125 and 0.25 are equally far from a full-resolution reference, 0.125 is 20% faster;
@@ -191,8 +204,37 @@ pub struct BakeReport {
     pub energy: EnergyBalance,
     pub energy_relative_error: f64,
     pub albedo_capped_surfaces: usize,
+    /// `uniform` or `adaptive`.
+    #[serde(default)]
+    pub subdivision: SubdivisionMode,
+    /// Elements before refinement (uniform: = `elements`).
+    #[serde(default)]
+    pub initial_elements: usize,
+    /// Adaptive: the elements a uniform subdivision as fine as the finest element would need.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uniform_equivalent_elements: Option<usize>,
+    /// Adaptive: the contact pass, then one entry per solve that was refined.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub refinement: Vec<RefinementPass>,
+    /// Adaptive: what refinement skipped.
+    #[serde(default)]
+    pub skipped: Skipped,
     /// Seconds per phase.
     pub seconds: PhaseSeconds,
+}
+
+/// One refinement step of an adaptive bake.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RefinementPass {
+    /// Elements of the mesh that was marked.
+    pub elements: usize,
+    /// Shots of its solve (0 for the contact pass, which needs none).
+    pub shots: usize,
+    pub contact: usize,
+    pub gradient: usize,
+    pub visibility: usize,
+    /// Elements split (within the budget and the minimum size).
+    pub split: usize,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -266,10 +308,15 @@ pub fn bake(
 
     let _ = on_progress(BakeProgress::Phase(Phase::Unwrap));
     let clock = Instant::now();
+    // Occluder-only instances block and reflect light but get no lightmap: no atlas.
     let atlases = scene
         .instances
         .iter()
-        .map(|instance| unwrap_instance(instance, settings))
+        .map(|instance| {
+            (!instance.occluder_only)
+                .then(|| unwrap_instance(instance, settings))
+                .transpose()
+        })
         .collect::<Result<Vec<_>, _>>()?;
     report.seconds.unwrap = clock.elapsed().as_secs_f64();
 
@@ -282,19 +329,68 @@ pub fn bake(
     if radiosity_scene.emitted_power() == DVec3::ZERO && scene.lights.is_empty() {
         return Err(BakeError::NoLight);
     }
-    let discretization = Discretization::uniform(&radiosity_scene, &settings.subdivision)?;
-    report.patches = discretization.patches.len();
-    report.elements = discretization.elements.len();
-    let element_albedo =
-        element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
-    let mut solver = Solver::new(&radiosity_scene, discretization, settings.solver);
-    solver.set_element_albedo(element_albedo);
+    let initial = Discretization::uniform(&radiosity_scene, &settings.subdivision)?;
+    report.patches = initial.patches.len();
+    report.subdivision = settings.refinement.mode;
+    report.initial_elements = initial.elements.len();
+    // One BVH over the surfaces for every ray outside the solver (direct light at texels,
+    // elements and probes; refinement's tests): refinement changes elements, not surfaces.
+    let geometry = ReceiverSet::from_elements(&initial.elements);
+    let gap = sealing_gap(&radiosity_scene);
     // Once per surface, not per texel.
     let normals: Vec<DVec3> = radiosity_scene
         .surfaces
         .iter()
         .map(Surface::normal)
         .collect();
+    let mut mesh = (settings.refinement.mode == SubdivisionMode::Adaptive).then(|| {
+        let occluder_only: Vec<bool> = sources
+            .iter()
+            .map(|s| scene.instances[s.instance as usize].occluder_only)
+            .collect();
+        // Never finer than a texel: an element smaller holds less than one texel's worth.
+        let refinement = RefinementSettings {
+            min_element_size: settings
+                .refinement
+                .min_element_size
+                .max(1.0 / settings.texels_per_unit.max(1e-6) as f64),
+            ..settings.refinement
+        };
+        AdaptiveMesh::new(
+            &radiosity_scene,
+            initial.clone(),
+            &occluder_only,
+            &scene.lights,
+            &geometry,
+            refinement,
+        )
+    });
+    if let Some(mesh) = &mut mesh {
+        report.skipped = mesh.skipped;
+        // Outlines of sealed regions are certain jumps: split them down to the minimum size
+        // before any solve, with at most half of the budget.
+        let budget = settings
+            .refinement
+            .max_elements
+            .saturating_sub(mesh.element_count())
+            / 2;
+        let limit = mesh.element_count() + budget;
+        loop {
+            let elements = mesh.element_count();
+            let marks = mesh.mark_contacts();
+            let split = mesh.split(&marks, limit.saturating_sub(elements));
+            report.refinement.push(RefinementPass {
+                elements,
+                shots: 0,
+                contact: marks.count(Reason::Contact),
+                split,
+                ..Default::default()
+            });
+            if split == 0 {
+                break;
+            }
+        }
+    }
     report.seconds.subdivide = clock.elapsed().as_secs_f64();
 
     let _ = on_progress(BakeProgress::Phase(Phase::Direct));
@@ -303,18 +399,72 @@ pub fn bake(
     // rays for emitting patches, Bevy's falloffs for punctual lights) instead of being shot
     // through the dome: it is the least smooth part of the solution, and the texels get the same
     // exact values, so elements and texels agree. The solver then shoots reflected light only.
-    // The texels' direct light does not depend on the solve either: it is computed here, once,
-    // so that a preview during the solve only adds the indirect field.
-    let ((from_emitters, from_lights), plans) = {
-        let direct = DirectLight::new(
-            &radiosity_scene,
-            solver.discretization(),
-            &scene.lights,
-            solver.receivers(),
-            settings.visibility_points,
-        );
+    // The texels' direct light depends neither on the solve nor on refinement (emitting patches
+    // are never refined): it is computed here, once, so that a preview during the solve only
+    // adds the indirect field.
+    let direct = DirectLight::new(
+        &radiosity_scene,
+        &initial,
+        &scene.lights,
+        &geometry,
+        settings.visibility_points,
+    );
+    drop(initial);
+    let plans: Vec<Option<TexelPlan>> = atlases
+        .iter()
+        .enumerate()
+        .map(|(index, atlas)| {
+            let atlas = atlas.as_ref()?;
+            Some(plan_texels(
+                &scene.instances[index],
+                atlas,
+                &triangle_surface[index],
+                &normals,
+                &|point, normal, surface| {
+                    let d = direct.at(point, normal, surface);
+                    match settings.mode {
+                        BakeMode::Full => d.emitters + d.lights,
+                        BakeMode::Indirect => d.emitters,
+                    }
+                },
+                &|point, normal, surface| point_is_sealed(point, normal, surface, &geometry, gap),
+            ))
+        })
+        .collect();
+    report.seconds.direct = clock.elapsed().as_secs_f64();
+
+    let surface_count = radiosity_scene.surfaces.len();
+    // Once per instance, not per preview.
+    let hashes: Vec<String> = scene.instances.iter().map(geometry_hash).collect();
+    let lightmaps_of =
+        |field: &ElementField, plans: &[Option<TexelPlan>]| -> Vec<InstanceLightmap> {
+            plans
+                .iter()
+                .zip(&atlases)
+                .enumerate()
+                .filter_map(|(index, (plan, atlas))| {
+                    Some(InstanceLightmap {
+                        instance: index,
+                        lightmap: plan.as_ref()?.lightmap(field, settings.padding),
+                        primitives: atlas.as_ref()?.primitives.clone(),
+                        geometry_hash: hashes[index].clone(),
+                    })
+                })
+                .collect()
+        };
+    let (mut direct_seconds, mut solve_seconds) = (0.0, 0.0);
+    // One solve on one element mesh: per-element direct light, then progressive refinement
+    // with previews.
+    let mut solve_pass = |discretization: Discretization,
+                          solver_settings: SolverSettings|
+     -> Result<(Solver, crate::solver::Solution), BakeError> {
+        let clock = Instant::now();
+        let element_albedo =
+            element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
+        let mut solver = Solver::new(&radiosity_scene, discretization, solver_settings);
+        solver.set_element_albedo(element_albedo);
         let points = settings.solver.shooting_points.max(4);
-        let per_element: Vec<(DVec3, DVec3)> = solver
+        let (from_emitters, from_lights): (Vec<DVec3>, Vec<DVec3>) = solver
             .discretization()
             .elements
             .par_iter()
@@ -327,82 +477,107 @@ pub fn bake(
                 }
                 sum
             })
-            .collect();
-        let plans: Vec<TexelPlan> = atlases
-            .iter()
-            .enumerate()
-            .map(|(index, atlas)| {
-                plan_texels(
-                    &scene.instances[index],
-                    atlas,
-                    &triangle_surface[index],
-                    &normals,
-                    &|point, normal, surface| {
-                        let d = direct.at(point, normal, surface);
-                        match settings.mode {
-                            BakeMode::Full => d.emitters + d.lights,
-                            BakeMode::Indirect => d.emitters,
-                        }
-                    },
-                )
-            })
-            .collect();
-        (
-            per_element.into_iter().unzip::<_, _, Vec<_>, Vec<_>>(),
-            plans,
-        )
-    };
-    solver.replace_emission_with(&from_emitters);
-    solver.add_direct_irradiance(&from_lights);
-    report.seconds.direct = clock.elapsed().as_secs_f64();
+            .unzip();
+        solver.replace_emission_with(&from_emitters);
+        solver.add_direct_irradiance(&from_lights);
+        // For previews' fields.
+        let sealed = if settings.preview_every_shots > 0 {
+            sealed_fractions(&solver.discretization().elements, &geometry, gap)
+        } else {
+            Vec::new()
+        };
+        direct_seconds += clock.elapsed().as_secs_f64();
 
-    let _ = on_progress(BakeProgress::Phase(Phase::Solve));
-    let clock = Instant::now();
-    let surface_count = radiosity_scene.surfaces.len();
-    // Once per instance, not per preview.
-    let hashes: Vec<String> = scene.instances.iter().map(geometry_hash).collect();
-    let solution = loop {
-        let (mut cancelled, mut preview_due, mut shots_since) = (false, false, 0usize);
-        let solution = solver.solve(|progress| {
-            if on_progress(BakeProgress::Shot(progress)).is_break() {
-                cancelled = true;
-                return ControlFlow::Break(());
+        let _ = on_progress(BakeProgress::Phase(Phase::Solve));
+        let clock = Instant::now();
+        let solution = loop {
+            let (mut cancelled, mut preview_due, mut shots_since) = (false, false, 0usize);
+            let solution = solver.solve(|progress| {
+                if on_progress(BakeProgress::Shot(progress)).is_break() {
+                    cancelled = true;
+                    return ControlFlow::Break(());
+                }
+                shots_since += 1;
+                if settings.preview_every_shots > 0 && shots_since >= settings.preview_every_shots {
+                    preview_due = true;
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue(())
+            });
+            if cancelled {
+                return Err(BakeError::Cancelled);
             }
-            shots_since += 1;
-            if settings.preview_every_shots > 0 && shots_since >= settings.preview_every_shots {
-                preview_due = true;
-                return ControlFlow::Break(());
+            if !preview_due || solution.stop != StopReason::Cancelled {
+                break solution;
             }
-            ControlFlow::Continue(())
-        });
-        if cancelled {
-            return Err(BakeError::Cancelled);
-        }
-        if !preview_due || solution.stop != StopReason::Cancelled {
-            break solution;
-        }
-        // A preview: the indirect light so far plus the ambient term (what is still unshot,
-        // spread evenly), so the picture starts about as bright as it ends. Reading the state
-        // changes nothing: the solve resumes where it stopped, with the same shots.
-        let ambient = solver.ambient_irradiance();
-        let indirect: Vec<DVec3> = indirect_part(&solution)
-            .into_iter()
-            .map(|h| h + ambient)
-            .collect();
-        let field = ElementField::new(solver.discretization(), surface_count, &indirect);
-        let previews: Vec<InstanceLightmap> = plans
-            .iter()
-            .zip(&atlases)
-            .enumerate()
-            .map(|(index, (plan, atlas))| InstanceLightmap {
-                instance: index,
-                lightmap: plan.lightmap(&field, settings.padding),
-                primitives: atlas.primitives.clone(),
-                geometry_hash: hashes[index].clone(),
-            })
-            .collect();
-        let _ = on_progress(BakeProgress::Preview(&previews));
+            // A preview: the indirect light so far plus the ambient term (what is still unshot,
+            // spread evenly), so the picture starts about as bright as it ends. Reading the
+            // state changes nothing: the solve resumes where it stopped, with the same shots.
+            let ambient = solver.ambient_irradiance();
+            let indirect: Vec<DVec3> = indirect_part(&solution)
+                .into_iter()
+                .map(|h| h + ambient)
+                .collect();
+            let field =
+                ElementField::new(solver.discretization(), surface_count, &indirect, &sealed);
+            let _ = on_progress(BakeProgress::Preview(&lightmaps_of(&field, &plans)));
+        };
+        solve_seconds += clock.elapsed().as_secs_f64();
+        Ok((solver, solution))
     };
+
+    // Adaptive: solve, mark, split, until nothing is marked or the budget or the passes run
+    // out. A pass that will be refined again only needs the solution well enough to see where
+    // light changes: it converges to ten times the final tolerance.
+    let mut passes = 0;
+    let (solver, solution) = loop {
+        let refining = mesh
+            .as_ref()
+            .is_some_and(|_| passes < settings.refinement.passes);
+        let discretization = match &mesh {
+            Some(mesh) => mesh.discretization.clone(),
+            None => Discretization::uniform(&radiosity_scene, &settings.subdivision)?,
+        };
+        let mut solver_settings = settings.solver;
+        if refining {
+            solver_settings.convergence = (solver_settings.convergence * 10.0).min(0.05);
+        }
+        let (solver, solution) = solve_pass(discretization, solver_settings)?;
+        if let (true, Some(mesh)) = (refining, &mut mesh) {
+            let marks = mesh.mark(
+                &radiosity_scene,
+                &indirect_part(&solution),
+                &solution.radiosity,
+            );
+            // Spread what is left of the budget over the passes left, so refinement can go
+            // deep where it matters instead of one level everywhere.
+            let left = settings.refinement.passes - passes;
+            let pass_limit = settings
+                .refinement
+                .max_elements
+                .saturating_sub(mesh.element_count())
+                .div_ceil(left as usize);
+            let split = mesh.split(&marks, pass_limit);
+            report.refinement.push(RefinementPass {
+                elements: solution.radiosity.len(),
+                shots: solution.shots,
+                gradient: marks.count(Reason::Gradient),
+                visibility: marks.count(Reason::Visibility),
+                split,
+                ..Default::default()
+            });
+            passes += 1;
+            if split > 0 {
+                continue;
+            }
+        }
+        break (solver, solution);
+    };
+    report.elements = solution.radiosity.len();
+    report.uniform_equivalent_elements = mesh.as_ref().map(AdaptiveMesh::uniform_equivalent);
+    drop(mesh);
+    report.seconds.direct += direct_seconds;
+    report.seconds.solve = solve_seconds;
     report.shots = solution.shots;
     report.shots_by_resolution = solver.shots_by_level().to_vec();
     report.stop = Some(solution.stop);
@@ -414,36 +589,31 @@ pub fn bake(
     } else {
         0.0
     };
-    report.seconds.solve = clock.elapsed().as_secs_f64();
 
     let _ = on_progress(BakeProgress::Phase(Phase::Texels));
     let clock = Instant::now();
     let discretization = solver.discretization();
-    let field = ElementField::new(discretization, surface_count, &indirect_part(&solution));
-    let mut lightmaps = Vec::with_capacity(atlases.len());
-    for (index, (atlas, plan)) in atlases.into_iter().zip(&plans).enumerate() {
-        let lightmap = plan.lightmap(&field, settings.padding);
-        report.covered_texels += lightmap.covered.iter().filter(|c| **c).count();
-        report.texels += lightmap.texels.len();
-        lightmaps.push(InstanceLightmap {
-            instance: index,
-            lightmap,
-            primitives: atlas.primitives,
-            geometry_hash: hashes[index].clone(),
-        });
+    let sealed = sealed_fractions(&discretization.elements, &geometry, gap);
+    let field = ElementField::new(
+        discretization,
+        surface_count,
+        &indirect_part(&solution),
+        &sealed,
+    );
+    let lightmaps = lightmaps_of(&field, &plans);
+    for lightmap in &lightmaps {
+        report.covered_texels += lightmap.lightmap.covered.iter().filter(|c| **c).count();
+        report.texels += lightmap.lightmap.texels.len();
     }
     drop(plans);
 
-    let direct = DirectLight::new(
-        &radiosity_scene,
-        discretization,
-        &scene.lights,
-        solver.receivers(),
-        settings.visibility_points,
-    );
     let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {
-        let d = direct.at(point, normals[surface as usize], surface);
-        let mut e = d.emitters + field.sample(surface as usize, point);
+        let normal = normals[surface as usize];
+        let d = direct.at(point, normal, surface);
+        let mut e = d.emitters;
+        if !point_is_sealed(point, normal, surface, &geometry, gap) {
+            e += field.sample(surface as usize, point);
+        }
         if settings.mode == BakeMode::Full {
             e += d.lights;
         }
@@ -481,11 +651,13 @@ fn indirect_part(solution: &crate::solver::Solution) -> Vec<DVec3> {
         .collect()
 }
 
-/// One covered texel: the surface and world point it samples and its exact direct irradiance.
+/// One covered texel: the surface and world point it samples, its exact direct irradiance,
+/// and whether another surface lies against it (then it gets no indirect light either).
 struct PlannedTexel {
     surface: u32,
     point: DVec3,
     direct: DVec3,
+    sealed: bool,
 }
 
 /// An instance's atlas, texel by texel, before the solve: everything a lightmap needs but the
@@ -505,7 +677,12 @@ impl TexelPlan {
             .par_iter()
             .map(|t| {
                 t.as_ref().map_or(DVec3::ZERO, |t| {
-                    (t.direct + field.sample(t.surface as usize, t.point)) / std::f64::consts::PI
+                    let indirect = if t.sealed {
+                        DVec3::ZERO
+                    } else {
+                        field.sample(t.surface as usize, t.point)
+                    };
+                    (t.direct + indirect) / std::f64::consts::PI
                 })
             })
             .collect();
@@ -528,6 +705,7 @@ fn plan_texels(
     triangle_surface: &[Vec<Option<u32>>],
     normals: &[DVec3],
     direct: &(dyn Fn(DVec3, DVec3, u32) -> DVec3 + Sync),
+    sealed: &(dyn Fn(DVec3, DVec3, u32) -> bool + Sync),
 ) -> TexelPlan {
     let mut triangles = Vec::new();
     let mut owners = Vec::new();
@@ -560,10 +738,12 @@ fn plan_texels(
             let inset = 1e-4;
             let b = sample.barycentric * (1.0 - inset) + DVec3::splat(inset / 3.0);
             let point = world(0) * b.x + world(1) * b.y + world(2) * b.z;
+            let normal = normals[surface as usize];
             Some(PlannedTexel {
                 surface,
                 point,
-                direct: direct(point, normals[surface as usize], surface),
+                direct: direct(point, normal, surface),
+                sealed: sealed(point, normal, surface),
             })
         })
         .collect();

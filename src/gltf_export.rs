@@ -29,6 +29,8 @@ pub struct ExportMesh {
     pub mesh_name: String,
     pub world_from_local: DMat4,
     pub primitives: Vec<ExportPrimitive>,
+    /// Written as the node extras `{"radiosity": {"occluder_only": true}}`.
+    pub occluder_only: bool,
 }
 
 /// A primitive to write: the same data [`crate::gltf_import`] reads (local space, triangle list).
@@ -160,6 +162,9 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
         let mut node = json!({"name": mesh.node_name, "mesh": meshes.len() - 1});
         if mesh.world_from_local != DMat4::IDENTITY {
             node["matrix"] = json!(matrix);
+        }
+        if mesh.occluder_only {
+            node["extras"] = json!({"radiosity": {"occluder_only": true}});
         }
         nodes.push(node);
     }
@@ -333,6 +338,7 @@ pub fn from_scene(scene: &crate::scene::Scene, lights: &[ExportLight]) -> Export
                     mesh_name: group,
                     world_from_local: DMat4::IDENTITY,
                     primitives: Vec::new(),
+                    occluder_only: false,
                 });
                 out.meshes.len() - 1
             }

@@ -121,6 +121,18 @@ pub struct MeshInstance {
     pub mesh_name: String,
     pub world_from_local: DMat4,
     pub primitives: Vec<Primitive>,
+    /// The node's extras say `{"radiosity": {"occluder_only": true}}`: it blocks and reflects
+    /// light in the bake but gets no lightmap (a dynamic prop's stand-in, a hidden blocker).
+    pub occluder_only: bool,
+}
+
+/// Whether a node's glTF extras mark it occluder-only (see [`MeshInstance::occluder_only`]).
+pub fn is_occluder_only(extras: &gltf::json::Extras) -> bool {
+    extras
+        .as_ref()
+        .and_then(|raw| serde_json::from_str::<serde_json::Value>(raw.get()).ok())
+        .and_then(|v| v.get("radiosity")?.get("occluder_only")?.as_bool())
+        .unwrap_or(false)
 }
 
 impl MeshInstance {
@@ -281,6 +293,7 @@ pub fn load(path: &Path) -> Result<ImportedScene, ImportError> {
                     .unwrap_or_else(|| format!("mesh{}", mesh.index())),
                 world_from_local: world,
                 primitives,
+                occluder_only: is_occluder_only(node.extras()),
             });
         }
         if let Some(light) = node.light() {

@@ -5,7 +5,8 @@
 //! Monte Carlo ray casting as the reference.
 //!
 //! Data flows one way:
-//! [`scene`] (validated polygons) → [`patches`] (patches shoot, elements receive) →
+//! [`scene`] (validated polygons) → [`patches`] (patches shoot, elements receive; [`refine`]
+//! splits elements where light changes) →
 //! [`formfactor`] (dome / hemicube / ray casting, per shooting point) → [`solver`] (progressive
 //! refinement) → per-element radiosity.
 //!
@@ -52,6 +53,8 @@ pub mod patches;
 pub mod plugin;
 #[cfg(feature = "baker")]
 pub mod reconstruct;
+#[cfg(feature = "baker")]
+pub mod refine;
 #[cfg(feature = "remote")]
 pub mod remote;
 #[cfg(feature = "baker")]

@@ -267,11 +267,21 @@ pub fn export_scene(
             roughness: m.roughness,
         })
         .collect();
-    let meshes = baked
-        .lightmaps
+    let meshes = scene
+        .instances
         .iter()
-        .map(|lm| {
-            let instance = &scene.instances[lm.instance];
+        .enumerate()
+        .map(|(index, instance)| {
+            // An occluder-only instance has no lightmap: its primitives go out as they came.
+            let Some(lm) = baked.lightmaps.iter().find(|lm| lm.instance == index) else {
+                return ExportMesh {
+                    node_name: instance.node_name.clone(),
+                    mesh_name: instance.mesh_name.clone(),
+                    world_from_local: instance.world_from_local,
+                    primitives: instance.primitives.clone(),
+                    occluder_only: true,
+                };
+            };
             let primitives = instance
                 .primitives
                 .iter()
@@ -303,6 +313,7 @@ pub fn export_scene(
                 mesh_name: instance.mesh_name.clone(),
                 world_from_local: instance.world_from_local,
                 primitives,
+                occluder_only: instance.occluder_only,
             }
         })
         .collect();

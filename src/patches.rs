@@ -8,6 +8,9 @@
 //! Data flow: [`Scene`] → [`Discretization::uniform`] → patches and elements, each element
 //! remembering its surface and patch → [`crate::formfactor::ReceiverSet`] and the solver.
 //!
+//! Adaptive refinement ([`crate::refine`]) starts from these elements and splits them where the
+//! light changes; patches stay as cut here.
+//!
 //! Limits: this is uniform subdivision (a world-space patch size and element size). A patch is cut
 //! into `elements_per_patch_edge` element edges per edge, or fewer when it is smaller than the
 //! patch size (a facet of a finely tessellated curved mesh): elements keep the target size
@@ -64,6 +67,8 @@ pub struct Element {
     pub centroid: DVec3,
     pub surface: u32,
     pub patch: u32,
+    /// How many times adaptive refinement split this element's ancestors (0: as cut).
+    pub level: u8,
 }
 
 impl Element {
@@ -83,6 +88,16 @@ impl Element {
             centroid: centroid(vertices),
             surface,
             patch,
+            level: 0,
+        }
+    }
+
+    /// A piece of `parent` (adaptive refinement, [`crate::refine`]): its surface and patch,
+    /// one level deeper.
+    pub(crate) fn child_of(parent: &Element, vertices: &[DVec3]) -> Self {
+        Self {
+            level: parent.level + 1,
+            ..Self::new(vertices, parent.surface, parent.patch)
         }
     }
 }
@@ -324,7 +339,7 @@ fn divisions(length: f64, size: f64) -> usize {
     ((length / size).ceil() as usize).clamp(1, 1 << 16)
 }
 
-fn is_parallelogram(v: &[DVec3]) -> bool {
+pub(crate) fn is_parallelogram(v: &[DVec3]) -> bool {
     let scale = (v[1] - v[0]).length().max((v[3] - v[0]).length());
     ((v[0] + v[2]) - (v[1] + v[3])).length() <= 1e-9 * scale
 }

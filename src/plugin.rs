@@ -371,6 +371,7 @@ fn start_bake(
             mesh_name: name,
             world_from_local: world_matrix(transform),
             primitives: vec![primitive],
+            occluder_only: false,
         });
         entities.push(entity);
         densities.push(marker.texel_density_scale);

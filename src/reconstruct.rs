@@ -9,13 +9,22 @@
 //!   texels, whatever the element size.
 //! - E_indirect, which is smooth, is interpolated from the elements (H_j minus its direct part):
 //!   each element vertex gets the area-weighted mean of the elements that share it on the same
-//!   plane (Gouraud-style nodal averaging, Cohen & Wallace 1993 §8.3), and a point is interpolated
-//!   linearly (triangles) or bilinearly (parallelograms) from its element's vertices. Vertices are
-//!   matched by position across surfaces of one plane, so the field is continuous across the
-//!   triangles of a mesh and across UV seams: they are the same world-space vertices.
+//!   smooth surface — normals within [`SMOOTHING_ANGLE_DEGREES`], so the facets of a curved mesh
+//!   share their edges' values and a box's faces do not (Gouraud-style nodal averaging, Cohen &
+//!   Wallace 1993 §8.3) — and a point is interpolated linearly (triangles) or bilinearly
+//!   (parallelograms) from its element's vertices. Vertices are matched by position across
+//!   surfaces, so the field is continuous across the triangles of a mesh and across UV seams:
+//!   they are the same world-space vertices. Where adaptive refinement stopped on one side of an
+//!   edge, the finer side's vertices on it (T-junctions) take the coarser edge's interpolated
+//!   value, so the field stays continuous there too.
+//! - Sealed light ([`crate::refine::point_is_sealed`]): a point another surface lies against or
+//!   encloses gets no indirect light (the floor under a box); an element partly sealed received
+//!   its power on its open part, which therefore gets its value / (1 − sealed fraction).
 //!
-//! Limits: nodal averaging blurs indirect light over one element; T-junctions between surfaces
-//! of one plane (vertices of one not on the other) leave small steps there.
+//! Limits: nodal averaging blurs indirect light over about one element and is one-sided (biased
+//! by about half an element's change) along a surface's outline; T-junctions between unrelated
+//! surfaces of one plane (vertices of one not on the other, and not from refinement) leave small
+//! steps there.
 
 use glam::{DVec2, DVec3};
 use std::collections::HashMap;
@@ -107,42 +116,161 @@ impl SurfaceIndex {
     }
 }
 
+/// Elements whose normals differ by less than this share nodal values: the facets of a curved
+/// mesh get one continuous field, the faces of a box (90°) keep their own. Between a 12-sided
+/// column's 30° (smooth, with room for f32 rounding of its normals) and an octagon's 45°.
+pub const SMOOTHING_ANGLE_DEGREES: f64 = 40.0;
+
+/// Nodal values: one node per vertex position and smooth group (elements meeting there whose
+/// normals lie within [`SMOOTHING_ANGLE_DEGREES`] of the group's first), valued at the
+/// area-weighted mean of its elements, then made conforming at T-junctions.
+struct Nodes {
+    /// Per element, per vertex: its node.
+    of_vertex: Vec<[u32; 4]>,
+    value: Vec<DVec3>,
+}
+
+impl Nodes {
+    fn new(
+        elements: &[crate::patches::Element],
+        per_element: &[DVec3],
+        sealed: &[f64],
+        quantum: f64,
+    ) -> Self {
+        let key = |p: DVec3| {
+            let q = (p / quantum).round();
+            [q.x as i64, q.y as i64, q.z as i64]
+        };
+        let smooth = SMOOTHING_ANGLE_DEGREES.to_radians().cos() - 1e-9;
+        // Per position: its groups as (first normal, node).
+        let mut at: HashMap<[i64; 3], Vec<(DVec3, u32)>> = HashMap::new();
+        // (open sum, open weight, sealed sum, sealed weight): a node takes its open elements'
+        // mean, or its sealed ones' where it has no open element.
+        let mut sums: Vec<(DVec3, f64, DVec3, f64)> = Vec::new();
+        let mut of_vertex = vec![[0u32; 4]; elements.len()];
+        for (j, (e, value)) in elements.iter().zip(per_element).enumerate() {
+            for (k, v) in e.vertices().iter().enumerate() {
+                let groups = at.entry(key(*v)).or_default();
+                let node = match groups.iter().find(|(n, _)| n.dot(e.normal) >= smooth) {
+                    Some(&(_, node)) => node,
+                    None => {
+                        sums.push((DVec3::ZERO, 0.0, DVec3::ZERO, 0.0));
+                        groups.push((e.normal, sums.len() as u32 - 1));
+                        sums.len() as u32 - 1
+                    }
+                };
+                let sum = &mut sums[node as usize];
+                if sealed.get(j).is_some_and(|f| *f >= 1.0 - 1e-9) {
+                    sum.2 += *value * e.area;
+                    sum.3 += e.area;
+                } else {
+                    sum.0 += *value * e.area;
+                    sum.1 += e.area;
+                }
+                of_vertex[j][k] = node;
+            }
+        }
+        let mut value: Vec<DVec3> = sums
+            .iter()
+            .map(|&(open, w, closed, v)| {
+                if w > 0.0 {
+                    open / w
+                } else if v > 0.0 {
+                    closed / v
+                } else {
+                    DVec3::ZERO
+                }
+            })
+            .collect();
+
+        // T-junctions: a node in the middle of a coarser element's edge (where refinement
+        // stopped on one side) takes the mean of that edge's ends, and so on down the halves,
+        // so the finer side interpolates along the edge exactly as the coarser one does: the
+        // field is continuous. Longer edges first, so an end that is itself such a node is
+        // settled before it is used.
+        let mut edges: Vec<(f64, usize, usize)> = Vec::new();
+        for (j, e) in elements.iter().enumerate() {
+            let n = e.vertices().len();
+            for k in 0..n {
+                let (a, b) = (e.vertices[k], e.vertices[(k + 1) % n]);
+                edges.push(((b - a).length(), j, k));
+            }
+        }
+        edges.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        let node_at = |p: DVec3, normal: DVec3| {
+            at.get(&key(p))?
+                .iter()
+                .find(|(n, _)| n.dot(normal) >= smooth)
+                .map(|&(_, node)| node)
+        };
+        for &(_, j, k) in &edges {
+            let e = &elements[j];
+            let n = e.vertices().len();
+            let mut stack = vec![(
+                e.vertices[k],
+                e.vertices[(k + 1) % n],
+                of_vertex[j][k],
+                of_vertex[j][(k + 1) % n],
+                0u32,
+            )];
+            while let Some((a, b, na, nb, depth)) = stack.pop() {
+                let m = (a + b) * 0.5;
+                let Some(nm) = node_at(m, e.normal) else {
+                    continue;
+                };
+                if nm == na || nm == nb {
+                    continue;
+                }
+                value[nm as usize] = (value[na as usize] + value[nb as usize]) * 0.5;
+                if depth < 16 {
+                    stack.push((a, m, na, nm, depth + 1));
+                    stack.push((m, b, nm, nb, depth + 1));
+                }
+            }
+        }
+        Self { of_vertex, value }
+    }
+}
+
 impl ElementField {
-    /// Makes `per_element` continuous (nodal averaging per plane, see the module docs).
-    pub fn new(discretization: &Discretization, surfaces: usize, per_element: &[DVec3]) -> Self {
+    /// Makes `per_element` continuous (nodal averaging per smooth surface, see the module docs).
+    /// `sealed` (empty for none) is each element's sealed fraction, the part of it that gets no
+    /// light because a surface lies against it or encloses it
+    /// ([`crate::refine::sealed_fraction`]). A partly sealed element received its power on its
+    /// open part only, so that part's irradiance is its value / (1 − fraction); a wholly sealed
+    /// one keeps its value but gives none to its neighbours' nodes, so the field does not ramp
+    /// down into the light next to a box standing on the floor.
+    pub fn new(
+        discretization: &Discretization,
+        surfaces: usize,
+        per_element: &[DVec3],
+        sealed: &[f64],
+    ) -> Self {
         let elements = &discretization.elements;
+        let open: Vec<DVec3> = per_element
+            .iter()
+            .enumerate()
+            .map(|(j, v)| match sealed.get(j) {
+                Some(&f) if f > 0.0 && f < 1.0 - 1e-9 => *v / (1.0 - f),
+                _ => *v,
+            })
+            .collect();
+        let per_element = &open[..];
         let extent = elements
             .iter()
             .flat_map(|e| e.vertices())
             .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
             .max(1e-9);
         let quantum = extent * 1e-7;
-        let key = |normal: DVec3, p: DVec3| -> [i64; 6] {
-            let n = (normal * 1e3).round();
-            let q = (p / quantum).round();
-            [
-                n.x as i64, n.y as i64, n.z as i64, q.x as i64, q.y as i64, q.z as i64,
-            ]
-        };
-        let mut nodes: HashMap<[i64; 6], (DVec3, f64)> = HashMap::new();
-        for (e, value) in elements.iter().zip(per_element) {
-            for v in e.vertices() {
-                let node = nodes.entry(key(e.normal, *v)).or_default();
-                node.0 += *value * e.area;
-                node.1 += e.area;
-            }
-        }
-        let nodal = |normal: DVec3, p: DVec3| {
-            let (sum, weight) = nodes[&key(normal, p)];
-            sum / weight
-        };
+        let nodes = Nodes::new(elements, per_element, sealed, quantum);
         let shapes: Vec<ElementShape> = elements
             .iter()
-            .map(|e| {
+            .enumerate()
+            .map(|(j, e)| {
                 let v = e.vertices();
                 let mut values = [DVec3::ZERO; 4];
-                for (k, vertex) in v.iter().enumerate() {
-                    values[k] = nodal(e.normal, *vertex);
+                for (k, value) in values.iter_mut().enumerate().take(v.len()) {
+                    *value = nodes.value[nodes.of_vertex[j][k] as usize];
                 }
                 ElementShape {
                     origin: v[0],
@@ -361,5 +489,107 @@ impl<'a> DirectLight<'a> {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::patches::{Discretization, SubdivisionSettings};
+    use crate::refine::split_element;
+    use crate::scene::Surface;
+
+    fn quad(a: DVec3, u: DVec3, v: DVec3) -> Vec<DVec3> {
+        vec![a, a + u, a + u + v, a + v]
+    }
+
+    /// Deterministic, uneven values: a field with steps everywhere.
+    fn values(n: usize) -> Vec<DVec3> {
+        (0..n)
+            .map(|j| DVec3::splat(((j * 7919) % 13) as f64 + 1.0))
+            .collect()
+    }
+
+    #[test]
+    fn the_field_is_continuous_across_refinement_t_junctions_and_smooth_creases() {
+        // Two coplanar quads sharing the edge x = 1 (two surfaces, as two charts of a mesh
+        // would be), and a third folded 20° down from the right one's far edge x = 2 (a crease
+        // of a curved mesh).
+        let grey = DVec3::splat(0.5);
+        let fold = 20f64.to_radians();
+        let scene = Scene::new(vec![
+            Surface::new(
+                "left",
+                quad(DVec3::ZERO, DVec3::X, DVec3::Y),
+                grey,
+                DVec3::ZERO,
+            ),
+            Surface::new(
+                "right",
+                quad(DVec3::X, DVec3::X, DVec3::Y),
+                grey,
+                DVec3::ZERO,
+            ),
+            Surface::new(
+                "folded",
+                quad(
+                    DVec3::X * 2.0,
+                    DVec3::new(fold.cos(), 0.0, -fold.sin()),
+                    DVec3::Y,
+                ),
+                grey,
+                DVec3::ZERO,
+            ),
+        ]);
+        let settings = SubdivisionSettings {
+            patch_size: 10.0,
+            elements_per_patch_edge: 1,
+            ..SubdivisionSettings::default()
+        };
+        let mut d = Discretization::uniform(&scene, &settings).unwrap();
+        // Refine the left quad twice near the seam and once elsewhere: hanging nodes at 1/4,
+        // 1/2 and 3/4 of the shared edge.
+        let left = d.elements[0];
+        let mut pieces = split_element(&left);
+        let near_seam = pieces
+            .iter()
+            .position(|e| e.centroid.x > 0.5 && e.centroid.y > 0.5)
+            .unwrap();
+        let grand = split_element(&pieces[near_seam]);
+        pieces.remove(near_seam);
+        pieces.extend(grand);
+        let count = pieces.len() as u32;
+        d.elements.splice(0..1, pieces);
+        d.patches[0].element_count = count;
+        for p in &mut d.patches[1..] {
+            p.first_element += count - 1;
+        }
+        let field = ElementField::new(&d, 3, &values(d.elements.len()), &[]);
+        for k in 0..=64 {
+            let y = k as f64 / 64.0;
+            let seam = DVec3::new(1.0, y, 0.0);
+            let (a, b) = (field.sample(0, seam), field.sample(1, seam));
+            assert!(
+                (a - b).abs().max_element() < 1e-9,
+                "seam at y = {y}: {a} vs {b}"
+            );
+            let crease = DVec3::new(2.0, y, 0.0);
+            let (b, c) = (field.sample(1, crease), field.sample(2, crease));
+            assert!(
+                (b - c).abs().max_element() < 1e-9,
+                "crease at y = {y}: {b} vs {c}"
+            );
+        }
+        // A sealed element gives its neighbours' nodes nothing: with the refined corner sealed,
+        // the field along the seam is the right quad's own value where no open left element
+        // meets it... and stays continuous.
+        let mut sealed = vec![0.0; d.elements.len()];
+        sealed[0] = 1.0;
+        let field = ElementField::new(&d, 3, &values(d.elements.len()), &sealed);
+        for k in 0..=16 {
+            let seam = DVec3::new(1.0, k as f64 / 16.0, 0.0);
+            let (a, b) = (field.sample(0, seam), field.sample(1, seam));
+            assert!((a - b).abs().max_element() < 1e-9);
+        }
     }
 }

@@ -401,8 +401,9 @@ fn probes_agree_with_the_lightmap() {
     for ((p, uv), probe) in open.iter().zip(&baked.probes) {
         let e = probe.irradiance.unwrap().element_sum();
         let texel = baked.lightmaps[lm].lightmap.sample(*uv).element_sum() * std::f64::consts::PI;
+        // (One point lies inside the short block, which has no bottom: sealed, 0 in both.)
         assert!(
-            (e - texel).abs() < 0.05 * e,
+            (e - texel).abs() <= 0.05 * e,
             "at {p}: probe {e} vs lightmap {texel}"
         );
     }
@@ -464,22 +465,30 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
     let dir = temp_dir("determinism");
     let mut listings = Vec::new();
+    let mut adaptive = Vec::new();
     for threads in ["1", "2"] {
-        let out = dir.join(threads);
-        let (code, _, stderr) = radiosity(&[
-            "bake",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--converge",
-            "1e-2",
-            "--threads",
-            threads,
-            "--quiet",
-        ]);
-        assert_eq!(code, 0, "{stderr}");
-        listings.push(snapshot(&out));
+        for (mode, into) in [("uniform", &mut listings), ("adaptive", &mut adaptive)] {
+            let out = dir.join(format!("{mode}-{threads}"));
+            let (code, _, stderr) = radiosity(&[
+                "bake",
+                scene.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--converge",
+                "1e-2",
+                "--threads",
+                threads,
+                "--subdivision",
+                mode,
+                "--quiet",
+            ]);
+            assert_eq!(code, 0, "{stderr}");
+            into.push(snapshot(&out));
+        }
     }
+    // Refinement too is deterministic, and it changes the result.
+    assert_eq!(adaptive[0], adaptive[1]);
+    assert_ne!(adaptive[0], listings[0]);
     assert!(
         listings[0].len() >= 2 * 8 + 2,
         "{} files",
@@ -488,7 +497,7 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     assert!(listings[0].iter().all(|(name, _)| !name.contains(".tmp")));
     assert_eq!(listings[0], listings[1]);
     // The manifest names every lightmap, and the glb carries TEXCOORD_1.
-    let out = dir.join("1");
+    let out = dir.join("uniform-1");
     let manifest: bevy_radiosity::output::Manifest =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.lightmaps.len(), 8);
@@ -677,4 +686,268 @@ fn previews_show_the_solve_so_far_and_do_not_change_the_result() {
         (final_preview / last - 1.0).abs() <= (first / last - 1.0).abs() + 1e-3,
         "{final_preview} vs {last}"
     );
+}
+
+/// An open room lit by a point bulb: a floor of two surfaces meeting at x = 0.8 (two charts of
+/// one mesh), a wall and a 12-sided pillar (each facet its own surface: smooth creases of 30°).
+fn room_with_seams() -> (Scene, ExportLight) {
+    let grey = DVec3::splat(0.6);
+    let mut surfaces = vec![
+        Surface::new(
+            "floor_a",
+            rect_y(0.0, 0.8, 0.0, 2.0, 0.0, true),
+            grey,
+            DVec3::ZERO,
+        ),
+        Surface::new(
+            "floor_b",
+            rect_y(0.8, 2.0, 0.0, 2.0, 0.0, true),
+            // Another material, so another primitive and another chart: a seam at x = 0.8.
+            DVec3::splat(0.62),
+            DVec3::ZERO,
+        ),
+        Surface::new(
+            "wall",
+            vec![
+                DVec3::new(0.0, 0.0, 0.0),
+                DVec3::new(0.0, 0.0, 2.0),
+                DVec3::new(0.0, 1.5, 2.0),
+                DVec3::new(0.0, 1.5, 0.0),
+            ],
+            DVec3::new(0.8, 0.3, 0.2),
+            DVec3::ZERO,
+        ),
+    ];
+    let (centre, radius, sides) = (DVec3::new(1.3, 0.0, 1.1), 0.25, 12);
+    for k in 0..sides {
+        let angle = |k: usize| std::f64::consts::TAU * k as f64 / sides as f64;
+        let at = |k: usize, y: f64| {
+            centre + DVec3::new(radius * angle(k).cos(), y, radius * -angle(k).sin())
+        };
+        surfaces.push(Surface::new(
+            format!("pillar_{k}"),
+            vec![at(k, 0.0), at(k + 1, 0.0), at(k + 1, 1.0), at(k, 1.0)],
+            grey,
+            DVec3::ZERO,
+        ));
+    }
+    let bulb = ExportLight {
+        name: "bulb".into(),
+        kind: "point",
+        colour: [1.0, 1.0, 1.0],
+        intensity: 20.0,
+        range: Some(100.0),
+        cone: None,
+        position: DVec3::new(0.9, 1.4, 0.6),
+        direction: DVec3::NEG_Y,
+    };
+    (Scene::new(surfaces), bulb)
+}
+
+#[test]
+fn adaptive_lightmaps_are_continuous_across_every_smooth_seam() {
+    let (scene, bulb) = room_with_seams();
+    // The pillar's facets really are 30° apart, within the smoothing angle.
+    const { assert!(bevy_radiosity::reconstruct::SMOOTHING_ANGLE_DEGREES >= 30.0) };
+    let imported = import("seams", &scene, &[bulb]);
+    let mut settings = quick_settings();
+    settings.texels_per_unit = 48.0;
+    // Indirect mode: the bulb's direct light is left to the renderer, so the lightmap is the
+    // element field alone (it is flat-shaded per facet in direct light, by design).
+    settings.mode = bevy_radiosity::bake::BakeMode::Indirect;
+    settings.refinement.mode = bevy_radiosity::refine::SubdivisionMode::Adaptive;
+    settings.subdivision.elements_per_patch_edge = 1;
+    // Probes on both sides of every crease of the pillar, a hair inside each facet.
+    let mut probes = Vec::new();
+    for surface in scene
+        .surfaces
+        .iter()
+        .filter(|s| s.name.starts_with("pillar"))
+    {
+        let v = &surface.vertices;
+        let n = surface.normal();
+        for y in [0.1, 0.3, 0.5, 0.7, 0.9] {
+            // The facet's start edge (k) and end edge (k + 1), at height y.
+            let start = v[0] + (v[3] - v[0]) * y;
+            let end = v[1] + (v[2] - v[1]) * y;
+            let along = (end - start).normalize();
+            probes.push(Probe {
+                p: start + along * 1e-5,
+                n,
+            });
+            probes.push(Probe {
+                p: end - along * 1e-5,
+                n,
+            });
+        }
+    }
+    let baked = run(&imported, &settings, &probes);
+    // The irradiance the lightmap stores, read exactly at both sides of every crease.
+    let sides = 12;
+    for k in 0..sides {
+        for j in 0..5 {
+            let end = &baked.probes[(k * 5 + j) * 2 + 1];
+            let next = &baked.probes[(((k + 1) % sides) * 5 + j) * 2];
+            assert_ne!(end.surface, next.surface);
+            let (a, b) = (
+                end.irradiance.unwrap().element_sum(),
+                next.irradiance.unwrap().element_sum(),
+            );
+            assert!((a - b).abs() <= 0.005 * a.max(b), "crease {k}: {a} vs {b}");
+        }
+    }
+    let refined: usize = baked.report.refinement.iter().map(|p| p.split).sum();
+    assert!(refined > 0, "{:?}", baked.report.refinement);
+    assert!(baked.report.elements > baked.report.initial_elements);
+
+    let (mut seams, mut floor_seams) = (0, 0);
+    let mut worst = 0.0f64;
+    for lm in &baked.lightmaps {
+        let source = &imported.instances[lm.instance];
+        // Every triangle edge by its world-space ends (either order), with its triangle's UVs
+        // and normal.
+        type Side = (DVec2, DVec2, DVec3);
+        let mut edges: std::collections::HashMap<[[i64; 3]; 2], Vec<Side>> = Default::default();
+        for (p, unwrapped) in lm.primitives.iter().enumerate() {
+            let primitive = &source.primitives[p];
+            for corners in unwrapped.indices.chunks_exact(3) {
+                let world = |c: u32| {
+                    source.world_position(primitive.positions[unwrapped.xref[c as usize] as usize])
+                };
+                let uv = |c: u32| DVec2::from(unwrapped.uv1[c as usize].map(f64::from));
+                let normal = (world(corners[1]) - world(corners[0]))
+                    .cross(world(corners[2]) - world(corners[0]))
+                    .normalize();
+                for k in 0..3 {
+                    let (a, b) = (corners[k], corners[(k + 1) % 3]);
+                    let key = |p: DVec3| (p * 1e5).round().as_i64vec3().to_array();
+                    let (ka, kb) = (key(world(a)), key(world(b)));
+                    let (entry, side) = if ka < kb {
+                        ([ka, kb], (uv(a), uv(b), normal))
+                    } else {
+                        ([kb, ka], (uv(b), uv(a), normal))
+                    };
+                    edges.entry(entry).or_default().push(side);
+                }
+            }
+        }
+        for sides in edges.values() {
+            let [(a1, b1, n1), (a2, b2, n2)] = sides[..] else {
+                continue;
+            };
+            let seam = (a1 - a2).length() > 1e-6 || (b1 - b2).length() > 1e-6;
+            let smooth = bevy_radiosity::reconstruct::SMOOTHING_ANGLE_DEGREES
+                .to_radians()
+                .cos();
+            if !seam || n1.dot(n2) < smooth {
+                continue;
+            }
+            seams += 1;
+            if source.node_name == "floor" {
+                floor_seams += 1;
+            }
+            for t in [0.2, 0.35, 0.5, 0.65, 0.8] {
+                let one = lm.lightmap.sample(a1.lerp(b1, t)).element_sum();
+                let two = lm.lightmap.sample(a2.lerp(b2, t)).element_sum();
+                let jump = (one - two).abs() / one.max(two).max(1e-12);
+                worst = worst.max(jump);
+            }
+        }
+    }
+    // The floor's seam and the pillar's creases between charts (xatlas keeps some facets
+    // together in one chart: those edges are no seam).
+    assert!(seams >= 3, "{seams} seams");
+    assert!(floor_seams >= 1, "the floor's two surfaces meet at a seam");
+    // Both sides read texels half a texel or so inside their own chart: what differs is the
+    // field's change over about a texel, not a step (0.16% here; a 40° smoothing angle that
+    // missed the 30° creases made 88%).
+    assert!(
+        worst < 0.01,
+        "largest relative jump across a seam: {worst:.4}"
+    );
+}
+
+#[test]
+fn an_adaptive_bake_reports_both_element_counts_and_keeps_its_budget() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
+    let dir = temp_dir("adaptive-cli");
+    let report = dir.join("report.json");
+    let (code, _, stderr) = radiosity(&[
+        "bake",
+        scene.to_str().unwrap(),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+        "--converge",
+        "1e-2",
+        "--elements-per-patch",
+        "1",
+        "--subdivision",
+        "adaptive",
+        "--max-elements",
+        "600",
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(r["subdivision"], "adaptive");
+    let (elements, initial) = (
+        r["elements"].as_u64().unwrap(),
+        r["initial_elements"].as_u64().unwrap(),
+    );
+    assert!(
+        initial < elements && elements <= 600,
+        "{initial} → {elements}"
+    );
+    // A uniform mesh as fine as the finest element would need more.
+    assert!(r["uniform_equivalent_elements"].as_u64().unwrap() > elements);
+    let passes = r["refinement"].as_array().unwrap();
+    assert!(passes.iter().any(|p| p["contact"].as_u64().unwrap() > 0));
+    assert!(passes.iter().any(|p| p["gradient"].as_u64().unwrap() > 0));
+    // The floor inside each block (the blocks have no bottom) is sealed.
+    assert!(r["skipped"]["sealed_elements"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn an_occluder_only_mesh_blocks_light_but_gets_no_lightmap() {
+    // The seams room; its pillar marked occluder-only in the glTF node's extras.
+    let (scene, bulb) = room_with_seams();
+    let mut export = from_scene(&scene, &[bulb]);
+    let plain = load(&write_glb("occluder-plain", &export)).unwrap();
+    let pillar = export
+        .meshes
+        .iter()
+        .position(|m| m.node_name == "pillar")
+        .unwrap();
+    export.meshes[pillar].occluder_only = true;
+    let flagged = load(&write_glb("occluder-flagged", &export)).unwrap();
+    assert!(flagged.instances[pillar].occluder_only);
+    assert!(!plain.instances[pillar].occluder_only);
+
+    let settings = quick_settings();
+    let (with, without) = (run(&plain, &settings, &[]), run(&flagged, &settings, &[]));
+    assert_eq!(with.lightmaps.len(), without.lightmaps.len() + 1);
+    assert!(without.lightmaps.iter().all(|l| l.instance != pillar));
+    // The light is solved the same: the pillar still shadows and reflects, so every other
+    // lightmap is identical.
+    for lightmap in &without.lightmaps {
+        let twin = with
+            .lightmaps
+            .iter()
+            .find(|l| l.instance == lightmap.instance)
+            .unwrap();
+        assert_eq!(lightmap.lightmap.texels, twin.lightmap.texels);
+    }
+    // And the shipped glb keeps the pillar, flagged, without TEXCOORD_1.
+    let files = bevy_radiosity::output::render_bake_files(&flagged, &without, &settings).unwrap();
+    let dir = temp_dir("occluder-out");
+    bevy_radiosity::output::write_bake_files(&dir, &files).unwrap();
+    let shipped = load(&dir.join("lightmapped.glb")).unwrap();
+    let kept = shipped
+        .instances
+        .iter()
+        .find(|i| i.node_name == "pillar")
+        .unwrap();
+    assert!(kept.occluder_only && kept.primitives.iter().all(|p| p.uv1.is_none()));
 }

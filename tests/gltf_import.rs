@@ -50,12 +50,14 @@ fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
     let scene = ExportScene {
         meshes: vec![
             ExportMesh {
+                occluder_only: false,
                 node_name: "floor".into(),
                 mesh_name: "floor_mesh".into(),
                 world_from_local: DMat4::from_translation(DVec3::new(0.0, 2.0, 0.0)),
                 primitives: vec![quad(Some(0))],
             },
             ExportMesh {
+                occluder_only: false,
                 node_name: "mirrored".into(),
                 mesh_name: "m".into(),
                 world_from_local: DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0)),
@@ -176,12 +178,14 @@ fn a_mirrored_instance_keeps_its_front_face() {
     let scene = ExportScene {
         meshes: vec![
             ExportMesh {
+                occluder_only: false,
                 node_name: "floor".into(),
                 mesh_name: "floor".into(),
                 world_from_local: DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0)),
                 primitives: vec![floor],
             },
             ExportMesh {
+                occluder_only: false,
                 node_name: "lamp".into(),
                 mesh_name: "lamp".into(),
                 world_from_local: DMat4::IDENTITY,

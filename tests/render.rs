@@ -568,7 +568,9 @@ fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
 fn a_rebake_whose_lightmaps_change_size_renders_the_new_ones() {
     let (mut app, options, _) = baked_cornell("resize");
     settle(&mut app, 1.0);
-    let floor = Vec3::new(0.28, 0.0, 0.1);
+    // Open floor, away from the blocks' outlines: where texels a lightmap of half the density
+    // puts on either side of an outline would change the pixel, not the light.
+    let floor = Vec3::new(0.45, 0.0, 0.12);
     let first = pixel_at(&capture(&mut app), &options, floor);
     let sizes = |app: &mut App| -> Vec<UVec2> {
         let mut query = app

@@ -17,6 +17,7 @@ use bevy_radiosity::formfactor::{
 };
 use bevy_radiosity::pair::{Pair, PairMethod, PairSettings};
 use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::refine::{RefinementSettings, SubdivisionMode};
 use bevy_radiosity::scene::Scene;
 use bevy_radiosity::solver::{Solver, SolverSettings, surface_means};
 use clap::{Args, Parser, Subcommand};
@@ -98,6 +99,19 @@ enum Command {
         mode: BakeMode,
         #[command(flatten)]
         solver: SolverArgs,
+        /// uniform: every patch cut into the same elements; adaptive: start from those elements
+        /// and refine where light changes (gradient, shadows of reflected light, contacts).
+        #[arg(long, value_enum, default_value_t = SubdivisionMode::Uniform)]
+        subdivision: SubdivisionMode,
+        /// Adaptive: the element budget.
+        #[arg(long, default_value_t = RefinementSettings::default().max_elements)]
+        max_elements: usize,
+        /// Adaptive: solve-and-refine passes.
+        #[arg(long, default_value_t = RefinementSettings::default().passes)]
+        refine_passes: u32,
+        /// Adaptive: refine where neighbours differ by more than this × the mean indirect light.
+        #[arg(long, default_value_t = RefinementSettings::default().gradient_threshold)]
+        refine_threshold: f64,
         /// Also write the report to this file.
         #[arg(long)]
         report: Option<PathBuf>,
@@ -411,6 +425,10 @@ fn run(command: Command) -> Result<String, String> {
             keep_uv1,
             mode,
             solver,
+            subdivision,
+            max_elements,
+            refine_passes,
+            refine_threshold,
             report,
             probes,
             probes_out,
@@ -424,6 +442,13 @@ fn run(command: Command) -> Result<String, String> {
                 keep_uv1,
                 mode,
                 subdivision: solver.subdivision(),
+                refinement: RefinementSettings {
+                    mode: subdivision,
+                    max_elements,
+                    passes: refine_passes,
+                    gradient_threshold: refine_threshold,
+                    ..RefinementSettings::default()
+                },
                 solver: solver.settings_over(BakeSettings::default().solver),
                 ..Default::default()
             };

@@ -1,0 +1,290 @@
+//! Adaptive against uniform elements at equal element counts: probe RMS error against a
+//! converged fine reference, on the bundled Cornell box and furnished room, all in one run.
+//!
+//! Probes are points spread uniformly by area over every triangle (seeded, so every run uses
+//! the same ones); each reads the irradiance the lightmap stores there (exact direct light plus
+//! the element field's indirect light, [`bevy_radiosity::reconstruct`]). The error is
+//! √(Σ (E − E_ref)² / Σ E_ref²), channels summed. Both modes run the bake's default solver
+//! settings (and, on the Cornell box, once more with the reference's solver, so that the element
+//! mesh is all that differs). The reference is a uniform mesh, solved to unshot 1e-4: on the
+//! Cornell box 24 elements per patch edge with a full-resolution dome, 4 shooting points and 64
+//! near-field points; on the furnished room 8 per edge (364,512 elements) with the default
+//! solver. References are kept in target/ between runs.
+//!
+//! `cargo run --release --no-default-features --features baker --example adaptive_refinement -- cornell`
+//! (or `room`, or both when no argument) prints the Markdown tables in docs/adaptive.md.
+
+use bevy_radiosity::bake::{BakeSettings, Baked, Probe, bake};
+use bevy_radiosity::gltf_import::ImportedScene;
+use bevy_radiosity::refine::SubdivisionMode;
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+fn run(scene: &ImportedScene, settings: &BakeSettings, probes: &[Probe]) -> (Baked, f64) {
+    let start = Instant::now();
+    let baked = bake(scene, settings, probes, |_| ControlFlow::Continue(())).expect("bakes");
+    (baked, start.elapsed().as_secs_f64())
+}
+
+/// `count` points uniform by area over the scene's triangles, with their triangles' normals.
+fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
+    let mut triangles = Vec::new();
+    for instance in &scene.instances {
+        for primitive in &instance.primitives {
+            for c in primitive.indices.chunks_exact(3) {
+                let mut v =
+                    [0, 1, 2].map(|k| instance.world_position(primitive.positions[c[k] as usize]));
+                if instance.mirrors() {
+                    v.swap(1, 2);
+                }
+                let area = 0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length();
+                if area > 0.0 {
+                    triangles.push((v, area));
+                }
+            }
+        }
+    }
+    let total: f64 = triangles.iter().map(|t| t.1).sum();
+    let mut cumulative = Vec::with_capacity(triangles.len());
+    let mut sum = 0.0;
+    for t in &triangles {
+        sum += t.1;
+        cumulative.push(sum / total);
+    }
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+    (0..count)
+        .map(|_| {
+            let pick: f64 = rng.random();
+            let index = cumulative
+                .partition_point(|c| *c < pick)
+                .min(triangles.len() - 1);
+            let ([a, b, c], _) = triangles[index];
+            let (mut s, mut t): (f64, f64) = (rng.random(), rng.random());
+            if s + t > 1.0 {
+                (s, t) = (1.0 - s, 1.0 - t);
+            }
+            // A hair inside, as the texels are.
+            let (s, t) = (0.002 + 0.996 * s, 0.002 + 0.996 * t);
+            let p = a + (b - a) * s * (1.0 - 0.002) + (c - a) * t * (1.0 - 0.002);
+            Probe {
+                p,
+                n: (b - a).cross(c - a).normalize(),
+            }
+        })
+        .collect()
+}
+
+fn irradiance(baked: &Baked) -> Vec<Option<DVec3>> {
+    baked.probes.iter().map(|p| p.irradiance).collect()
+}
+
+/// √(Σ (a − b)² / Σ b²) over probes both answered, channels summed.
+fn relative_rms(a: &[Option<DVec3>], reference: &[Option<DVec3>]) -> f64 {
+    let (mut error, mut norm) = (0.0, 0.0);
+    for (x, y) in a.iter().zip(reference) {
+        if let (Some(x), Some(y)) = (x, y) {
+            error += (x.element_sum() - y.element_sum()).powi(2);
+            norm += y.element_sum().powi(2);
+        }
+    }
+    (error / norm).sqrt()
+}
+
+/// One scene's comparison.
+struct Study<'a> {
+    name: &'a str,
+    file: &'a str,
+    /// Uniform runs, elements per patch edge.
+    per_edge: &'a [usize],
+    probe_count: usize,
+    /// The reference runs the noise-free solver settings; otherwise the bake's defaults at
+    /// unshot 1e-4 (the furnished room, where the former would take too long).
+    hq_reference: bool,
+    /// Both modes run the reference's solver settings too, so that the comparison sees the
+    /// element mesh alone, not the default solver's form-factor noise.
+    hq_runs: bool,
+    reference_per_edge: usize,
+    /// Adaptive runs, at the first this many uniform runs' element counts.
+    adaptive_runs: usize,
+}
+
+fn study(study: &Study) {
+    let &Study {
+        name,
+        file,
+        per_edge,
+        probe_count,
+        hq_reference,
+        hq_runs,
+        reference_per_edge,
+        adaptive_runs,
+    } = study;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+    let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
+    let probes = probes(&scene, probe_count);
+
+    let mut reference = BakeSettings::default();
+    reference.subdivision.elements_per_patch_edge = reference_per_edge;
+    if hq_reference {
+        reference.solver.shooting_points = 4;
+        reference.solver.near_field_points = 64;
+        reference.solver.weak_shot_resolution = 1.0;
+    }
+    reference.solver.convergence = 1e-4;
+    // The reference is the slow part: kept in target/ between runs, keyed by what decides it.
+    let key = format!(
+        "{}-{}-{probe_count}-{hq_reference}",
+        file.replace(['/', '.'], "_"),
+        reference.subdivision.elements_per_patch_edge
+    );
+    let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("target")
+        .join(format!("adaptive-reference-{key}.json"));
+    let truth_values: Vec<Option<DVec3>> = match std::fs::read(&cache)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+    {
+        Some(values) => values,
+        None => {
+            let (truth, seconds) = run(&scene, &reference, &probes);
+            eprintln!(
+                "{name}: reference {} elements, {seconds:.1} s",
+                truth.report.elements
+            );
+            let values = irradiance(&truth);
+            std::fs::write(&cache, serde_json::to_vec(&values).unwrap()).unwrap();
+            values
+        }
+    };
+    println!("\n### {name}\n");
+    println!(
+        "| mode | elements per patch edge | max elements | elements | probe RMS error | solve s | total s |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    let mut uniform_curve = Vec::new();
+    let mut adaptive_curve = Vec::new();
+    let base = || {
+        let mut s = BakeSettings::default();
+        if hq_runs {
+            s.solver = reference.solver;
+        }
+        s
+    };
+    for &n in per_edge {
+        let mut settings = base();
+        settings.subdivision.elements_per_patch_edge = n;
+        let (baked, total) = run(&scene, &settings, &probes);
+        let error = relative_rms(&irradiance(&baked), &truth_values);
+        println!(
+            "| uniform | {n} | – | {} | {:.2}% | {:.2} | {:.2} |",
+            baked.report.elements,
+            100.0 * error,
+            baked.report.seconds.solve,
+            total
+        );
+        uniform_curve.push((baked.report.elements as f64, error));
+    }
+    for &(budget, _) in uniform_curve.iter().take(adaptive_runs) {
+        let mut settings = base();
+        settings.subdivision.elements_per_patch_edge = 1;
+        settings.refinement.mode = SubdivisionMode::Adaptive;
+        settings.refinement.max_elements = budget as usize;
+        let (baked, total) = run(&scene, &settings, &probes);
+        let error = relative_rms(&irradiance(&baked), &truth_values);
+        println!(
+            "| adaptive | 1 | {budget} | {} | {:.2}% | {:.2} | {:.2} |",
+            baked.report.elements,
+            100.0 * error,
+            baked.report.seconds.solve,
+            total
+        );
+        adaptive_curve.push((baked.report.elements as f64, error));
+    }
+
+    // Equal count: the error ratio at each budget. Equal error: the uniform element count
+    // that reaches each adaptive error, interpolated on log–log axes.
+    println!(
+        "\n| elements (uniform) | error ratio uniform / adaptive at equal count | uniform elements for the adaptive error | element ratio |"
+    );
+    println!("|---|---|---|---|");
+    for (u, a) in uniform_curve.iter().zip(&adaptive_curve) {
+        let needed = elements_for_error(&uniform_curve, a.1);
+        println!(
+            "| {} | {:.2}× | {} | {} |",
+            u.0,
+            u.1 / a.1,
+            needed.map_or("beyond the finest uniform mesh".into(), |n| format!(
+                "{n:.0}"
+            )),
+            needed.map_or(
+                "> ".to_string() + &format!("{:.1}×", uniform_curve.last().unwrap().0 / a.0),
+                |n| format!("{:.1}×", n / a.0)
+            ),
+        );
+    }
+}
+
+/// The element count at which the uniform curve (decreasing error) reaches `error`.
+fn elements_for_error(curve: &[(f64, f64)], error: f64) -> Option<f64> {
+    curve
+        .windows(2)
+        .find_map(|w| {
+            let ((n0, e0), (n1, e1)) = (w[0], w[1]);
+            if e0 >= error && error >= e1 && e0 > e1 {
+                let t = (e0.ln() - error.ln()) / (e0.ln() - e1.ln());
+                Some((n0.ln() + t * (n1.ln() - n0.ln())).exp())
+            } else {
+                None
+            }
+        })
+        .or_else(|| (curve.first()?.1 <= error).then(|| curve[0].0))
+}
+
+fn main() {
+    let which = std::env::args().nth(1);
+    if which.as_deref().is_none_or(|w| w == "cornell") {
+        study(&Study {
+            name: "Cornell box, the bake's default solver",
+            file: "assets/cornell_box.glb",
+            per_edge: &[1, 2, 3, 4, 6],
+            probe_count: 4000,
+            hq_reference: true,
+            hq_runs: false,
+            reference_per_edge: 24,
+            adaptive_runs: 5,
+        });
+        study(&Study {
+            name: "Cornell box, the reference's solver (4 shooting points, 64 near-field points, every shot at full resolution)",
+            file: "assets/cornell_box.glb",
+            per_edge: &[1, 2, 3, 4, 6],
+            probe_count: 4000,
+            hq_reference: true,
+            hq_runs: true,
+            reference_per_edge: 24,
+            adaptive_runs: 5,
+        });
+    }
+    // Uniform goes two steps further than adaptive on the room, to see how many elements it
+    // needs for adaptive's error. (`room-uniform-5-6`: those two rows alone.)
+    let (room_edges, room_adaptive): (&[usize], usize) = match which.as_deref() {
+        Some("room-uniform-5-6") => (&[5, 6], 0),
+        _ => (&[1, 2, 3, 4, 5, 6], 4),
+    };
+    if which
+        .as_deref()
+        .is_none_or(|w| w == "room" || w == "room-uniform-5-6")
+    {
+        study(&Study {
+            name: "Furnished room",
+            file: "assets/furnished_room.glb",
+            per_edge: room_edges,
+            probe_count: 4000,
+            hq_reference: false,
+            hq_runs: false,
+            reference_per_edge: 8,
+            adaptive_runs: room_adaptive,
+        });
+    }
+}
