@@ -172,35 +172,30 @@ fn study(study: &Study) {
         }
         s
     };
-    for &n in per_edge {
-        let mut settings = base();
-        settings.subdivision.elements_per_patch_edge = n;
-        let (baked, total) = run(&scene, &settings, &probes);
+    // One table row; the (elements, error) point.
+    let measure = |settings: &BakeSettings, mode: &str, per_edge: usize, budget: &str| {
+        let (baked, total) = run(&scene, settings, &probes);
         let error = relative_rms(&irradiance(&baked), &truth_values);
         println!(
-            "| uniform | {n} | – | {} | {:.2}% | {:.2} | {:.2} |",
+            "| {mode} | {per_edge} | {budget} | {} | {:.2}% | {:.2} | {:.2} |",
             baked.report.elements,
             100.0 * error,
             baked.report.seconds.solve,
             total
         );
-        uniform_curve.push((baked.report.elements as f64, error));
+        (baked.report.elements as f64, error)
+    };
+    for &n in per_edge {
+        let mut settings = base();
+        settings.subdivision.elements_per_patch_edge = n;
+        uniform_curve.push(measure(&settings, "uniform", n, "–"));
     }
     for &(budget, _) in uniform_curve.iter().take(adaptive_runs) {
         let mut settings = base();
         settings.subdivision.elements_per_patch_edge = 1;
         settings.refinement.mode = SubdivisionMode::Adaptive;
         settings.refinement.max_elements = budget as usize;
-        let (baked, total) = run(&scene, &settings, &probes);
-        let error = relative_rms(&irradiance(&baked), &truth_values);
-        println!(
-            "| adaptive | 1 | {budget} | {} | {:.2}% | {:.2} | {:.2} |",
-            baked.report.elements,
-            100.0 * error,
-            baked.report.seconds.solve,
-            total
-        );
-        adaptive_curve.push((baked.report.elements as f64, error));
+        adaptive_curve.push(measure(&settings, "adaptive", 1, &budget.to_string()));
     }
 
     // Equal count: the error ratio at each budget. Equal error: the uniform element count

@@ -14,7 +14,8 @@
 //!    solve is the result;
 //! 4. **texels** — every covered texel ([`crate::lightmap::cover`]) gets E / π at the surface
 //!    point it stands for ([`crate::reconstruct`]: exact direct + interpolated indirect, none
-//!    where the point is sealed), then the padding is dilated. Occluder-only instances get no
+//!    where the point is sealed), then the padding and the sealed texels (never seen) are
+//!    filled by dilation. Occluder-only instances get no
 //!    atlas and no lightmap.
 //!
 //! Modes: `full` bakes all light; `indirect` leaves out the direct light of punctual lights,
@@ -670,7 +671,7 @@ struct TexelPlan {
 
 impl TexelPlan {
     /// The lightmap: per covered texel (direct + field) / π — Bevy's `Lightmap` holds E/π —
-    /// then dilation into the padding.
+    /// then dilation into the padding and the sealed texels.
     fn lightmap(&self, field: &ElementField, padding: u32) -> Lightmap {
         let texels: Vec<DVec3> = self
             .texels
@@ -686,13 +687,21 @@ impl TexelPlan {
                 })
             })
             .collect();
+        // Sealed texels are never seen (something lies on them or encloses them), but a
+        // bilinear sampler blends them into their open neighbours: they are dilated like the
+        // padding, so the open floor next to a box reads its own light, not a dark fringe.
         let mut lightmap = Lightmap {
             width: self.width,
             height: self.height,
             texels,
-            covered: self.texels.iter().map(Option::is_some).collect(),
+            covered: self
+                .texels
+                .iter()
+                .map(|t| t.as_ref().is_some_and(|t| !t.sealed))
+                .collect(),
         };
         dilate(&mut lightmap, padding.max(1));
+        lightmap.covered = self.texels.iter().map(Option::is_some).collect();
         lightmap
     }
 }

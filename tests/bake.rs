@@ -356,6 +356,11 @@ fn probes_agree_with_the_lightmap() {
     let baked = run(&imported, &settings, &probes);
     for ((texel, _), probe) in points.iter().zip(&baked.probes) {
         let e = probe.irradiance.expect("on the floor");
+        if e == DVec3::ZERO {
+            // Inside a block (they have no bottom): sealed, no light; the texel, never seen,
+            // holds its open neighbours' value so that filtering shows no dark fringe.
+            continue;
+        }
         let texel = baked.lightmaps[lm].lightmap.texels[*texel] * std::f64::consts::PI;
         // The texel samples a hair inside its triangle (see `bake`): 1e-4 of its size.
         assert!(
@@ -401,9 +406,12 @@ fn probes_agree_with_the_lightmap() {
     for ((p, uv), probe) in open.iter().zip(&baked.probes) {
         let e = probe.irradiance.unwrap().element_sum();
         let texel = baked.lightmaps[lm].lightmap.sample(*uv).element_sum() * std::f64::consts::PI;
-        // (One point lies inside the short block, which has no bottom: sealed, 0 in both.)
+        if e == 0.0 {
+            // Inside the short block, which has no bottom: sealed (see above).
+            continue;
+        }
         assert!(
-            (e - texel).abs() <= 0.05 * e,
+            (e - texel).abs() < 0.05 * e,
             "at {p}: probe {e} vs lightmap {texel}"
         );
     }
