@@ -344,6 +344,8 @@ pub fn bake(
         .iter()
         .map(Surface::normal)
         .collect();
+    // Uniform mode solves this mesh; adaptive mode refines it.
+    let mut initial = Some(initial);
     let mut mesh = (settings.refinement.mode == SubdivisionMode::Adaptive).then(|| {
         let occluder_only: Vec<bool> = sources
             .iter()
@@ -359,7 +361,7 @@ pub fn bake(
         };
         AdaptiveMesh::new(
             &radiosity_scene,
-            initial.clone(),
+            initial.take().expect("not taken yet"),
             &occluder_only,
             &scene.lights,
             &geometry,
@@ -403,14 +405,19 @@ pub fn bake(
     // The texels' direct light depends neither on the solve nor on refinement (emitting patches
     // are never refined): it is computed here, once, so that a preview during the solve only
     // adds the indirect field.
+    // Only the patches are read, and refinement leaves them as they are.
+    let patches = match (&initial, &mesh) {
+        (Some(initial), _) => initial,
+        (None, Some(mesh)) => &mesh.discretization,
+        (None, None) => unreachable!("one of the two holds the mesh"),
+    };
     let direct = DirectLight::new(
         &radiosity_scene,
-        &initial,
+        patches,
         &scene.lights,
         &geometry,
         settings.visibility_points,
     );
-    drop(initial);
     let plans: Vec<Option<TexelPlan>> = atlases
         .iter()
         .enumerate()
@@ -537,7 +544,7 @@ pub fn bake(
             .is_some_and(|_| passes < settings.refinement.passes);
         let discretization = match &mesh {
             Some(mesh) => mesh.discretization.clone(),
-            None => Discretization::uniform(&radiosity_scene, &settings.subdivision)?,
+            None => initial.take().expect("uniform mode solves once"),
         };
         let mut solver_settings = settings.solver;
         if refining {

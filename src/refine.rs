@@ -562,26 +562,30 @@ fn faces_nothing(
             .iter()
             .map(|v| *v + (centre - *v) * 0.1 + normal * (0.01 * gap)),
     );
-    let (rings, sectors) = (4, 8);
-    for p in points {
-        if lights.iter().any(|l| l.irradiance(p, normal).is_some()) {
-            return false;
-        }
-        for ring in 0..rings {
-            // Cosine-weighted strata: sin²θ uniform in [0, 1) (Malley's method).
-            let sin = ((ring as f64 + 0.5) / rings as f64).sqrt();
-            let cos = (1.0 - sin * sin).sqrt();
-            for sector in 0..sectors {
-                let phi = std::f64::consts::TAU * (sector as f64 + 0.5 * (ring % 2) as f64)
-                    / sectors as f64;
-                let d = frame.to_world(DVec3::new(sin * phi.cos(), sin * phi.sin(), cos));
-                if geometry.nearest_hit(p, d, Some(surface)).is_some() {
-                    return false;
-                }
-            }
-        }
-    }
-    true
+    points.into_iter().all(|p| {
+        !lights.iter().any(|l| l.irradiance(p, normal).is_some())
+            && hemisphere_strata(&frame, 4, 8)
+                .all(|d| geometry.nearest_hit(p, d, Some(surface)).is_none())
+    })
+}
+
+/// `rings` × `sectors` directions over the hemisphere of `frame`'s normal, one per
+/// cosine-weighted stratum: sin²θ uniform in [0, 1) (Malley's method), rings staggered by half
+/// a sector.
+fn hemisphere_strata(
+    frame: &Frame,
+    rings: usize,
+    sectors: usize,
+) -> impl Iterator<Item = DVec3> + '_ {
+    (0..rings).flat_map(move |ring| {
+        let sin = ((ring as f64 + 0.5) / rings as f64).sqrt();
+        let cos = (1.0 - sin * sin).sqrt();
+        (0..sectors).map(move |sector| {
+            let phi =
+                std::f64::consts::TAU * (sector as f64 + 0.5 * (ring % 2) as f64) / sectors as f64;
+            frame.to_world(DVec3::new(sin * phi.cos(), sin * phi.sin(), cos))
+        })
+    })
 }
 
 /// The sealing tolerance of a scene: 1e-3 of its extent (a light panel half a millimetre under
@@ -613,27 +617,17 @@ pub fn point_is_sealed(
     if t <= 2.0 * gap {
         return true;
     }
-    // Along the normal a back face, so perhaps enclosed: the whole hemisphere must agree
-    // (rings of cosine-weighted strata, as in `faces_nothing`).
+    // Along the normal a back face, so perhaps enclosed: the whole hemisphere must agree.
     let back =
         |index: usize, direction: DVec3| geometry.receivers()[index].normal.dot(direction) > 0.0;
     if !back(index, normal) {
         return false;
     }
     let origin = point + normal * (0.01 * gap);
-    let frame = Frame::from_normal(normal);
-    let (rings, sectors) = (3, 8);
-    (0..rings).all(|ring| {
-        let sin = ((ring as f64 + 0.5) / rings as f64).sqrt();
-        let cos = (1.0 - sin * sin).sqrt();
-        (0..sectors).all(|sector| {
-            let phi =
-                std::f64::consts::TAU * (sector as f64 + 0.5 * (ring % 2) as f64) / sectors as f64;
-            let d = frame.to_world(DVec3::new(sin * phi.cos(), sin * phi.sin(), cos));
-            geometry
-                .nearest_hit(origin, d, Some(surface))
-                .is_some_and(|(index, _)| back(index, d))
-        })
+    hemisphere_strata(&Frame::from_normal(normal), 3, 8).all(|d| {
+        geometry
+            .nearest_hit(origin, d, Some(surface))
+            .is_some_and(|(index, _)| back(index, d))
     })
 }
 
