@@ -89,6 +89,16 @@ pub enum LightmapMode {
     Indirect,
 }
 
+/// How elements are cut (see [`crate::refine`]).
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ElementSubdivision {
+    /// Every patch cut into the same elements.
+    #[default]
+    Uniform,
+    /// Start coarse and refine where light changes, within [`RadiositySettings::max_elements`].
+    Adaptive,
+}
+
 /// How bakes run.
 #[derive(Resource, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Resource)]
@@ -106,6 +116,9 @@ pub struct RadiositySettings {
     pub hotkey: Option<KeyCode>,
     /// Show the solution so far every this many shots (live preview); 0 turns previews off.
     pub preview_every_shots: usize,
+    pub subdivision: ElementSubdivision,
+    /// The element budget of adaptive refinement.
+    pub max_elements: usize,
 }
 
 impl Default for RadiositySettings {
@@ -120,6 +133,8 @@ impl Default for RadiositySettings {
             output_dir: Some(PathBuf::from("assets/lightmaps")),
             hotkey: Some(KeyCode::F9),
             preview_every_shots: 25,
+            subdivision: ElementSubdivision::Uniform,
+            max_elements: core.refinement.max_elements,
         }
     }
 }
@@ -143,6 +158,11 @@ impl RadiositySettings {
         };
         settings.solver.dome.frequency = self.dome_frequency;
         settings.solver.convergence = self.convergence;
+        settings.refinement.mode = match self.subdivision {
+            ElementSubdivision::Uniform => crate::refine::SubdivisionMode::Uniform,
+            ElementSubdivision::Adaptive => crate::refine::SubdivisionMode::Adaptive,
+        };
+        settings.refinement.max_elements = self.max_elements;
         settings
     }
 }

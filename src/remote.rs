@@ -8,7 +8,8 @@
 //!
 //! Methods:
 //! - `radiosity.bake`, params optional `{"convergence": f64, "dome_frequency": u32,
-//!   "texels_per_unit": f32, "preview_every_shots": usize, "mode": "full" | "indirect"}`: starts a
+//!   "texels_per_unit": f32, "preview_every_shots": usize, "mode": "full" | "indirect",
+//!   "subdivision": "uniform" | "adaptive", "max_elements": usize}`: starts a
 //!   bake of every `BakeLightmap` entity; `{"started": true}`, or an error while one runs or for a
 //!   bad param (nothing changes then).
 //! - `radiosity.status`: `{"running", "phase", "shots", "unshot_fraction", "previews",
@@ -29,7 +30,9 @@ use bevy::prelude::*;
 use bevy_remote::{BrpError, BrpResult, RemoteMethodSystemId, RemoteMethods, error_codes};
 use serde_json::{Value, json};
 
-use crate::plugin::{BakeLightmaps, BakeStatus, CancelBake, LightmapMode, RadiositySettings};
+use crate::plugin::{
+    BakeLightmaps, BakeStatus, CancelBake, ElementSubdivision, LightmapMode, RadiositySettings,
+};
 
 /// Registers `radiosity.bake`, `radiosity.status` and `radiosity.cancel` with `RemotePlugin`.
 pub struct RadiosityRemotePlugin;
@@ -116,6 +119,22 @@ fn apply_params(
                     _ => return Err(invalid("mode must be \"full\" or \"indirect\"")),
                 }
             }
+            "subdivision" => {
+                out.subdivision = match value.as_str() {
+                    Some("uniform") => ElementSubdivision::Uniform,
+                    Some("adaptive") => ElementSubdivision::Adaptive,
+                    _ => {
+                        return Err(invalid("subdivision must be \"uniform\" or \"adaptive\""));
+                    }
+                }
+            }
+            "max_elements" => {
+                out.max_elements = value
+                    .as_u64()
+                    .filter(|n| *n > 0)
+                    .ok_or_else(|| invalid("max_elements must be a positive integer"))?
+                    as usize
+            }
             other => return Err(invalid(format!("unknown param `{other}`"))),
         }
     }
@@ -177,7 +196,8 @@ mod tests {
             &base,
             Some(
                 &json!({"convergence": 0.01, "dome_frequency": 16, "mode": "indirect",
-                "preview_every_shots": 0, "texels_per_unit": 32}),
+                "preview_every_shots": 0, "texels_per_unit": 32, "subdivision": "adaptive",
+                "max_elements": 5000}),
             ),
         )
         .unwrap();
@@ -186,6 +206,11 @@ mod tests {
         assert_eq!(applied.mode, LightmapMode::Indirect);
         assert_eq!(applied.preview_every_shots, 0);
         assert_eq!(applied.texels_per_unit, 32.0);
+        assert_eq!(applied.subdivision, ElementSubdivision::Adaptive);
+        assert_eq!(applied.max_elements, 5000);
+        let core = applied.bake_settings().refinement;
+        assert_eq!(core.mode, crate::refine::SubdivisionMode::Adaptive);
+        assert_eq!(core.max_elements, 5000);
         assert_eq!(apply_params(&base, None).unwrap(), base);
         for bad in [
             json!([1]),
@@ -193,6 +218,8 @@ mod tests {
             json!({"dome_frequency": 0}),
             json!({"mode": "both"}),
             json!({"texels_per_unit": -1}),
+            json!({"subdivision": "fine"}),
+            json!({"max_elements": 0}),
             json!({"colour": 1}),
         ] {
             let error = apply_params(&base, Some(&bad)).unwrap_err();

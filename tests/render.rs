@@ -522,17 +522,25 @@ fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
     assert_eq!(error.code, bevy_remote::error_codes::INVALID_PARAMS);
     assert!(!app.world().resource::<BakeStatus>().running);
 
-    // Start a bake; a second request while it runs is refused; it finishes and writes files.
+    // Start a bake (adaptive elements); a second request while it runs is refused; it finishes
+    // and writes files.
     let started = remote_call(
         &mut app,
         BAKE_METHOD,
-        Some(serde_json::json!({"convergence": 0.01, "preview_every_shots": 0})),
+        Some(
+            serde_json::json!({"convergence": 0.01, "preview_every_shots": 0,
+            "subdivision": "adaptive", "max_elements": 2000}),
+        ),
     )
     .unwrap();
     assert_eq!(started["started"], true);
     assert_eq!(
         app.world().resource::<RadiositySettings>().convergence,
         0.01
+    );
+    assert_eq!(
+        app.world().resource::<RadiositySettings>().subdivision,
+        bevy_radiosity::plugin::ElementSubdivision::Adaptive
     );
     let running = remote_call(&mut app, STATUS_METHOD, None).unwrap();
     assert_eq!(running["running"], true, "{running}");
