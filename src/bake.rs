@@ -465,7 +465,10 @@ pub fn bake(
     // with previews.
     let mut solve_pass = |discretization: Discretization,
                           solver_settings: SolverSettings|
-     -> Result<(Solver, crate::solver::Solution), BakeError> {
+     -> Result<
+        (Solver, crate::solver::Solution, Option<Vec<f64>>),
+        BakeError,
+    > {
         let clock = Instant::now();
         let element_albedo =
             element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
@@ -488,12 +491,9 @@ pub fn bake(
             .unzip();
         solver.replace_emission_with(&from_emitters);
         solver.add_direct_irradiance(&from_lights);
-        // For previews' fields.
-        let sealed = if settings.preview_every_shots > 0 {
-            sealed_fractions(&solver.discretization().elements, &geometry, gap)
-        } else {
-            Vec::new()
-        };
+        // For previews' fields (and then the result's, which is computed on the same mesh).
+        let sealed = (settings.preview_every_shots > 0)
+            .then(|| sealed_fractions(&solver.discretization().elements, &geometry, gap));
         direct_seconds += clock.elapsed().as_secs_f64();
 
         let _ = on_progress(BakeProgress::Phase(Phase::Solve));
@@ -526,19 +526,23 @@ pub fn bake(
                 .into_iter()
                 .map(|h| h + ambient)
                 .collect();
-            let field =
-                ElementField::new(solver.discretization(), surface_count, &indirect, &sealed);
+            let field = ElementField::new(
+                solver.discretization(),
+                surface_count,
+                &indirect,
+                sealed.as_deref().unwrap_or_default(),
+            );
             let _ = on_progress(BakeProgress::Preview(&lightmaps_of(&field, &plans)));
         };
         solve_seconds += clock.elapsed().as_secs_f64();
-        Ok((solver, solution))
+        Ok((solver, solution, sealed))
     };
 
     // Adaptive: solve, mark, split, until nothing is marked or the budget or the passes run
     // out. A pass that will be refined again only needs the solution well enough to see where
     // light changes: it converges to ten times the final tolerance.
     let mut passes = 0;
-    let (solver, solution) = loop {
+    let (solver, solution, sealed) = loop {
         let refining = mesh
             .as_ref()
             .is_some_and(|_| passes < settings.refinement.passes);
@@ -550,7 +554,7 @@ pub fn bake(
         if refining {
             solver_settings.convergence = (solver_settings.convergence * 10.0).min(0.05);
         }
-        let (solver, solution) = solve_pass(discretization, solver_settings)?;
+        let (solver, solution, sealed) = solve_pass(discretization, solver_settings)?;
         if let (true, Some(mesh)) = (refining, &mut mesh) {
             let marks = mesh.mark(
                 &radiosity_scene,
@@ -579,7 +583,7 @@ pub fn bake(
                 continue;
             }
         }
-        break (solver, solution);
+        break (solver, solution, sealed);
     };
     report.elements = solution.radiosity.len();
     report.uniform_equivalent_elements = mesh.as_ref().map(AdaptiveMesh::uniform_equivalent);
@@ -601,7 +605,8 @@ pub fn bake(
     let _ = on_progress(BakeProgress::Phase(Phase::Texels));
     let clock = Instant::now();
     let discretization = solver.discretization();
-    let sealed = sealed_fractions(&discretization.elements, &geometry, gap);
+    let sealed =
+        sealed.unwrap_or_else(|| sealed_fractions(&discretization.elements, &geometry, gap));
     let field = ElementField::new(
         discretization,
         surface_count,

@@ -867,8 +867,10 @@ fn adaptive_lightmaps_are_continuous_across_every_smooth_seam() {
     assert!(seams >= 3, "{seams} seams");
     assert!(floor_seams >= 1, "the floor's two surfaces meet at a seam");
     // Both sides read texels half a texel or so inside their own chart: what differs is the
-    // field's change over about a texel, not a step (0.16% here; a 40° smoothing angle that
-    // missed the 30° creases made 88%).
+    // field's change over about a texel, not a step (a smoothing angle of exactly 30° missed
+    // some of the pillar's 30° creases through f32 rounding, and those jumped by most of their
+    // value).
+    eprintln!("{seams} seams, largest relative jump {worst:.4}");
     assert!(
         worst < 0.01,
         "largest relative jump across a seam: {worst:.4}"
