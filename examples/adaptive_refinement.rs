@@ -6,10 +6,16 @@
 //! the element field's indirect light, [`bevy_radiosity::reconstruct`]). The error is
 //! √(Σ (E − E_ref)² / Σ E_ref²), channels summed. Both modes run the bake's default solver
 //! settings (and, on the Cornell box, once more with the reference's solver, so that the element
-//! mesh is all that differs). The reference is a uniform mesh, solved to unshot 1e-4: on the
-//! Cornell box 24 elements per patch edge with a full-resolution dome, 4 shooting points and 64
-//! near-field points; on the furnished room 8 per edge (364,512 elements) with the default
-//! solver. References are kept in target/ between runs.
+//! mesh is all that differs).
+//!
+//! The reference gathers each probe's reflected light over its hemisphere
+//! ([`bevy_radiosity::gather`]: exact direct light at every ray's hit, the fine solve's field for
+//! the light reflected more than once) instead of interpolating it from an element mesh, so its
+//! error does not follow any mesh's pattern, and the solve under it averages out its elements'
+//! form-factor noise. On the Cornell box: patches of 1/16 m with 2 elements per edge, a dome of
+//! frequency 64, 4 shooting points and 64 near-field points, unshot 1e-4, 4,096 rays a probe; on
+//! the furnished room: the default patches with 4 elements per edge, the default solver, unshot
+//! 1e-4, 1,024 rays a probe. References are kept in target/ between runs.
 //!
 //! `cargo run --release --no-default-features --features baker --example adaptive_refinement -- cornell`
 //! (or `room`, or both when no argument) prints the Markdown tables in docs/adaptive.md.
@@ -99,15 +105,20 @@ struct Study<'a> {
     /// Uniform runs, elements per patch edge.
     per_edge: &'a [usize],
     probe_count: usize,
-    /// The reference runs the noise-free solver settings; otherwise the bake's defaults at
-    /// unshot 1e-4 (the furnished room, where the former would take too long).
+    /// The reference runs the accurate solver settings (4 shooting points, 64 near-field
+    /// points, every shot at full resolution, dome f = 64); otherwise the bake's defaults (the
+    /// furnished room, where the former would take too long).
     hq_reference: bool,
-    /// Both modes run the reference's solver settings too, so that the comparison sees the
-    /// element mesh alone, not the default solver's form-factor noise.
+    /// Both modes run the accurate solver settings too (at the default dome), so that the
+    /// comparison sees the element mesh rather than the default solver's form-factor noise.
     hq_runs: bool,
+    reference_patch_size: f64,
     reference_per_edge: usize,
+    reference_gather_rays: usize,
     /// Adaptive runs, at the first this many uniform runs' element counts.
     adaptive_runs: usize,
+    /// Also the uniform runs with patches shooting uniformly over their area.
+    shooting_ablation: bool,
 }
 
 fn study(study: &Study) {
@@ -118,26 +129,35 @@ fn study(study: &Study) {
         probe_count,
         hq_reference,
         hq_runs,
+        reference_patch_size,
         reference_per_edge,
+        reference_gather_rays,
         adaptive_runs,
+        shooting_ablation,
     } = study;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
     let probes = probes(&scene, probe_count);
 
+    let accurate = |mut s: BakeSettings| {
+        s.solver.shooting_points = 4;
+        s.solver.near_field_points = 64;
+        s.solver.weak_shot_resolution = 1.0;
+        s
+    };
     let mut reference = BakeSettings::default();
+    reference.subdivision.patch_size = reference_patch_size;
     reference.subdivision.elements_per_patch_edge = reference_per_edge;
     if hq_reference {
-        reference.solver.shooting_points = 4;
-        reference.solver.near_field_points = 64;
-        reference.solver.weak_shot_resolution = 1.0;
+        reference = accurate(reference);
+        reference.solver.dome.frequency = 64;
     }
     reference.solver.convergence = 1e-4;
+    reference.probe_gather_rays = reference_gather_rays;
     // The reference is the slow part: kept in target/ between runs, keyed by what decides it.
     let key = format!(
-        "{}-{}-{probe_count}-{hq_reference}",
+        "{}-{reference_patch_size}-{reference_per_edge}-{probe_count}-{hq_reference}-gather{reference_gather_rays}",
         file.replace(['/', '.'], "_"),
-        reference.subdivision.elements_per_patch_edge
     );
     let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("target")
@@ -166,11 +186,11 @@ fn study(study: &Study) {
     let mut uniform_curve = Vec::new();
     let mut adaptive_curve = Vec::new();
     let base = || {
-        let mut s = BakeSettings::default();
         if hq_runs {
-            s.solver = reference.solver;
+            accurate(BakeSettings::default())
+        } else {
+            BakeSettings::default()
         }
-        s
     };
     // One table row; the (elements, error) point.
     let measure = |settings: &BakeSettings, mode: &str, per_edge: usize, budget: &str| {
@@ -196,6 +216,34 @@ fn study(study: &Study) {
         settings.refinement.mode = SubdivisionMode::Adaptive;
         settings.refinement.max_elements = budget as usize;
         adaptive_curve.push(measure(&settings, "adaptive", 1, &budget.to_string()));
+    }
+
+    if shooting_ablation {
+        // What element-distributed shooting buys: the same uniform runs with patches shooting
+        // uniformly over their area.
+        println!(
+            "\n| elements per patch edge | elements | probe RMS error, patches shoot uniformly | probe RMS error, patches shoot their elements' distribution |"
+        );
+        println!("|---|---|---|---|");
+        for &n in per_edge {
+            let mut settings = base();
+            settings.subdivision.elements_per_patch_edge = n;
+            let error = |shoot_element_distribution: bool| {
+                let mut settings = settings;
+                settings.solver.shoot_element_distribution = shoot_element_distribution;
+                let (baked, _) = run(&scene, &settings, &probes);
+                (
+                    baked.report.elements,
+                    relative_rms(&irradiance(&baked), &truth_values),
+                )
+            };
+            let ((elements, off), (_, on)) = (error(false), error(true));
+            println!(
+                "| {n} | {elements} | {:.2}% | {:.2}% |",
+                100.0 * off,
+                100.0 * on
+            );
+        }
     }
 
     // Equal count: the error ratio at each budget. Equal error: the uniform element count
@@ -247,18 +295,24 @@ fn main() {
             probe_count: 4000,
             hq_reference: true,
             hq_runs: false,
-            reference_per_edge: 24,
+            reference_patch_size: 0.0625,
+            reference_per_edge: 2,
+            reference_gather_rays: 4096,
             adaptive_runs: 5,
+            shooting_ablation: true,
         });
         study(&Study {
-            name: "Cornell box, the reference's solver (4 shooting points, 64 near-field points, every shot at full resolution)",
+            name: "Cornell box, the accurate solver (4 shooting points, 64 near-field points, every shot at full resolution)",
             file: "assets/cornell_box.glb",
             per_edge: &[1, 2, 3, 4, 6],
             probe_count: 4000,
             hq_reference: true,
             hq_runs: true,
-            reference_per_edge: 24,
+            reference_patch_size: 0.0625,
+            reference_per_edge: 2,
+            reference_gather_rays: 4096,
             adaptive_runs: 5,
+            shooting_ablation: true,
         });
     }
     // Uniform goes two steps further than adaptive on the room, to see how many elements it
@@ -278,8 +332,11 @@ fn main() {
             probe_count: 4000,
             hq_reference: false,
             hq_runs: false,
-            reference_per_edge: 8,
+            reference_patch_size: 0.25,
+            reference_per_edge: 4,
+            reference_gather_rays: 1024,
             adaptive_runs: room_adaptive,
+            shooting_ablation: false,
         });
     }
 }

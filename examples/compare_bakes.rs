@@ -3,7 +3,8 @@
 //!
 //! Both directories are `radiosity bake --out` folders. Texels are compared where the reference
 //! has light (channels summed, E/π as stored); prints one JSON object with the RMS and the mean
-//! absolute difference relative to the reference's mean, over all lightmaps together.
+//! absolute difference relative to the reference's mean, over all lightmaps together; on stderr,
+//! the five lightmaps that hold most of the squared difference.
 
 use std::path::Path;
 
@@ -31,21 +32,34 @@ fn main() -> Result<(), String> {
         return Err("the two bakes have different lightmap files".into());
     }
     let (mut squares, mut absolute, mut sum, mut count) = (0.0, 0.0, 0.0, 0usize);
+    let mut per_file = Vec::new();
     for file in &files_a {
         let la = bevy_radiosity::output::read_exr(&Path::new(reference).join(file))?;
         let lb = bevy_radiosity::output::read_exr(&Path::new(candidate).join(file))?;
         if (la.width, la.height) != (lb.width, lb.height) {
             return Err(format!("{file}: sizes differ"));
         }
+        let (mut file_squares, mut file_count) = (0.0, 0usize);
         for (ta, tb) in la.texels.iter().zip(&lb.texels) {
             let (va, vb) = (ta.element_sum(), tb.element_sum());
             if va > 0.0 {
                 squares += (va - vb) * (va - vb);
+                file_squares += (va - vb) * (va - vb);
                 absolute += (va - vb).abs();
                 sum += va;
                 count += 1;
+                file_count += 1;
             }
         }
+        per_file.push((file_squares, file_count, file.clone()));
+    }
+    // Where the difference is: the files holding most of the squared difference, on stderr.
+    per_file.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (file_squares, file_count, file) in per_file.iter().take(5) {
+        eprintln!(
+            "{file}: {:.1}% of the squared difference over {file_count} texels",
+            100.0 * file_squares / squares.max(1e-300)
+        );
     }
     let mean = sum / count.max(1) as f64;
     println!(

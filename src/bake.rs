@@ -31,7 +31,8 @@ use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 use std::time::Instant;
 
-use crate::formfactor::ReceiverSet;
+use crate::formfactor::{ReceiverSet, mix_seed};
+use crate::gather::GatherScene;
 use crate::geometry::{Placement, stratified_points};
 use crate::gltf_import::{ImportedScene, barycentric};
 use crate::lightmap::{Lightmap, cover, dilate};
@@ -71,6 +72,12 @@ pub struct BakeSettings {
     /// Hand a [`BakeProgress::Preview`] to the progress callback every this many shots; 0: never.
     /// Previews do not change the result.
     pub preview_every_shots: usize,
+    /// Probes gather their reflected light over their hemisphere with this many rays
+    /// ([`crate::gather`]: one bounce from the solved scene, exact direct light at every hit)
+    /// instead of reading the elements' field; 0 reads the field, as the texels do. For
+    /// references: far slower, and independent of the element mesh at the probe.
+    #[serde(default)]
+    pub probe_gather_rays: usize,
 }
 
 impl Default for BakeSettings {
@@ -84,13 +91,13 @@ impl Default for BakeSettings {
             subdivision: SubdivisionSettings::default(),
             refinement: RefinementSettings::default(),
             // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
-            // point with a 16-point near-field correction is as accurate for it as four with 64
-            // (Cornell box, every shot at full resolution: 0.73% vs 0.72% RMS from a converged
-            // reference, docs/lightmaps.md).
+            // point with a 16-point near-field correction is the fast setting for it (Cornell
+            // box: 1.46% texel RMS in 0.22 s of solve; four points with 64: 0.84% in 0.49 s,
+            // docs/lightmaps.md).
             // Reflected shots weaken fast, and each needs cells only in proportion to its power
             // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
-            // 0.125 and 0.25 are equally far from a full-resolution reference, 0.125 is 20% faster;
-            // docs/lightmaps.md).
+            // 0.125 and 0.25 are equally far from a full-resolution reference, 0.125 solves in 37%
+            // less time; docs/lightmaps.md).
             solver: SolverSettings {
                 shooting_points: 1,
                 near_field_points: 16,
@@ -100,6 +107,7 @@ impl Default for BakeSettings {
             visibility_points: 16,
             max_albedo: 0.95,
             preview_every_shots: 0,
+            probe_gather_rays: 0,
         }
     }
 }
@@ -620,12 +628,28 @@ pub fn bake(
     }
     drop(plans);
 
+    let gather = GatherScene {
+        geometry: &geometry,
+        field: &field,
+        albedo: solver.element_albedo(),
+        direct: &direct,
+        normals: &normals,
+    };
     let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {
         let normal = normals[surface as usize];
         let d = direct.at(point, normal, surface);
         let mut e = d.emitters;
         if !point_is_sealed(point, normal, surface, &geometry, gap) {
-            e += field.sample(surface as usize, point);
+            e += if settings.probe_gather_rays > 0 {
+                // Seeded by the point, so a probe's answer does not depend on the others.
+                let seed = point
+                    .to_array()
+                    .iter()
+                    .fold(settings.solver.seed, |s, c| mix_seed(s, c.to_bits()));
+                gather.indirect(point, normal, surface, settings.probe_gather_rays, seed)
+            } else {
+                field.sample(surface as usize, point)
+            };
         }
         if settings.mode == BakeMode::Full {
             e += d.lights;
@@ -642,7 +666,7 @@ pub fn bake(
             .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
             .max(1e-9);
     let probes = probes
-        .iter()
+        .par_iter()
         .map(|probe| evaluate_probe(probe, &radiosity_scene, &normals, tolerance, &irradiance_at))
         .collect();
     report.seconds.texels = clock.elapsed().as_secs_f64();

@@ -192,6 +192,7 @@ impl Configuration {
             &self.receivers(),
             &sampling,
             Placement::Centroid,
+            None,
             seed,
         )
         .0[0]

@@ -31,6 +31,8 @@ pub mod dome;
 #[cfg(feature = "baker")]
 pub mod formfactor;
 #[cfg(feature = "baker")]
+pub mod gather;
+#[cfg(feature = "baker")]
 pub mod geometry;
 #[cfg(feature = "baker")]
 pub mod gltf_export;

@@ -191,6 +191,7 @@ impl Pair {
                     near_field_points: 0,
                 },
                 placement,
+                None,
                 settings.seed,
             );
             (form_factors[0], Some(loss.escaped), resolution)

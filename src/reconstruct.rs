@@ -255,14 +255,13 @@ impl ElementField {
                 _ => *v,
             })
             .collect();
-        let per_element = &open[..];
         let extent = elements
             .iter()
             .flat_map(|e| e.vertices())
             .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
             .max(1e-9);
         let quantum = extent * 1e-7;
-        let nodes = Nodes::new(elements, per_element, sealed, quantum);
+        let nodes = Nodes::new(elements, &open, sealed, quantum);
         let shapes: Vec<ElementShape> = elements
             .iter()
             .enumerate()
@@ -356,6 +355,16 @@ impl ElementField {
     /// The interpolated value at `point` on `surface` (the nearest element when the point is
     /// on no element, e.g. a hair outside the surface).
     pub fn sample(&self, surface: usize, point: DVec3) -> DVec3 {
+        self.locate(surface, point)
+            .map_or(DVec3::ZERO, |(j, st)| self.shapes[j].interpolate(st))
+    }
+
+    /// The element of `surface` that holds `point` (the nearest one when none does).
+    pub fn element_at(&self, surface: usize, point: DVec3) -> Option<usize> {
+        self.locate(surface, point).map(|(j, _)| j)
+    }
+
+    fn locate(&self, surface: usize, point: DVec3) -> Option<(usize, DVec2)> {
         let index = &self.surfaces[surface];
         let q = index.to_plane(point);
         let candidates = &index.cells[index.cell_of(q)];
@@ -378,7 +387,7 @@ impl ElementField {
                 }
             }
         }
-        best.map_or(DVec3::ZERO, |(_, j, st)| self.shapes[j].interpolate(st))
+        best.map(|(_, j, st)| (j, st))
     }
 }
 
@@ -457,9 +466,19 @@ impl<'a> DirectLight<'a> {
             if f <= 0.0 {
                 continue;
             }
+            // F counts only the part of the emitter above the point's horizon, so the visible
+            // fraction is taken over the targets there: a panel that the plane of a block's face
+            // cuts in two lights the face from its front half only, and the targets behind the
+            // plane (seen through the block) would halve it.
+            let above = |q: &&DVec3| normal.dot(**q - point) > 0.0;
+            let targets = match emitter.samples.iter().filter(above).count() {
+                0 => emitter.samples.len(),
+                n => n,
+            };
             let seen = emitter
                 .samples
                 .iter()
+                .filter(|q| targets == emitter.samples.len() || above(q))
                 .filter(|q| {
                     !self.receivers.occluded(
                         point,
@@ -470,8 +489,8 @@ impl<'a> DirectLight<'a> {
                 })
                 .count();
             // E = L ∫ cosθ dω = π L F_dA→A (Lambert; F from the exact polygon formula).
-            out.emitters += emitter.radiance
-                * (std::f64::consts::PI * f * seen as f64 / emitter.samples.len() as f64);
+            out.emitters +=
+                emitter.radiance * (std::f64::consts::PI * f * seen as f64 / targets as f64);
         }
         for light in self.lights {
             let Some((e, target)) = light.irradiance(point, normal) else {
@@ -591,5 +610,54 @@ mod tests {
             let (a, b) = (field.sample(0, seam), field.sample(1, seam));
             assert!((a - b).abs().max_element() < 1e-9);
         }
+    }
+
+    #[test]
+    fn an_emitter_cut_by_the_receivers_plane_lights_it_from_its_front_part() {
+        // A unit block (outward faces) under a ceiling panel that the plane of its face x = 0
+        // cuts in two. A point high on that face sees the panel's half at x < 0 unoccluded; the
+        // half behind the plane is below its horizon (F counts none of it). Its shadow rays,
+        // through the block, must not count: E = π L F exactly, not about half of it.
+        let grey = DVec3::splat(0.5);
+        let mut surfaces: Vec<Surface> = crate::room::closed_box(1.0, grey, DVec3::ZERO)
+            .surfaces
+            .into_iter()
+            .map(|mut s| {
+                s.vertices.reverse();
+                s
+            })
+            .collect();
+        let panel = vec![
+            DVec3::new(-0.5, 0.25, 1.5),
+            DVec3::new(-0.5, 0.75, 1.5),
+            DVec3::new(0.5, 0.75, 1.5),
+            DVec3::new(0.5, 0.25, 1.5),
+        ];
+        surfaces.push(Surface::new("panel", panel.clone(), grey, DVec3::ONE));
+        let scene = Scene::new(surfaces);
+        scene.validate().expect("a valid scene");
+        let d = Discretization::uniform(
+            &scene,
+            &SubdivisionSettings {
+                patch_size: 2.0,
+                elements_per_patch_edge: 1,
+                ..SubdivisionSettings::default()
+            },
+        )
+        .expect("valid");
+        let geometry = ReceiverSet::from_elements(&d.elements);
+        let direct = DirectLight::new(&scene, &d, &[], &geometry, 64);
+        let face = scene
+            .surfaces
+            .iter()
+            .position(|s| s.name == "left")
+            .expect("the face x = 0");
+        let normal = scene.surfaces[face].normal();
+        assert!((normal + DVec3::X).length() < 1e-12, "faces −x: {normal:?}");
+        let point = DVec3::new(0.0, 0.5, 0.9);
+        let exact = std::f64::consts::PI * point_to_polygon_form_factor(point, normal, &panel);
+        let e = direct.at(point, normal, face as u32).emitters;
+        assert!(exact > 0.0);
+        assert!((e.x - exact).abs() < 1e-9 * exact, "{} vs {exact}", e.x);
     }
 }

@@ -5,6 +5,11 @@
 //! every element j (patch-to-element, averaged over stratified shooting points), and distributes:
 //!   ΔB_j += ρ_j ΔB_i F_ij A_i / A_j          (reciprocity: F_ji = F_ij A_i / A_j)
 //! Each element's gain joins its patch's unshot radiosity; then ΔB_i = 0. Per channel, RGB.
+//! Each element also keeps its own share ΔB_j of that unshot radiosity, and a patch shoots its
+//! power spread as its elements' shares are (its shooting and near-field points weighted by the
+//! element under them): F_ij above is then (1/Φ_i) ∫_{A_i} ΔB(x) F(dA_x → A_j) dA_x, which for a
+//! patch lit unevenly — the top of a wall under a ceiling is darker than the wall's mean — is
+//! what a receiver near its dark part sees (`SolverSettings::shoot_element_distribution`).
 //!
 //! Stopping: when the unshot power Σ ΔB_i A_i falls to `convergence` × the emitted power (default
 //! 1e-3), at `max_shots`, or when the per-shot callback asks; [`StopReason`] says which.
@@ -68,6 +73,12 @@ pub struct SolverSettings {
     /// configured resolution.
     #[serde(default = "full_resolution")]
     pub weak_shot_resolution: f64,
+    /// A patch shoots its power spread over its area as its elements' unshot radiosity is
+    /// (each shooting and near-field point weighted by the element under it), instead of
+    /// uniformly: near a shooter, what a receiver sees depends on which part of it is bright —
+    /// the top of a wall under a ceiling is darker than the wall's mean.
+    #[serde(default = "yes")]
+    pub shoot_element_distribution: bool,
     /// Stop when unshot power ≤ this × emitted power.
     pub convergence: f64,
     /// Stop after this many shots whatever the unshot power.
@@ -86,6 +97,7 @@ impl Default for SolverSettings {
             near_field_points: 64,
             jitter: false,
             weak_shot_resolution: 1.0,
+            shoot_element_distribution: true,
             convergence: 1e-3,
             max_shots: 100_000,
             seed: 0x5ad1_0517,
@@ -95,6 +107,10 @@ impl Default for SolverSettings {
 
 fn full_resolution() -> f64 {
     1.0
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl SolverSettings {
@@ -225,6 +241,9 @@ pub struct Solver {
     /// The part of H_j that came straight from emitters (their emitted, not reflected, power).
     direct_irradiance: Vec<DVec3>,
     patch_unshot: Vec<DVec3>,
+    /// Per element, its share of its patch's unshot radiosity: patch_unshot_p = Σ_{j∈p} ΔB_j
+    /// A_j / A_p. A shot spreads the patch's power over its area as these are spread.
+    element_unshot: Vec<DVec3>,
     /// The part of each patch's unshot radiosity that is its own emission, not yet shot.
     patch_unshot_emitted: Vec<DVec3>,
     energy: EnergyBalance,
@@ -286,6 +305,11 @@ impl Solver {
             radiosity,
             irradiance: vec![DVec3::ZERO; element_count],
             direct_irradiance: vec![DVec3::ZERO; element_count],
+            element_unshot: discretization
+                .elements
+                .iter()
+                .map(|e| patch_unshot[e.patch as usize])
+                .collect(),
             patch_unshot_emitted: patch_unshot.clone(),
             patch_unshot,
             energy: EnergyBalance {
@@ -296,6 +320,11 @@ impl Solver {
             shots: 0,
             discretization,
         }
+    }
+
+    /// Per element, its albedo.
+    pub fn element_albedo(&self) -> &[DVec3] {
+        &self.element_albedo
     }
 
     /// Replaces the per-surface albedo with one per element (e.g. a texture averaged over each
@@ -331,6 +360,7 @@ impl Solver {
             self.irradiance[j] += *e;
             self.direct_irradiance[j] += *e;
             self.radiosity[j] += rho * *e;
+            self.element_unshot[j] += rho * *e;
             let p = element.patch as usize;
             self.patch_unshot[p] += rho * *e * (element.area / patches[p].area);
             self.energy.emitted += incident;
@@ -355,6 +385,10 @@ impl Solver {
             emitted += own * patch.area;
             self.patch_unshot[i] -= own;
             self.patch_unshot_emitted[i] = DVec3::ZERO;
+            let first = patch.first_element as usize;
+            for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
+                *unshot -= own;
+            }
         }
         self.energy.unshot -= emitted;
         let landed: DVec3 = per_element
@@ -482,6 +516,21 @@ impl Solver {
         let settings = self.settings;
         let projector = self.projectors[level as usize]
             .get_or_insert_with(|| settings.projector_at_level(level));
+        // The patch shoots its power spread as its elements' unshot radiosity is: each shooting
+        // and near-field point weighs the density of the element under it.
+        let members =
+            patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
+        let elements = &self.discretization.elements[members.clone()];
+        let unshot = &self.element_unshot[members.clone()];
+        let density =
+            |x: DVec3| -> f64 { unshot[element_under(elements, x)].element_sum().max(0.0) };
+        // A cluster of facets shoots from one of them standing in for all (see
+        // `Discretization::uniform`): its elements do not lie on the shooting polygon, so it
+        // shoots uniformly.
+        let one_plane = elements.iter().all(|e| e.surface == patch.surface);
+        let density: Option<&(dyn Fn(DVec3) -> f64 + Sync)> =
+            (settings.shoot_element_distribution && elements.len() > 1 && one_plane)
+                .then_some(&density);
         let (form_factors, loss) = area_form_factors(
             projector.as_ref(),
             &patch.vertices,
@@ -496,8 +545,12 @@ impl Solver {
             } else {
                 Placement::Centroid
             },
+            density,
             seed,
         );
+        for unshot in &mut self.element_unshot[members] {
+            *unshot = DVec3::ZERO;
+        }
         // Per channel, the share of this shot that is emission rather than reflected light.
         let emitted_share = (self.patch_unshot_emitted[patch_index] / shot_radiosity).map(|x| {
             if x.is_finite() {
@@ -523,6 +576,7 @@ impl Solver {
             self.irradiance[j] += gained_irradiance;
             self.direct_irradiance[j] += gained_irradiance * emitted_share;
             self.radiosity[j] += gained_radiosity;
+            self.element_unshot[j] += gained_radiosity;
             let receiving_patch = element.patch as usize;
             self.patch_unshot[receiving_patch] +=
                 gained_radiosity * (element.area / patches[receiving_patch].area);
@@ -533,6 +587,30 @@ impl Solver {
         self.energy.back_face += shot_power * loss.back_face;
         self.shots += 1;
     }
+}
+
+/// The element of a patch's `elements` that holds `x` (a point of the patch's plane): the one
+/// it lies least outside of, so points on shared edges and rounding go to a neighbour.
+fn element_under(elements: &[crate::patches::Element], x: DVec3) -> usize {
+    let mut best = (f64::INFINITY, 0);
+    for (k, e) in elements.iter().enumerate() {
+        let v = e.vertices();
+        let outside = (0..v.len())
+            .map(|i| {
+                let (a, b) = (v[i], v[(i + 1) % v.len()]);
+                // Signed distance outside edge a→b (counter-clockwise about the normal).
+                let edge = b - a;
+                -(edge.cross(x - a).dot(e.normal)) / edge.length()
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        if outside <= 0.0 {
+            return k;
+        }
+        if outside < best.0 {
+            best = (outside, k);
+        }
+    }
+    best.1
 }
 
 /// Area-weighted mean of a per-element quantity over each surface (zero for a surface with no

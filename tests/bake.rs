@@ -230,6 +230,24 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
             }
         }
     }
+    // Gathered probes hold it too: exact direct light πL from the five other faces, and ρ ×
+    // (direct + indirect) gathered from every hit, ρ πL / (1 − ρ): E = πL / (1 − ρ).
+    settings.probe_gather_rays = 256;
+    let probes = [
+        (DVec3::new(0.5, 0.5, 0.0), DVec3::Z),
+        (DVec3::new(0.1, 0.0, 0.8), DVec3::Y),
+        (DVec3::new(1.0, 0.3, 0.6), DVec3::NEG_X),
+    ]
+    .map(|(p, n)| Probe { p, n });
+    let gathered = run(&imported, &settings, &probes);
+    for probe in &gathered.probes {
+        let e = probe.irradiance.expect("on a face").x / std::f64::consts::PI;
+        assert!(
+            (e - truth).abs() < 0.01 * truth,
+            "{e} vs {truth} at {:?}",
+            probe.p
+        );
+    }
 }
 
 /// Unwraps the scene and checks the atlas: UVs inside, every texel a triangle touches is covered

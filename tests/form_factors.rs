@@ -346,6 +346,7 @@ fn closed_cube_faces_sum_to_one_as_areas_too() {
                 near_field_points: 0,
             },
             bevy_radiosity::geometry::Placement::Centroid,
+            None,
             9,
         );
         let sum: f64 = f.iter().sum();
@@ -440,5 +441,47 @@ fn traced_and_projected_dome_item_buffers_agree() {
             let total: f64 = b.iter().sum::<f64>() + loss_b.escaped + loss_b.back_face;
             assert!((total - 1.0).abs() < 1e-9, "traced deltas sum to {total}");
         }
+    }
+}
+
+#[test]
+fn a_shooter_lit_on_one_half_shoots_as_that_half() {
+    // A 1 × 2 floor against a unit wall on its short edge, bright only on the half that touches
+    // the wall: it shoots as that unit square would (C-14, 0.2000), not as the whole floor (a
+    // uniform 1 × 2 shooter, 0.1494). 512 points stratify it as 16 × 32 squares, so no stratum
+    // straddles the lit half's edge (a straddling one counts as wholly lit or wholly dark).
+    let (floor, wall) = floor_and_wall(2.0, 1.0);
+    let set = receivers(&[points(&wall)]);
+    let near_half = |p: DVec3| if p.y < 1.0 { 1.0 } else { 0.0 };
+    let half = perpendicular_rectangles_common_edge(1.0, 1.0, 1.0);
+    let whole = perpendicular_rectangles_common_edge(2.0, 1.0, 1.0);
+    for projector in default_projectors() {
+        let shoot = |density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>| {
+            area_form_factors(
+                projector.as_ref(),
+                &points(&floor),
+                None,
+                &set,
+                &bevy_radiosity::formfactor::area::AreaSampling {
+                    points: 4,
+                    near_field_points: 512,
+                },
+                bevy_radiosity::geometry::Placement::Centroid,
+                density,
+                3,
+            )
+            .0[0]
+        };
+        let (lit, uniform) = (shoot(Some(&near_half)), shoot(None));
+        assert!(
+            relative_error(lit, half) < TOLERANCE,
+            "{}: {lit} vs {half}",
+            projector.name()
+        );
+        assert!(
+            relative_error(uniform, whole) < TOLERANCE,
+            "{}: {uniform} vs {whole}",
+            projector.name()
+        );
     }
 }

@@ -53,8 +53,11 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
                 );
             }
         }
+        // What a near-field correction takes away is booked as escaped (src/formfactor/area.rs);
+        // with patches shooting their elements' slightly unequal shares it nets about 1e-8 of
+        // the power here, where uniform shooting netted none.
         let leak = solution.energy.escaped.max_element() / solution.energy.emitted.max_element();
-        assert!(leak < 1e-9, "{method:?}: {leak} escaped");
+        assert!(leak < 1e-7, "{method:?}: {leak} escaped");
     }
 }
 

@@ -121,6 +121,10 @@ enum Command {
         /// Where the probes' irradiance goes.
         #[arg(long, requires = "probes")]
         probes_out: Option<PathBuf>,
+        /// Probes gather their reflected light with this many hemisphere rays (exact direct
+        /// light at each hit) instead of reading the lightmap's field: slower, for references.
+        #[arg(long, default_value_t = 0, requires = "probes")]
+        probe_gather_rays: usize,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -432,6 +436,7 @@ fn run(command: Command) -> Result<String, String> {
             report,
             probes,
             probes_out,
+            probe_gather_rays,
             quiet,
         } => {
             use_threads(solver.threads)?;
@@ -450,6 +455,7 @@ fn run(command: Command) -> Result<String, String> {
                     ..RefinementSettings::default()
                 },
                 solver: solver.settings_over(BakeSettings::default().solver),
+                probe_gather_rays,
                 ..Default::default()
             };
             let probes: Vec<Probe> = match &probes {

@@ -45,8 +45,10 @@ impl Default for AreaSampling {
 }
 
 /// F(from → every receiver id), averaged over the shooting points of `sampling` placed by
-/// `placement`, with the losses averaged the same way. Deterministic for a given `seed`, whatever
-/// the thread count.
+/// `placement` — weighted by `density` (the shooter's unshot radiosity at a point, any scale)
+/// when given, uniformly by area when `None` — with the losses averaged the same way.
+/// Deterministic for a given `seed`, whatever the thread count.
+#[allow(clippy::too_many_arguments)]
 pub fn area_form_factors(
     projector: &dyn Projector,
     from: &[DVec3],
@@ -54,10 +56,11 @@ pub fn area_form_factors(
     receivers: &ReceiverSet,
     sampling: &AreaSampling,
     placement: Placement,
+    density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
     seed: u64,
 ) -> (Vec<f64>, ShotLoss) {
     let normal = newell(from).normalize();
-    let samples = stratified_points(from, sampling.points, placement);
+    let samples = weighted(stratified_points(from, sampling.points, placement), density);
     let per_point: Vec<(Vec<f64>, ShotLoss)> = samples
         .par_iter()
         .enumerate()
@@ -90,11 +93,35 @@ pub fn area_form_factors(
             receivers,
             &samples,
             sampling.near_field_points,
+            density,
             &mut total,
             &mut loss,
         );
     }
     (total, loss)
+}
+
+/// Strata weights times a power density over the shooter, renormalized to sum to one: the
+/// quadrature of (1/Φ) ∫ B(x) F(dA_x → A_j) dA_x for a shooter whose radiosity B varies. Area
+/// weights where there is no density or it vanishes at every point.
+fn weighted(
+    mut points: Vec<WeightedPoint>,
+    density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
+) -> Vec<WeightedPoint> {
+    let Some(density) = density else {
+        return points;
+    };
+    let scaled: Vec<f64> = points
+        .iter()
+        .map(|p| p.weight * density(p.position))
+        .collect();
+    let sum: f64 = scaled.iter().sum();
+    if sum > 0.0 && sum.is_finite() {
+        for (p, w) in points.iter_mut().zip(scaled) {
+            p.weight = w / sum;
+        }
+    }
+    points
 }
 
 /// The control-variate correction of the module docs, for receivers within two shooter diameters.
@@ -106,6 +133,7 @@ fn correct_near_field(
     receivers: &ReceiverSet,
     shot_points: &[WeightedPoint],
     fine_points: usize,
+    density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
     total: &mut [f64],
     loss: &mut ShotLoss,
 ) {
@@ -115,7 +143,10 @@ fn correct_near_field(
             .iter()
             .map(|v| (*v - centre).length())
             .fold(0.0, f64::max);
-    let fine = stratified_points(from, fine_points, Placement::Centroid);
+    let fine = weighted(
+        stratified_points(from, fine_points, Placement::Centroid),
+        density,
+    );
     let lambert = |points: &[WeightedPoint], vertices: &[DVec3]| -> f64 {
         points
             .iter()

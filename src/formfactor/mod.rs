@@ -31,7 +31,7 @@ pub use dome_projector::{
     DomeProjector, DomeRotation, DomeSettings, DomeVisibility, TRACE_ABOVE_RECEIVERS_PER_CELL,
 };
 pub use hemicube::{HemicubeProjector, HemicubeSettings};
-pub use raycast::{RayCastProjector, RayCastSettings};
+pub use raycast::{RayCastProjector, RayCastSettings, concentric_disk};
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};

@@ -90,7 +90,7 @@ impl Projector for RayCastProjector {
 }
 
 /// Shirley & Chiu 1997: the unit square to the unit disk, area-preserving and low-distortion.
-fn concentric_disk(u: f64, v: f64) -> (f64, f64) {
+pub fn concentric_disk(u: f64, v: f64) -> (f64, f64) {
     let (a, b) = (2.0 * u - 1.0, 2.0 * v - 1.0);
     if a == 0.0 && b == 0.0 {
         return (0.0, 0.0);

@@ -1,0 +1,161 @@
+//! Final gather: a point's reflected irradiance gathered over its hemisphere from the solved
+//! scene, instead of interpolated from the elements — slow, and independent of the element mesh
+//! at the point, for probes that serve as references.
+//!
+//! Data flow: solved elements (their indirect field) + exact direct light → the radiosity of
+//! any surface point → one bounce to the gathering point. With directions drawn by cosine
+//! (Malley's method: a stratified √R × √R jittered grid on the unit square, mapped to the disk
+//! by Shirley & Chiu's concentric map and lifted to the hemisphere), the estimator of
+//!   E_indirect(x) = ∫_Ω B(y(ω))/π · cosθ dω   is   Ê = (1/R) Σ_k B(y_k),
+//! where y_k is the first surface the k-th ray meets, and
+//!   B(y) = ρ(y) · (E_emitters(y) + E_lights(y) + E_indirect,elements(y))
+//! (the light y reflects; emitters' own emission is left out, as the gathering point's direct
+//! light is computed exactly from the emitters). The direct light at y is exact (Lambert ×
+//! shadow rays, [`DirectLight`]), so the first bounce of reflected light — most of it — carries
+//! no element error at all: shadows and penumbrae on the surfaces the point sees (the floor at a
+//! block's foot) are resolved at the rays' hit points; only the light reflected two or more
+//! times comes from the elements, averaged over the many elements the hemisphere covers, which
+//! also averages their form-factor noise away.
+//!
+//! Limits: a ray that meets a surface's back sees no light (surfaces are one-sided); a hit point
+//! is not tested for sealing (a ray reaches a sealed point only through a gap narrower than the
+//! sealing tolerance); the estimator's noise falls as R^(−3/4) for piecewise smooth light.
+
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+
+use crate::formfactor::{ReceiverSet, mix_seed};
+use crate::geometry::Frame;
+use crate::reconstruct::{DirectLight, ElementField};
+
+/// What a gather reads from the solved scene.
+pub struct GatherScene<'a> {
+    /// The surfaces' geometry, for the rays.
+    pub geometry: &'a ReceiverSet,
+    /// The elements' indirect field (what the solve gives).
+    pub field: &'a ElementField,
+    /// Per element of `field`, its albedo.
+    pub albedo: &'a [DVec3],
+    /// Exact direct light at any point.
+    pub direct: &'a DirectLight<'a>,
+    /// Per surface, its unit normal.
+    pub normals: &'a [DVec3],
+}
+
+impl GatherScene<'_> {
+    /// The light y reflects, B(y) = ρ(y) (E_direct(y) + E_indirect(y)), at `point` on `surface`.
+    fn reflected(&self, point: DVec3, surface: u32) -> DVec3 {
+        let s = surface as usize;
+        let Some(element) = self.field.element_at(s, point) else {
+            return DVec3::ZERO;
+        };
+        let direct = self.direct.at(point, self.normals[s], surface);
+        self.albedo[element] * (direct.emitters + direct.lights + self.field.sample(s, point))
+    }
+
+    /// Ê = (1/R) Σ_k B(y_k) over `rays` (rounded up to a square) cosine-distributed directions
+    /// from `point` on `surface` (unit `normal`); `seed` decides the jitter.
+    pub fn indirect(
+        &self,
+        point: DVec3,
+        normal: DVec3,
+        surface: u32,
+        rays: usize,
+        seed: u64,
+    ) -> DVec3 {
+        let side = (rays as f64).sqrt().ceil().max(1.0) as usize;
+        let frame = Frame::from_normal(normal);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(mix_seed(seed, 0x9a7e));
+        let mut sum = DVec3::ZERO;
+        for i in 0..side {
+            for j in 0..side {
+                let u = (i as f64 + rng.random::<f64>()) / side as f64;
+                let v = (j as f64 + rng.random::<f64>()) / side as f64;
+                let (x, y) = crate::formfactor::concentric_disk(u, v);
+                let z = (1.0 - x * x - y * y).max(0.0).sqrt();
+                let direction = frame.to_world(DVec3::new(x, y, z));
+                let Some((index, t)) = self.geometry.nearest_hit(point, direction, Some(surface))
+                else {
+                    continue;
+                };
+                let receiver = &self.geometry.receivers()[index];
+                // One-sided surfaces: the back of one reflects nothing.
+                if receiver.normal.dot(direction) >= 0.0 {
+                    continue;
+                }
+                sum += self.reflected(point + direction * t, receiver.surface);
+            }
+        }
+        sum / (side * side) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lights::PunctualLight;
+    use crate::patches::{Discretization, SubdivisionSettings};
+    use crate::scene::{Scene, Surface};
+
+    /// A closed unit cube whose inside faces all hold one irradiance value: every gathered ray
+    /// meets a wall, so Ê = ρ · E exactly, whatever the jitter.
+    #[test]
+    fn a_uniform_closed_box_gathers_albedo_times_its_irradiance() {
+        let c = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
+        let faces = [
+            [c(0., 0., 0.), c(1., 0., 0.), c(1., 0., 1.), c(0., 0., 1.)], // floor, +y
+            [c(0., 1., 0.), c(0., 1., 1.), c(1., 1., 1.), c(1., 1., 0.)], // ceiling, −y
+            [c(0., 0., 0.), c(0., 0., 1.), c(0., 1., 1.), c(0., 1., 0.)], // x = 0, +x
+            [c(1., 0., 0.), c(1., 1., 0.), c(1., 1., 1.), c(1., 0., 1.)], // x = 1, −x
+            [c(0., 0., 0.), c(0., 1., 0.), c(1., 1., 0.), c(1., 0., 0.)], // z = 0, +z
+            [c(0., 0., 1.), c(1., 0., 1.), c(1., 1., 1.), c(0., 1., 1.)], // z = 1, −z
+        ];
+        let rho = DVec3::new(0.2, 0.5, 0.8);
+        let scene = Scene {
+            surfaces: faces
+                .iter()
+                .enumerate()
+                .map(|(k, f)| {
+                    // Listed clockwise seen from inside: reversed to face in.
+                    let inward = f.iter().rev().copied().collect();
+                    Surface::new(format!("face{k}"), inward, rho, DVec3::ZERO)
+                })
+                .collect(),
+        };
+        scene.validate().expect("a valid box");
+        let d = Discretization::uniform(
+            &scene,
+            &SubdivisionSettings {
+                patch_size: 0.5,
+                elements_per_patch_edge: 2,
+                ..SubdivisionSettings::default()
+            },
+        )
+        .expect("a valid box");
+        let geometry = ReceiverSet::from_elements(&d.elements);
+        let e = DVec3::new(3.0, 2.0, 1.0);
+        let field = ElementField::new(&d, scene.surfaces.len(), &vec![e; d.elements.len()], &[]);
+        let lights: [PunctualLight; 0] = [];
+        let direct = DirectLight::new(&scene, &d, &lights, &geometry, 4);
+        let normals: Vec<DVec3> = scene.surfaces.iter().map(|s| s.normal()).collect();
+        let albedo = vec![rho; d.elements.len()];
+        let gather = GatherScene {
+            geometry: &geometry,
+            field: &field,
+            albedo: &albedo,
+            direct: &direct,
+            normals: &normals,
+        };
+        for (point, surface) in [
+            (c(0.5, 0.0, 0.5), 0),
+            (c(0.1, 0.9, 0.02), 1),
+            (c(1.0, 0.3, 0.7), 3),
+        ] {
+            let got = gather.indirect(point, normals[surface], surface as u32, 256, 7);
+            assert!(
+                (got - rho * e).abs().max_element() < 1e-12,
+                "{got:?} at {point:?}"
+            );
+        }
+    }
+}
