@@ -46,11 +46,11 @@ impl GatherScene<'_> {
     /// The light y reflects, B(y) = ρ(y) (E_direct(y) + E_indirect(y)), at `point` on `surface`.
     fn reflected(&self, point: DVec3, surface: u32) -> DVec3 {
         let s = surface as usize;
-        let Some(element) = self.field.element_at(s, point) else {
+        let Some((indirect, element)) = self.field.sample_with_element(s, point) else {
             return DVec3::ZERO;
         };
         let direct = self.direct.at(point, self.normals[s], surface);
-        self.albedo[element] * (direct.emitters + direct.lights + self.field.sample(s, point))
+        self.albedo[element] * (direct.emitters + direct.lights + indirect)
     }
 
     /// Ê = (1/R) Σ_k B(y_k) over `rays` (rounded up to a square) cosine-distributed directions

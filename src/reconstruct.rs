@@ -359,9 +359,11 @@ impl ElementField {
             .map_or(DVec3::ZERO, |(j, st)| self.shapes[j].interpolate(st))
     }
 
-    /// The element of `surface` that holds `point` (the nearest one when none does).
-    pub fn element_at(&self, surface: usize, point: DVec3) -> Option<usize> {
-        self.locate(surface, point).map(|(j, _)| j)
+    /// [`Self::sample`] and the element it was read from (the nearest one when none holds the
+    /// point); `None` on a surface without elements.
+    pub fn sample_with_element(&self, surface: usize, point: DVec3) -> Option<(DVec3, usize)> {
+        self.locate(surface, point)
+            .map(|(j, st)| (self.shapes[j].interpolate(st), j))
     }
 
     fn locate(&self, surface: usize, point: DVec3) -> Option<(usize, DVec2)> {
