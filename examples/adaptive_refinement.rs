@@ -225,19 +225,13 @@ fn study(study: &Study) {
             "\n| elements per patch edge | elements | probe RMS error, patches shoot uniformly | probe RMS error, patches shoot their elements' distribution |"
         );
         println!("|---|---|---|---|");
-        for &n in per_edge {
+        // The shooting-on column is the uniform rows above (same settings): only "off" runs.
+        for (&n, &(elements, on)) in per_edge.iter().zip(&uniform_curve) {
             let mut settings = base();
             settings.subdivision.elements_per_patch_edge = n;
-            let error = |shoot_element_distribution: bool| {
-                let mut settings = settings;
-                settings.solver.shoot_element_distribution = shoot_element_distribution;
-                let (baked, _) = run(&scene, &settings, &probes);
-                (
-                    baked.report.elements,
-                    relative_rms(&irradiance(&baked), &truth_values),
-                )
-            };
-            let ((elements, off), (_, on)) = (error(false), error(true));
+            settings.solver.shoot_element_distribution = false;
+            let (baked, _) = run(&scene, &settings, &probes);
+            let off = relative_rms(&irradiance(&baked), &truth_values);
             println!(
                 "| {n} | {elements} | {:.2}% | {:.2}% |",
                 100.0 * off,

@@ -95,33 +95,13 @@ mod tests {
     use super::*;
     use crate::lights::PunctualLight;
     use crate::patches::{Discretization, SubdivisionSettings};
-    use crate::scene::{Scene, Surface};
 
     /// A closed unit cube whose inside faces all hold one irradiance value: every gathered ray
     /// meets a wall, so Ê = ρ · E exactly, whatever the jitter.
     #[test]
     fn a_uniform_closed_box_gathers_albedo_times_its_irradiance() {
-        let c = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
-        let faces = [
-            [c(0., 0., 0.), c(1., 0., 0.), c(1., 0., 1.), c(0., 0., 1.)], // floor, +y
-            [c(0., 1., 0.), c(0., 1., 1.), c(1., 1., 1.), c(1., 1., 0.)], // ceiling, −y
-            [c(0., 0., 0.), c(0., 0., 1.), c(0., 1., 1.), c(0., 1., 0.)], // x = 0, +x
-            [c(1., 0., 0.), c(1., 1., 0.), c(1., 1., 1.), c(1., 0., 1.)], // x = 1, −x
-            [c(0., 0., 0.), c(0., 1., 0.), c(1., 1., 0.), c(1., 0., 0.)], // z = 0, +z
-            [c(0., 0., 1.), c(1., 0., 1.), c(1., 1., 1.), c(0., 1., 1.)], // z = 1, −z
-        ];
         let rho = DVec3::new(0.2, 0.5, 0.8);
-        let scene = Scene {
-            surfaces: faces
-                .iter()
-                .enumerate()
-                .map(|(k, f)| {
-                    // Listed clockwise seen from inside: reversed to face in.
-                    let inward = f.iter().rev().copied().collect();
-                    Surface::new(format!("face{k}"), inward, rho, DVec3::ZERO)
-                })
-                .collect(),
-        };
+        let scene = crate::room::closed_box(1.0, rho, DVec3::ZERO);
         scene.validate().expect("a valid box");
         let d = Discretization::uniform(
             &scene,
@@ -146,11 +126,10 @@ mod tests {
             direct: &direct,
             normals: &normals,
         };
-        for (point, surface) in [
-            (c(0.5, 0.0, 0.5), 0),
-            (c(0.1, 0.9, 0.02), 1),
-            (c(1.0, 0.3, 0.7), 3),
-        ] {
+        // Off-centre points of three faces (between a corner and the centroid).
+        for surface in [0, 2, 5] {
+            let v = &scene.surfaces[surface].vertices;
+            let point = v[0] * 0.3 + scene.surfaces[surface].centroid() * 0.7;
             let got = gather.indirect(point, normals[surface], surface as u32, 256, 7);
             assert!(
                 (got - rho * e).abs().max_element() < 1e-12,
