@@ -6,7 +6,9 @@
 //! the element field's indirect light, [`bevy_radiosity::reconstruct`]). The error is
 //! √(Σ (E − E_ref)² / Σ E_ref²), channels summed. Both modes run the bake's default solver
 //! settings (and, on the Cornell box, once more with the reference's solver, so that the element
-//! mesh is all that differs).
+//! mesh is all that differs), with direct light per texel (the default) and again with direct
+//! light carried by the elements (`DirectLighting::Elements`, where refinement has the lights'
+//! shadows to find).
 //!
 //! The reference gathers each probe's reflected light over its hemisphere
 //! ([`bevy_radiosity::gather`]: exact direct light at every ray's hit, the fine solve's field for
@@ -18,9 +20,11 @@
 //! 1e-4, 1,024 rays a probe. References are kept in target/ between runs.
 //!
 //! `cargo run --release --no-default-features --features baker --example adaptive_refinement -- cornell`
-//! (or `room`, or both when no argument) prints the Markdown tables in docs/adaptive.md.
+//! (or `room`, or both when no argument; `cornell-elements` / `room-elements` for the runs
+//! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
+//! patches) prints the Markdown tables in docs/adaptive.md.
 
-use bevy_radiosity::bake::{BakeSettings, Baked, Probe, bake};
+use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
 use bevy_radiosity::refine::SubdivisionMode;
 use glam::DVec3;
@@ -119,6 +123,10 @@ struct Study<'a> {
     adaptive_runs: usize,
     /// Also the uniform runs with patches shooting uniformly over their area.
     shooting_ablation: bool,
+    /// Where the runs resolve direct light (the reference always computes it exactly).
+    direct_light: DirectLighting,
+    /// Only a table of uniform runs at other patch sizes: (patch size, elements per edge).
+    patch_sizes: &'a [(f64, usize)],
 }
 
 fn study(study: &Study) {
@@ -134,6 +142,8 @@ fn study(study: &Study) {
         reference_gather_rays,
         adaptive_runs,
         shooting_ablation,
+        direct_light,
+        patch_sizes,
     } = study;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
@@ -179,6 +189,27 @@ fn study(study: &Study) {
         }
     };
     println!("\n### {name}\n");
+    if !patch_sizes.is_empty() {
+        println!("| patch size | elements per patch edge | elements | probe RMS error | solve s |");
+        println!("|---|---|---|---|---|");
+        for &(patch, n) in patch_sizes {
+            let mut settings = accurate(BakeSettings {
+                direct_light,
+                ..Default::default()
+            });
+            settings.subdivision.patch_size = patch;
+            settings.subdivision.elements_per_patch_edge = n;
+            let (baked, _) = run(&scene, &settings, &probes);
+            let error = relative_rms(&irradiance(&baked), &truth_values);
+            println!(
+                "| {patch} | {n} | {} | {:.2}% | {:.2} |",
+                baked.report.elements,
+                100.0 * error,
+                baked.report.seconds.solve
+            );
+        }
+        return;
+    }
     println!(
         "| mode | elements per patch edge | max elements | elements | probe RMS error | solve s | total s |"
     );
@@ -186,11 +217,14 @@ fn study(study: &Study) {
     let mut uniform_curve = Vec::new();
     let mut adaptive_curve = Vec::new();
     let base = || {
+        let mut settings = BakeSettings {
+            direct_light,
+            ..Default::default()
+        };
         if hq_runs {
-            accurate(BakeSettings::default())
-        } else {
-            BakeSettings::default()
+            settings = accurate(settings);
         }
+        settings
     };
     // One table row; the (elements, error) point.
     let measure = |settings: &BakeSettings, mode: &str, per_edge: usize, budget: &str| {
@@ -294,6 +328,8 @@ fn main() {
             reference_gather_rays: 4096,
             adaptive_runs: 5,
             shooting_ablation: true,
+            direct_light: DirectLighting::Texels,
+            patch_sizes: &[],
         });
         study(&Study {
             name: "Cornell box, the accurate solver (4 shooting points, 64 near-field points, every shot at full resolution)",
@@ -307,6 +343,45 @@ fn main() {
             reference_gather_rays: 4096,
             adaptive_runs: 5,
             shooting_ablation: true,
+            direct_light: DirectLighting::Texels,
+            patch_sizes: &[],
+        });
+    }
+    if which
+        .as_deref()
+        .is_none_or(|w| w == "cornell" || w == "cornell-elements")
+    {
+        study(&Study {
+            name: "Cornell box, direct light from the elements (the accurate solver)",
+            file: "assets/cornell_box.glb",
+            per_edge: &[1, 2, 3, 4, 6],
+            probe_count: 4000,
+            hq_reference: true,
+            hq_runs: true,
+            reference_patch_size: 0.0625,
+            reference_per_edge: 2,
+            reference_gather_rays: 4096,
+            adaptive_runs: 5,
+            shooting_ablation: false,
+            direct_light: DirectLighting::Elements,
+            patch_sizes: &[],
+        });
+    }
+    if which.as_deref() == Some("cornell-patches") {
+        study(&Study {
+            name: "Cornell box, smaller patches (the accurate solver, uniform elements)",
+            file: "assets/cornell_box.glb",
+            per_edge: &[],
+            probe_count: 4000,
+            hq_reference: true,
+            hq_runs: true,
+            reference_patch_size: 0.0625,
+            reference_per_edge: 2,
+            reference_gather_rays: 4096,
+            adaptive_runs: 0,
+            shooting_ablation: false,
+            direct_light: DirectLighting::Texels,
+            patch_sizes: &[(0.25, 3), (0.25, 6), (0.125, 2), (0.125, 3)],
         });
     }
     // Uniform goes two steps further than adaptive on the room, to see how many elements it
@@ -331,6 +406,28 @@ fn main() {
             reference_gather_rays: 1024,
             adaptive_runs: room_adaptive,
             shooting_ablation: false,
+            direct_light: DirectLighting::Texels,
+            patch_sizes: &[],
+        });
+    }
+    if which
+        .as_deref()
+        .is_none_or(|w| w == "room" || w == "room-elements")
+    {
+        study(&Study {
+            name: "Furnished room, direct light from the elements",
+            file: "assets/furnished_room.glb",
+            per_edge: &[1, 2, 3, 4],
+            probe_count: 4000,
+            hq_reference: false,
+            hq_runs: false,
+            reference_patch_size: 0.25,
+            reference_per_edge: 4,
+            reference_gather_rays: 1024,
+            adaptive_runs: 4,
+            shooting_ablation: false,
+            direct_light: DirectLighting::Elements,
+            patch_sizes: &[],
         });
     }
 }

@@ -13,9 +13,10 @@
 //!    `refinement.mode` adaptive, solve → mark → split repeats ([`crate::refine`]) and the last
 //!    solve is the result;
 //! 4. **texels** — every covered texel ([`crate::lightmap::cover`]) gets E / π at the surface
-//!    point it stands for ([`crate::reconstruct`]: exact direct + interpolated indirect, none
-//!    where the point is sealed), then the padding and the sealed texels (never seen) are
-//!    filled by dilation. Occluder-only instances get no
+//!    point it stands for ([`crate::reconstruct`]: direct light computed at the point +
+//!    interpolated indirect, none where the point is sealed; with [`DirectLighting::Elements`]
+//!    the interpolated field carries the direct light too), then the padding and the sealed
+//!    texels (never seen) are filled by dilation. Occluder-only instances get no
 //!    atlas and no lightmap.
 //!
 //! Modes: `full` bakes all light; `indirect` leaves out the direct light of punctual lights,
@@ -37,10 +38,10 @@ use crate::geometry::{Placement, stratified_points};
 use crate::gltf_import::{ImportedScene, barycentric};
 use crate::lightmap::{Lightmap, cover, dilate};
 use crate::patches::{Discretization, SubdivisionSettings};
-use crate::reconstruct::{DirectLight, ElementField};
+use crate::reconstruct::{DirectLight, ElementField, NodalRule};
 use crate::refine::{
-    AdaptiveMesh, Reason, RefinementSettings, Skipped, SubdivisionMode, point_is_sealed,
-    sealed_fractions, sealing_gap,
+    AdaptiveMesh, DirectCheck, Reason, RefinementSettings, Skipped, SubdivisionMode,
+    point_is_sealed, sealed_fractions, sealing_gap,
 };
 use crate::scene::{Scene, SceneError, Surface};
 use crate::solver::{EnergyBalance, Progress, Solver, SolverSettings, StopReason};
@@ -78,6 +79,25 @@ pub struct BakeSettings {
     /// references: far slower, and independent of the element mesh at the probe.
     #[serde(default)]
     pub probe_gather_rays: usize,
+    /// Where the direct light of emitters and punctual lights is resolved: exactly per texel
+    /// (the default), or by the elements like the reflected light (classical radiosity).
+    #[serde(default)]
+    pub direct_light: DirectLighting,
+}
+
+/// Where a bake resolves direct light.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum DirectLighting {
+    /// Every texel computes its direct light exactly (Lambert × shadow rays for emitting
+    /// patches, the falloffs for punctual lights); the elements carry only reflected light.
+    /// Shadows are as sharp as the texels whatever the element mesh.
+    #[default]
+    Texels,
+    /// The elements carry direct light too (each the mean over its stratified points) and the
+    /// texels interpolate all of it, as in classical radiosity: no shadow rays per texel, and
+    /// shadows only as sharp as the elements — where adaptive refinement earns its keep.
+    Elements,
 }
 
 impl Default for BakeSettings {
@@ -92,7 +112,7 @@ impl Default for BakeSettings {
             refinement: RefinementSettings::default(),
             // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
             // point with a 16-point near-field correction is the fast setting for it (Cornell
-            // box: 1.46% texel RMS in 0.22 s of solve; four points with 64: 0.84% in 0.49 s,
+            // box: 1.52% texel RMS in 0.16 s of solve; four points with 64: 0.80% in 0.35 s,
             // docs/lightmaps.md).
             // Reflected shots weaken fast, and each needs cells only in proportion to its power
             // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
@@ -108,6 +128,7 @@ impl Default for BakeSettings {
             max_albedo: 0.95,
             preview_every_shots: 0,
             probe_gather_rays: 0,
+            direct_light: DirectLighting::Texels,
         }
     }
 }
@@ -242,6 +263,10 @@ pub struct RefinementPass {
     pub contact: usize,
     pub gradient: usize,
     pub visibility: usize,
+    /// Marked because the field's direct light departs from the exact one (direct light from
+    /// the elements only).
+    #[serde(default)]
+    pub direct: usize,
     /// Elements split (within the budget and the minimum size).
     pub split: usize,
 }
@@ -436,11 +461,15 @@ pub fn bake(
                 atlas,
                 &triangle_surface[index],
                 &normals,
-                &|point, normal, surface| {
-                    let d = direct.at(point, normal, surface);
-                    match settings.mode {
-                        BakeMode::Full => d.emitters + d.lights,
-                        BakeMode::Indirect => d.emitters,
+                &|point, normal, surface| match settings.direct_light {
+                    // The field carries it (see `field_values`).
+                    DirectLighting::Elements => DVec3::ZERO,
+                    DirectLighting::Texels => {
+                        let d = direct.at(point, normal, surface);
+                        match settings.mode {
+                            BakeMode::Full => d.emitters + d.lights,
+                            BakeMode::Indirect => d.emitters,
+                        }
                     }
                 },
                 &|point, normal, surface| point_is_sealed(point, normal, surface, &geometry, gap),
@@ -450,6 +479,13 @@ pub fn bake(
     report.seconds.direct = clock.elapsed().as_secs_f64();
 
     let surface_count = radiosity_scene.surfaces.len();
+    // Reflected light alone is smooth and carries the solve's noise: the robust mean. With
+    // direct light its variation dwarfs the noise, and the gradient rule follows it out to
+    // surfaces' outlines and across graded meshes (`NodalRule`).
+    let nodal_rule = match settings.direct_light {
+        DirectLighting::Texels => NodalRule::Mean,
+        DirectLighting::Elements => NodalRule::Gradient,
+    };
     // Once per instance, not per preview.
     let hashes: Vec<String> = scene.instances.iter().map(geometry_hash).collect();
     let lightmaps_of =
@@ -473,10 +509,7 @@ pub fn bake(
     // with previews.
     let mut solve_pass = |discretization: Discretization,
                           solver_settings: SolverSettings|
-     -> Result<
-        (Solver, crate::solver::Solution, Option<Vec<f64>>),
-        BakeError,
-    > {
+     -> Result<SolvedPass, BakeError> {
         let clock = Instant::now();
         let element_albedo =
             element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
@@ -530,27 +563,38 @@ pub fn bake(
             // spread evenly), so the picture starts about as bright as it ends. Reading the
             // state changes nothing: the solve resumes where it stopped, with the same shots.
             let ambient = solver.ambient_irradiance();
-            let indirect: Vec<DVec3> = indirect_part(&solution)
+            let values: Vec<DVec3> = field_values(&solution, &from_lights, settings)
                 .into_iter()
                 .map(|h| h + ambient)
                 .collect();
             let field = ElementField::new(
                 solver.discretization(),
                 surface_count,
-                &indirect,
+                &values,
                 sealed.as_deref().unwrap_or_default(),
+                nodal_rule,
             );
             let _ = on_progress(BakeProgress::Preview(&lightmaps_of(&field, &plans)));
         };
         solve_seconds += clock.elapsed().as_secs_f64();
-        Ok((solver, solution, sealed))
+        Ok(SolvedPass {
+            solver,
+            solution,
+            sealed,
+            from_lights,
+        })
     };
 
     // Adaptive: solve, mark, split, until nothing is marked or the budget or the passes run
     // out. A pass that will be refined again only needs the solution well enough to see where
     // light changes: it converges to ten times the final tolerance.
     let mut passes = 0;
-    let (solver, solution, sealed) = loop {
+    let SolvedPass {
+        solver,
+        solution,
+        sealed,
+        from_lights,
+    } = loop {
         let refining = mesh
             .as_ref()
             .is_some_and(|_| passes < settings.refinement.passes);
@@ -562,12 +606,44 @@ pub fn bake(
         if refining {
             solver_settings.convergence = (solver_settings.convergence * 10.0).min(0.05);
         }
-        let (solver, solution, sealed) = solve_pass(discretization, solver_settings)?;
+        let pass = solve_pass(discretization, solver_settings)?;
         if let (true, Some(mesh)) = (refining, &mut mesh) {
+            let solution = &pass.solution;
+            // Refinement follows what the texels will interpolate; with exact per-texel direct
+            // light an emitter's own light is no visibility source either.
+            let direct_field = (settings.direct_light == DirectLighting::Elements).then(|| {
+                let direct_part: Vec<DVec3> = solution
+                    .direct_irradiance
+                    .iter()
+                    .zip(&pass.from_lights)
+                    .map(|(d, l)| match settings.mode {
+                        BakeMode::Full => *d,
+                        BakeMode::Indirect => (*d - *l).max(DVec3::ZERO),
+                    })
+                    .collect();
+                ElementField::new(
+                    pass.solver.discretization(),
+                    surface_count,
+                    &direct_part,
+                    &[],
+                    nodal_rule,
+                )
+            });
+            let exact_direct = |point: DVec3, normal: DVec3, surface: u32| {
+                let d = direct.at(point, normal, surface);
+                match settings.mode {
+                    BakeMode::Full => d.emitters + d.lights,
+                    BakeMode::Indirect => d.emitters,
+                }
+            };
             let marks = mesh.mark(
                 &radiosity_scene,
-                &indirect_part(&solution),
+                &field_values(solution, &pass.from_lights, settings),
                 &solution.radiosity,
+                direct_field.as_ref().map(|field| DirectCheck {
+                    field,
+                    exact: &exact_direct,
+                }),
             );
             // Spread what is left of the budget over the passes left, so refinement can go
             // deep where it matters instead of one level everywhere.
@@ -583,6 +659,7 @@ pub fn bake(
                 shots: solution.shots,
                 gradient: marks.count(Reason::Gradient),
                 visibility: marks.count(Reason::Visibility),
+                direct: marks.count(Reason::Direct),
                 split,
                 ..Default::default()
             });
@@ -591,7 +668,7 @@ pub fn bake(
                 continue;
             }
         }
-        break (solver, solution, sealed);
+        break pass;
     };
     report.elements = solution.radiosity.len();
     report.uniform_equivalent_elements = mesh.as_ref().map(AdaptiveMesh::uniform_equivalent);
@@ -618,8 +695,9 @@ pub fn bake(
     let field = ElementField::new(
         discretization,
         surface_count,
-        &indirect_part(&solution),
+        &field_values(&solution, &from_lights, settings),
         &sealed,
+        nodal_rule,
     );
     let lightmaps = lightmaps_of(&field, &plans);
     for lightmap in &lightmaps {
@@ -628,19 +706,41 @@ pub fn bake(
     }
     drop(plans);
 
+    // Gathering probes add the exact direct light at each hit to the field's light reflected
+    // more than once, so they read an indirect-only field whatever `direct_light` is.
+    let indirect_field = (settings.probe_gather_rays > 0
+        && settings.direct_light == DirectLighting::Elements)
+        .then(|| {
+            ElementField::new(
+                discretization,
+                surface_count,
+                &indirect_part(&solution),
+                &sealed,
+                NodalRule::Mean,
+            )
+        });
     let gather = GatherScene {
         geometry: &geometry,
-        field: &field,
+        field: indirect_field.as_ref().unwrap_or(&field),
         albedo: solver.element_albedo(),
         direct: &direct,
         normals: &normals,
     };
     let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {
         let normal = normals[surface as usize];
+        let gathering = settings.probe_gather_rays > 0;
+        if settings.direct_light == DirectLighting::Elements && !gathering {
+            // What the texels store: the field alone carries direct light.
+            return if point_is_sealed(point, normal, surface, &geometry, gap) {
+                DVec3::ZERO
+            } else {
+                field.sample(surface as usize, point)
+            };
+        }
         let d = direct.at(point, normal, surface);
         let mut e = d.emitters;
         if !point_is_sealed(point, normal, surface, &geometry, gap) {
-            e += if settings.probe_gather_rays > 0 {
+            e += if gathering {
                 // Seeded by the point, so a probe's answer does not depend on the others.
                 let seed = point
                     .to_array()
@@ -677,8 +777,37 @@ pub fn bake(
     })
 }
 
+/// One solve's outcome: the solver, its solution, the elements' sealed fractions when a
+/// preview computed them, and each element's direct irradiance from punctual lights.
+struct SolvedPass {
+    solver: Solver,
+    solution: crate::solver::Solution,
+    sealed: Option<Vec<f64>>,
+    from_lights: Vec<DVec3>,
+}
+
+/// Per element, what the texels interpolate: the reflected light when direct light is exact
+/// per texel; with [`DirectLighting::Elements`] all of it, less the punctual lights' direct
+/// light in [`BakeMode::Indirect`] (Bevy draws that at runtime).
+fn field_values(
+    solution: &crate::solver::Solution,
+    from_lights: &[DVec3],
+    settings: &BakeSettings,
+) -> Vec<DVec3> {
+    match (settings.direct_light, settings.mode) {
+        (DirectLighting::Texels, _) => indirect_part(solution),
+        (DirectLighting::Elements, BakeMode::Full) => solution.irradiance.clone(),
+        (DirectLighting::Elements, BakeMode::Indirect) => solution
+            .irradiance
+            .iter()
+            .zip(from_lights)
+            .map(|(h, l)| (*h - *l).max(DVec3::ZERO))
+            .collect(),
+    }
+}
+
 /// Per element, the irradiance that did not come straight from a light: what the field
-/// interpolates (direct light is exact per texel).
+/// interpolates when direct light is exact per texel.
 fn indirect_part(solution: &crate::solver::Solution) -> Vec<DVec3> {
     solution
         .irradiance

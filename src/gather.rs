@@ -114,7 +114,13 @@ mod tests {
         .expect("a valid box");
         let geometry = ReceiverSet::from_elements(&d.elements);
         let e = DVec3::new(3.0, 2.0, 1.0);
-        let field = ElementField::new(&d, scene.surfaces.len(), &vec![e; d.elements.len()], &[]);
+        let field = ElementField::new(
+            &d,
+            scene.surfaces.len(),
+            &vec![e; d.elements.len()],
+            &[],
+            crate::reconstruct::NodalRule::Mean,
+        );
         let lights: [PunctualLight; 0] = [];
         let direct = DirectLight::new(&scene, &d, &lights, &geometry, 4);
         let normals: Vec<DVec3> = scene.surfaces.iter().map(|s| s.normal()).collect();

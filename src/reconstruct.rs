@@ -1,32 +1,37 @@
 //! From the element solution to irradiance at any point of a surface: what texels and probes read.
 //!
 //! A point's irradiance is E = E_direct + E_indirect:
-//! - E_direct is recomputed exactly at the point, not read from elements: for each emitting patch
+//! - E_direct is computed at the point, not read from elements: for each emitting patch
 //!   Lambert's formula (the unoccluded point-to-polygon form factor, [`point_to_polygon_form_factor`])
-//!   times the fraction of stratified points on the patch the point sees (shadow rays through the
-//!   receivers' BVH), E = Σ π L_e F_point→patch · V; plus each punctual light's
-//!   [`PunctualLight::irradiance`] times one shadow ray. Shadows are therefore as sharp as the
-//!   texels, whatever the element size.
+//!   times the patch's visible share V, E = Σ π L_e F_point→patch · V; plus each punctual light's
+//!   [`PunctualLight::irradiance`] times one shadow ray. V is the kernel-weighted share of
+//!   shadow-ray targets on the patch the point sees ([`DirectLight::at`]), taken again over
+//!   [`PENUMBRA_REFINEMENT`] × as many targets where the first ones disagree (a penumbra).
+//!   Shadows are therefore as sharp as the texels, whatever the element size. With
+//!   `DirectLighting::Elements` (crate::bake) the elements carry E_direct instead, and the field
+//!   below interpolates all of E.
 //! - E_indirect, which is smooth, is interpolated from the elements (H_j minus its direct part):
-//!   each element vertex gets the area-weighted mean of the elements that share it on the same
-//!   smooth surface — normals within [`SMOOTHING_ANGLE_DEGREES`], so the facets of a curved mesh
-//!   share their edges' values and a box's faces do not (Gouraud-style nodal averaging, Cohen &
-//!   Wallace 1993 §8.3) — and a point is interpolated linearly (triangles) or bilinearly
-//!   (parallelograms) from its element's vertices. Vertices are matched by position across
-//!   surfaces, so the field is continuous across the triangles of a mesh and across UV seams:
-//!   they are the same world-space vertices. Where adaptive refinement stopped on one side of an
-//!   edge, the finer side's vertices on it (T-junctions) take the coarser edge's interpolated
-//!   value, so the field stays continuous there too.
+//!   each element vertex (node) gets a value from the elements that share it on the same smooth
+//!   surface — normals within [`SMOOTHING_ANGLE_DEGREES`], so the facets of a curved mesh share
+//!   their edges' values and a box's faces do not (Gouraud-style nodal averaging, Cohen &
+//!   Wallace 1993 §8.3) — by a [`NodalRule`], and a point is interpolated linearly (triangles)
+//!   or bilinearly (parallelograms) from its element's vertices. Vertices are matched by
+//!   position across surfaces, so the field is continuous across the triangles of a mesh and
+//!   across UV seams: they are the same world-space vertices. Where adaptive refinement stopped
+//!   on one side of an edge, the finer side's vertices on it (T-junctions) take the coarser
+//!   edge's interpolated value, so the field stays continuous there too.
 //! - Sealed light ([`crate::refine::point_is_sealed`]): a point another surface lies against or
 //!   encloses gets no indirect light (the floor under a box); an element partly sealed received
 //!   its power on its open part, which therefore gets its value / (1 − sealed fraction).
 //!
-//! Limits: nodal averaging blurs indirect light over about one element and is one-sided (biased
-//! by about half an element's change) along a surface's outline; T-junctions between unrelated
+//! Limits: nodal averaging blurs light over about one element; [`NodalRule::Mean`] is one-sided
+//! (biased by about half an element's change) along a surface's outline, and
+//! [`NodalRule::Gradient`] carries the elements' noise further; T-junctions between unrelated
 //! surfaces of one plane (vertices of one not on the other, and not from refinement) leave small
 //! steps there.
 
 use glam::{DVec2, DVec3};
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
 use crate::formfactor::ReceiverSet;
@@ -116,6 +121,24 @@ impl SurfaceIndex {
     }
 }
 
+/// How a node gets its value from the elements that meet there.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodalRule {
+    /// The elements' values, weighted by 1 / |v − c_j|: smooth and robust to the elements'
+    /// noise, but one-sided along a surface's outline (it stops about half an element short
+    /// of the light's change there) and biased toward a coarse neighbour's centre on graded
+    /// meshes.
+    #[default]
+    Mean,
+    /// Each element's value carried along its least-squares gradient to the node,
+    /// E_j + ∇E_j · (v − c_j), gradients the neighbours cannot tell from noise shrunk away,
+    /// clamped to the elements' range inside a surface: exact for linearly varying light on
+    /// any mesh grading and out to the outline. For light that varies much more than the
+    /// elements' noise (direct light carried by the elements).
+    Gradient,
+}
+
 /// Elements whose normals differ by less than this share nodal values: the facets of a curved
 /// mesh get one continuous field, the faces of a box (90°) keep their own. Between a 12-sided
 /// column's 30° (smooth, with room for f32 rounding of its normals) and an octagon's 45°.
@@ -136,6 +159,7 @@ impl Nodes {
         per_element: &[DVec3],
         sealed: &[f64],
         quantum: f64,
+        rule: NodalRule,
     ) -> Self {
         let key = |p: DVec3| {
             let q = (p / quantum).round();
@@ -144,39 +168,111 @@ impl Nodes {
         let smooth = SMOOTHING_ANGLE_DEGREES.to_radians().cos() - 1e-9;
         // Per position: its groups as (first normal, node).
         let mut at: HashMap<[i64; 3], Vec<(DVec3, u32)>> = HashMap::new();
-        // (open sum, open weight, sealed sum, sealed weight): a node takes its open elements'
-        // mean, or its sealed ones' where it has no open element.
-        let mut sums: Vec<(DVec3, f64, DVec3, f64)> = Vec::new();
+        let mut node_count = 0u32;
         let mut of_vertex = vec![[0u32; 4]; elements.len()];
-        for (j, (e, value)) in elements.iter().zip(per_element).enumerate() {
+        for (j, e) in elements.iter().enumerate() {
             for (k, v) in e.vertices().iter().enumerate() {
                 let groups = at.entry(key(*v)).or_default();
                 let node = match groups.iter().find(|(n, _)| n.dot(e.normal) >= smooth) {
                     Some(&(_, node)) => node,
                     None => {
-                        sums.push((DVec3::ZERO, 0.0, DVec3::ZERO, 0.0));
-                        groups.push((e.normal, sums.len() as u32 - 1));
-                        sums.len() as u32 - 1
+                        groups.push((e.normal, node_count));
+                        node_count += 1;
+                        node_count - 1
                     }
                 };
-                let sum = &mut sums[node as usize];
-                if sealed.get(j).is_some_and(|f| *f >= 1.0 - 1e-9) {
-                    sum.2 += *value * e.area;
-                    sum.3 += e.area;
-                } else {
-                    sum.0 += *value * e.area;
-                    sum.1 += e.area;
-                }
                 of_vertex[j][k] = node;
             }
         }
+        let wholly_sealed = |j: usize| sealed.get(j).is_some_and(|f| *f >= 1.0 - 1e-9);
+        // Per node, the elements meeting there; an open element's neighbours are the open
+        // elements sharing one of its nodes (the sealed ones' values are not its light).
+        let mut at_node: Vec<Vec<u32>> = vec![Vec::new(); node_count as usize];
+        for (j, e) in elements.iter().enumerate() {
+            for k in 0..e.vertices().len() {
+                at_node[of_vertex[j][k] as usize].push(j as u32);
+            }
+        }
+        let gradients: Vec<[DVec3; 3]> = elements
+            .iter()
+            .enumerate()
+            .map(|(j, e)| {
+                let sealed_j = wholly_sealed(j);
+                let mut neighbours: Vec<u32> = (0..e.vertices().len())
+                    .flat_map(|k| at_node[of_vertex[j][k] as usize].iter().copied())
+                    .filter(|&k| k as usize != j && wholly_sealed(k as usize) == sealed_j)
+                    .collect();
+                neighbours.sort_unstable();
+                neighbours.dedup();
+                let offsets: Vec<(DVec3, DVec3)> = neighbours
+                    .iter()
+                    .map(|&k| {
+                        let k = k as usize;
+                        (
+                            elements[k].centroid - e.centroid,
+                            per_element[k] - per_element[j],
+                        )
+                    })
+                    .collect();
+                match rule {
+                    NodalRule::Mean => [DVec3::ZERO; 3],
+                    NodalRule::Gradient => least_squares_gradient(e.normal, &offsets, true),
+                }
+            })
+            .collect();
+        // (open sum, open weight, sealed sum, sealed weight): a node takes its open elements'
+        // estimates, or its sealed ones' where it has no open element. Each element's estimate
+        // at vertex v is its value carried along its gradient, E_j + ∇E_j · (v − c_j): exact
+        // for light that varies linearly, on meshes of any grading, and not one-sided along a
+        // surface's outline, where a plain mean of the elements there would stop half an
+        // element short of the light's change. Weights 1 / |v − c_j|: the nearer centroid is
+        // the better witness of the vertex.
+        let mut sums = vec![(DVec3::ZERO, 0.0, DVec3::ZERO, 0.0); node_count as usize];
+        // Per node: the range of its open elements' values and the angle they fill around it.
+        let mut range = vec![(DVec3::INFINITY, DVec3::NEG_INFINITY, 0.0f64); node_count as usize];
+        for (j, (e, value)) in elements.iter().zip(per_element).enumerate() {
+            let g = gradients[j];
+            let vertices = e.vertices();
+            for (k, v) in vertices.iter().enumerate() {
+                if !wholly_sealed(j) {
+                    let n = vertices.len();
+                    let (a, b) = (vertices[(k + 1) % n] - *v, vertices[(k + n - 1) % n] - *v);
+                    let r = &mut range[of_vertex[j][k] as usize];
+                    r.0 = r.0.min(*value);
+                    r.1 = r.1.max(*value);
+                    r.2 += a.angle_between(b);
+                }
+                let d = *v - e.centroid;
+                let estimate = *value + DVec3::new(g[0].dot(d), g[1].dot(d), g[2].dot(d));
+                let weight = 1.0 / d.length().max(1e-12);
+                let sum = &mut sums[of_vertex[j][k] as usize];
+                if wholly_sealed(j) {
+                    sum.2 += estimate * weight;
+                    sum.3 += weight;
+                } else {
+                    sum.0 += estimate * weight;
+                    sum.1 += weight;
+                }
+            }
+        }
+        let full_turn = 2.0 * std::f64::consts::PI - 1e-6;
         let mut value: Vec<DVec3> = sums
             .iter()
-            .map(|&(open, w, closed, v)| {
+            .zip(&range)
+            .map(|(&(open, w, closed, v), &(lo, hi, turn))| {
                 if w > 0.0 {
-                    open / w
+                    let estimate = open / w;
+                    // Inside a surface — elements all around the node — a linear function's
+                    // value there lies between its elements' values: keeping it there stops
+                    // the gradients overshooting across a penumbra's steep edge. On the outline
+                    // the extrapolation is the point, and only negative light is ruled out.
+                    if turn >= full_turn {
+                        estimate.clamp(lo, hi)
+                    } else {
+                        estimate.max(DVec3::ZERO)
+                    }
                 } else if v > 0.0 {
-                    closed / v
+                    (closed / v).max(DVec3::ZERO)
                 } else {
                     DVec3::ZERO
                 }
@@ -232,6 +328,69 @@ impl Nodes {
     }
 }
 
+/// The in-plane gradient, per channel, that best explains the neighbours' differences:
+/// least squares over (offset d_k, difference ΔE_k) of Σ_k (ΔE_k − g · d_k)², g in the plane
+/// normal to `normal`. A small ridge (1e-6 of the normal matrix's trace) keeps it defined when
+/// the neighbours lie on one line (a strip of elements) or there are none: the gradient
+/// across the line is then zero.
+///
+/// With `shrink`, each channel's gradient is scaled by max(0, 1 − Var(g) / |g|²), Var(g) =
+/// σ² tr(M⁻¹) with σ² = RSS / (n − 2) the fit's residual variance (n > 2 neighbours; M the
+/// normal matrix): a gradient the neighbours' scatter cannot tell from zero — form-factor
+/// noise over flat light — is not extrapolated, and one they show clearly is kept whole.
+pub(crate) fn least_squares_gradient(
+    normal: DVec3,
+    offsets: &[(DVec3, DVec3)],
+    shrink: bool,
+) -> [DVec3; 3] {
+    let frame = Frame::from_normal(normal);
+    let planar: Vec<DVec2> = offsets
+        .iter()
+        .map(|(d, _)| {
+            let l = frame.to_local(*d);
+            DVec2::new(l.x, l.y)
+        })
+        .collect();
+    let (mut m, mut rhs) = ([0.0f64; 3], [DVec2::ZERO; 3]);
+    for (q, (_, delta)) in planar.iter().zip(offsets) {
+        m[0] += q.x * q.x;
+        m[1] += q.x * q.y;
+        m[2] += q.y * q.y;
+        for (c, r) in rhs.iter_mut().enumerate() {
+            *r += *q * delta[c];
+        }
+    }
+    let ridge = 1e-6 * (m[0] + m[2]);
+    let (a, b, d) = (m[0] + ridge, m[1], m[2] + ridge);
+    let det = a * d - b * b;
+    if det.is_nan() || det <= 0.0 {
+        return [DVec3::ZERO; 3];
+    }
+    let mut out = [DVec3::ZERO; 3];
+    for (c, r) in rhs.iter().enumerate() {
+        let g = DVec2::new((d * r.x - b * r.y) / det, (a * r.y - b * r.x) / det);
+        let n = offsets.len();
+        let scale = if shrink && n > 2 {
+            let rss: f64 = planar
+                .iter()
+                .zip(offsets)
+                .map(|(q, (_, delta))| (delta[c] - g.dot(*q)).powi(2))
+                .sum();
+            let variance = rss / (n - 2) as f64 * (a + d) / det;
+            let size = g.length_squared();
+            if size > 0.0 {
+                (1.0 - variance / size).max(0.0)
+            } else {
+                0.0
+            }
+        } else {
+            1.0
+        };
+        out[c] = frame.to_world(DVec3::new(g.x, g.y, 0.0) * scale);
+    }
+    out
+}
+
 impl ElementField {
     /// Makes `per_element` continuous (nodal averaging per smooth surface, see the module docs).
     /// `sealed` (empty for none) is each element's sealed fraction, the part of it that gets no
@@ -245,6 +404,7 @@ impl ElementField {
         surfaces: usize,
         per_element: &[DVec3],
         sealed: &[f64],
+        rule: NodalRule,
     ) -> Self {
         let elements = &discretization.elements;
         let open: Vec<DVec3> = per_element
@@ -261,7 +421,7 @@ impl ElementField {
             .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
             .max(1e-9);
         let quantum = extent * 1e-7;
-        let nodes = Nodes::new(elements, &open, sealed, quantum);
+        let nodes = Nodes::new(elements, &open, sealed, quantum, rule);
         let shapes: Vec<ElementShape> = elements
             .iter()
             .enumerate()
@@ -403,10 +563,18 @@ pub struct DirectLight<'a> {
 
 struct Emitter {
     vertices: Vec<DVec3>,
+    /// Unit normal of the emitting side.
+    normal: DVec3,
     radiance: DVec3,
     surface: u32,
-    samples: Vec<DVec3>,
+    /// Shadow-ray targets: stratum centroids and their area shares.
+    samples: Vec<(DVec3, f64)>,
+    /// The denser targets of points in a penumbra.
+    penumbra_samples: Vec<(DVec3, f64)>,
 }
+
+/// How many times more shadow-ray targets a point in a penumbra uses (see [`DirectLight::at`]).
+pub const PENUMBRA_REFINEMENT: usize = 16;
 
 /// Direct irradiance at a point, split by source.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -440,14 +608,27 @@ impl<'a> DirectLight<'a> {
         };
         let emitters = emitting
             .into_iter()
-            .map(|p| Emitter {
+            .zip(0u64..)
+            .map(|(p, index)| Emitter {
                 vertices: p.vertices.clone(),
+                normal: scene.surfaces[p.surface as usize].normal(),
                 radiance: scene.surfaces[p.surface as usize].emission,
                 surface: p.surface,
-                samples: stratified_points(&p.vertices, per_patch, Placement::Centroid)
+                // Jittered within their strata (with a fixed seed: the same targets for every
+                // point): on a regular grid a blocker's edge parallel to its rows would uncover
+                // a whole row at a time, so a penumbra would fall in √N steps instead of N.
+                samples: stratified_points(&p.vertices, per_patch, Placement::Jittered(index))
                     .into_iter()
-                    .map(|w| w.position)
+                    .map(|w| (w.position, w.weight))
                     .collect(),
+                penumbra_samples: stratified_points(
+                    &p.vertices,
+                    per_patch * PENUMBRA_REFINEMENT,
+                    Placement::Jittered(!index),
+                )
+                .into_iter()
+                .map(|w| (w.position, w.weight))
+                .collect(),
             })
             .collect();
         Self {
@@ -468,31 +649,65 @@ impl<'a> DirectLight<'a> {
             if f <= 0.0 {
                 continue;
             }
-            // F counts only the part of the emitter above the point's horizon, so the visible
-            // fraction is taken over the targets there: a panel that the plane of a block's face
-            // cuts in two lights the face from its front half only, and the targets behind the
-            // plane (seen through the block) would halve it.
-            let above = |q: &&DVec3| normal.dot(**q - point) > 0.0;
-            let targets = match emitter.samples.iter().filter(above).count() {
-                0 => emitter.samples.len(),
-                n => n,
-            };
-            let seen = emitter
-                .samples
-                .iter()
-                .filter(|q| targets == emitter.samples.len() || above(q))
-                .filter(|q| {
-                    !self.receivers.occluded(
+            // E = π L F_vis, F_vis = F_dA→A × V, with V the visible share of the point-to-area
+            // kernel k(q) = cosθ cosθ_e / (π r²) over the emitter (F_vis = ∫ V k dA, the
+            // visibility-weighted point-to-area form factor). Each target q_i stands for its
+            // stratum's area a_i, so V ≈ Σ_seen a_i k(q_i) / Σ a_i k(q_i): the kernel's weight
+            // decides what a blocked target takes away, not its count — a blocker over the near
+            // part of a panel shadows more than one over the far part. Targets behind the receiver's plane have
+            // k = 0 (F already leaves that part out): a panel that the plane of a block's face
+            // cuts in two lights the face from its front half only.
+            let visible_share = |targets: &[(DVec3, f64)]| {
+                let (mut seen, mut total, mut blocked) = (0.0, 0.0, false);
+                for &(q, area) in targets {
+                    let to = q - point;
+                    let r2 = to.length_squared();
+                    let k = area * normal.dot(to).max(0.0) * emitter.normal.dot(-to).max(0.0)
+                        / (r2 * r2);
+                    if k.is_nan() || k <= 0.0 {
+                        continue;
+                    }
+                    total += k;
+                    if self.receivers.occluded(
                         point,
-                        **q - point,
+                        to,
                         1.0,
                         [Some(surface), Some(emitter.surface)],
-                    )
-                })
-                .count();
+                    ) {
+                        blocked = true;
+                    } else {
+                        seen += k;
+                    }
+                }
+                (seen, total, blocked)
+            };
+            let (mut seen, mut total, blocked) = visible_share(&emitter.samples);
+            // In a penumbra (some targets seen, some not) the share is resolved with
+            // PENUMBRA_REFINEMENT × as many targets: with 16 a soft shadow would fall in 16
+            // steps. Only penumbra points pay for it.
+            if blocked && seen > 0.0 {
+                (seen, total, _) = visible_share(&emitter.penumbra_samples);
+            }
+            let visible = if total > 0.0 {
+                seen / total
+            } else {
+                // F > 0 but no target in front (a grazing point): the unweighted share.
+                let seen = emitter
+                    .samples
+                    .iter()
+                    .filter(|(q, _)| {
+                        !self.receivers.occluded(
+                            point,
+                            *q - point,
+                            1.0,
+                            [Some(surface), Some(emitter.surface)],
+                        )
+                    })
+                    .count();
+                seen as f64 / emitter.samples.len() as f64
+            };
             // E = L ∫ cosθ dω = π L F_dA→A (Lambert; F from the exact polygon formula).
-            out.emitters +=
-                emitter.radiance * (std::f64::consts::PI * f * seen as f64 / targets as f64);
+            out.emitters += emitter.radiance * (std::f64::consts::PI * f * visible);
         }
         for light in self.lights {
             let Some((e, target)) = light.irradiance(point, normal) else {
@@ -529,6 +744,47 @@ mod tests {
         (0..n)
             .map(|j| DVec3::splat(((j * 7919) % 13) as f64 + 1.0))
             .collect()
+    }
+
+    #[test]
+    fn the_field_reproduces_linear_light_on_a_graded_mesh_out_to_its_outline() {
+        // A unit wall cut 4 × 4, an element on its outline split twice over (T-junctions, elements of three
+        // sizes), each element valued at a linear function's centroid value — its exact mean.
+        // Carried along least-squares gradients, the nodes take the function's own values:
+        // inside, at the T-junctions and on the outline, where a mean of the elements there
+        // would stop half an element short.
+        let light = |p: DVec3| DVec3::new(3.0 + 2.0 * p.x - p.y, 1.0 + p.y, 2.0 - 0.5 * p.x);
+        let scene = Scene::new(vec![Surface::new(
+            "wall",
+            quad(DVec3::ZERO, DVec3::X, DVec3::Y),
+            DVec3::splat(0.5),
+            DVec3::ZERO,
+        )]);
+        let settings = SubdivisionSettings {
+            patch_size: 1.0,
+            elements_per_patch_edge: 4,
+            ..SubdivisionSettings::default()
+        };
+        let mut d = Discretization::uniform(&scene, &settings).unwrap();
+        assert_eq!((d.patches.len(), d.elements.len()), (1, 16));
+        let mut children = split_element(&d.elements[1]);
+        let grandchildren = split_element(&children[2]);
+        children.remove(2);
+        children.extend(grandchildren);
+        d.elements.splice(1..2, children);
+        d.patches[0].element_count = d.elements.len() as u32;
+        let per_element: Vec<DVec3> = d.elements.iter().map(|e| light(e.centroid)).collect();
+        let field = ElementField::new(&d, 1, &per_element, &[], NodalRule::Gradient);
+        for i in 0..=40 {
+            for j in 0..=40 {
+                let p = DVec3::new(i as f64 / 40.0, j as f64 / 40.0, 0.0);
+                let (value, truth) = (field.sample(0, p), light(p));
+                assert!(
+                    (value - truth).abs().max_element() < 1e-5,
+                    "at {p}: {value} vs {truth}"
+                );
+            }
+        }
     }
 
     #[test]
@@ -585,7 +841,7 @@ mod tests {
         for p in &mut d.patches[1..] {
             p.first_element += count - 1;
         }
-        let field = ElementField::new(&d, 3, &values(d.elements.len()), &[]);
+        let field = ElementField::new(&d, 3, &values(d.elements.len()), &[], NodalRule::Gradient);
         for k in 0..=64 {
             let y = k as f64 / 64.0;
             let seam = DVec3::new(1.0, y, 0.0);
@@ -606,7 +862,13 @@ mod tests {
         // meets it... and stays continuous.
         let mut sealed = vec![0.0; d.elements.len()];
         sealed[0] = 1.0;
-        let field = ElementField::new(&d, 3, &values(d.elements.len()), &sealed);
+        let field = ElementField::new(
+            &d,
+            3,
+            &values(d.elements.len()),
+            &sealed,
+            NodalRule::Gradient,
+        );
         for k in 0..=16 {
             let seam = DVec3::new(1.0, k as f64 / 16.0, 0.0);
             let (a, b) = (field.sample(0, seam), field.sample(1, seam));

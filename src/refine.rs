@@ -9,20 +9,30 @@
 //! split once ([`AdaptiveMesh::mark_contacts`]).
 //!
 //! What marks an element, each scored as an irradiance difference (luminance, W/m²) and kept
-//! when the score exceeds `gradient_threshold` × Ē, the scene's area-mean indirect irradiance:
-//! - **gradient**: the largest |E_e − E_v| over its vertices v, where E_v is the area-weighted
-//!   mean of the elements meeting at v on the same smooth surface (within
-//!   [`crate::reconstruct::SMOOTHING_ANGLE_DEGREES`]): the jump the nodal interpolation must span;
-//! - **visibility**: one of the brightest reflecting patches is seen from some of its corners
-//!   and not from others — a shadow boundary of reflected light crosses it; the score is what
-//!   such shadows can take away, Σ B_j F(x→j) over those sources (Lambert's point-to-polygon
-//!   form factor at its centroid);
+//! when the score exceeds `gradient_threshold` × Ē, the scene's area-mean irradiance of the
+//! field the texels interpolate:
+//! - **gradient**: the largest |ΔE_k − ∇E · d_k| over its neighbours k on the same smooth
+//!   surface (within [`crate::reconstruct::SMOOTHING_ANGLE_DEGREES`]; offset d_k, difference
+//!   ΔE_k), ∇E the least-squares gradient that best fits them: what departs from light varying
+//!   linearly, which the field reconstructs exactly — a bend, a penumbra, a peak, not an even
+//!   ramp;
+//! - **visibility**: one of the brightest patches is seen from some of its corners and not from
+//!   others — a shadow boundary crosses it; the score is what such shadows can take away,
+//!   Σ B_j F(x→j) over those sources (Lambert's point-to-polygon form factor at its centroid);
+//!   emitters' own light counts only when the elements carry direct light;
 //! - **contact**: another surface reaches closer to its centroid than its own size, in front of
 //!   it (room corners, an object standing on a floor): irradiance there varies on the scale of
-//!   that distance. Geometric, so it is used before the first solve.
+//!   that distance. Geometric, so it is used before the first solve;
+//! - **direct** (only when the elements carry direct light, [`DirectCheck`]): the largest
+//!   difference, at four points inside the element, between the field's direct light and the
+//!   exact direct light there — the interpolation error measured, not estimated.
 //!
-//! Direct light needs no elements — texels compute it exactly ([`crate::reconstruct`]) — so
-//! the shadows of emitters and punctual lights are no criterion: only those of reflected light.
+//! With the bake's default per-texel direct light ([`crate::reconstruct`]) the shadows of
+//! emitters and punctual lights need no elements: only those of reflected light do.
+//!
+//! Shooters follow too: a patch that is a single element splits with it, up to
+//! `patch_splits` times (not emitters, whose patches carry the direct light's shadow-ray
+//! targets), so where refinement goes the light is also shot from finer patches.
 //!
 //! Skipped (never split): occluder-only surfaces (they block light and reflect it at the
 //! coarsest resolution, but get no lightmap); surfaces that face nothing (every hemisphere ray
@@ -55,7 +65,7 @@ use crate::geometry::{
 };
 use crate::lights::PunctualLight;
 use crate::patches::{Discretization, Element, Patch, is_parallelogram};
-use crate::reconstruct::SMOOTHING_ANGLE_DEGREES;
+use crate::reconstruct::{SMOOTHING_ANGLE_DEGREES, least_squares_gradient};
 use crate::scene::Scene;
 
 /// Uniform elements, or elements refined where the light changes.
@@ -77,8 +87,9 @@ pub struct RefinementSettings {
     pub max_elements: usize,
     /// Solve-and-refine passes after the contact pass (each at most halves element edges).
     pub passes: u32,
-    /// An element is marked when its score exceeds this fraction of the scene's mean indirect
-    /// irradiance.
+    /// An element is marked when its score exceeds this fraction of the scene's mean irradiance
+    /// in the field the texels interpolate (reflected light, or all of it when the elements
+    /// carry direct light).
     pub gradient_threshold: f64,
     /// No element is split into children with an area below this squared (world units).
     pub min_element_size: f64,
@@ -87,6 +98,11 @@ pub struct RefinementSettings {
     /// Weight of the contact score E_e (1 − d/h) of an element of size h at distance d from a
     /// corner or an object's foot; 0 leaves contacts to the gradient.
     pub contact_weight: f64,
+    /// How many times a patch that is a single element splits with it (each split halves its
+    /// edges): refinement then refines the shooters too, down to 2^−`patch_splits` of the
+    /// patch size. 0 (the default) refines receivers only: finer shooters multiply the shots.
+    #[serde(default)]
+    pub patch_splits: u32,
 }
 
 impl Default for RefinementSettings {
@@ -99,6 +115,7 @@ impl Default for RefinementSettings {
             min_element_size: 0.0,
             visibility_sources: 8,
             contact_weight: 0.5,
+            patch_splits: 0,
         }
     }
 }
@@ -110,6 +127,17 @@ pub enum Reason {
     Gradient,
     Visibility,
     Contact,
+    /// The field's direct light departs from the exact direct light inside the element (only
+    /// when the elements carry direct light).
+    Direct,
+}
+
+/// What [`AdaptiveMesh::mark`] checks the elements' direct light against, when they carry it:
+/// the field made of each element's direct irradiance, and the exact direct irradiance at a
+/// point (point, normal, surface).
+pub struct DirectCheck<'a> {
+    pub field: &'a crate::reconstruct::ElementField,
+    pub exact: &'a (dyn Fn(DVec3, DVec3, u32) -> DVec3 + Sync),
 }
 
 /// Marked elements, best first.
@@ -152,6 +180,9 @@ pub struct AdaptiveMesh<'a> {
     gap: f64,
     settings: RefinementSettings,
     pub skipped: Skipped,
+    /// Per surface: it emits (its patches stay as they are: the exact direct light's shadow-ray
+    /// targets are laid on them).
+    emitting: Vec<bool>,
 }
 
 /// Distances to the nearest contacts of an element (see [`AdaptiveMesh::contacts`]).
@@ -206,7 +237,13 @@ impl<'a> AdaptiveMesh<'a> {
             })
             .collect();
         let root_angle_bound = elements.iter().map(angle_bound_of).collect();
+        let emitting = scene
+            .surfaces
+            .iter()
+            .map(|s| s.emission != DVec3::ZERO)
+            .collect();
         Self {
+            emitting,
             root: (0..elements.len() as u32).collect(),
             frozen,
             root_angle_bound,
@@ -274,14 +311,23 @@ impl<'a> AdaptiveMesh<'a> {
         self.ordered(marked)
     }
 
-    /// Marks by gradient and visibility, from a solve on this mesh: per element its indirect
-    /// irradiance (what the texels interpolate) and its radiosity B (what it reflects; an
-    /// emitter's own emission excluded through `scene`).
-    pub fn mark(&self, scene: &Scene, indirect: &[DVec3], radiosity: &[DVec3]) -> Marks {
+    /// Marks by gradient and visibility, from a solve on this mesh: per element the irradiance
+    /// the texels interpolate (`field`: the indirect part, or all of it when the elements carry
+    /// direct light) and its radiosity B, whose brightest patches are the visibility sources
+    /// (an emitter's own emission, known from `scene`, among them only when
+    /// `emitters_are_sources`).
+    pub fn mark(
+        &self,
+        scene: &Scene,
+        field: &[DVec3],
+        radiosity: &[DVec3],
+        direct: Option<DirectCheck>,
+    ) -> Marks {
+        let emitters_are_sources = direct.is_some();
         let d = &self.discretization;
         let elements = &d.elements;
-        assert_eq!(indirect.len(), elements.len(), "one value per element");
-        let level: Vec<f64> = indirect.iter().map(|h| luminance(*h)).collect();
+        assert_eq!(field.len(), elements.len(), "one value per element");
+        let level: Vec<f64> = field.iter().map(|h| luminance(*h)).collect();
         let (mut weighted, mut area) = (0.0, 0.0);
         for (j, e) in elements.iter().enumerate() {
             if !self.frozen[j] {
@@ -309,9 +355,14 @@ impl<'a> AdaptiveMesh<'a> {
         }
         let smooth = SMOOTHING_ANGLE_DEGREES.to_radians().cos() - 1e-9;
 
-        // Visibility sources: the brightest reflecting patches (emitters' own light is exact
-        // per texel and not among them).
-        let pi = std::f64::consts::PI;
+        // Visibility sources: the brightest patches; their own emission counts only when the
+        // elements carry direct light (otherwise it is exact per texel).
+        // B_own = π L_e: the part of a patch's radiosity that it emits.
+        let own_scale = if emitters_are_sources {
+            0.0
+        } else {
+            std::f64::consts::PI
+        };
         let mut sources: Vec<(usize, f64, f64)> = d
             .patches
             .iter()
@@ -322,7 +373,7 @@ impl<'a> AdaptiveMesh<'a> {
                 let mut sum = 0.0;
                 for j in range {
                     let e = &elements[j];
-                    let own = scene.surfaces[e.surface as usize].emission * pi;
+                    let own = scene.surfaces[e.surface as usize].emission * own_scale;
                     sum += luminance((radiosity[j] - own).max(DVec3::ZERO)) * e.area;
                 }
                 let b = sum / patch.area.max(1e-300);
@@ -346,20 +397,50 @@ impl<'a> AdaptiveMesh<'a> {
                 if self.frozen[j] {
                     return None;
                 }
-                let mut gradient = 0.0f64;
-                for v in e.vertices() {
-                    let (mut sum, mut weight) = (0.0, 0.0);
-                    for &k in &at_vertex[&key(*v)] {
-                        let other = &elements[k as usize];
-                        if other.normal.dot(e.normal) >= smooth {
-                            sum += level[k as usize] * other.area;
-                            weight += other.area;
-                        }
-                    }
-                    if weight > 0.0 {
-                        gradient = gradient.max((level[j] - sum / weight).abs());
-                    }
-                }
+                // Gradient: the field reconstructs light that varies linearly exactly
+                // (crate::reconstruct carries each element's value along its least-squares
+                // gradient), so what it gets wrong is what departs from a linear model: the
+                // largest |ΔE_k − ∇E · d_k| over the neighbours k (offset d_k, difference ΔE_k)
+                // once the gradient ∇E that best fits them is taken out. A steep but even ramp
+                // scores nothing; a bend, a penumbra or a peak does.
+                let mut neighbours: Vec<u32> = e
+                    .vertices()
+                    .iter()
+                    .flat_map(|v| at_vertex[&key(*v)].iter().copied())
+                    .filter(|&k| {
+                        k as usize != j && elements[k as usize].normal.dot(e.normal) >= smooth
+                    })
+                    .collect();
+                neighbours.sort_unstable();
+                neighbours.dedup();
+                let offsets: Vec<(DVec3, f64)> = neighbours
+                    .iter()
+                    .map(|&k| {
+                        let k = k as usize;
+                        (elements[k].centroid - e.centroid, level[k] - level[j])
+                    })
+                    .collect();
+                let as_light: Vec<(DVec3, DVec3)> =
+                    offsets.iter().map(|&(d, x)| (d, DVec3::splat(x))).collect();
+                let fitted = least_squares_gradient(e.normal, &as_light, false)[0];
+                let gradient = offsets
+                    .iter()
+                    .fold(0.0f64, |m, &(d, x)| m.max((x - fitted.dot(d)).abs()));
+                // Direct: where the elements carry direct light, its interpolation error can be
+                // measured, not guessed — at four points inside the element (its vertices a
+                // quarter of the way in, not the points its mean was taken at), the largest
+                // |E_field − E_exact| of the direct part.
+                let direct_error = direct.as_ref().map_or(0.0, |check| {
+                    e.vertices()
+                        .iter()
+                        .map(|v| {
+                            let x = *v + (e.centroid - *v) * 0.25;
+                            let field = check.field.sample(e.surface as usize, x);
+                            let exact = (check.exact)(x, e.normal, e.surface);
+                            (luminance(field) - luminance(exact)).abs()
+                        })
+                        .fold(0.0f64, f64::max)
+                });
                 let visibility = self.visibility_change(e, &source_points);
                 // Near a corner or an object's foot the irradiance varies on the scale of the
                 // distance d to it: over an element of size h > d by up to its own level, so
@@ -372,6 +453,7 @@ impl<'a> AdaptiveMesh<'a> {
                     (gradient, Reason::Gradient),
                     (visibility, Reason::Visibility),
                     (contact, Reason::Contact),
+                    (direct_error, Reason::Direct),
                 ]
                 .into_iter()
                 .fold(
@@ -422,6 +504,35 @@ impl<'a> AdaptiveMesh<'a> {
         let (mut frozen, mut root) = (Vec::with_capacity(count), Vec::with_capacity(count));
         let mut new_children = Vec::new();
         for patch in &d.patches {
+            // A patch that is one element shoots as finely as it receives: when that element
+            // splits (and the patch has split fewer than `patch_splits` times) its children
+            // become patches too, so the shooters follow the light as the receivers do.
+            let j = patch.first_element;
+            if patch.element_count == 1
+                && !self.emitting[patch.surface as usize]
+                && (d.elements[j as usize].level as u32) < self.settings.patch_splits
+                && d.elements[j as usize].vertices() == patch.vertices.as_slice()
+                && let Some(parts) = children.remove(&j)
+            {
+                for child in parts {
+                    new_children.push(out.elements.len());
+                    out.patches.push(Patch {
+                        vertices: child.vertices().to_vec(),
+                        normal: patch.normal,
+                        area: child.area,
+                        surface: patch.surface,
+                        first_element: out.elements.len() as u32,
+                        element_count: 1,
+                    });
+                    out.elements.push(Element {
+                        patch: out.patches.len() as u32 - 1,
+                        ..child
+                    });
+                    frozen.push(false);
+                    root.push(self.root[j as usize]);
+                }
+                continue;
+            }
             let first = out.elements.len() as u32;
             for j in patch.first_element..patch.first_element + patch.element_count {
                 match children.remove(&j) {
@@ -445,6 +556,14 @@ impl<'a> AdaptiveMesh<'a> {
                 element_count: out.elements.len() as u32 - first,
                 ..patch.clone()
             });
+        }
+        // Patches were inserted: every element points at its patch's new index.
+        for (p, patch) in out.patches.iter().enumerate() {
+            let range =
+                patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
+            for e in &mut out.elements[range] {
+                e.patch = p as u32;
+            }
         }
         // A child may lie wholly under another surface (the part of a floor under a box).
         let sealed: Vec<bool> = new_children

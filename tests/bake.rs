@@ -3,7 +3,7 @@
 
 mod common;
 
-use bevy_radiosity::bake::{BakeSettings, Baked, Probe, bake};
+use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, Probe, bake};
 use bevy_radiosity::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
 use bevy_radiosity::gltf_import::{ImportedScene, load};
 use bevy_radiosity::lightmap::texel_touches_triangle;
@@ -146,6 +146,120 @@ fn a_plane_under_one_emitter_matches_lamberts_direct_irradiance() {
     }
     assert!(checked > 500, "{checked} texels checked");
     assert!(worst < 0.01, "worst relative error {worst}");
+}
+
+/// A black floor 2 × 2 at y = 0 under a black emitter 0.5 × 0.5 at y = 1 facing down, and a
+/// black plate 0.3 × 0.3 at y = 0.5 between them: the plate's penumbra on the floor in closed
+/// form. Seen from a floor point p, the plate covers the lamp's plane over the rectangle the
+/// plate's edges project to through p (scaled by 1 / 0.5 about p), so
+/// E(p) = π L (F(p → lamp) − F(p → lamp ∩ that rectangle)), both parallel-rectangle factors.
+fn penumbra_scene() -> (Scene, impl Fn(DVec3) -> f64) {
+    let radiance = 3.0;
+    let (lamp, plate, height) = (0.25, 0.15, 0.5);
+    let scene = Scene::new(vec![
+        Surface::new(
+            "floor",
+            rect_y(-1.0, 1.0, -1.0, 1.0, 0.0, true),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        ),
+        Surface::new(
+            "lamp",
+            rect_y(-lamp, lamp, -lamp, lamp, 1.0, false),
+            DVec3::ZERO,
+            DVec3::splat(radiance),
+        ),
+        Surface::new(
+            "plate",
+            rect_y(-plate + 0.1, plate + 0.1, -plate, plate, height, true),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        ),
+    ]);
+    let truth = move |p: DVec3| {
+        let shadow = |a: f64, b: f64, centre: f64| {
+            let project = |x: f64| centre + (x - centre) / height;
+            (project(a).max(-lamp), project(b).min(lamp))
+        };
+        let (x0, x1) = shadow(-plate + 0.1, plate + 0.1, p.x);
+        let (z0, z1) = shadow(-plate, plate, p.z);
+        let mut f = parallel_rectangle_form_factor(p, -lamp, lamp, -lamp, lamp, 1.0);
+        if x0 < x1 && z0 < z1 {
+            f -= parallel_rectangle_form_factor(p, x0, x1, z0, z1, 1.0);
+        }
+        std::f64::consts::PI * radiance * f
+    };
+    (scene, truth)
+}
+
+/// √(Σ (E − E_true)² / Σ E_true²) over the floor's texels, and how many there were.
+fn floor_error(imported: &ImportedScene, baked: &Baked, truth: &impl Fn(DVec3) -> f64) -> f64 {
+    let floor = baked
+        .lightmaps
+        .iter()
+        .position(|l| imported.instances[l.instance].node_name == "floor")
+        .unwrap();
+    let (mut error, mut norm) = (0.0, 0.0);
+    let points = texel_points(imported, baked, floor);
+    assert!(points.len() > 1000, "{} texels", points.len());
+    for (texel, p) in points {
+        let t = truth(p);
+        let value = baked.lightmaps[floor].lightmap.texels[texel].x * std::f64::consts::PI;
+        error += (value - t).powi(2);
+        norm += t * t;
+    }
+    (error / norm).sqrt()
+}
+
+#[test]
+fn a_plates_penumbra_matches_its_closed_form_per_texel_and_from_refined_elements() {
+    let (scene, truth) = penumbra_scene();
+    let imported = import("penumbra", &scene, &[]);
+    let mut settings = quick_settings();
+    settings.texels_per_unit = 32.0;
+    // Per texel, the direct light matches the closed form however coarse the elements, as
+    // finely as its shadow rays sample the lamp.
+    let per_texel = |targets: usize| {
+        let mut s = settings;
+        s.visibility_points = targets;
+        floor_error(&imported, &run(&imported, &s, &[]), &truth)
+    };
+    let texels = (per_texel(16), per_texel(256));
+    assert!(
+        texels.0 < 0.015 && texels.1 < 0.002,
+        "per-texel direct light, 16 and 256 targets: {texels:?}"
+    );
+
+    // From the elements: interpolated element means converge on the closed form, and
+    // refinement puts its elements where the light bends.
+    settings.direct_light = DirectLighting::Elements;
+    let uniform = |per_edge: usize| {
+        let mut s = settings;
+        s.subdivision.elements_per_patch_edge = per_edge;
+        let baked = run(&imported, &s, &[]);
+        (
+            baked.report.elements,
+            floor_error(&imported, &baked, &truth),
+        )
+    };
+    let coarse = uniform(3);
+    let fine = uniform(8);
+    assert!(fine.1 < 0.01, "{fine:?}");
+    let mut adaptive = settings;
+    adaptive.subdivision.elements_per_patch_edge = 1;
+    adaptive.refinement.mode = bevy_radiosity::refine::SubdivisionMode::Adaptive;
+    adaptive.refinement.max_elements = coarse.0;
+    let baked = run(&imported, &adaptive, &[]);
+    let refined = (
+        baked.report.elements,
+        floor_error(&imported, &baked, &truth),
+    );
+    eprintln!("per texel {texels:?}; elements: uniform {coarse:?} {fine:?}, adaptive {refined:?}");
+    assert!(refined.0 <= coarse.0);
+    assert!(
+        refined.1 < 0.6 * coarse.1,
+        "adaptive {refined:?} vs uniform {coarse:?}"
+    );
 }
 
 #[test]

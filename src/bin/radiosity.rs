@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use bevy_radiosity::bake::{BakeMode, BakeSettings, Probe};
+use bevy_radiosity::bake::{BakeMode, BakeSettings, DirectLighting, Probe};
 use bevy_radiosity::dome::{DeltaRule, Dome};
 use bevy_radiosity::formfactor::{
     DomeRotation, DomeSettings, DomeVisibility, HemicubeSettings, Method,
@@ -109,9 +109,14 @@ enum Command {
         /// Adaptive: solve-and-refine passes.
         #[arg(long, default_value_t = RefinementSettings::default().passes)]
         refine_passes: u32,
-        /// Adaptive: refine where neighbours differ by more than this × the mean indirect light.
+        /// Adaptive: refine where the light departs from a linear model by more than this × its
+        /// mean.
         #[arg(long, default_value_t = RefinementSettings::default().gradient_threshold)]
         refine_threshold: f64,
+        /// Adaptive: how many times a patch that is one element splits with it (finer shooters
+        /// where the receivers refine); 0 refines receivers only.
+        #[arg(long, default_value_t = RefinementSettings::default().patch_splits)]
+        patch_splits: u32,
         /// Also write the report to this file.
         #[arg(long)]
         report: Option<PathBuf>,
@@ -125,6 +130,11 @@ enum Command {
         /// light at each hit) instead of reading the lightmap's field: slower, for references.
         #[arg(long, default_value_t = 0, requires = "probes")]
         probe_gather_rays: usize,
+        /// texels: direct light exact per texel (shadows as sharp as the lightmap); elements:
+        /// the elements carry it like reflected light (classical radiosity, no shadow rays per
+        /// texel; pair with --subdivision adaptive).
+        #[arg(long, value_enum, default_value_t = DirectLighting::Texels)]
+        direct_light: DirectLighting,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -433,10 +443,12 @@ fn run(command: Command) -> Result<String, String> {
             max_elements,
             refine_passes,
             refine_threshold,
+            patch_splits,
             report,
             probes,
             probes_out,
             probe_gather_rays,
+            direct_light,
             quiet,
         } => {
             use_threads(solver.threads)?;
@@ -452,10 +464,12 @@ fn run(command: Command) -> Result<String, String> {
                     max_elements,
                     passes: refine_passes,
                     gradient_threshold: refine_threshold,
+                    patch_splits,
                     ..RefinementSettings::default()
                 },
                 solver: solver.settings_over(BakeSettings::default().solver),
                 probe_gather_rays,
+                direct_light,
                 ..Default::default()
             };
             let probes: Vec<Probe> = match &probes {
