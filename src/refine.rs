@@ -1102,4 +1102,58 @@ mod tests {
             assert!((area - patch.area).abs() < 1e-9);
         }
     }
+
+    #[test]
+    fn a_single_element_patch_splits_with_its_element_as_often_as_allowed() {
+        let scene = open_box_with_block(1.1);
+        let geometry = ReceiverSet::from_elements(&coarse(&scene).elements);
+        let settings = RefinementSettings {
+            mode: SubdivisionMode::Adaptive,
+            patch_splits: 1,
+            ..RefinementSettings::default()
+        };
+        let mut mesh = AdaptiveMesh::new(&scene, coarse(&scene), &[], &[], &geometry, settings);
+        let (patches, elements) = (
+            mesh.discretization.patches.len(),
+            mesh.discretization.elements.len(),
+        );
+        assert_eq!(patches, elements, "one element per patch");
+        let first = (0..elements as u32)
+            .find(|&j| !mesh.frozen[j as usize])
+            .expect("an open element");
+        let mark = |j: u32| Marks {
+            marked: vec![(j, 1.0, Reason::Gradient)],
+        };
+        assert_eq!(mesh.split(&mark(first), usize::MAX), 1);
+        let d = &mesh.discretization;
+        // Its four children are four patches, each its own single element.
+        assert_eq!(
+            (d.patches.len(), d.elements.len()),
+            (patches + 3, elements + 3)
+        );
+        for (p, patch) in d.patches.iter().enumerate() {
+            assert_eq!(patch.element_count, 1);
+            let e = &d.elements[patch.first_element as usize];
+            assert_eq!(e.patch as usize, p);
+            assert_eq!(e.vertices(), patch.vertices.as_slice());
+            assert!((e.area - patch.area).abs() < 1e-12);
+        }
+        // A child is at the limit: it splits as an element, its patch stays whole.
+        let child = d.elements.iter().position(|e| e.level == 1).unwrap() as u32;
+        assert_eq!(mesh.split(&mark(child), usize::MAX), 1);
+        let d = &mesh.discretization;
+        assert_eq!(
+            (d.patches.len(), d.elements.len()),
+            (patches + 3, elements + 6)
+        );
+        let split = &d.patches[d.elements[child as usize].patch as usize];
+        assert_eq!(split.element_count, 4);
+        for (j, e) in d.elements.iter().enumerate() {
+            let patch = &d.patches[e.patch as usize];
+            assert!(
+                (patch.first_element..patch.first_element + patch.element_count)
+                    .contains(&(j as u32))
+            );
+        }
+    }
 }

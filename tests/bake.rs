@@ -316,6 +316,21 @@ fn a_point_light_bakes_bevys_inverse_square_law() {
             .iter()
             .all(|t| *t == DVec3::ZERO)
     );
+    // So does it when the elements carry direct light; in full mode they carry the falloff.
+    settings.direct_light = DirectLighting::Elements;
+    let from_elements = run(&imported, &settings, &probes);
+    assert!(
+        from_elements.lightmaps[0]
+            .lightmap
+            .texels
+            .iter()
+            .all(|t| *t == DVec3::ZERO)
+    );
+    settings.mode = bevy_radiosity::bake::BakeMode::Full;
+    let from_elements = run(&imported, &settings, &probes);
+    let e = from_elements.probes[0].irradiance.unwrap().x;
+    let truth = 5.0 / d2.powf(1.5);
+    assert!((e - truth).abs() < 0.02 * truth, "{e} vs {truth}");
 }
 
 #[test]
@@ -1049,6 +1064,40 @@ fn an_adaptive_bake_reports_both_element_counts_and_keeps_its_budget() {
     assert!(passes.iter().any(|p| p["gradient"].as_u64().unwrap() > 0));
     // The floor inside each block (the blocks have no bottom) is sealed.
     assert!(r["skipped"]["sealed_elements"].as_u64().unwrap() > 0);
+
+    // Direct light from the elements, shooters refined with them: the direct criterion marks,
+    // and the books still balance with patches split mid-bake.
+    let (code, _, stderr) = radiosity(&[
+        "bake",
+        scene.to_str().unwrap(),
+        "--out",
+        dir.join("out-elements").to_str().unwrap(),
+        "--converge",
+        "1e-2",
+        "--elements-per-patch",
+        "1",
+        "--subdivision",
+        "adaptive",
+        "--max-elements",
+        "600",
+        "--patch-splits",
+        "1",
+        "--direct-light",
+        "elements",
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert!(r["elements"].as_u64().unwrap() <= 600);
+    let passes = r["refinement"].as_array().unwrap();
+    assert!(passes.iter().any(|p| p["direct"].as_u64().unwrap() > 0));
+    assert!(
+        r["energy_relative_error"].as_f64().unwrap() < 1e-9,
+        "{}",
+        r["energy"]
+    );
 }
 
 #[test]
