@@ -451,6 +451,14 @@ pub fn bake(
         &geometry,
         settings.visibility_points,
     );
+    // The direct light the mode bakes: punctual lights' only in full mode.
+    let direct_in_mode = |point: DVec3, normal: DVec3, surface: u32| {
+        let d = direct.at(point, normal, surface);
+        match settings.mode {
+            BakeMode::Full => d.emitters + d.lights,
+            BakeMode::Indirect => d.emitters,
+        }
+    };
     let plans: Vec<Option<TexelPlan>> = atlases
         .iter()
         .enumerate()
@@ -464,13 +472,7 @@ pub fn bake(
                 &|point, normal, surface| match settings.direct_light {
                     // The field carries it (see `field_values`).
                     DirectLighting::Elements => DVec3::ZERO,
-                    DirectLighting::Texels => {
-                        let d = direct.at(point, normal, surface);
-                        match settings.mode {
-                            BakeMode::Full => d.emitters + d.lights,
-                            BakeMode::Indirect => d.emitters,
-                        }
-                    }
+                    DirectLighting::Texels => direct_in_mode(point, normal, surface),
                 },
                 &|point, normal, surface| point_is_sealed(point, normal, surface, &geometry, gap),
             ))
@@ -629,20 +631,13 @@ pub fn bake(
                     nodal_rule,
                 )
             });
-            let exact_direct = |point: DVec3, normal: DVec3, surface: u32| {
-                let d = direct.at(point, normal, surface);
-                match settings.mode {
-                    BakeMode::Full => d.emitters + d.lights,
-                    BakeMode::Indirect => d.emitters,
-                }
-            };
             let marks = mesh.mark(
                 &radiosity_scene,
                 &field_values(solution, &pass.from_lights, settings),
                 &solution.radiosity,
                 direct_field.as_ref().map(|field| DirectCheck {
                     field,
-                    exact: &exact_direct,
+                    exact: &direct_in_mode,
                 }),
             );
             // Spread what is left of the budget over the passes left, so refinement can go

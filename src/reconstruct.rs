@@ -185,41 +185,16 @@ impl Nodes {
             }
         }
         let wholly_sealed = |j: usize| sealed.get(j).is_some_and(|f| *f >= 1.0 - 1e-9);
-        // Per node, the elements meeting there; an open element's neighbours are the open
-        // elements sharing one of its nodes (the sealed ones' values are not its light).
-        let mut at_node: Vec<Vec<u32>> = vec![Vec::new(); node_count as usize];
-        for (j, e) in elements.iter().enumerate() {
-            for k in 0..e.vertices().len() {
-                at_node[of_vertex[j][k] as usize].push(j as u32);
-            }
-        }
-        let gradients: Vec<[DVec3; 3]> = elements
-            .iter()
-            .enumerate()
-            .map(|(j, e)| {
-                let sealed_j = wholly_sealed(j);
-                let mut neighbours: Vec<u32> = (0..e.vertices().len())
-                    .flat_map(|k| at_node[of_vertex[j][k] as usize].iter().copied())
-                    .filter(|&k| k as usize != j && wholly_sealed(k as usize) == sealed_j)
-                    .collect();
-                neighbours.sort_unstable();
-                neighbours.dedup();
-                let offsets: Vec<(DVec3, DVec3)> = neighbours
-                    .iter()
-                    .map(|&k| {
-                        let k = k as usize;
-                        (
-                            elements[k].centroid - e.centroid,
-                            per_element[k] - per_element[j],
-                        )
-                    })
-                    .collect();
-                match rule {
-                    NodalRule::Mean => [DVec3::ZERO; 3],
-                    NodalRule::Gradient => least_squares_gradient(e.normal, &offsets, true),
-                }
-            })
-            .collect();
+        let gradients: Vec<[DVec3; 3]> = match rule {
+            NodalRule::Mean => vec![[DVec3::ZERO; 3]; elements.len()],
+            NodalRule::Gradient => gradients(
+                elements,
+                per_element,
+                &of_vertex,
+                node_count,
+                &wholly_sealed,
+            ),
+        };
         // (open sum, open weight, sealed sum, sealed weight): a node takes its open elements'
         // estimates, or its sealed ones' where it has no open element. Each element's estimate
         // at vertex v is its value carried along its gradient, E_j + ∇E_j · (v − c_j): exact
@@ -234,7 +209,8 @@ impl Nodes {
             let g = gradients[j];
             let vertices = e.vertices();
             for (k, v) in vertices.iter().enumerate() {
-                if !wholly_sealed(j) {
+                // Only the gradient rule extrapolates; a mean stays in its range anyway.
+                if rule == NodalRule::Gradient && !wholly_sealed(j) {
                     let n = vertices.len();
                     let (a, b) = (vertices[(k + 1) % n] - *v, vertices[(k + n - 1) % n] - *v);
                     let r = &mut range[of_vertex[j][k] as usize];
@@ -326,6 +302,49 @@ impl Nodes {
         }
         Self { of_vertex, value }
     }
+}
+
+/// Per element, its least-squares gradient from the open (or, for a wholly sealed element, the
+/// sealed) elements sharing one of its nodes — the sealed ones' values are not an open
+/// element's light — shrunk where the neighbours cannot tell it from noise
+/// ([`least_squares_gradient`]).
+fn gradients(
+    elements: &[crate::patches::Element],
+    per_element: &[DVec3],
+    of_vertex: &[[u32; 4]],
+    node_count: u32,
+    wholly_sealed: &dyn Fn(usize) -> bool,
+) -> Vec<[DVec3; 3]> {
+    let mut at_node: Vec<Vec<u32>> = vec![Vec::new(); node_count as usize];
+    for (j, e) in elements.iter().enumerate() {
+        for k in 0..e.vertices().len() {
+            at_node[of_vertex[j][k] as usize].push(j as u32);
+        }
+    }
+    elements
+        .iter()
+        .enumerate()
+        .map(|(j, e)| {
+            let sealed_j = wholly_sealed(j);
+            let mut neighbours: Vec<u32> = (0..e.vertices().len())
+                .flat_map(|k| at_node[of_vertex[j][k] as usize].iter().copied())
+                .filter(|&k| k as usize != j && wholly_sealed(k as usize) == sealed_j)
+                .collect();
+            neighbours.sort_unstable();
+            neighbours.dedup();
+            let offsets: Vec<(DVec3, DVec3)> = neighbours
+                .iter()
+                .map(|&k| {
+                    let k = k as usize;
+                    (
+                        elements[k].centroid - e.centroid,
+                        per_element[k] - per_element[j],
+                    )
+                })
+                .collect();
+            least_squares_gradient(e.normal, &offsets, true)
+        })
+        .collect()
 }
 
 /// The in-plane gradient, per channel, that best explains the neighbours' differences:

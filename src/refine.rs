@@ -311,11 +311,11 @@ impl<'a> AdaptiveMesh<'a> {
         self.ordered(marked)
     }
 
-    /// Marks by gradient and visibility, from a solve on this mesh: per element the irradiance
-    /// the texels interpolate (`field`: the indirect part, or all of it when the elements carry
-    /// direct light) and its radiosity B, whose brightest patches are the visibility sources
-    /// (an emitter's own emission, known from `scene`, among them only when
-    /// `emitters_are_sources`).
+    /// Marks by gradient, visibility and (with `direct`) direct-light error, from a solve on
+    /// this mesh: per element the irradiance the texels interpolate (`field`: the indirect
+    /// part, or all of it when the elements carry direct light) and its radiosity B, whose
+    /// brightest patches are the visibility sources (an emitter's own emission, known from
+    /// `scene`, among them only when the elements carry direct light, i.e. `direct` is given).
     pub fn mark(
         &self,
         scene: &Scene,
@@ -397,9 +397,9 @@ impl<'a> AdaptiveMesh<'a> {
                 if self.frozen[j] {
                     return None;
                 }
-                // Gradient: the field reconstructs light that varies linearly exactly
-                // (crate::reconstruct carries each element's value along its least-squares
-                // gradient), so what it gets wrong is what departs from a linear model: the
+                // Gradient: the field reconstructs light that varies linearly exactly (with
+                // NodalRule::Gradient on any mesh, with the mean inside a uniform one), so what
+                // it gets wrong is what departs from a linear model: the
                 // largest |ΔE_k − ∇E · d_k| over the neighbours k (offset d_k, difference ΔE_k)
                 // once the gradient ∇E that best fits them is taken out. A steep but even ramp
                 // scores nothing; a bend, a penumbra or a peak does.
@@ -413,19 +413,21 @@ impl<'a> AdaptiveMesh<'a> {
                     .collect();
                 neighbours.sort_unstable();
                 neighbours.dedup();
-                let offsets: Vec<(DVec3, f64)> = neighbours
+                // Luminance differences in every channel: one fit serves.
+                let offsets: Vec<(DVec3, DVec3)> = neighbours
                     .iter()
                     .map(|&k| {
                         let k = k as usize;
-                        (elements[k].centroid - e.centroid, level[k] - level[j])
+                        (
+                            elements[k].centroid - e.centroid,
+                            DVec3::splat(level[k] - level[j]),
+                        )
                     })
                     .collect();
-                let as_light: Vec<(DVec3, DVec3)> =
-                    offsets.iter().map(|&(d, x)| (d, DVec3::splat(x))).collect();
-                let fitted = least_squares_gradient(e.normal, &as_light, false)[0];
+                let fitted = least_squares_gradient(e.normal, &offsets, false)[0];
                 let gradient = offsets
                     .iter()
-                    .fold(0.0f64, |m, &(d, x)| m.max((x - fitted.dot(d)).abs()));
+                    .fold(0.0f64, |m, &(d, x)| m.max((x.x - fitted.dot(d)).abs()));
                 // Direct: where the elements carry direct light, its interpolation error can be
                 // measured, not guessed — at four points inside the element (its vertices a
                 // quarter of the way in, not the points its mean was taken at), the largest
@@ -524,10 +526,7 @@ impl<'a> AdaptiveMesh<'a> {
                         first_element: out.elements.len() as u32,
                         element_count: 1,
                     });
-                    out.elements.push(Element {
-                        patch: out.patches.len() as u32 - 1,
-                        ..child
-                    });
+                    out.elements.push(child);
                     frozen.push(false);
                     root.push(self.root[j as usize]);
                 }
