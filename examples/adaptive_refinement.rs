@@ -8,7 +8,10 @@
 //! settings (and, on the Cornell box, once more with the reference's solver, so that the element
 //! mesh is all that differs), with direct light per texel (the default) and again with direct
 //! light carried by the elements (`DirectLighting::Elements`, where refinement has the lights'
-//! shadows to find).
+//! shadows to find). Adaptive runs start from 1 and from 2 (the bake's default) elements per
+//! patch edge and get the uniform runs' element counts as budgets. On the Cornell box the
+//! uniform runs also run with patches shooting uniformly and with the mean nodal rule, to show
+//! what those two choices buy.
 //!
 //! The reference gathers each probe's reflected light over its hemisphere
 //! ([`bevy_radiosity::gather`]: exact direct light at every ray's hit, the fine solve's field for
@@ -26,6 +29,7 @@
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
+use bevy_radiosity::reconstruct::NodalRule;
 use bevy_radiosity::refine::SubdivisionMode;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
@@ -38,8 +42,8 @@ fn run(scene: &ImportedScene, settings: &BakeSettings, probes: &[Probe]) -> (Bak
     (baked, start.elapsed().as_secs_f64())
 }
 
-/// `count` points uniform by area over the scene's triangles, with their triangles' normals.
-fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
+/// The scene's world-space triangles (counter-clockwise from the front) with their areas.
+fn triangles(scene: &ImportedScene) -> Vec<([DVec3; 3], f64)> {
     let mut triangles = Vec::new();
     for instance in &scene.instances {
         for primitive in &instance.primitives {
@@ -56,6 +60,61 @@ fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
             }
         }
     }
+    triangles
+}
+
+/// Distance from `p` to the triangle `t` (its closest point: inside, on an edge or a corner).
+fn distance_to_triangle(p: DVec3, [a, b, c]: [DVec3; 3]) -> f64 {
+    let n = (b - a).cross(c - a).normalize();
+    let on_plane = p - n * n.dot(p - a);
+    let inside = [(a, b), (b, c), (c, a)]
+        .iter()
+        .all(|&(u, v)| (v - u).cross(on_plane - u).dot(n) >= 0.0);
+    if inside {
+        return n.dot(p - a).abs();
+    }
+    [(a, b), (b, c), (c, a)]
+        .iter()
+        .map(|&(u, v)| {
+            let t = ((p - u).dot(v - u) / (v - u).length_squared()).clamp(0.0, 1.0);
+            (p - (u + (v - u) * t)).length()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Per probe: whether another surface — a triangle not in the probe's own plane — comes within
+/// `radius` of it (a corner, a block's foot).
+fn near_contact(triangles: &[([DVec3; 3], f64)], probes: &[Probe], radius: f64) -> Vec<bool> {
+    probes
+        .iter()
+        .map(|probe| {
+            triangles.iter().any(|&(t, _)| {
+                let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+                let coplanar = n.dot(probe.n) > 0.999 && n.dot(probe.p - t[0]).abs() < 1e-6;
+                !coplanar && distance_to_triangle(probe.p, t) < radius
+            })
+        })
+        .collect()
+}
+
+/// The share of Σ (E − E_ref)² that the `marked` probes hold.
+fn error_share(a: &[Option<DVec3>], reference: &[Option<DVec3>], marked: &[bool]) -> f64 {
+    let (mut part, mut all) = (0.0, 0.0);
+    for ((x, y), m) in a.iter().zip(reference).zip(marked) {
+        if let (Some(x), Some(y)) = (x, y) {
+            let e = (x.element_sum() - y.element_sum()).powi(2);
+            all += e;
+            if *m {
+                part += e;
+            }
+        }
+    }
+    if all > 0.0 { part / all } else { 0.0 }
+}
+
+/// `count` points uniform by area over the scene's triangles, with their triangles' normals.
+fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
+    let triangles = triangles(scene);
     let total: f64 = triangles.iter().map(|t| t.1).sum();
     let mut cumulative = Vec::with_capacity(triangles.len());
     let mut sum = 0.0;
@@ -121,10 +180,16 @@ struct Study<'a> {
     reference_gather_rays: usize,
     /// Adaptive runs, at the first this many uniform runs' element counts.
     adaptive_runs: usize,
-    /// Also the uniform runs with patches shooting uniformly over their area.
+    /// Elements per patch edge the adaptive runs start from (each one a series; a budget not
+    /// above the start's own count is left out).
+    adaptive_starts: &'a [usize],
+    /// Also the uniform runs with patches shooting uniformly over their area, and with the
+    /// mean nodal rule.
     shooting_ablation: bool,
     /// Where the runs resolve direct light (the reference always computes it exactly).
     direct_light: DirectLighting,
+    /// Also a table of where the error lies: the share of its square within 1 cm of a contact.
+    contact_breakdown: bool,
     /// Only a table of uniform runs at other patch sizes: (patch size, elements per edge).
     patch_sizes: &'a [(f64, usize)],
 }
@@ -141,8 +206,10 @@ fn study(study: &Study) {
         reference_per_edge,
         reference_gather_rays,
         adaptive_runs,
+        adaptive_starts,
         shooting_ablation,
         direct_light,
+        contact_breakdown,
         patch_sizes,
     } = study;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
@@ -215,7 +282,6 @@ fn study(study: &Study) {
     );
     println!("|---|---|---|---|---|---|---|");
     let mut uniform_curve = Vec::new();
-    let mut adaptive_curve = Vec::new();
     let base = || {
         let mut settings = BakeSettings {
             direct_light,
@@ -227,9 +293,19 @@ fn study(study: &Study) {
         settings
     };
     // One table row; the (elements, error) point.
+    // Per run (mode, per edge, elements, error, irradiance): for the contact breakdown.
+    let runs = std::cell::RefCell::new(Vec::new());
     let measure = |settings: &BakeSettings, mode: &str, per_edge: usize, budget: &str| {
         let (baked, total) = run(&scene, settings, &probes);
-        let error = relative_rms(&irradiance(&baked), &truth_values);
+        let values = irradiance(&baked);
+        let error = relative_rms(&values, &truth_values);
+        runs.borrow_mut().push((
+            mode.to_string(),
+            per_edge,
+            baked.report.elements,
+            error,
+            values,
+        ));
         println!(
             "| {mode} | {per_edge} | {budget} | {} | {:.2}% | {:.2} | {:.2} |",
             baked.report.elements,
@@ -244,56 +320,103 @@ fn study(study: &Study) {
         settings.subdivision.elements_per_patch_edge = n;
         uniform_curve.push(measure(&settings, "uniform", n, "–"));
     }
-    for &(budget, _) in uniform_curve.iter().take(adaptive_runs) {
-        let mut settings = base();
-        settings.subdivision.elements_per_patch_edge = 1;
-        settings.refinement.mode = SubdivisionMode::Adaptive;
-        settings.refinement.max_elements = budget as usize;
-        adaptive_curve.push(measure(&settings, "adaptive", 1, &budget.to_string()));
+    // Per start: its adaptive curve.
+    let mut adaptive_curves = Vec::new();
+    for &start in adaptive_starts {
+        let initial = per_edge
+            .iter()
+            .position(|&n| n == start)
+            .map_or(0.0, |i| uniform_curve[i].0);
+        let mut curve = Vec::new();
+        for &(budget, _) in uniform_curve.iter().take(adaptive_runs) {
+            if budget <= initial {
+                continue;
+            }
+            let mut settings = base();
+            settings.subdivision.elements_per_patch_edge = start;
+            settings.refinement.mode = SubdivisionMode::Adaptive;
+            settings.refinement.max_elements = budget as usize;
+            curve.push((
+                budget,
+                measure(&settings, "adaptive", start, &budget.to_string()),
+            ));
+        }
+        adaptive_curves.push((start, curve));
+    }
+
+    if contact_breakdown {
+        let near = near_contact(&triangles(&scene), &probes, 0.01);
+        let count = near.iter().filter(|n| **n).count();
+        println!(
+            "\n| mode | elements per patch edge | elements | probe RMS error | share of its square at the {count} probes within 1 cm of another surface |"
+        );
+        println!("|---|---|---|---|---|");
+        for (mode, per_edge, elements, error, values) in runs.borrow().iter() {
+            println!(
+                "| {mode} | {per_edge} | {elements} | {:.2}% | {:.0}% |",
+                100.0 * error,
+                100.0 * error_share(values, &truth_values, &near)
+            );
+        }
     }
 
     if shooting_ablation {
-        // What element-distributed shooting buys: the same uniform runs with patches shooting
-        // uniformly over their area.
+        // What two of the bake's choices buy: the same uniform runs with patches shooting
+        // uniformly over their area, and with the field's nodes taking their elements' mean.
         println!(
-            "\n| elements per patch edge | elements | probe RMS error, patches shoot uniformly | probe RMS error, patches shoot their elements' distribution |"
+            "\n| elements per patch edge | elements | probe RMS error, patches shoot uniformly | probe RMS error, mean nodal rule | probe RMS error, as built (rows above) |"
         );
-        println!("|---|---|---|---|");
-        // The shooting-on column is the uniform rows above (same settings): only "off" runs.
-        for (&n, &(elements, on)) in per_edge.iter().zip(&uniform_curve) {
+        println!("|---|---|---|---|---|");
+        // The as-built column is the uniform rows above (same settings): only the others run.
+        for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {
             let mut settings = base();
             settings.subdivision.elements_per_patch_edge = n;
             settings.solver.shoot_element_distribution = false;
             let (baked, _) = run(&scene, &settings, &probes);
-            let off = relative_rms(&irradiance(&baked), &truth_values);
+            let uniform_shooting = relative_rms(&irradiance(&baked), &truth_values);
+            let mut settings = base();
+            settings.subdivision.elements_per_patch_edge = n;
+            settings.nodal_rule = NodalRule::Mean;
+            let (baked, _) = run(&scene, &settings, &probes);
+            let mean_rule = relative_rms(&irradiance(&baked), &truth_values);
             println!(
-                "| {n} | {elements} | {:.2}% | {:.2}% |",
-                100.0 * off,
-                100.0 * on
+                "| {n} | {elements} | {:.2}% | {:.2}% | {:.2}% |",
+                100.0 * uniform_shooting,
+                100.0 * mean_rule,
+                100.0 * built
             );
         }
     }
 
     // Equal count: the error ratio at each budget. Equal error: the uniform element count
     // that reaches each adaptive error, interpolated on log–log axes.
-    println!(
-        "\n| elements (uniform) | error ratio uniform / adaptive at equal count | uniform elements for the adaptive error | element ratio |"
-    );
-    println!("|---|---|---|---|");
-    for (u, a) in uniform_curve.iter().zip(&adaptive_curve) {
-        let needed = elements_for_error(&uniform_curve, a.1);
+    for (start, curve) in &adaptive_curves {
+        if curve.is_empty() {
+            continue;
+        }
         println!(
-            "| {} | {:.2}× | {} | {} |",
-            u.0,
-            u.1 / a.1,
-            needed.map_or("beyond the finest uniform mesh".into(), |n| format!(
-                "{n:.0}"
-            )),
-            needed.map_or(
-                "> ".to_string() + &format!("{:.1}×", uniform_curve.last().unwrap().0 / a.0),
-                |n| format!("{:.1}×", n / a.0)
-            ),
+            "\n| adaptive from {start} per patch edge: elements (uniform) | error ratio uniform / adaptive at equal count | uniform elements for the adaptive error | element ratio |"
         );
+        println!("|---|---|---|---|");
+        for (budget, a) in curve {
+            let u = uniform_curve
+                .iter()
+                .find(|u| u.0 == *budget)
+                .expect("budgets are uniform counts");
+            let needed = elements_for_error(&uniform_curve, a.1);
+            println!(
+                "| {} | {:.2}× | {} | {} |",
+                u.0,
+                u.1 / a.1,
+                needed.map_or("beyond the finest uniform mesh".into(), |n| format!(
+                    "{n:.0}"
+                )),
+                needed.map_or(
+                    "> ".to_string() + &format!("{:.1}×", uniform_curve.last().unwrap().0 / a.0),
+                    |n| format!("{:.1}×", n / a.0)
+                ),
+            );
+        }
     }
 }
 
@@ -327,8 +450,10 @@ fn main() {
             reference_per_edge: 2,
             reference_gather_rays: 4096,
             adaptive_runs: 5,
+            adaptive_starts: &[1, 2],
             shooting_ablation: true,
             direct_light: DirectLighting::Texels,
+            contact_breakdown: false,
             patch_sizes: &[],
         });
         study(&Study {
@@ -342,8 +467,10 @@ fn main() {
             reference_per_edge: 2,
             reference_gather_rays: 4096,
             adaptive_runs: 5,
+            adaptive_starts: &[1, 2],
             shooting_ablation: true,
             direct_light: DirectLighting::Texels,
+            contact_breakdown: true,
             patch_sizes: &[],
         });
     }
@@ -362,8 +489,10 @@ fn main() {
             reference_per_edge: 2,
             reference_gather_rays: 4096,
             adaptive_runs: 5,
+            adaptive_starts: &[1, 2],
             shooting_ablation: false,
             direct_light: DirectLighting::Elements,
+            contact_breakdown: true,
             patch_sizes: &[],
         });
     }
@@ -379,8 +508,10 @@ fn main() {
             reference_per_edge: 2,
             reference_gather_rays: 4096,
             adaptive_runs: 0,
+            adaptive_starts: &[],
             shooting_ablation: false,
             direct_light: DirectLighting::Texels,
+            contact_breakdown: false,
             patch_sizes: &[(0.25, 3), (0.25, 6), (0.125, 2), (0.125, 3)],
         });
     }
@@ -405,8 +536,10 @@ fn main() {
             reference_per_edge: 4,
             reference_gather_rays: 1024,
             adaptive_runs: room_adaptive,
+            adaptive_starts: &[1, 2],
             shooting_ablation: false,
             direct_light: DirectLighting::Texels,
+            contact_breakdown: false,
             patch_sizes: &[],
         });
     }
@@ -425,8 +558,10 @@ fn main() {
             reference_per_edge: 4,
             reference_gather_rays: 1024,
             adaptive_runs: 4,
+            adaptive_starts: &[1],
             shooting_ablation: false,
             direct_light: DirectLighting::Elements,
+            contact_breakdown: false,
             patch_sizes: &[],
         });
     }

@@ -41,9 +41,9 @@ use crate::patches::{Discretization, SubdivisionSettings};
 use crate::reconstruct::{DirectLight, ElementField, NodalRule};
 use crate::refine::{
     AdaptiveMesh, DirectCheck, Reason, RefinementSettings, Skipped, SubdivisionMode,
-    point_is_sealed, sealed_fractions, sealing_gap,
 };
 use crate::scene::{Scene, SceneError, Surface};
+use crate::sealing::{point_is_sealed, sealed_fractions, sealing_gap};
 use crate::solver::{EnergyBalance, Progress, Solver, SolverSettings, StopReason};
 use crate::xatlas::{MeshInput, UnwrapSettings, unwrap};
 
@@ -83,6 +83,15 @@ pub struct BakeSettings {
     /// (the default), or by the elements like the reflected light (classical radiosity).
     #[serde(default)]
     pub direct_light: DirectLighting,
+    /// How the element field gets its nodal values ([`NodalRule`]): each element carried along
+    /// its fitted gradient (the default: exact for linearly varying light out to outlines and
+    /// on graded meshes), or the plain distance-weighted mean of the elements there.
+    #[serde(default = "gradient_rule")]
+    pub nodal_rule: NodalRule,
+}
+
+fn gradient_rule() -> NodalRule {
+    NodalRule::Gradient
 }
 
 /// Where a bake resolves direct light.
@@ -112,7 +121,7 @@ impl Default for BakeSettings {
             refinement: RefinementSettings::default(),
             // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
             // point with a 16-point near-field correction is the fast setting for it (Cornell
-            // box: 1.52% texel RMS in 0.16 s of solve; four points with 64: 0.80% in 0.35 s,
+            // box: 1.48% texel RMS in 0.16 s of solve; four points with 64: 0.56% in 0.34 s,
             // docs/lightmaps.md).
             // Reflected shots weaken fast, and each needs cells only in proportion to its power
             // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
@@ -129,6 +138,7 @@ impl Default for BakeSettings {
             preview_every_shots: 0,
             probe_gather_rays: 0,
             direct_light: DirectLighting::Texels,
+            nodal_rule: NodalRule::Gradient,
         }
     }
 }
@@ -402,7 +412,6 @@ pub fn bake(
         )
     });
     if let Some(mesh) = &mut mesh {
-        report.skipped = mesh.skipped;
         // Outlines of sealed regions are certain jumps: split them down to the minimum size
         // before any solve, with at most half of the budget.
         let budget = settings
@@ -481,13 +490,7 @@ pub fn bake(
     report.seconds.direct = clock.elapsed().as_secs_f64();
 
     let surface_count = radiosity_scene.surfaces.len();
-    // Reflected light alone is smooth and carries the solve's noise: the robust mean. With
-    // direct light its variation dwarfs the noise, and the gradient rule follows it out to
-    // surfaces' outlines and across graded meshes (`NodalRule`).
-    let nodal_rule = match settings.direct_light {
-        DirectLighting::Texels => NodalRule::Mean,
-        DirectLighting::Elements => NodalRule::Gradient,
-    };
+    let nodal_rule = settings.nodal_rule;
     // Once per instance, not per preview.
     let hashes: Vec<String> = scene.instances.iter().map(geometry_hash).collect();
     let lightmaps_of =
@@ -667,6 +670,9 @@ pub fn bake(
     };
     report.elements = solution.radiosity.len();
     report.uniform_equivalent_elements = mesh.as_ref().map(AdaptiveMesh::uniform_equivalent);
+    if let Some(mesh) = &mesh {
+        report.skipped = mesh.skipped;
+    }
     drop(mesh);
     report.seconds.direct += direct_seconds;
     report.seconds.solve = solve_seconds;
@@ -711,7 +717,7 @@ pub fn bake(
                 surface_count,
                 &indirect_part(&solution),
                 &sealed,
-                NodalRule::Mean,
+                nodal_rule,
             )
         });
     let gather = GatherScene {

@@ -419,6 +419,25 @@ fn parallelogram(vertices: &[DVec3]) -> Option<[DVec3; 4]> {
     (((a + c) - (b + d)).length() <= tolerance).then_some([a, b, c, d])
 }
 
+/// `rings` × `sectors` directions over the hemisphere of `frame`'s normal, one per
+/// cosine-weighted stratum: sin²θ uniform in [0, 1) (Malley's method), rings staggered by half
+/// a sector.
+pub(crate) fn hemisphere_strata(
+    frame: &Frame,
+    rings: usize,
+    sectors: usize,
+) -> impl Iterator<Item = DVec3> + '_ {
+    (0..rings).flat_map(move |ring| {
+        let sin = ((ring as f64 + 0.5) / rings as f64).sqrt();
+        let cos = (1.0 - sin * sin).sqrt();
+        (0..sectors).map(move |sector| {
+            let phi =
+                std::f64::consts::TAU * (sector as f64 + 0.5 * (ring % 2) as f64) / sectors as f64;
+            frame.to_world(DVec3::new(sin * phi.cos(), sin * phi.sin(), cos))
+        })
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -66,6 +66,8 @@ pub mod runtime;
 #[cfg(feature = "baker")]
 pub mod scene;
 #[cfg(feature = "baker")]
+pub mod sealing;
+#[cfg(feature = "baker")]
 pub mod solver;
 #[cfg(feature = "baker")]
 pub mod xatlas;

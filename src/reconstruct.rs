@@ -20,15 +20,23 @@
 //!   across UV seams: they are the same world-space vertices. Where adaptive refinement stopped
 //!   on one side of an edge, the finer side's vertices on it (T-junctions) take the coarser
 //!   edge's interpolated value, so the field stays continuous there too.
-//! - Sealed light ([`crate::refine::point_is_sealed`]): a point another surface lies against or
+//! - Sealed light ([`crate::sealing::point_is_sealed`]): a point another surface lies against or
 //!   encloses gets no indirect light (the floor under a box); an element partly sealed received
 //!   its power on its open part, which therefore gets its value / (1 − sealed fraction).
 //!
-//! Limits: nodal averaging blurs light over about one element; [`NodalRule::Mean`] is one-sided
-//! (biased by about half an element's change) along a surface's outline, and
-//! [`NodalRule::Gradient`] carries the elements' noise further; T-junctions between unrelated
-//! surfaces of one plane (vertices of one not on the other, and not from refinement) leave small
-//! steps there.
+//! The bake uses [`NodalRule::Gradient`]: each element carried to the node along its fitted
+//! gradient, so the field is exact for linearly varying light out to a surface's outline and on
+//! graded meshes. On the Cornell box (accurate solver, 3 elements per 0.25 m patch edge) it
+//! lowers the probe error against gathered probes from 1.86% ([`NodalRule::Mean`]) to 1.10%
+//! (docs/adaptive.md).
+//!
+//! Limits: nodal averaging blurs light over about one element, and what varies faster than
+//! linearly within an element (the last centimetres of a concave corner) is not followed; the
+//! gradient rule carries an element's bias along with its value (the default solver's near-field
+//! quadrature bias beside a contact reaches a closed box's outline as 1.5% at worst, test
+//! `every_texel_of_a_closed_box_holds_the_closed_form`); T-junctions between unrelated surfaces
+//! of one plane (vertices of one not on the other, and not from refinement) leave small steps
+//! there.
 
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
@@ -125,17 +133,15 @@ impl SurfaceIndex {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum NodalRule {
-    /// The elements' values, weighted by 1 / |v − c_j|: smooth and robust to the elements'
-    /// noise, but one-sided along a surface's outline (it stops about half an element short
-    /// of the light's change there) and biased toward a coarse neighbour's centre on graded
-    /// meshes.
+    /// The elements' values, weighted by 1 / |v − c_j|: smooth, but one-sided along a
+    /// surface's outline (it stops about half an element short of the light's change there)
+    /// and biased toward a coarse neighbour's centre on graded meshes.
     #[default]
     Mean,
     /// Each element's value carried along its least-squares gradient to the node,
     /// E_j + ∇E_j · (v − c_j), gradients the neighbours cannot tell from noise shrunk away,
     /// clamped to the elements' range inside a surface: exact for linearly varying light on
-    /// any mesh grading and out to the outline. For light that varies much more than the
-    /// elements' noise (direct light carried by the elements).
+    /// any mesh grading and out to the outline. What the bake uses.
     Gradient,
 }
 
@@ -342,36 +348,66 @@ fn gradients(
                     )
                 })
                 .collect();
-            least_squares_gradient(e.normal, &offsets, true)
+            least_squares_gradient(e.normal, &offsets, GradientFit::Smoothed)
         })
         .collect()
 }
 
-/// The in-plane gradient, per channel, that best explains the neighbours' differences:
-/// least squares over (offset d_k, difference ΔE_k) of Σ_k (ΔE_k − g · d_k)², g in the plane
-/// normal to `normal`. A small ridge (1e-6 of the normal matrix's trace) keeps it defined when
-/// the neighbours lie on one line (a strip of elements) or there are none: the gradient
-/// across the line is then zero.
+/// The k of [`least_squares_gradient`]'s shrinkage.
+pub const GRADIENT_SIGNIFICANCE: f64 = 3.0;
+
+/// How [`least_squares_gradient`] fits the neighbours' differences.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum GradientFit {
+    /// The plane through the element's own value, Σ_k (ΔE_k − g · d_k)², taken whole: what a
+    /// linear model anchored at the element leaves unexplained (refinement's gradient score).
+    Anchored,
+    /// The plane through the element and its neighbours with a free intercept — the element's
+    /// value one point among the others, not a fixed anchor — shrunk where the scatter cannot
+    /// tell it from zero. Anchored at a corner or along an outline, where every neighbour lies
+    /// on one side, the element's own noise would pass for a gradient and be extrapolated.
+    Smoothed,
+}
+
+/// The in-plane gradient, per channel, that best explains the neighbours' differences
+/// (offset d_k, difference ΔE_k), in the plane normal to `normal`, fitted as `fit` says. A
+/// small ridge (1e-6 of the normal matrix's trace) keeps it defined when the points lie on one
+/// line (a strip of elements) or there are none: the gradient across the line is then zero.
 ///
-/// With `shrink`, each channel's gradient is scaled by max(0, 1 − Var(g) / |g|²), Var(g) =
-/// σ² tr(M⁻¹) with σ² = RSS / (n − 2) the fit's residual variance (n > 2 neighbours; M the
-/// normal matrix): a gradient the neighbours' scatter cannot tell from zero — form-factor
-/// noise over flat light — is not extrapolated, and one they show clearly is kept whole.
+/// `Smoothed` scales each channel's gradient by max(0, 1 − k Var(g) / |g|²), Var(g) =
+/// σ² tr(M⁻¹) with σ² = RSS / (n − 2) the fit's residual variance (n + 1 points, three
+/// parameters; M the centred normal matrix), k = [`GRADIENT_SIGNIFICANCE`]: a gradient the
+/// scatter cannot tell from zero — form-factor noise over flat light — is not extrapolated,
+/// and one it shows clearly is kept nearly whole. Over pure noise |g|² / Var(g) is about
+/// χ²₂ / 2, so k = 3 keeps some of a noise gradient in e^−3 ≈ 5% of the elements (the
+/// James–Stein k = 1 in e^−1 ≈ 37%).
 pub(crate) fn least_squares_gradient(
     normal: DVec3,
     offsets: &[(DVec3, DVec3)],
-    shrink: bool,
+    fit: GradientFit,
 ) -> [DVec3; 3] {
     let frame = Frame::from_normal(normal);
-    let planar: Vec<DVec2> = offsets
+    // The points: each neighbour at its in-plane offset, and for a free intercept the element
+    // itself at the origin with difference zero, all centred on their means.
+    let mut points: Vec<(DVec2, DVec3)> = offsets
         .iter()
-        .map(|(d, _)| {
+        .map(|(d, delta)| {
             let l = frame.to_local(*d);
-            DVec2::new(l.x, l.y)
+            (DVec2::new(l.x, l.y), *delta)
         })
         .collect();
+    if fit == GradientFit::Smoothed {
+        points.push((DVec2::ZERO, DVec3::ZERO));
+        let n = points.len() as f64;
+        let q_mean = points.iter().map(|p| p.0).sum::<DVec2>() / n;
+        let delta_mean = points.iter().map(|p| p.1).sum::<DVec3>() / n;
+        for p in &mut points {
+            p.0 -= q_mean;
+            p.1 -= delta_mean;
+        }
+    }
     let (mut m, mut rhs) = ([0.0f64; 3], [DVec2::ZERO; 3]);
-    for (q, (_, delta)) in planar.iter().zip(offsets) {
+    for (q, delta) in &points {
         m[0] += q.x * q.x;
         m[1] += q.x * q.y;
         m[2] += q.y * q.y;
@@ -388,17 +424,17 @@ pub(crate) fn least_squares_gradient(
     let mut out = [DVec3::ZERO; 3];
     for (c, r) in rhs.iter().enumerate() {
         let g = DVec2::new((d * r.x - b * r.y) / det, (a * r.y - b * r.x) / det);
-        let n = offsets.len();
-        let scale = if shrink && n > 2 {
-            let rss: f64 = planar
+        // n + 1 points (with the element) and three parameters: n − 2 degrees of freedom.
+        let dof = points.len() as f64 - 3.0;
+        let scale = if fit == GradientFit::Smoothed && dof > 0.0 {
+            let rss: f64 = points
                 .iter()
-                .zip(offsets)
-                .map(|(q, (_, delta))| (delta[c] - g.dot(*q)).powi(2))
+                .map(|(q, delta)| (delta[c] - g.dot(*q)).powi(2))
                 .sum();
-            let variance = rss / (n - 2) as f64 * (a + d) / det;
+            let variance = rss / dof * (a + d) / det;
             let size = g.length_squared();
             if size > 0.0 {
-                (1.0 - variance / size).max(0.0)
+                (1.0 - GRADIENT_SIGNIFICANCE * variance / size).max(0.0)
             } else {
                 0.0
             }
@@ -414,7 +450,7 @@ impl ElementField {
     /// Makes `per_element` continuous (nodal averaging per smooth surface, see the module docs).
     /// `sealed` (empty for none) is each element's sealed fraction, the part of it that gets no
     /// light because a surface lies against it or encloses it
-    /// ([`crate::refine::sealed_fraction`]). A partly sealed element received its power on its
+    /// ([`crate::sealing::sealed_fraction`]). A partly sealed element received its power on its
     /// open part only, so that part's irradiance is its value / (1 − fraction); a wholly sealed
     /// one keeps its value but gives none to its neighbours' nodes, so the field does not ramp
     /// down into the light next to a box standing on the floor.

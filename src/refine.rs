@@ -60,13 +60,12 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
 use crate::formfactor::ReceiverSet;
-use crate::geometry::{
-    Frame, Placement, centroid, point_to_polygon_form_factor, stratified_points,
-};
+use crate::geometry::{Frame, centroid, hemisphere_strata, point_to_polygon_form_factor};
 use crate::lights::PunctualLight;
 use crate::patches::{Discretization, Element, Patch, is_parallelogram};
-use crate::reconstruct::{SMOOTHING_ANGLE_DEGREES, least_squares_gradient};
+use crate::reconstruct::{GradientFit, SMOOTHING_ANGLE_DEGREES, least_squares_gradient};
 use crate::scene::Scene;
+use crate::sealing::{is_sealed, sealed_fraction, sealing_gap};
 
 /// Uniform elements, or elements refined where the light changes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -159,7 +158,8 @@ pub struct Skipped {
     pub occluder_only_surfaces: usize,
     /// Surfaces whose hemisphere holds no geometry and no punctual light.
     pub unseen_surfaces: usize,
-    /// Initial elements with another surface against their front.
+    /// Elements of the final mesh that are wholly sealed ([`crate::sealing`]): initial
+    /// elements, and children of a split that lie wholly inside a sealed region.
     pub sealed_elements: usize,
 }
 
@@ -397,9 +397,9 @@ impl<'a> AdaptiveMesh<'a> {
                 if self.frozen[j] {
                     return None;
                 }
-                // Gradient: the field reconstructs light that varies linearly exactly (with
-                // NodalRule::Gradient on any mesh, with the mean inside a uniform one), so what
-                // it gets wrong is what departs from a linear model: the
+                // Gradient: the field reconstructs light that varies linearly exactly (the
+                // gradient nodal rule, on any mesh), so what it gets wrong is what departs from
+                // a linear model: the
                 // largest |ΔE_k − ∇E · d_k| over the neighbours k (offset d_k, difference ΔE_k)
                 // once the gradient ∇E that best fits them is taken out. A steep but even ramp
                 // scores nothing; a bend, a penumbra or a peak does.
@@ -424,7 +424,7 @@ impl<'a> AdaptiveMesh<'a> {
                         )
                     })
                     .collect();
-                let fitted = least_squares_gradient(e.normal, &offsets, false)[0];
+                let fitted = least_squares_gradient(e.normal, &offsets, GradientFit::Anchored)[0];
                 let gradient = offsets
                     .iter()
                     .fold(0.0f64, |m, &(d, x)| m.max((x.x - fitted.dot(d)).abs()));
@@ -571,6 +571,7 @@ impl<'a> AdaptiveMesh<'a> {
             .collect();
         for (&j, s) in new_children.iter().zip(sealed) {
             frozen[j] = s;
+            self.skipped.sealed_elements += usize::from(s);
         }
         self.discretization = out;
         self.frozen = frozen;
@@ -685,92 +686,6 @@ fn faces_nothing(
             && hemisphere_strata(&frame, 4, 8)
                 .all(|d| geometry.nearest_hit(p, d, Some(surface)).is_none())
     })
-}
-
-/// `rings` × `sectors` directions over the hemisphere of `frame`'s normal, one per
-/// cosine-weighted stratum: sin²θ uniform in [0, 1) (Malley's method), rings staggered by half
-/// a sector.
-fn hemisphere_strata(
-    frame: &Frame,
-    rings: usize,
-    sectors: usize,
-) -> impl Iterator<Item = DVec3> + '_ {
-    (0..rings).flat_map(move |ring| {
-        let sin = ((ring as f64 + 0.5) / rings as f64).sqrt();
-        let cos = (1.0 - sin * sin).sqrt();
-        (0..sectors).map(move |sector| {
-            let phi =
-                std::f64::consts::TAU * (sector as f64 + 0.5 * (ring % 2) as f64) / sectors as f64;
-            frame.to_world(DVec3::new(sin * phi.cos(), sin * phi.sin(), cos))
-        })
-    })
-}
-
-/// The sealing tolerance of a scene: 1e-3 of its extent (a light panel half a millimetre under
-/// a 0.55 m ceiling lies against it).
-pub fn sealing_gap(scene: &Scene) -> f64 {
-    1e-3 * scene
-        .surfaces
-        .iter()
-        .flat_map(|s| &s.vertices)
-        .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
-        .max(1e-9)
-}
-
-/// Whether `point` (on `surface`, facing `normal`) is sealed off from all light: another surface
-/// lies against it (a ray starting `gap` behind it meets one within `gap` in front: the floor
-/// under a box's bottom, the ceiling above a light panel), or it is enclosed (every ray over
-/// its hemisphere meets the back of a surface: the floor inside a box that has no bottom).
-/// Such a point gets no light at all, whatever the elements around it hold.
-pub fn point_is_sealed(
-    point: DVec3,
-    normal: DVec3,
-    surface: u32,
-    geometry: &ReceiverSet,
-    gap: f64,
-) -> bool {
-    let Some((index, t)) = geometry.nearest_hit(point - normal * gap, normal, Some(surface)) else {
-        return false;
-    };
-    if t <= 2.0 * gap {
-        return true;
-    }
-    // Along the normal a back face, so perhaps enclosed: the whole hemisphere must agree.
-    let back =
-        |index: usize, direction: DVec3| geometry.receivers()[index].normal.dot(direction) > 0.0;
-    if !back(index, normal) {
-        return false;
-    }
-    let origin = point + normal * (0.01 * gap);
-    hemisphere_strata(&Frame::from_normal(normal), 3, 8).all(|d| {
-        geometry
-            .nearest_hit(origin, d, Some(surface))
-            .is_some_and(|(index, _)| back(index, d))
-    })
-}
-
-/// How much of an element (area fraction, from 16 stratified points) is sealed off from all
-/// light (see [`point_is_sealed`]).
-pub fn sealed_fraction(e: &Element, geometry: &ReceiverSet, gap: f64) -> f64 {
-    stratified_points(e.vertices(), 16, Placement::Centroid)
-        .iter()
-        .filter(|w| point_is_sealed(w.position, e.normal, e.surface, geometry, gap))
-        .map(|w| w.weight)
-        .sum::<f64>()
-        .clamp(0.0, 1.0)
-}
-
-/// Per element, its [`sealed_fraction`].
-pub fn sealed_fractions(elements: &[Element], geometry: &ReceiverSet, gap: f64) -> Vec<f64> {
-    elements
-        .par_iter()
-        .map(|e| sealed_fraction(e, geometry, gap))
-        .collect()
-}
-
-/// Wholly sealed: every sample point is.
-fn is_sealed(e: &Element, geometry: &ReceiverSet, gap: f64) -> bool {
-    sealed_fraction(e, geometry, gap) >= 1.0 - 1e-9
 }
 
 /// The distance from `p` to a convex polygon.

@@ -242,7 +242,8 @@ pub fn furnished_room(books_per_shelf: usize, round: Option<RoundDetail>) -> Sce
     if let Some(floor) = s.iter_mut().find(|f| f.name == "room_y-") {
         floor.albedo = FLOOR;
     }
-    // Ceiling panel, 1 cm below the ceiling, facing down; a warm "window" 1 cm off the x = 0 wall.
+    // Ceiling panel, 1 cm below the ceiling, facing down; a warm "window" 1 cm off the x = 0 wall,
+    // facing into the room (+x).
     s.push(Surface::new(
         "ceiling_light",
         vec![
@@ -258,9 +259,9 @@ pub fn furnished_room(books_per_shelf: usize, round: Option<RoundDetail>) -> Sce
         "window",
         vec![
             v(0.01, 1.0, 1.2),
-            v(0.01, 1.0, 2.8),
-            v(0.01, 2.2, 2.8),
             v(0.01, 2.2, 1.2),
+            v(0.01, 2.2, 2.8),
+            v(0.01, 1.0, 2.8),
         ],
         LINEN,
         DVec3::new(3.0, 2.6, 2.0),
@@ -568,5 +569,11 @@ mod tests {
             .unwrap();
         assert!((top.normal() - DVec3::Y).length() < 1e-12);
         assert!(room.emitted_power().min_element() > 0.0);
+        // Both emitters face into the room: the ceiling panel down, the window away from its
+        // wall (it faced the wall until a test said so, and lit only the 1 cm behind it).
+        for (name, facing) in [("ceiling_light", DVec3::NEG_Y), ("window", DVec3::X)] {
+            let emitter = room.surfaces.iter().find(|s| s.name == name).unwrap();
+            assert!((emitter.normal() - facing).length() < 1e-12, "{name}");
+        }
     }
 }

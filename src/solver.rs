@@ -10,6 +10,10 @@
 //! element under them): F_ij above is then (1/Φ_i) ∫_{A_i} ΔB(x) F(dA_x → A_j) dA_x, which for a
 //! patch lit unevenly — the top of a wall under a ceiling is darker than the wall's mean — is
 //! what a receiver near its dark part sees (`SolverSettings::shoot_element_distribution`).
+//! A patch never shoots from where it is sealed ([`crate::sealing`]: under a light panel, inside
+//! a bottomless box): the density is zero there, and a patch whose shooting points all lie there
+//! shoots from its open part instead (`formfactor::area`); otherwise those rays end on the backs
+//! of the sealing surfaces and the patch's open part loses its power.
 //!
 //! Stopping: when the unshot power Σ ΔB_i A_i falls to `convergence` × the emitted power (default
 //! 1e-3), at `max_shots`, or when the per-shot callback asks; [`StopReason`] says which.
@@ -51,6 +55,7 @@ use crate::formfactor::{
 use crate::geometry::Placement;
 use crate::patches::Discretization;
 use crate::scene::Scene;
+use crate::sealing::{point_is_sealed, sealing_gap};
 
 /// Everything that decides a solution.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -248,6 +253,8 @@ pub struct Solver {
     patch_unshot_emitted: Vec<DVec3>,
     energy: EnergyBalance,
     shots: usize,
+    /// The scene's sealing tolerance ([`sealing_gap`]).
+    sealing_gap: f64,
 }
 
 /// The converged (or stopped) solution.
@@ -318,6 +325,7 @@ impl Solver {
                 ..Default::default()
             },
             shots: 0,
+            sealing_gap: sealing_gap(scene),
             discretization,
         }
     }
@@ -516,21 +524,36 @@ impl Solver {
         let settings = self.settings;
         let projector = self.projectors[level as usize]
             .get_or_insert_with(|| settings.projector_at_level(level));
-        // The patch shoots its power spread as its elements' unshot radiosity is: each shooting
-        // and near-field point weighs the density of the element under it.
+        // The patch shoots its power spread as its elements' unshot radiosity is (each shooting
+        // and near-field point weighs the density of the element under it), and never from
+        // where it is sealed (`crate::sealing`): rays from under a light panel or inside a
+        // bottomless box all end on the backs of the surfaces that seal the point, and with
+        // them the power. (Cornell box, 0.25 m patches: 1.3% of the emitted power was lost so.)
         let members =
             patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
         let elements = &self.discretization.elements[members.clone()];
         let unshot = &self.element_unshot[members.clone()];
-        let density =
-            |x: DVec3| -> f64 { unshot[element_under(elements, x)].element_sum().max(0.0) };
+        let by_element = settings.shoot_element_distribution && elements.len() > 1;
+        let (normal, surface, receivers, gap) = (
+            patch.normal,
+            patch.surface,
+            &self.receivers,
+            self.sealing_gap,
+        );
+        let density = |x: DVec3| -> f64 {
+            if point_is_sealed(x, normal, surface, receivers, gap) {
+                0.0
+            } else if by_element {
+                unshot[element_under(elements, x)].element_sum().max(0.0)
+            } else {
+                1.0
+            }
+        };
         // A cluster of facets shoots from one of them standing in for all (see
         // `Discretization::uniform`): its elements do not lie on the shooting polygon, so it
         // shoots uniformly.
         let one_plane = elements.iter().all(|e| e.surface == patch.surface);
-        let density: Option<&(dyn Fn(DVec3) -> f64 + Sync)> =
-            (settings.shoot_element_distribution && elements.len() > 1 && one_plane)
-                .then_some(&density);
+        let density: Option<&(dyn Fn(DVec3) -> f64 + Sync)> = one_plane.then_some(&density);
         let (form_factors, loss) = area_form_factors(
             projector.as_ref(),
             &patch.vertices,

@@ -255,3 +255,33 @@ fn the_cornell_box_converges_with_colour_bleeding_and_shadows() {
             .all(|b| b.is_finite() && b.min_element() >= 0.0)
     );
 }
+
+#[test]
+fn no_power_is_shot_from_where_a_patch_is_sealed() {
+    // The Cornell box's blocks have no bottoms, and its light panel hangs half a millimetre under
+    // the ceiling: floor patches reach inside the blocks and ceiling patches above the panel.
+    // Their open parts receive light, but shooting points inside a block or above the panel see
+    // only the backs of the surfaces that seal them. Nothing else in the box shows a back face
+    // to an open point, so nearly no power may end on one: rays grazing an edge leave 4e-6
+    // (shooting from the sealed points, a bake at these patches lost 1.3% of the emitted power).
+    let scene = bevy_radiosity::cornell::cornell_box();
+    let subdivision = SubdivisionSettings {
+        patch_size: 0.25,
+        elements_per_patch_edge: 3,
+        ..Default::default()
+    };
+    for shooting_points in [1, 4] {
+        let settings = SolverSettings {
+            shooting_points,
+            ..Default::default()
+        };
+        let solution = solve(&scene, subdivision, settings);
+        let emitted = solution.energy.emitted.element_sum();
+        let lost = solution.energy.back_face.element_sum() / emitted;
+        assert!(
+            lost < 1e-4,
+            "{shooting_points} points: {lost} on back faces"
+        );
+        assert!(solution.energy.relative_error() < 1e-9);
+    }
+}

@@ -45,8 +45,9 @@ impl Default for AreaSampling {
 }
 
 /// F(from → every receiver id), averaged over the shooting points of `sampling` placed by
-/// `placement` — weighted by `density` (the shooter's unshot radiosity at a point, any scale)
-/// when given, uniformly by area when `None` — with the losses averaged the same way.
+/// `placement` — weighted by `density` (the shooter's unshot radiosity at a point, any scale;
+/// zero where the shooter cannot shoot from, see [`shooting_samples`]) when given, uniformly by
+/// area when `None` — with the losses averaged the same way.
 /// Deterministic for a given `seed`, whatever the thread count.
 #[allow(clippy::too_many_arguments)]
 pub fn area_form_factors(
@@ -60,7 +61,7 @@ pub fn area_form_factors(
     seed: u64,
 ) -> (Vec<f64>, ShotLoss) {
     let normal = newell(from).normalize();
-    let samples = weighted(stratified_points(from, sampling.points, placement), density);
+    let samples = shooting_samples(from, sampling, placement, density);
     let per_point: Vec<(Vec<f64>, ShotLoss)> = samples
         .par_iter()
         .enumerate()
@@ -100,6 +101,71 @@ pub fn area_form_factors(
     }
     (total, loss)
 }
+
+/// The shooting points with their weights: the strata of `sampling.points` weighted by
+/// `density` (points where it vanishes are dropped: they would shoot nothing). Should it vanish
+/// at all of them — a patch whose strata centres lie where it is sealed off (under a light panel,
+/// inside a bottomless box) while it still holds power on its open part — the points come from
+/// the open part instead: the near-field quadrature's points where the density does not vanish,
+/// in `sampling.points` runs of consecutive strata, each shot from its densest point with the
+/// run's weight. Shooting from a sealed point would send the patch's whole power into the backs
+/// of the surfaces that seal it.
+fn shooting_samples(
+    from: &[DVec3],
+    sampling: &AreaSampling,
+    placement: Placement,
+    density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
+) -> Vec<WeightedPoint> {
+    let strata = stratified_points(from, sampling.points, placement);
+    let Some(density) = density else {
+        return strata;
+    };
+    // Weight × density, the points where that vanishes left out.
+    let dense = |points: &[WeightedPoint]| -> Vec<WeightedPoint> {
+        points
+            .iter()
+            .map(|p| WeightedPoint {
+                weight: p.weight * density(p.position),
+                ..*p
+            })
+            .filter(|p| p.weight > 0.0 && p.weight.is_finite())
+            .collect()
+    };
+    let mut chosen = dense(&strata);
+    if chosen.is_empty() {
+        let open = dense(&stratified_points(
+            from,
+            sampling.near_field_points.max(OPEN_SEARCH_POINTS),
+            Placement::Centroid,
+        ));
+        if open.is_empty() {
+            return strata;
+        }
+        let runs = sampling.points.clamp(1, open.len());
+        chosen = (0..runs)
+            .map(|r| {
+                let run = &open[r * open.len() / runs..(r + 1) * open.len() / runs];
+                let densest = run
+                    .iter()
+                    .copied()
+                    .reduce(|best, p| if p.weight > best.weight { p } else { best })
+                    .expect("a run holds at least one point");
+                WeightedPoint {
+                    position: densest.position,
+                    weight: run.iter().map(|p| p.weight).sum(),
+                }
+            })
+            .collect();
+    }
+    let sum: f64 = chosen.iter().map(|p| p.weight).sum();
+    for p in &mut chosen {
+        p.weight /= sum;
+    }
+    chosen
+}
+
+/// The least number of points searched for a patch's open part (see [`shooting_samples`]).
+const OPEN_SEARCH_POINTS: usize = 64;
 
 /// Strata weights times a power density over the shooter, renormalized to sum to one: the
 /// quadrature of (1/Φ) ∫ B(x) F(dA_x → A_j) dA_x for a shooter whose radiosity B varies. Area
@@ -228,4 +294,71 @@ fn distance_to_polygon(p: DVec3, vertices: &[DVec3], normal: DVec3) -> f64 {
             (p - (a + (b - a) * t)).length()
         })
         .fold(f64::INFINITY, f64::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_square() -> Vec<DVec3> {
+        vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y]
+    }
+
+    #[test]
+    fn points_where_the_density_vanishes_shoot_nothing() {
+        // Power only on the right half: the two left strata centres drop out, the right two
+        // share all the weight.
+        let density = |x: DVec3| if x.x > 0.5 { 1.0 } else { 0.0 };
+        let sampling = AreaSampling {
+            points: 4,
+            near_field_points: 64,
+        };
+        let points = shooting_samples(
+            &unit_square(),
+            &sampling,
+            Placement::Centroid,
+            Some(&density),
+        );
+        assert_eq!(points.len(), 2);
+        assert!(points.iter().all(|p| p.position.x > 0.5));
+        let total: f64 = points.iter().map(|p| p.weight).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_shooter_whose_strata_centres_are_all_sealed_shoots_from_its_open_part() {
+        // Open only on a strip x > 0.8 that no centre of the 2 × 2 strata (x = 0.25, 0.75)
+        // reaches, brighter at its top: the points come from the strip, in `points` runs, each
+        // at its run's densest point, the weights its runs' shares of the strip's power.
+        let density = |x: DVec3| if x.x > 0.8 { 1.0 + x.y } else { 0.0 };
+        for points in [1, 4] {
+            let sampling = AreaSampling {
+                points,
+                near_field_points: 64,
+            };
+            let chosen = shooting_samples(
+                &unit_square(),
+                &sampling,
+                Placement::Centroid,
+                Some(&density),
+            );
+            assert_eq!(chosen.len(), points);
+            assert!(chosen.iter().all(|p| p.position.x > 0.8), "{chosen:?}");
+            let total: f64 = chosen.iter().map(|p| p.weight).sum();
+            assert!((total - 1.0).abs() < 1e-12);
+        }
+        // Nowhere open: the strata, by area, as without a density.
+        let closed = |_: DVec3| 0.0;
+        let sampling = AreaSampling::default();
+        let chosen = shooting_samples(
+            &unit_square(),
+            &sampling,
+            Placement::Centroid,
+            Some(&closed),
+        );
+        assert_eq!(
+            chosen,
+            stratified_points(&unit_square(), sampling.points, Placement::Centroid)
+        );
+    }
 }
