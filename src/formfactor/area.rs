@@ -120,74 +120,61 @@ fn shooting_samples(
     let Some(density) = density else {
         return strata;
     };
-    // Weight × density, the points where that vanishes left out.
-    let dense = |points: &[WeightedPoint]| -> Vec<WeightedPoint> {
-        points
-            .iter()
-            .map(|p| WeightedPoint {
-                weight: p.weight * density(p.position),
-                ..*p
-            })
-            .filter(|p| p.weight > 0.0 && p.weight.is_finite())
-            .collect()
+    if let Some(chosen) = weighted(&strata, density) {
+        return chosen;
+    }
+    let grid = stratified_points(
+        from,
+        sampling.near_field_points.max(OPEN_SEARCH_POINTS),
+        Placement::Centroid,
+    );
+    let Some(open) = weighted(&grid, density) else {
+        return strata;
     };
-    let mut chosen = dense(&strata);
-    if chosen.is_empty() {
-        let open = dense(&stratified_points(
-            from,
-            sampling.near_field_points.max(OPEN_SEARCH_POINTS),
-            Placement::Centroid,
-        ));
-        if open.is_empty() {
-            return strata;
-        }
-        let runs = sampling.points.clamp(1, open.len());
-        chosen = (0..runs)
-            .map(|r| {
-                let run = &open[r * open.len() / runs..(r + 1) * open.len() / runs];
-                let densest = run
-                    .iter()
-                    .copied()
-                    .reduce(|best, p| if p.weight > best.weight { p } else { best })
-                    .expect("a run holds at least one point");
-                WeightedPoint {
-                    position: densest.position,
-                    weight: run.iter().map(|p| p.weight).sum(),
-                }
-            })
-            .collect();
-    }
-    let sum: f64 = chosen.iter().map(|p| p.weight).sum();
-    for p in &mut chosen {
-        p.weight /= sum;
-    }
-    chosen
+    let runs = sampling.points.clamp(1, open.len());
+    (0..runs)
+        .map(|r| {
+            let run = &open[r * open.len() / runs..(r + 1) * open.len() / runs];
+            let densest = run
+                .iter()
+                .copied()
+                .reduce(|best, p| if p.weight > best.weight { p } else { best })
+                .expect("a run holds at least one point");
+            WeightedPoint {
+                position: densest.position,
+                weight: run.iter().map(|p| p.weight).sum(),
+            }
+        })
+        .collect()
 }
 
 /// The least number of points searched for a patch's open part (see [`shooting_samples`]).
 const OPEN_SEARCH_POINTS: usize = 64;
 
 /// Strata weights times a power density over the shooter, renormalized to sum to one: the
-/// quadrature of (1/Φ) ∫ B(x) F(dA_x → A_j) dA_x for a shooter whose radiosity B varies. Area
-/// weights where there is no density or it vanishes at every point.
+/// quadrature of (1/Φ) ∫ B(x) F(dA_x → A_j) dA_x for a shooter whose radiosity B varies. The
+/// points where the density vanishes are left out (they carry nothing); `None` where it
+/// vanishes at every point.
 fn weighted(
-    mut points: Vec<WeightedPoint>,
-    density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
-) -> Vec<WeightedPoint> {
-    let Some(density) = density else {
-        return points;
-    };
-    let scaled: Vec<f64> = points
+    points: &[WeightedPoint],
+    density: &(dyn Fn(DVec3) -> f64 + Sync),
+) -> Option<Vec<WeightedPoint>> {
+    let mut dense: Vec<WeightedPoint> = points
         .iter()
-        .map(|p| p.weight * density(p.position))
+        .map(|p| WeightedPoint {
+            weight: p.weight * density(p.position),
+            ..*p
+        })
+        .filter(|p| p.weight > 0.0 && p.weight.is_finite())
         .collect();
-    let sum: f64 = scaled.iter().sum();
-    if sum > 0.0 && sum.is_finite() {
-        for (p, w) in points.iter_mut().zip(scaled) {
-            p.weight = w / sum;
-        }
+    let sum: f64 = dense.iter().map(|p| p.weight).sum();
+    if !(sum > 0.0 && sum.is_finite()) {
+        return None;
     }
-    points
+    for p in &mut dense {
+        p.weight /= sum;
+    }
+    Some(dense)
 }
 
 /// The control-variate correction of the module docs, for receivers within two shooter diameters.
@@ -209,10 +196,11 @@ fn correct_near_field(
             .iter()
             .map(|v| (*v - centre).length())
             .fold(0.0, f64::max);
-    let fine = weighted(
-        stratified_points(from, fine_points, Placement::Centroid),
-        density,
-    );
+    // Area weights where there is no density or it vanishes everywhere.
+    let grid = stratified_points(from, fine_points, Placement::Centroid);
+    let fine = density
+        .and_then(|density| weighted(&grid, density))
+        .unwrap_or(grid);
     let lambert = |points: &[WeightedPoint], vertices: &[DVec3]| -> f64 {
         points
             .iter()
