@@ -25,7 +25,9 @@
 //! `cargo run --release --no-default-features --features baker --example adaptive_refinement -- cornell`
 //! (or `room`, or both when no argument; `cornell-elements` / `room-elements` for the runs
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
-//! patches) prints the Markdown tables in docs/adaptive.md.
+//! patches, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
+//! form-factor noise and a second reference, the same method's own finest mesh) prints the
+//! Markdown tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
@@ -161,6 +163,18 @@ fn relative_rms(a: &[Option<DVec3>], reference: &[Option<DVec3>]) -> f64 {
     (error / norm).sqrt()
 }
 
+/// √(Σ a² / Σ b²) over probes both answered: turns an RMS relative to `a` into one relative to `b`.
+fn norm_ratio(a: &[Option<DVec3>], b: &[Option<DVec3>]) -> f64 {
+    let (mut x, mut y) = (0.0, 0.0);
+    for (p, q) in a.iter().zip(b) {
+        if let (Some(p), Some(q)) = (p, q) {
+            x += p.element_sum().powi(2);
+            y += q.element_sum().powi(2);
+        }
+    }
+    (x / y).sqrt()
+}
+
 /// One scene's comparison.
 struct Study<'a> {
     name: &'a str,
@@ -192,6 +206,12 @@ struct Study<'a> {
     contact_breakdown: bool,
     /// Only a table of uniform runs at other patch sizes: (patch size, elements per edge).
     patch_sizes: &'a [(f64, usize)],
+    /// The adaptive runs' solve-and-refine passes and mark threshold, where not the bake's
+    /// (`RefinementSettings::passes`, `gradient_threshold`).
+    refine: Option<(u32, f64)>,
+    /// Also a table of the finest uniform run's form-factor noise: its error at three dome
+    /// frequencies, and how far two solver seeds land apart (per run: that / √2).
+    noise_table: bool,
 }
 
 fn study(study: &Study) {
@@ -211,6 +231,8 @@ fn study(study: &Study) {
         direct_light,
         contact_breakdown,
         patch_sizes,
+        refine,
+        noise_table,
     } = study;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
@@ -336,6 +358,10 @@ fn study(study: &Study) {
             settings.subdivision.elements_per_patch_edge = start;
             settings.refinement.mode = SubdivisionMode::Adaptive;
             settings.refinement.max_elements = budget as usize;
+            if let Some((passes, threshold)) = refine {
+                settings.refinement.passes = passes;
+                settings.refinement.gradient_threshold = threshold;
+            }
             curve.push((
                 budget,
                 measure(&settings, "adaptive", start, &budget.to_string()),
@@ -384,6 +410,47 @@ fn study(study: &Study) {
                 100.0 * uniform_shooting,
                 100.0 * mean_rule,
                 100.0 * built
+            );
+        }
+    }
+
+    if noise_table {
+        // The finest uniform mesh at three dome frequencies; every mesh with two solver seeds.
+        let &n = per_edge.last().expect("uniform runs");
+        let finest = |frequency: u32| {
+            let mut settings = base();
+            settings.subdivision.elements_per_patch_edge = n;
+            settings.solver.dome.frequency = frequency;
+            irradiance(&run(&scene, &settings, &probes).0)
+        };
+        let default_frequency = base().solver.dome.frequency;
+        println!(
+            "\n| {n} elements per patch edge | dome frequency 16 | {default_frequency} (as built) | 64 |"
+        );
+        println!("|---|---|---|---|");
+        let errors: Vec<String> = [16, default_frequency, 64]
+            .iter()
+            .map(|&f| format!("{:.2}%", 100.0 * relative_rms(&finest(f), &truth_values)))
+            .collect();
+        println!("| probe RMS error | {} |", errors.join(" | "));
+        println!(
+            "\n| elements per patch edge | elements | two solver seeds apart (RMS, relative to the reference) | form-factor noise of one run (÷ √2) |"
+        );
+        println!("|---|---|---|---|");
+        for (&n, &(elements, _)) in per_edge.iter().zip(&uniform_curve) {
+            let run_with = |seed: u64| {
+                let mut settings = base();
+                settings.subdivision.elements_per_patch_edge = n;
+                settings.solver.seed = seed;
+                irradiance(&run(&scene, &settings, &probes).0)
+            };
+            let (a, b) = (run_with(1), run_with(2));
+            // The two runs' difference against the reference's norm.
+            let apart = relative_rms(&a, &b) * norm_ratio(&b, &truth_values);
+            println!(
+                "| {n} | {elements} | {:.2}% | {:.2}% |",
+                100.0 * apart,
+                100.0 * apart / 2f64.sqrt()
             );
         }
     }
@@ -455,6 +522,8 @@ fn main() {
             direct_light: DirectLighting::Texels,
             contact_breakdown: false,
             patch_sizes: &[],
+            refine: None,
+            noise_table: false,
         });
         study(&Study {
             name: "Cornell box, the accurate solver (4 shooting points, 64 near-field points, every shot at full resolution)",
@@ -472,6 +541,8 @@ fn main() {
             direct_light: DirectLighting::Texels,
             contact_breakdown: true,
             patch_sizes: &[],
+            refine: None,
+            noise_table: false,
         });
     }
     if which
@@ -494,7 +565,53 @@ fn main() {
             direct_light: DirectLighting::Elements,
             contact_breakdown: true,
             patch_sizes: &[],
+            refine: None,
+            noise_table: false,
         });
+    }
+    if which.as_deref() == Some("cornell-floor") {
+        // Where the Cornell box's error stops falling: uniform meshes twice as fine as the
+        // other tables', adaptive runs allowed to refine deeper (4 passes, every mark above 1%
+        // of the mean), the finest mesh's form-factor noise; then the same runs against the
+        // same method's own finest mesh instead of the gathered reference.
+        for (reference_per_edge, reference_gather_rays, name, noise_table) in [
+            (
+                2,
+                4096,
+                "Cornell box, finer meshes and deeper refinement (the accurate solver)",
+                true,
+            ),
+            (
+                16,
+                0,
+                "Cornell box, the same runs against the same method's finest mesh (16 elements per patch edge, dome f = 64)",
+                false,
+            ),
+        ] {
+            study(&Study {
+                name,
+                file: "assets/cornell_box.glb",
+                per_edge: &[2, 3, 4, 6, 8, 12],
+                probe_count: 4000,
+                hq_reference: true,
+                hq_runs: true,
+                reference_patch_size: if reference_gather_rays > 0 {
+                    0.0625
+                } else {
+                    0.25
+                },
+                reference_per_edge,
+                reference_gather_rays,
+                adaptive_runs: 6,
+                adaptive_starts: &[2],
+                shooting_ablation: false,
+                direct_light: DirectLighting::Texels,
+                contact_breakdown: false,
+                patch_sizes: &[],
+                refine: Some((4, 0.01)),
+                noise_table,
+            });
+        }
     }
     if which.as_deref() == Some("cornell-patches") {
         study(&Study {
@@ -513,6 +630,8 @@ fn main() {
             direct_light: DirectLighting::Texels,
             contact_breakdown: false,
             patch_sizes: &[(0.25, 3), (0.25, 6), (0.125, 2), (0.125, 3)],
+            refine: None,
+            noise_table: false,
         });
     }
     // Uniform goes two steps further than adaptive on the room, to see how many elements it
@@ -541,6 +660,8 @@ fn main() {
             direct_light: DirectLighting::Texels,
             contact_breakdown: false,
             patch_sizes: &[],
+            refine: None,
+            noise_table: false,
         });
     }
     if which
@@ -563,6 +684,8 @@ fn main() {
             direct_light: DirectLighting::Elements,
             contact_breakdown: false,
             patch_sizes: &[],
+            refine: None,
+            noise_table: false,
         });
     }
 }

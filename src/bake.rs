@@ -11,7 +11,7 @@
 //! 3. **solve** — punctual lights' direct irradiance is added to the elements
 //!    ([`Solver::add_direct_irradiance`]), then progressive refinement runs to convergence; with
 //!    `refinement.mode` adaptive, solve → mark → split repeats ([`crate::refine`]) and the last
-//!    solve is the result;
+//!    solve, finished to the final tolerance, is the result;
 //! 4. **texels** — every covered texel ([`crate::lightmap::cover`]) gets E / π at the surface
 //!    point it stands for ([`crate::reconstruct`]: direct light computed at the point +
 //!    interpolated indirect, none where the point is sealed; with [`DirectLighting::Elements`]
@@ -512,35 +512,71 @@ pub fn bake(
     let (mut direct_seconds, mut solve_seconds) = (0.0, 0.0);
     // One solve on one element mesh: per-element direct light, then progressive refinement
     // with previews.
-    let mut solve_pass = |discretization: Discretization,
+    let mut solve_pass = |start: PassStart,
                           solver_settings: SolverSettings|
      -> Result<SolvedPass, BakeError> {
-        let clock = Instant::now();
-        let element_albedo =
-            element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
-        let mut solver = Solver::new(&radiosity_scene, discretization, solver_settings);
-        solver.set_element_albedo(element_albedo);
-        let points = settings.solver.shooting_points.max(4);
-        let (from_emitters, from_lights): (Vec<DVec3>, Vec<DVec3>) = solver
-            .discretization()
-            .elements
-            .par_iter()
-            .map(|e| {
-                let mut sum = (DVec3::ZERO, DVec3::ZERO);
-                for w in stratified_points(e.vertices(), points, Placement::Centroid) {
-                    let d = direct.at(w.position, e.normal, e.surface);
-                    sum.0 += d.emitters * w.weight;
-                    sum.1 += d.lights * w.weight;
-                }
-                sum
-            })
-            .unzip();
-        solver.replace_emission_with(&from_emitters);
-        solver.add_direct_irradiance(&from_lights);
-        // For previews' fields (and then the result's, which is computed on the same mesh).
-        let sealed = (settings.preview_every_shots > 0)
-            .then(|| sealed_fractions(&solver.discretization().elements, &geometry, gap));
-        direct_seconds += clock.elapsed().as_secs_f64();
+        let (mut solver, sealed, from_lights) = match start {
+            PassStart::Mesh(discretization) => {
+                let clock = Instant::now();
+                let element_albedo =
+                    element_albedo(scene, &radiosity_scene, &sources, &discretization, settings);
+                let mut solver = Solver::new(&radiosity_scene, discretization, solver_settings);
+                solver.set_element_albedo(element_albedo);
+                let points = settings.solver.shooting_points.max(4);
+                // Sealed fractions first where the elements carry direct light: the field
+                // shows an element's value / (1 − sealed fraction), so its direct light must be
+                // the mean over the same open part (kept for the previews' and the result's
+                // fields).
+                let sealed = (settings.preview_every_shots > 0
+                    || settings.direct_light == DirectLighting::Elements)
+                    .then(|| sealed_fractions(&solver.discretization().elements, &geometry, gap));
+                let (from_emitters, from_lights): (Vec<DVec3>, Vec<DVec3>) = solver
+                    .discretization()
+                    .elements
+                    .par_iter()
+                    .enumerate()
+                    .map(|(j, e)| {
+                        let at = |point: DVec3| {
+                            let d = direct.at(point, e.normal, e.surface);
+                            (d.emitters, d.lights)
+                        };
+                        match (&sealed, settings.direct_light) {
+                            (Some(sealed), DirectLighting::Elements) => element_direct_mean(
+                                e.vertices(),
+                                points,
+                                sealed[j],
+                                &at,
+                                &|point| {
+                                    point_is_sealed(point, e.normal, e.surface, &geometry, gap)
+                                },
+                            ),
+                            // Per-texel direct light: the elements' own only feeds the light they
+                            // reflect, where the coarse quadrature's error is second order.
+                            _ => stratified_points(e.vertices(), points, Placement::Centroid)
+                                .iter()
+                                .fold((DVec3::ZERO, DVec3::ZERO), |sum, w| {
+                                    let (emitters, lights) = at(w.position);
+                                    (sum.0 + emitters * w.weight, sum.1 + lights * w.weight)
+                                }),
+                        }
+                    })
+                    .unzip();
+                solver.replace_emission_with(&from_emitters);
+                solver.add_direct_irradiance(&from_lights);
+                direct_seconds += clock.elapsed().as_secs_f64();
+                (solver, sealed, from_lights)
+            }
+            PassStart::Resume(pass) => {
+                let SolvedPass {
+                    mut solver,
+                    sealed,
+                    from_lights,
+                    ..
+                } = *pass;
+                solver.set_convergence(solver_settings.convergence);
+                (solver, sealed, from_lights)
+            }
+        };
 
         let _ = on_progress(BakeProgress::Phase(Phase::Solve));
         let clock = Instant::now();
@@ -611,7 +647,7 @@ pub fn bake(
         if refining {
             solver_settings.convergence = (solver_settings.convergence * 10.0).min(0.05);
         }
-        let pass = solve_pass(discretization, solver_settings)?;
+        let pass = solve_pass(PassStart::Mesh(discretization), solver_settings)?;
         if let (true, Some(mesh)) = (refining, &mut mesh) {
             let solution = &pass.solution;
             // Refinement follows what the texels will interpolate; with exact per-texel direct
@@ -665,6 +701,10 @@ pub fn bake(
             if split > 0 {
                 continue;
             }
+            // Nothing left to split: this mesh is the result, but its solve stopped at the
+            // looser tolerance of a pass meant to be refined. It resumes to the final one
+            // (ending there left early-stopping adaptive bakes about 1% too dark).
+            break solve_pass(PassStart::Resume(Box::new(pass)), settings.solver)?;
         }
         break pass;
     };
@@ -778,8 +818,83 @@ pub fn bake(
     })
 }
 
+/// Points a partly sealed element or one a shadow's outline crosses averages its direct light
+/// over (an 8 × 8 grid): four points misjudge a sealed share or a penumbra by up to a quarter of
+/// the element, and where the elements carry direct light the lightmap shows that error.
+const FINE_DIRECT_POINTS: usize = 64;
+
+/// The direct light an element carries when the lightmap shows it (`DirectLighting::Elements`):
+/// its mean over the element, the sealed part dark, as `(emitters, lights)`. `at` is the direct
+/// light at a point, `sealed_fraction` the element's ([`crate::sealing::sealed_fraction`]).
+///
+/// The field shows value / (1 − f) on the open part, so the value is (1 − f) × the mean over
+/// the open part, both from the same f: with f taken from 4 points instead, an element a
+/// block's outline crosses came out up to a third too bright or too dark. `coarse_points`
+/// stratified points decide where light is even; where they differ by more than a tenth of the
+/// largest, or the element is partly sealed, [`FINE_DIRECT_POINTS`] do, the sealed ones left
+/// out.
+fn element_direct_mean(
+    vertices: &[DVec3],
+    coarse_points: usize,
+    sealed_fraction: f64,
+    at: &dyn Fn(DVec3) -> (DVec3, DVec3),
+    is_sealed: &dyn Fn(DVec3) -> bool,
+) -> (DVec3, DVec3) {
+    let open = (1.0 - sealed_fraction).clamp(0.0, 1.0);
+    if open <= 0.0 {
+        return (DVec3::ZERO, DVec3::ZERO);
+    }
+    let partly_sealed = sealed_fraction > 1e-9;
+    let mean = |points: &[(f64, (DVec3, DVec3))]| {
+        let weight: f64 = points.iter().map(|(w, _)| w).sum();
+        let sum = points.iter().fold((DVec3::ZERO, DVec3::ZERO), |s, (w, v)| {
+            (s.0 + v.0 * *w, s.1 + v.1 * *w)
+        });
+        (weight > 0.0).then(|| (sum.0 / weight, sum.1 / weight))
+    };
+    let coarse: Vec<(f64, (DVec3, DVec3))> =
+        stratified_points(vertices, coarse_points, Placement::Centroid)
+            .iter()
+            .map(|w| (w.weight, at(w.position)))
+            .collect();
+    let level: Vec<f64> = coarse
+        .iter()
+        .map(|(_, (e, l))| (*e + *l).element_sum())
+        .collect();
+    let (low, high) = level
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    if !partly_sealed && high - low <= 0.1 * high {
+        return mean(&coarse).unwrap_or_default();
+    }
+    let fine: Vec<(f64, (DVec3, DVec3))> =
+        stratified_points(vertices, FINE_DIRECT_POINTS, Placement::Centroid)
+            .iter()
+            .filter(|w| !partly_sealed || !is_sealed(w.position))
+            .map(|w| (w.weight, at(w.position)))
+            .collect();
+    // No fine point open (a sliver of open part): the coarse open points, else nothing.
+    let open_mean = mean(&fine).or_else(|| {
+        let open_coarse: Vec<_> = stratified_points(vertices, coarse_points, Placement::Centroid)
+            .iter()
+            .zip(&coarse)
+            .filter(|(w, _)| !is_sealed(w.position))
+            .map(|(_, c)| *c)
+            .collect();
+        mean(&open_coarse)
+    });
+    open_mean.map_or((DVec3::ZERO, DVec3::ZERO), |(e, l)| (e * open, l * open))
+}
+
+/// What a solve starts from: a new element mesh, or a solve to finish at another tolerance.
+enum PassStart {
+    Mesh(Discretization),
+    Resume(Box<SolvedPass>),
+}
+
 /// One solve's outcome: the solver, its solution, the elements' sealed fractions when a
-/// preview computed them, and each element's direct irradiance from punctual lights.
+/// preview or element-borne direct light needed them, and each element's direct irradiance
+/// from punctual lights.
 struct SolvedPass {
     solver: Solver,
     solution: crate::solver::Solution,
@@ -1303,4 +1418,66 @@ fn element_albedo(
             (base * sum).clamp(DVec3::ZERO, DVec3::splat(settings.max_albedo))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    const SQUARE: [DVec3; 4] = [
+        DVec3::new(0.0, 0.0, 0.0),
+        DVec3::new(1.0, 0.0, 0.0),
+        DVec3::new(1.0, 1.0, 0.0),
+        DVec3::new(0.0, 1.0, 0.0),
+    ];
+
+    #[test]
+    fn a_partly_sealed_element_carries_its_open_parts_light_times_the_open_fraction() {
+        // x < 0.3 sealed (a block's foot), even light E = 1 elsewhere: the field shows
+        // value / (1 − f), which must be E. Four points would find two of them sealed and give
+        // 0.5 / 0.7 = 0.71 E.
+        let light = DVec3::new(1.0, 2.0, 3.0);
+        let at = |p: DVec3| (if p.x < 0.3 { DVec3::ZERO } else { light }, DVec3::ZERO);
+        let (emitters, lights) = element_direct_mean(&SQUARE, 4, 0.3, &at, &|p| p.x < 0.3);
+        assert!(
+            (emitters / 0.7 - light).abs().max_element() < 1e-12,
+            "{emitters}"
+        );
+        assert_eq!(lights, DVec3::ZERO);
+        // Wholly sealed: nothing, whatever `at` says.
+        let (emitters, _) = element_direct_mean(&SQUARE, 4, 1.0, &|_| (light, light), &|_| true);
+        assert_eq!(emitters, DVec3::ZERO);
+    }
+
+    #[test]
+    fn a_penumbra_is_averaged_finely_and_even_light_from_the_coarse_points() {
+        let calls = AtomicUsize::new(0);
+        let count = |value: DVec3| {
+            calls.fetch_add(1, Ordering::Relaxed);
+            (value, DVec3::ZERO)
+        };
+        // A shadow's outline at x = 0.3 (lit beyond): the mean is 0.7 to within half a column of
+        // the 8 × 8 grid (0.3 falls between the columns at 0.1875 and 0.3125; 0.75 here).
+        let (mean, _) = element_direct_mean(
+            &SQUARE,
+            4,
+            0.0,
+            &|p| count(DVec3::splat(if p.x < 0.3 { 0.0 } else { 1.0 })),
+            &|_| unreachable!("nothing is sealed"),
+        );
+        assert!((mean.x - 0.7).abs() <= 1.0 / 16.0, "{mean}");
+        assert_eq!(calls.swap(0, Ordering::Relaxed), 4 + FINE_DIRECT_POINTS);
+        // Light that varies by less than a tenth across the element: the four points serve, and
+        // a linear ramp's mean is exact on them.
+        let (mean, _) = element_direct_mean(
+            &SQUARE,
+            4,
+            0.0,
+            &|p| count(DVec3::splat(1.0 + 0.05 * p.x)),
+            &|_| unreachable!("nothing is sealed"),
+        );
+        assert!((mean.x - 1.025).abs() < 1e-12, "{mean}");
+        assert_eq!(calls.load(Ordering::Relaxed), 4);
+    }
 }

@@ -424,6 +424,12 @@ impl Solver {
         &self.settings
     }
 
+    /// Changes the convergence tolerance, e.g. to finish at a tighter one a solve that was run
+    /// to a looser one: [`Solver::solve`] then resumes with the same state and shots.
+    pub fn set_convergence(&mut self, convergence: f64) {
+        self.settings.convergence = convergence;
+    }
+
     /// Shots so far at each resolution level: level k scales each side of the configured
     /// resolution by 2^(−k/2) (see the module docs).
     pub fn shots_by_level(&self) -> &[usize] {

@@ -1115,6 +1115,36 @@ fn an_adaptive_bake_reports_both_element_counts_and_keeps_its_budget() {
 }
 
 #[test]
+fn an_adaptive_bake_that_stops_refining_early_converges_to_the_final_tolerance() {
+    // Passes that will be refined again solve to ten times the tolerance. With a threshold only
+    // the first marks pass, refinement stops with passes to spare: that loose solve must be
+    // finished, not returned (it left such bakes about 1% too dark).
+    let scene =
+        load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
+    let mut settings = BakeSettings::default();
+    settings.refinement.mode = bevy_radiosity::refine::SubdivisionMode::Adaptive;
+    settings.refinement.passes = 4;
+    settings.refinement.gradient_threshold = 0.5;
+    let baked = run(&scene, &settings, &[]);
+    let solves = baked
+        .report
+        .refinement
+        .iter()
+        .filter(|p| p.shots > 0)
+        .count();
+    assert!(
+        solves < settings.refinement.passes as usize,
+        "refinement ran every pass ({solves}): the test needs it to stop early"
+    );
+    assert!(
+        baked.report.unshot_fraction <= settings.solver.convergence,
+        "unshot {} of the emitted power, tolerance {}",
+        baked.report.unshot_fraction,
+        settings.solver.convergence
+    );
+}
+
+#[test]
 fn an_occluder_only_mesh_blocks_light_but_gets_no_lightmap() {
     // The seams room; its pillar marked occluder-only in the glTF node's extras.
     let (scene, bulb) = room_with_seams();
