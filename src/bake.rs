@@ -852,11 +852,11 @@ fn element_direct_mean(
         });
         (weight > 0.0).then(|| (sum.0 / weight, sum.1 / weight))
     };
-    let coarse: Vec<(f64, (DVec3, DVec3))> =
-        stratified_points(vertices, coarse_points, Placement::Centroid)
-            .iter()
-            .map(|w| (w.weight, at(w.position)))
-            .collect();
+    let coarse_at = stratified_points(vertices, coarse_points, Placement::Centroid);
+    let coarse: Vec<(f64, (DVec3, DVec3))> = coarse_at
+        .iter()
+        .map(|w| (w.weight, at(w.position)))
+        .collect();
     let level: Vec<f64> = coarse
         .iter()
         .map(|(_, (e, l))| (*e + *l).element_sum())
@@ -875,7 +875,7 @@ fn element_direct_mean(
             .collect();
     // No fine point open (a sliver of open part): the coarse open points, else nothing.
     let open_mean = mean(&fine).or_else(|| {
-        let open_coarse: Vec<_> = stratified_points(vertices, coarse_points, Placement::Centroid)
+        let open_coarse: Vec<_> = coarse_at
             .iter()
             .zip(&coarse)
             .filter(|(w, _)| !is_sealed(w.position))
