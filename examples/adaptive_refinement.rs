@@ -428,11 +428,14 @@ fn study(study: &Study) {
             "\n| {n} elements per patch edge | dome frequency 16 | {default_frequency} (as built) | 64 |"
         );
         println!("|---|---|---|---|");
-        let errors: Vec<String> = [16, default_frequency, 64]
-            .iter()
-            .map(|&f| format!("{:.2}%", 100.0 * relative_rms(&finest(f), &truth_values)))
-            .collect();
-        println!("| probe RMS error | {} |", errors.join(" | "));
+        // As built: the uniform run above, not run again.
+        let as_built = uniform_curve.last().expect("uniform runs").1;
+        println!(
+            "| probe RMS error | {:.2}% | {:.2}% | {:.2}% |",
+            100.0 * relative_rms(&finest(16), &truth_values),
+            100.0 * as_built,
+            100.0 * relative_rms(&finest(64), &truth_values)
+        );
         println!(
             "\n| elements per patch edge | elements | two solver seeds apart (RMS, relative to the reference) | form-factor noise of one run (÷ √2) |"
         );
