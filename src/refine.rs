@@ -15,7 +15,10 @@
 //!   surface (within [`crate::reconstruct::SMOOTHING_ANGLE_DEGREES`]; offset d_k, difference
 //!   ΔE_k), ∇E the least-squares gradient that best fits them: what departs from light varying
 //!   linearly, which the field reconstructs exactly — a bend, a penumbra, a peak, not an even
-//!   ramp;
+//!   ramp. An element with fewer than three such neighbours (a light panel, a box's face one
+//!   element wide) is a constant or a plane the neighbours fix exactly, so no departure can
+//!   show: its score is instead half the range, over its corners, of the unoccluded light from
+//!   the visibility sources, Σ_j B_j F(x_c → j);
 //! - **visibility**: one of the brightest patches is seen from some of its corners and not from
 //!   others — a shadow boundary crosses it; the score is what such shadows can take away,
 //!   Σ B_j F(x→j) over those sources (Lambert's point-to-polygon form factor at its centroid);
@@ -191,6 +194,9 @@ struct Contacts {
     against: Option<f64>,
     corner: Option<f64>,
 }
+
+/// The fewest smooth neighbours whose differences can depart from a fitted plane (two fix it).
+const MIN_FIT_NEIGHBOURS: usize = 3;
 
 /// Luminance of linear Rec. 709 RGB (ITU-R BT.709): what a difference in light is measured in.
 fn luminance(c: DVec3) -> f64 {
@@ -424,10 +430,19 @@ impl<'a> AdaptiveMesh<'a> {
                         )
                     })
                     .collect();
-                let fitted = least_squares_gradient(e.normal, &offsets, GradientFit::Anchored)[0];
-                let gradient = offsets
-                    .iter()
-                    .fold(0.0f64, |m, &(d, x)| m.max((x.x - fitted.dot(d)).abs()));
+                // Fewer than three neighbours cannot show a departure from a plane (two fix one
+                // exactly), and an element with none is a constant in the field — a light
+                // panel, a box's face one element wide: there the score is how far the light
+                // of the brightest patches strays across it from its mean.
+                let gradient = if neighbours.len() < MIN_FIT_NEIGHBOURS {
+                    self.source_variation(e, &source_points)
+                } else {
+                    let fitted =
+                        least_squares_gradient(e.normal, &offsets, GradientFit::Anchored)[0];
+                    offsets
+                        .iter()
+                        .fold(0.0f64, |m, &(d, x)| m.max((x.x - fitted.dot(d)).abs()))
+                };
                 // Direct: where the elements carry direct light, its interpolation error can be
                 // measured, not guessed — at four points inside the element (its vertices a
                 // quarter of the way in, not the points its mean was taken at), the largest
@@ -624,6 +639,26 @@ impl<'a> AdaptiveMesh<'a> {
             }
         }
         out
+    }
+
+    /// Half the range, over the element's corners, of the unoccluded irradiance from the
+    /// visibility sources, Σ_j B_j F(x_c → j) (Lambert's point-to-polygon form factor): the most
+    /// a constant misses of the light those patches cast across it.
+    fn source_variation(&self, e: &Element, sources: &[(DVec3, &Patch, f64)]) -> f64 {
+        let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in e.vertices() {
+            let corner = *v + (e.centroid - *v) * 0.05;
+            let irradiance: f64 = sources
+                .iter()
+                .filter(|(_, patch, _)| patch.surface != e.surface)
+                .map(|&(_, patch, b)| {
+                    b * point_to_polygon_form_factor(corner, e.normal, &patch.vertices)
+                })
+                .sum();
+            low = low.min(irradiance);
+            high = high.max(irradiance);
+        }
+        if high > low { 0.5 * (high - low) } else { 0.0 }
     }
 
     /// The irradiance (luminance) from the sources whose visibility changes across `e`: what a
@@ -1015,6 +1050,72 @@ mod tests {
                 .sum();
             assert!((area - patch.area).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn an_element_without_neighbours_to_fit_is_scored_by_the_light_across_it() {
+        // The block's faces are one element each (no smooth neighbours), the floor's 16 have
+        // three or more; the floor is the only bright patch and the field is flat everywhere,
+        // so no neighbour can show a departure: only the faces whose corners see the floor
+        // differently (its sides: the bottom sees half of it, the top far less) are marked.
+        let scene = open_box_with_block(1.1);
+        let settings = SubdivisionSettings {
+            patch_size: 1.0,
+            elements_per_patch_edge: 1,
+            ..SubdivisionSettings::default()
+        };
+        let marks_at = |per_edge: usize| {
+            let d = Discretization::uniform(
+                &scene,
+                &SubdivisionSettings {
+                    elements_per_patch_edge: per_edge,
+                    ..settings
+                },
+            )
+            .unwrap();
+            let geometry = ReceiverSet::from_elements(&d.elements);
+            let refinement = RefinementSettings {
+                mode: SubdivisionMode::Adaptive,
+                contact_weight: 0.0,
+                visibility_sources: 64,
+                ..RefinementSettings::default()
+            };
+            let mesh = AdaptiveMesh::new(&scene, d.clone(), &[], &[], &geometry, refinement);
+            let field = vec![DVec3::ONE; d.elements.len()];
+            let radiosity: Vec<DVec3> = d
+                .elements
+                .iter()
+                .map(|e| {
+                    if e.surface == 0 {
+                        DVec3::ONE
+                    } else {
+                        DVec3::ZERO
+                    }
+                })
+                .collect();
+            let marks = mesh.mark(&scene, &field, &radiosity, None);
+            marks
+                .marked
+                .iter()
+                .map(|&(j, _, reason)| (d.elements[j as usize].surface, reason))
+                .collect::<Vec<_>>()
+        };
+        let one = marks_at(1);
+        let mut sides: Vec<u32> = one
+            .iter()
+            .filter(|(_, reason)| *reason == Reason::Gradient)
+            .map(|(s, _)| *s)
+            .collect();
+        sides.sort_unstable();
+        assert_eq!(
+            sides,
+            vec![4, 5, 6, 7],
+            "the block's four sides, nothing else"
+        );
+        // Two elements per patch edge: every element has three neighbours or more, the field is
+        // flat, and nothing departs from it.
+        let two = marks_at(2);
+        assert!(two.iter().all(|(_, reason)| *reason != Reason::Gradient));
     }
 
     #[test]
