@@ -11,7 +11,8 @@
 //! shadows to find). Adaptive runs start from 1 and from 2 (the bake's default) elements per
 //! patch edge and get the uniform runs' element counts as budgets. On the Cornell box the
 //! uniform runs also run with patches shooting uniformly and with the mean nodal rule, to show
-//! what those two choices buy.
+//! what those two choices buy; the runs with the accurate solver are split by where their
+//! error lies (near contacts, and per surface).
 //!
 //! The reference gathers each probe's reflected light over its hemisphere
 //! ([`bevy_radiosity::gather`]: exact direct light at every ray's hit, the fine solve's field for
@@ -114,6 +115,35 @@ fn error_share(a: &[Option<DVec3>], reference: &[Option<DVec3>], marked: &[bool]
     if all > 0.0 { part / all } else { 0.0 }
 }
 
+/// Per probe, the scene instance (glTF node) whose triangle lies nearest; and the instances' names.
+fn probe_surfaces(scene: &ImportedScene, probes: &[Probe]) -> (Vec<usize>, Vec<String>) {
+    let mut triangles = Vec::new();
+    for (k, instance) in scene.instances.iter().enumerate() {
+        for primitive in &instance.primitives {
+            for c in primitive.indices.chunks_exact(3) {
+                let v =
+                    [0, 1, 2].map(|j| instance.world_position(primitive.positions[c[j] as usize]));
+                triangles.push((v, k));
+            }
+        }
+    }
+    let owners = probes
+        .iter()
+        .map(|probe| {
+            let nearest = triangles.iter().min_by(|a, b| {
+                distance_to_triangle(probe.p, a.0).total_cmp(&distance_to_triangle(probe.p, b.0))
+            });
+            nearest.expect("a scene with triangles").1
+        })
+        .collect();
+    let names = scene
+        .instances
+        .iter()
+        .map(|i| i.node_name.clone())
+        .collect();
+    (owners, names)
+}
+
 /// `count` points uniform by area over the scene's triangles, with their triangles' normals.
 fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
     let triangles = triangles(scene);
@@ -153,9 +183,18 @@ fn irradiance(baked: &Baked) -> Vec<Option<DVec3>> {
 
 /// √(Σ (a − b)² / Σ b²) over probes both answered, channels summed.
 fn relative_rms(a: &[Option<DVec3>], reference: &[Option<DVec3>]) -> f64 {
+    relative_rms_where(a, reference, |_| true)
+}
+
+/// [`relative_rms`] over the probes `keep` accepts (by index).
+fn relative_rms_where(
+    a: &[Option<DVec3>],
+    reference: &[Option<DVec3>],
+    keep: impl Fn(usize) -> bool,
+) -> f64 {
     let (mut error, mut norm) = (0.0, 0.0);
-    for (x, y) in a.iter().zip(reference) {
-        if let (Some(x), Some(y)) = (x, y) {
+    for (i, (x, y)) in a.iter().zip(reference).enumerate() {
+        if let (Some(x), Some(y), true) = (x, y, keep(i)) {
             error += (x.element_sum() - y.element_sum()).powi(2);
             norm += y.element_sum().powi(2);
         }
@@ -202,8 +241,9 @@ struct Study<'a> {
     shooting_ablation: bool,
     /// Where the runs resolve direct light (the reference always computes it exactly).
     direct_light: DirectLighting,
-    /// Also a table of where the error lies: the share of its square within 1 cm of a contact.
-    contact_breakdown: bool,
+    /// Also tables of where the error lies: the share of its square within 1 cm of a contact,
+    /// and per surface (glTF node) its relative RMS error and share.
+    error_breakdown: bool,
     /// Only a table of uniform runs at other patch sizes: (patch size, elements per edge).
     patch_sizes: &'a [(f64, usize)],
     /// The adaptive runs' solve-and-refine passes and mark threshold, where not the bake's
@@ -229,7 +269,7 @@ fn study(study: &Study) {
         adaptive_starts,
         shooting_ablation,
         direct_light,
-        contact_breakdown,
+        error_breakdown,
         patch_sizes,
         refine,
         noise_table,
@@ -315,7 +355,7 @@ fn study(study: &Study) {
         settings
     };
     // One table row; the (elements, error) point.
-    // Per run (mode, per edge, elements, error, irradiance): for the contact breakdown.
+    // Per run (mode, per edge, elements, error, irradiance): for the error breakdown.
     let runs = std::cell::RefCell::new(Vec::new());
     let measure = |settings: &BakeSettings, mode: &str, per_edge: usize, budget: &str| {
         let (baked, total) = run(&scene, settings, &probes);
@@ -370,7 +410,7 @@ fn study(study: &Study) {
         adaptive_curves.push((start, curve));
     }
 
-    if contact_breakdown {
+    if error_breakdown {
         let near = near_contact(&triangles(&scene), &probes, 0.01);
         let count = near.iter().filter(|n| **n).count();
         println!(
@@ -383,6 +423,37 @@ fn study(study: &Study) {
                 100.0 * error,
                 100.0 * error_share(values, &truth_values, &near)
             );
+        }
+        // Per surface: its probes' error relative to their own reference, and its share of
+        // the squared error of all probes.
+        let (owners, names) = probe_surfaces(&scene, &probes);
+        let header: String = names
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                let count = owners.iter().filter(|&&o| o == k).count();
+                format!(" {name} ({count}) |")
+            })
+            .collect();
+        println!(
+            "\n| mode | elements per patch edge | elements |{header}\n|---|---|---|{}",
+            "---|".repeat(names.len())
+        );
+        let on_surface: Vec<Vec<bool>> = (0..names.len())
+            .map(|k| owners.iter().map(|&o| o == k).collect())
+            .collect();
+        for (mode, per_edge, elements, _, values) in runs.borrow().iter() {
+            let cells: String = on_surface
+                .iter()
+                .map(|on| {
+                    format!(
+                        " {:.2}% · {:.0}% |",
+                        100.0 * relative_rms_where(values, &truth_values, |i| on[i]),
+                        100.0 * error_share(values, &truth_values, on)
+                    )
+                })
+                .collect();
+            println!("| {mode} | {per_edge} | {elements} |{cells}");
         }
     }
 
@@ -523,7 +594,7 @@ fn main() {
             adaptive_starts: &[1, 2],
             shooting_ablation: true,
             direct_light: DirectLighting::Texels,
-            contact_breakdown: false,
+            error_breakdown: false,
             patch_sizes: &[],
             refine: None,
             noise_table: false,
@@ -542,7 +613,7 @@ fn main() {
             adaptive_starts: &[1, 2],
             shooting_ablation: true,
             direct_light: DirectLighting::Texels,
-            contact_breakdown: true,
+            error_breakdown: true,
             patch_sizes: &[],
             refine: None,
             noise_table: false,
@@ -566,7 +637,7 @@ fn main() {
             adaptive_starts: &[1, 2],
             shooting_ablation: false,
             direct_light: DirectLighting::Elements,
-            contact_breakdown: true,
+            error_breakdown: true,
             patch_sizes: &[],
             refine: None,
             noise_table: false,
@@ -609,7 +680,7 @@ fn main() {
                 adaptive_starts: &[2],
                 shooting_ablation: false,
                 direct_light: DirectLighting::Texels,
-                contact_breakdown: false,
+                error_breakdown: false,
                 patch_sizes: &[],
                 refine: Some((4, 0.01)),
                 noise_table,
@@ -631,7 +702,7 @@ fn main() {
             adaptive_starts: &[],
             shooting_ablation: false,
             direct_light: DirectLighting::Texels,
-            contact_breakdown: false,
+            error_breakdown: false,
             patch_sizes: &[(0.25, 3), (0.25, 6), (0.125, 2), (0.125, 3)],
             refine: None,
             noise_table: false,
@@ -661,7 +732,7 @@ fn main() {
             adaptive_starts: &[1, 2],
             shooting_ablation: false,
             direct_light: DirectLighting::Texels,
-            contact_breakdown: false,
+            error_breakdown: false,
             patch_sizes: &[],
             refine: None,
             noise_table: false,
@@ -685,7 +756,7 @@ fn main() {
             adaptive_starts: &[1],
             shooting_ablation: false,
             direct_light: DirectLighting::Elements,
-            contact_breakdown: false,
+            error_breakdown: false,
             patch_sizes: &[],
             refine: None,
             noise_table: false,
