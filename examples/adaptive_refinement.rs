@@ -45,10 +45,11 @@ fn run(scene: &ImportedScene, settings: &BakeSettings, probes: &[Probe]) -> (Bak
     (baked, start.elapsed().as_secs_f64())
 }
 
-/// The scene's world-space triangles (counter-clockwise from the front) with their areas.
-fn triangles(scene: &ImportedScene) -> Vec<([DVec3; 3], f64)> {
+/// The scene's world-space triangles (counter-clockwise from the front) with their areas and
+/// the index of the instance (glTF node) they belong to.
+fn triangles(scene: &ImportedScene) -> Vec<([DVec3; 3], f64, usize)> {
     let mut triangles = Vec::new();
-    for instance in &scene.instances {
+    for (k, instance) in scene.instances.iter().enumerate() {
         for primitive in &instance.primitives {
             for c in primitive.indices.chunks_exact(3) {
                 let mut v =
@@ -58,7 +59,7 @@ fn triangles(scene: &ImportedScene) -> Vec<([DVec3; 3], f64)> {
                 }
                 let area = 0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length();
                 if area > 0.0 {
-                    triangles.push((v, area));
+                    triangles.push((v, area, k));
                 }
             }
         }
@@ -87,11 +88,15 @@ fn distance_to_triangle(p: DVec3, [a, b, c]: [DVec3; 3]) -> f64 {
 
 /// Per probe: whether another surface — a triangle not in the probe's own plane — comes within
 /// `radius` of it (a corner, a block's foot).
-fn near_contact(triangles: &[([DVec3; 3], f64)], probes: &[Probe], radius: f64) -> Vec<bool> {
+fn near_contact(
+    triangles: &[([DVec3; 3], f64, usize)],
+    probes: &[Probe],
+    radius: f64,
+) -> Vec<bool> {
     probes
         .iter()
         .map(|probe| {
-            triangles.iter().any(|&(t, _)| {
+            triangles.iter().any(|&(t, _, _)| {
                 let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
                 let coplanar = n.dot(probe.n) > 0.999 && n.dot(probe.p - t[0]).abs() < 1e-6;
                 !coplanar && distance_to_triangle(probe.p, t) < radius
@@ -115,37 +120,9 @@ fn error_share(a: &[Option<DVec3>], reference: &[Option<DVec3>], marked: &[bool]
     if all > 0.0 { part / all } else { 0.0 }
 }
 
-/// Per probe, the scene instance (glTF node) whose triangle lies nearest; and the instances' names.
-fn probe_surfaces(scene: &ImportedScene, probes: &[Probe]) -> (Vec<usize>, Vec<String>) {
-    let mut triangles = Vec::new();
-    for (k, instance) in scene.instances.iter().enumerate() {
-        for primitive in &instance.primitives {
-            for c in primitive.indices.chunks_exact(3) {
-                let v =
-                    [0, 1, 2].map(|j| instance.world_position(primitive.positions[c[j] as usize]));
-                triangles.push((v, k));
-            }
-        }
-    }
-    let owners = probes
-        .iter()
-        .map(|probe| {
-            let nearest = triangles.iter().min_by(|a, b| {
-                distance_to_triangle(probe.p, a.0).total_cmp(&distance_to_triangle(probe.p, b.0))
-            });
-            nearest.expect("a scene with triangles").1
-        })
-        .collect();
-    let names = scene
-        .instances
-        .iter()
-        .map(|i| i.node_name.clone())
-        .collect();
-    (owners, names)
-}
-
-/// `count` points uniform by area over the scene's triangles, with their triangles' normals.
-fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
+/// `count` points uniform by area over the scene's triangles, with their triangles' normals;
+/// and per point, the instance (glTF node) of the triangle it was drawn on.
+fn probes(scene: &ImportedScene, count: usize) -> (Vec<Probe>, Vec<usize>) {
     let triangles = triangles(scene);
     let total: f64 = triangles.iter().map(|t| t.1).sum();
     let mut cumulative = Vec::with_capacity(triangles.len());
@@ -161,7 +138,7 @@ fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
             let index = cumulative
                 .partition_point(|c| *c < pick)
                 .min(triangles.len() - 1);
-            let ([a, b, c], _) = triangles[index];
+            let ([a, b, c], _, instance) = triangles[index];
             let (mut s, mut t): (f64, f64) = (rng.random(), rng.random());
             if s + t > 1.0 {
                 (s, t) = (1.0 - s, 1.0 - t);
@@ -169,12 +146,13 @@ fn probes(scene: &ImportedScene, count: usize) -> Vec<Probe> {
             // A hair inside, as the texels are.
             let (s, t) = (0.002 + 0.996 * s, 0.002 + 0.996 * t);
             let p = a + (b - a) * s * (1.0 - 0.002) + (c - a) * t * (1.0 - 0.002);
-            Probe {
+            let probe = Probe {
                 p,
                 n: (b - a).cross(c - a).normalize(),
-            }
+            };
+            (probe, instance)
         })
-        .collect()
+        .unzip()
 }
 
 fn irradiance(baked: &Baked) -> Vec<Option<DVec3>> {
@@ -276,7 +254,7 @@ fn study(study: &Study) {
     } = study;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
-    let probes = probes(&scene, probe_count);
+    let (probes, probe_instances) = probes(&scene, probe_count);
 
     let accurate = |mut s: BakeSettings| {
         s.solver.shooting_points = 4;
@@ -426,12 +404,16 @@ fn study(study: &Study) {
         }
         // Per surface: its probes' error relative to their own reference, and its share of
         // the squared error of all probes.
-        let (owners, names) = probe_surfaces(&scene, &probes);
+        let names: Vec<&str> = scene
+            .instances
+            .iter()
+            .map(|i| i.node_name.as_str())
+            .collect();
         let header: String = names
             .iter()
             .enumerate()
             .map(|(k, name)| {
-                let count = owners.iter().filter(|&&o| o == k).count();
+                let count = probe_instances.iter().filter(|&&o| o == k).count();
                 format!(" {name} ({count}) |")
             })
             .collect();
@@ -440,7 +422,7 @@ fn study(study: &Study) {
             "---|".repeat(names.len())
         );
         let on_surface: Vec<Vec<bool>> = (0..names.len())
-            .map(|k| owners.iter().map(|&o| o == k).collect())
+            .map(|k| probe_instances.iter().map(|&o| o == k).collect())
             .collect();
         for (mode, per_edge, elements, _, values) in runs.borrow().iter() {
             let cells: String = on_surface
