@@ -27,7 +27,8 @@
 //! (or `room`, or both when no argument; `cornell-elements` / `room-elements` for the runs
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
 //! patches, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
-//! form-factor noise and a second reference, the same method's own finest mesh) prints the
+//! form-factor noise and a second reference, the same method's own finest mesh, and
+//! `cornell-gather` for the final gather, `BakeSettings::final_gather_rays`) prints the
 //! Markdown tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, Probe, bake};
@@ -192,6 +193,62 @@ fn norm_ratio(a: &[Option<DVec3>], b: &[Option<DVec3>]) -> f64 {
     (x / y).sqrt()
 }
 
+/// The scene's reference irradiance at `probes` (see the module docs), computed once and kept
+/// in target/, keyed by what decides it: `reference` is (patch size, elements per patch edge),
+/// `hq` the accurate solver at dome f = 64, `gather_rays` the probes' gather (0: the field).
+fn reference_irradiance(
+    name: &str,
+    scene: &ImportedScene,
+    file: &str,
+    probes: &[Probe],
+    (reference_patch_size, reference_per_edge): (f64, usize),
+    hq_reference: bool,
+    reference_gather_rays: usize,
+) -> Vec<Option<DVec3>> {
+    let probe_count = probes.len();
+    let mut reference = BakeSettings::default();
+    reference.subdivision.patch_size = reference_patch_size;
+    reference.subdivision.elements_per_patch_edge = reference_per_edge;
+    if hq_reference {
+        reference = accurate(reference);
+        reference.solver.dome.frequency = 64;
+    }
+    reference.solver.convergence = 1e-4;
+    reference.probe_gather_rays = reference_gather_rays;
+    // The reference is the slow part: kept in target/ between runs, keyed by what decides it.
+    let key = format!(
+        "{}-{reference_patch_size}-{reference_per_edge}-{probe_count}-{hq_reference}-gather{reference_gather_rays}",
+        file.replace(['/', '.'], "_"),
+    );
+    let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("target")
+        .join(format!("adaptive-reference-{key}.json"));
+    match std::fs::read(&cache)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+    {
+        Some(values) => values,
+        None => {
+            let (truth, seconds) = run(scene, &reference, probes);
+            eprintln!(
+                "{name}: reference {} elements, {seconds:.1} s",
+                truth.report.elements
+            );
+            let values = irradiance(&truth);
+            std::fs::write(&cache, serde_json::to_vec(&values).unwrap()).unwrap();
+            values
+        }
+    }
+}
+
+/// The accurate solver: 4 shooting points, 64 near-field points, every shot at full resolution.
+fn accurate(mut s: BakeSettings) -> BakeSettings {
+    s.solver.shooting_points = 4;
+    s.solver.near_field_points = 64;
+    s.solver.weak_shot_resolution = 1.0;
+    s
+}
+
 /// One scene's comparison.
 struct Study<'a> {
     name: &'a str,
@@ -256,45 +313,15 @@ fn study(study: &Study) {
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
     let (probes, probe_instances) = probes(&scene, probe_count);
 
-    let accurate = |mut s: BakeSettings| {
-        s.solver.shooting_points = 4;
-        s.solver.near_field_points = 64;
-        s.solver.weak_shot_resolution = 1.0;
-        s
-    };
-    let mut reference = BakeSettings::default();
-    reference.subdivision.patch_size = reference_patch_size;
-    reference.subdivision.elements_per_patch_edge = reference_per_edge;
-    if hq_reference {
-        reference = accurate(reference);
-        reference.solver.dome.frequency = 64;
-    }
-    reference.solver.convergence = 1e-4;
-    reference.probe_gather_rays = reference_gather_rays;
-    // The reference is the slow part: kept in target/ between runs, keyed by what decides it.
-    let key = format!(
-        "{}-{reference_patch_size}-{reference_per_edge}-{probe_count}-{hq_reference}-gather{reference_gather_rays}",
-        file.replace(['/', '.'], "_"),
+    let truth_values = reference_irradiance(
+        name,
+        &scene,
+        file,
+        &probes,
+        (reference_patch_size, reference_per_edge),
+        hq_reference,
+        reference_gather_rays,
     );
-    let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("target")
-        .join(format!("adaptive-reference-{key}.json"));
-    let truth_values: Vec<Option<DVec3>> = match std::fs::read(&cache)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-    {
-        Some(values) => values,
-        None => {
-            let (truth, seconds) = run(&scene, &reference, &probes);
-            eprintln!(
-                "{name}: reference {} elements, {seconds:.1} s",
-                truth.report.elements
-            );
-            let values = irradiance(&truth);
-            std::fs::write(&cache, serde_json::to_vec(&values).unwrap()).unwrap();
-            values
-        }
-    };
     println!("\n### {name}\n");
     if !patch_sizes.is_empty() {
         println!("| patch size | elements per patch edge | elements | probe RMS error | solve s |");
@@ -544,6 +571,77 @@ fn study(study: &Study) {
 }
 
 /// The element count at which the uniform curve (decreasing error) reaches `error`.
+/// The final gather ([`BakeSettings::final_gather_rays`]) on the Cornell box: the same probes
+/// and gathered reference as the other tables, for uniform and adaptive meshes with the bake's
+/// default solver and the accurate one, each read from the field and gathered at 256 and 1,024
+/// rays. Probes read what the texels store (with a final gather: the gather at the probe).
+fn final_gather_table() {
+    let file = "assets/cornell_box.glb";
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+    let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
+    let (probes, _) = probes(&scene, 4000);
+    let truth = reference_irradiance(
+        "Cornell box, final gather",
+        &scene,
+        file,
+        &probes,
+        (0.0625, 2),
+        true,
+        4096,
+    );
+    println!("\n### Cornell box, final gather\n");
+    println!(
+        "| solver | mesh | elements | final gather rays | probe RMS error | solve s | gather s | total s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let uniform = |per_edge: usize| {
+        let mut s = BakeSettings::default();
+        s.subdivision.elements_per_patch_edge = per_edge;
+        (format!("uniform {per_edge} per patch edge"), s)
+    };
+    let adaptive = |budget: usize| {
+        let mut s = BakeSettings::default();
+        s.refinement.mode = SubdivisionMode::Adaptive;
+        s.refinement.max_elements = budget;
+        (format!("adaptive from 2, at most {budget}"), s)
+    };
+    let rows = [
+        ("default", uniform(1)),
+        ("default", uniform(2)),
+        ("default", uniform(3)),
+        ("accurate", uniform(2)),
+        ("accurate", uniform(6)),
+        ("accurate", adaptive(1851)),
+    ];
+    for (solver, (mesh, settings)) in rows {
+        let settings = if solver == "accurate" {
+            accurate(settings)
+        } else {
+            settings
+        };
+        for rays in [0, 256, 1024] {
+            let settings = BakeSettings {
+                final_gather_rays: rays,
+                ..settings
+            };
+            let (baked, total) = run(&scene, &settings, &probes);
+            let error = relative_rms(&irradiance(&baked), &truth);
+            println!(
+                "| {solver} | {mesh} | {} | {} | {:.2}% | {:.2} | {:.2} | {total:.2} |",
+                baked.report.elements,
+                if rays == 0 {
+                    "– (field)".to_string()
+                } else {
+                    rays.to_string()
+                },
+                100.0 * error,
+                baked.report.seconds.solve,
+                baked.report.seconds.gather,
+            );
+        }
+    }
+}
+
 fn elements_for_error(curve: &[(f64, f64)], error: f64) -> Option<f64> {
     curve
         .windows(2)
@@ -668,6 +766,9 @@ fn main() {
                 noise_table,
             });
         }
+    }
+    if which.as_deref() == Some("cornell-gather") {
+        final_gather_table();
     }
     if which.as_deref() == Some("cornell-patches") {
         study(&Study {

@@ -88,6 +88,15 @@ pub struct BakeSettings {
     /// on graded meshes), or the plain distance-weighted mean of the elements there.
     #[serde(default = "gradient_rule")]
     pub nodal_rule: NodalRule,
+    /// Final gather: every open texel gathers its reflected light over its hemisphere with this
+    /// many rays ([`crate::gather`]: the exact direct light at every hit, the element field only
+    /// for light reflected more than once) instead of reading the element field; 0 (the
+    /// default) reads the field. Far slower (each ray costs the shadow rays of the direct light
+    /// at its hit), and the lightmap then hardly depends on the element mesh: what nodal
+    /// interpolation blurs (contacts, the reflected light of a penumbra) is resolved per texel.
+    /// Needs direct light per texel ([`DirectLighting::Texels`]).
+    #[serde(default)]
+    pub final_gather_rays: usize,
 }
 
 fn gradient_rule() -> NodalRule {
@@ -139,6 +148,7 @@ impl Default for BakeSettings {
             probe_gather_rays: 0,
             direct_light: DirectLighting::Texels,
             nodal_rule: NodalRule::Gradient,
+            final_gather_rays: 0,
         }
     }
 }
@@ -152,6 +162,8 @@ pub enum Phase {
     /// Exact direct light at every element and texel.
     Direct,
     Solve,
+    /// Reflected light gathered per texel ([`BakeSettings::final_gather_rays`]).
+    Gather,
     /// Indirect light interpolated into the texels, dilation.
     Texels,
 }
@@ -164,6 +176,7 @@ impl Phase {
             Phase::Subdivide => "subdivide",
             Phase::Direct => "direct",
             Phase::Solve => "solve",
+            Phase::Gather => "gather",
             Phase::Texels => "texels",
         }
     }
@@ -179,6 +192,8 @@ pub enum BakeProgress<'a> {
     /// Every [`BakeSettings::preview_every_shots`] shots: the lightmaps of the solution so far,
     /// with the ambient term for what is still unshot (display only; the bake goes on unchanged).
     Preview(&'a [InstanceLightmap]),
+    /// The final gather has gathered `done` of its `total` texels (after each batch).
+    Gather { done: usize, total: usize },
 }
 
 /// A probe point: position and unit normal, in the glTF's world coordinates.
@@ -288,6 +303,9 @@ pub struct PhaseSeconds {
     #[serde(default)]
     pub direct: f64,
     pub solve: f64,
+    /// The final gather ([`BakeSettings::final_gather_rays`]); 0 without one.
+    #[serde(default)]
+    pub gather: f64,
     pub texels: f64,
 }
 
@@ -309,6 +327,8 @@ pub enum BakeError {
     NoLight,
     #[error("the bake was cancelled")]
     Cancelled,
+    #[error("invalid bake settings: {0}")]
+    Settings(String),
 }
 
 /// Where each radiosity surface came from.
@@ -350,6 +370,13 @@ pub fn bake(
         ..Default::default()
     };
 
+    if settings.final_gather_rays > 0 && settings.direct_light == DirectLighting::Elements {
+        return Err(BakeError::Settings(
+            "the final gather needs direct light per texel (direct_light: texels): it adds the \
+             exact direct light at every hit, which elements carrying direct light would count twice"
+                .into(),
+        ));
+    }
     let _ = on_progress(BakeProgress::Phase(Phase::Unwrap));
     let clock = Instant::now();
     // Occluder-only instances block and reflect light but get no lightmap: no atlas.
@@ -502,7 +529,10 @@ pub fn bake(
                 .filter_map(|(index, (plan, atlas))| {
                     Some(InstanceLightmap {
                         instance: index,
-                        lightmap: plan.as_ref()?.lightmap(field, settings.padding),
+                        lightmap: plan.as_ref()?.lightmap(
+                            &|_, t| field.sample(t.surface as usize, t.point),
+                            settings.padding,
+                        ),
                         primitives: atlas.as_ref()?.primitives.clone(),
                         geometry_hash: hashes[index].clone(),
                     })
@@ -728,8 +758,6 @@ pub fn bake(
         0.0
     };
 
-    let _ = on_progress(BakeProgress::Phase(Phase::Texels));
-    let clock = Instant::now();
     let discretization = solver.discretization();
     let sealed =
         sealed.unwrap_or_else(|| sealed_fractions(&discretization.elements, &geometry, gap));
@@ -740,7 +768,81 @@ pub fn bake(
         &sealed,
         nodal_rule,
     );
-    let lightmaps = lightmaps_of(&field, &plans);
+    let gather = GatherScene {
+        geometry: &geometry,
+        field: &field,
+        albedo: solver.element_albedo(),
+        direct: &direct,
+        normals: &normals,
+        refine_penumbrae: false,
+    };
+    // The final gather, in batches so that a cancel is heard: per plan, per texel, the
+    // gathered reflected light (sealed texels and those of no triangle: none).
+    let clock = Instant::now();
+    let rays = settings.final_gather_rays;
+    let gathered: Vec<Option<Vec<DVec3>>> = if rays > 0 {
+        let _ = on_progress(BakeProgress::Phase(Phase::Gather));
+        let open = |t: &Option<PlannedTexel>| t.as_ref().is_some_and(|t| !t.sealed);
+        let total: usize = plans
+            .iter()
+            .flatten()
+            .map(|plan| plan.texels.iter().filter(|t| open(t)).count())
+            .sum();
+        let mut done = 0;
+        let mut out = Vec::with_capacity(plans.len());
+        for plan in &plans {
+            let Some(plan) = plan else {
+                out.push(None);
+                continue;
+            };
+            let mut values = vec![DVec3::ZERO; plan.texels.len()];
+            for (chunk, texels) in values
+                .chunks_mut(GATHER_BATCH)
+                .zip(plan.texels.chunks(GATHER_BATCH))
+            {
+                chunk.par_iter_mut().zip(texels).for_each(|(value, t)| {
+                    if let Some(t) = t.as_ref().filter(|t| !t.sealed) {
+                        let normal = normals[t.surface as usize];
+                        let seed = point_seed(settings.solver.seed, t.point);
+                        *value = gather.indirect(t.point, normal, t.surface, rays, seed);
+                    }
+                });
+                done += texels.iter().filter(|t| open(t)).count();
+                if on_progress(BakeProgress::Gather { done, total }).is_break() {
+                    return Err(BakeError::Cancelled);
+                }
+            }
+            out.push(Some(values));
+        }
+        out
+    } else {
+        Vec::new()
+    };
+    report.seconds.gather = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Texels));
+    let clock = Instant::now();
+    let lightmaps = if rays > 0 {
+        plans
+            .iter()
+            .zip(&atlases)
+            .zip(&gathered)
+            .enumerate()
+            .filter_map(|(index, ((plan, atlas), gathered))| {
+                let gathered = gathered.as_ref()?;
+                Some(InstanceLightmap {
+                    instance: index,
+                    lightmap: plan
+                        .as_ref()?
+                        .lightmap(&|texel, _| gathered[texel], settings.padding),
+                    primitives: atlas.as_ref()?.primitives.clone(),
+                    geometry_hash: hashes[index].clone(),
+                })
+            })
+            .collect()
+    } else {
+        lightmaps_of(&field, &plans)
+    };
     for lightmap in &lightmaps {
         report.covered_texels += lightmap.lightmap.covered.iter().filter(|c| **c).count();
         report.texels += lightmap.lightmap.texels.len();
@@ -760,12 +862,10 @@ pub fn bake(
                 nodal_rule,
             )
         });
-    let gather = GatherScene {
-        geometry: &geometry,
+    let probe_gather = GatherScene {
         field: indirect_field.as_ref().unwrap_or(&field),
-        albedo: solver.element_albedo(),
-        direct: &direct,
-        normals: &normals,
+        refine_penumbrae: true,
+        ..gather
     };
     let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {
         let normal = normals[surface as usize];
@@ -781,13 +881,13 @@ pub fn bake(
         let d = direct.at(point, normal, surface);
         let mut e = d.emitters;
         if !point_is_sealed(point, normal, surface, &geometry, gap) {
+            // Seeded by the point, so a probe's answer does not depend on the others, and a
+            // probe at a texel's point reads what the final gather stored there.
+            let seed = point_seed(settings.solver.seed, point);
             e += if gathering {
-                // Seeded by the point, so a probe's answer does not depend on the others.
-                let seed = point
-                    .to_array()
-                    .iter()
-                    .fold(settings.solver.seed, |s, c| mix_seed(s, c.to_bits()));
-                gather.indirect(point, normal, surface, settings.probe_gather_rays, seed)
+                probe_gather.indirect(point, normal, surface, settings.probe_gather_rays, seed)
+            } else if rays > 0 {
+                gather.indirect(point, normal, surface, rays, seed)
             } else {
                 field.sample(surface as usize, point)
             };
@@ -816,6 +916,19 @@ pub fn bake(
         probes,
         report,
     })
+}
+
+/// Texels the final gather computes between two looks at the progress callback (a cancel waits
+/// for at most one batch: about a second at 1,024 rays on two cores).
+const GATHER_BATCH: usize = 1024;
+
+/// A seed decided by a point alone (and the solver's seed): gathers at a point answer the same
+/// whatever else is gathered, on whatever thread.
+fn point_seed(seed: u64, point: DVec3) -> u64 {
+    point
+        .to_array()
+        .iter()
+        .fold(seed, |s, c| mix_seed(s, c.to_bits()))
 }
 
 /// Points a partly sealed element or one a shadow's outline crosses averages its direct light
@@ -951,18 +1064,24 @@ struct TexelPlan {
 }
 
 impl TexelPlan {
-    /// The lightmap: per covered texel (direct + field) / π — Bevy's `Lightmap` holds E/π —
-    /// then dilation into the padding and the sealed texels.
-    fn lightmap(&self, field: &ElementField, padding: u32) -> Lightmap {
+    /// The lightmap: per covered texel (direct + indirect) / π — Bevy's `Lightmap` holds E/π —
+    /// then dilation into the padding and the sealed texels. `indirect(index, texel)` is an open
+    /// texel's reflected light (the field's, or the final gather's).
+    fn lightmap(
+        &self,
+        indirect: &(dyn Fn(usize, &PlannedTexel) -> DVec3 + Sync),
+        padding: u32,
+    ) -> Lightmap {
         let texels: Vec<DVec3> = self
             .texels
             .par_iter()
-            .map(|t| {
+            .enumerate()
+            .map(|(index, t)| {
                 t.as_ref().map_or(DVec3::ZERO, |t| {
                     let indirect = if t.sealed {
                         DVec3::ZERO
                     } else {
-                        field.sample(t.surface as usize, t.point)
+                        indirect(index, t)
                     };
                     (t.direct + indirect) / std::f64::consts::PI
                 })

@@ -1,6 +1,8 @@
 //! Final gather: a point's reflected irradiance gathered over its hemisphere from the solved
 //! scene, instead of interpolated from the elements — slow, and independent of the element mesh
-//! at the point, for probes that serve as references.
+//! at the point: for probes that serve as references, and for every texel of a bake that asks
+//! for it (`BakeSettings::final_gather_rays`, which resolves the hits' penumbrae coarsely, see
+//! [`GatherScene::refine_penumbrae`]).
 //!
 //! Data flow: solved elements (their indirect field) + exact direct light → the radiosity of
 //! any surface point → one bounce to the gathering point. With directions drawn by cosine
@@ -40,6 +42,9 @@ pub struct GatherScene<'a> {
     pub direct: &'a DirectLight<'a>,
     /// Per surface, its unit normal.
     pub normals: &'a [DVec3],
+    /// Resolve penumbrae at the hits finely ([`DirectLight::at_resolved`]): for references;
+    /// a final gather averages its hits' coarse visibility steps instead, in far fewer rays.
+    pub refine_penumbrae: bool,
 }
 
 impl GatherScene<'_> {
@@ -49,7 +54,9 @@ impl GatherScene<'_> {
         let Some((indirect, element)) = self.field.sample_with_element(s, point) else {
             return DVec3::ZERO;
         };
-        let direct = self.direct.at(point, self.normals[s], surface);
+        let direct =
+            self.direct
+                .at_resolved(point, self.normals[s], surface, self.refine_penumbrae);
         self.albedo[element] * (direct.emitters + direct.lights + indirect)
     }
 
@@ -131,6 +138,7 @@ mod tests {
             albedo: &albedo,
             direct: &direct,
             normals: &normals,
+            refine_penumbrae: true,
         };
         // Off-centre points of three faces (between a corner and the centroid).
         for surface in [0, 2, 5] {

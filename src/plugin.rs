@@ -119,6 +119,10 @@ pub struct RadiositySettings {
     pub subdivision: ElementSubdivision,
     /// The element budget of adaptive refinement.
     pub max_elements: usize,
+    /// Final gather: each texel gathers its reflected light over its hemisphere with this many
+    /// rays instead of reading the element field (`BakeSettings::final_gather_rays`); 0, the
+    /// default, is off. Far slower, more accurate on any mesh; the status shows its progress.
+    pub final_gather_rays: usize,
 }
 
 impl Default for RadiositySettings {
@@ -135,6 +139,7 @@ impl Default for RadiositySettings {
             preview_every_shots: 25,
             subdivision: ElementSubdivision::Uniform,
             max_elements: core.refinement.max_elements,
+            final_gather_rays: core.final_gather_rays,
         }
     }
 }
@@ -149,6 +154,7 @@ impl RadiositySettings {
                 LightmapMode::Indirect => BakeMode::Indirect,
             },
             preview_every_shots: self.preview_every_shots,
+            final_gather_rays: self.final_gather_rays,
             ..Default::default()
         };
         settings.solver.method = match self.method {
@@ -180,7 +186,8 @@ pub struct CancelBake;
 #[reflect(Resource)]
 pub struct BakeStatus {
     pub running: bool,
-    /// "unwrap", "subdivide", "solve", "texels", "write" or "" when idle.
+    /// "unwrap", "subdivide", "direct", "solve", "gather 0%" … "gather 100%" (the final
+    /// gather, when the settings ask for one), "texels", "write", or "" when idle.
     pub phase: String,
     pub shots: usize,
     pub unshot_fraction: f64,
@@ -460,6 +467,9 @@ fn start_bake(
                     }
                     BakeProgress::Preview(lightmaps) => {
                         *task_preview.lock().expect("preview lock") = Some(lightmaps.to_vec());
+                    }
+                    BakeProgress::Gather { done, total } => {
+                        shared.0 = format!("gather {}%", 100 * done / total.max(1));
                     }
                 }
                 if task_cancel.load(Ordering::Relaxed) {

@@ -695,6 +695,20 @@ impl<'a> DirectLight<'a> {
 
     /// Direct irradiance at `point` (unit `normal`) on `surface`.
     pub fn at(&self, point: DVec3, normal: DVec3, surface: u32) -> DirectIrradiance {
+        self.at_resolved(point, normal, surface, true)
+    }
+
+    /// [`Self::at`], with `refine_penumbrae` false taking every emitter's visible share from
+    /// its first targets only: visibility in steps of about 1/16 in a penumbra, for points
+    /// whose light is averaged over many others (a final gather's hits), at a sixth or so of
+    /// the rays where a gather's hemisphere holds penumbrae.
+    pub fn at_resolved(
+        &self,
+        point: DVec3,
+        normal: DVec3,
+        surface: u32,
+        refine_penumbrae: bool,
+    ) -> DirectIrradiance {
         let mut out = DirectIrradiance::default();
         for emitter in &self.emitters {
             if emitter.surface == surface {
@@ -740,7 +754,7 @@ impl<'a> DirectLight<'a> {
             // In a penumbra (some targets seen, some not) the share is resolved with
             // PENUMBRA_REFINEMENT × as many targets: with 16 a soft shadow would fall in 16
             // steps. Only penumbra points pay for it.
-            if blocked && seen > 0.0 {
+            if refine_penumbrae && blocked && seen > 0.0 {
                 (seen, total, _) = visible_share(&emitter.penumbra_samples);
             }
             let visible = if total > 0.0 {

@@ -9,9 +9,9 @@
 //! Methods:
 //! - `radiosity.bake`, params optional `{"convergence": f64, "dome_frequency": u32,
 //!   "texels_per_unit": f32, "preview_every_shots": usize, "mode": "full" | "indirect",
-//!   "subdivision": "uniform" | "adaptive", "max_elements": usize}`: starts a
-//!   bake of every `BakeLightmap` entity; `{"started": true}`, or an error while one runs or for a
-//!   bad param (nothing changes then).
+//!   "subdivision": "uniform" | "adaptive", "max_elements": usize, "final_gather_rays": usize}`:
+//!   starts a bake of every `BakeLightmap` entity; `{"started": true}`, or an error while one
+//!   runs or for a bad param (nothing changes then).
 //! - `radiosity.status`: `{"running", "phase", "shots", "unshot_fraction", "previews",
 //!   "completed", "message"}` from [`BakeStatus`].
 //! - `radiosity.cancel`: cancels the running bake (the last good lightmaps stay);
@@ -135,6 +135,12 @@ fn apply_params(
                     .ok_or_else(|| invalid("max_elements must be a positive integer"))?
                     as usize
             }
+            "final_gather_rays" => {
+                out.final_gather_rays = value
+                    .as_u64()
+                    .ok_or_else(|| invalid("final_gather_rays must be a non-negative integer"))?
+                    as usize
+            }
             other => return Err(invalid(format!("unknown param `{other}`"))),
         }
     }
@@ -197,7 +203,7 @@ mod tests {
             Some(
                 &json!({"convergence": 0.01, "dome_frequency": 16, "mode": "indirect",
                 "preview_every_shots": 0, "texels_per_unit": 32, "subdivision": "adaptive",
-                "max_elements": 5000}),
+                "max_elements": 5000, "final_gather_rays": 64}),
             ),
         )
         .unwrap();
@@ -211,6 +217,7 @@ mod tests {
         let core = applied.bake_settings().refinement;
         assert_eq!(core.mode, crate::refine::SubdivisionMode::Adaptive);
         assert_eq!(core.max_elements, 5000);
+        assert_eq!(applied.bake_settings().final_gather_rays, 64);
         assert_eq!(apply_params(&base, None).unwrap(), base);
         for bad in [
             json!([1]),
@@ -220,6 +227,7 @@ mod tests {
             json!({"texels_per_unit": -1}),
             json!({"subdivision": "fine"}),
             json!({"max_elements": 0}),
+            json!({"final_gather_rays": -1}),
             json!({"colour": 1}),
         ] {
             let error = apply_params(&base, Some(&bad)).unwrap_err();

@@ -391,6 +391,29 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
             probe.p
         );
     }
+    // So do the texels of a final gather: the field's bias along the edges reaches them only
+    // as ρ × its mean over the hemisphere (the worst texel measures 0.50%).
+    settings.probe_gather_rays = 0;
+    settings.final_gather_rays = 64;
+    let gathered = worst_texel(&settings);
+    assert!(gathered < 0.0075, "final gather: worst texel {gathered}");
+}
+
+#[test]
+fn a_final_gather_with_direct_light_from_the_elements_is_refused() {
+    let scene = bevy_radiosity::room::closed_box(1.0, DVec3::splat(0.5), DVec3::splat(1.0));
+    let imported = import("box", &scene, &[]);
+    let settings = BakeSettings {
+        final_gather_rays: 16,
+        direct_light: bevy_radiosity::bake::DirectLighting::Elements,
+        ..quick_settings()
+    };
+    let result = bake(&imported, &settings, &[], |_| ControlFlow::Continue(()));
+    assert!(
+        matches!(result, Err(bevy_radiosity::bake::BakeError::Settings(_))),
+        "{:?}",
+        result.err()
+    );
 }
 
 /// Unwraps the scene and checks the atlas: UVs inside, every texel a triangle touches is covered
@@ -635,9 +658,14 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     let dir = temp_dir("determinism");
     let mut listings = Vec::new();
     let mut adaptive = Vec::new();
+    let mut gathered = Vec::new();
     for threads in ["1", "2"] {
-        for (mode, into) in [("uniform", &mut listings), ("adaptive", &mut adaptive)] {
-            let out = dir.join(format!("{mode}-{threads}"));
+        for (mode, gather, into) in [
+            ("uniform", "0", &mut listings),
+            ("adaptive", "0", &mut adaptive),
+            ("uniform", "16", &mut gathered),
+        ] {
+            let out = dir.join(format!("{mode}-{gather}-{threads}"));
             let (code, _, stderr) = radiosity(&[
                 "bake",
                 scene.to_str().unwrap(),
@@ -649,15 +677,19 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
                 threads,
                 "--subdivision",
                 mode,
+                "--final-gather",
+                gather,
                 "--quiet",
             ]);
             assert_eq!(code, 0, "{stderr}");
             into.push(snapshot(&out));
         }
     }
-    // Refinement too is deterministic, and it changes the result.
+    // Refinement and the final gather too are deterministic, and they change the result.
     assert_eq!(adaptive[0], adaptive[1]);
     assert_ne!(adaptive[0], listings[0]);
+    assert_eq!(gathered[0], gathered[1]);
+    assert_ne!(gathered[0], listings[0]);
     assert!(
         listings[0].len() >= 2 * 8 + 2,
         "{} files",
@@ -666,7 +698,7 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     assert!(listings[0].iter().all(|(name, _)| !name.contains(".tmp")));
     assert_eq!(listings[0], listings[1]);
     // The manifest names every lightmap, and the glb carries TEXCOORD_1.
-    let out = dir.join("uniform-1");
+    let out = dir.join("uniform-0-1");
     let manifest: bevy_radiosity::output::Manifest =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.lightmaps.len(), 8);
@@ -716,6 +748,25 @@ fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical(
     ));
     assert_eq!(shots, 5);
     assert_eq!(snapshot(&dir), before);
+    // A cancel during the final gather is heard after the batch it arrives in.
+    settings.final_gather_rays = 4;
+    let mut batches = Vec::new();
+    let result = bake(&imported, &settings, &[], |p| {
+        if let bevy_radiosity::bake::BakeProgress::Gather { done, total } = p {
+            batches.push((done, total));
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    });
+    assert!(matches!(
+        result,
+        Err(bevy_radiosity::bake::BakeError::Cancelled)
+    ));
+    assert_eq!(batches.len(), 1);
+    assert!(
+        batches[0].0 > 0 && batches[0].0 < batches[0].1,
+        "{batches:?}"
+    );
 }
 
 #[test]

@@ -135,6 +135,12 @@ enum Command {
         /// texel; pair with --subdivision adaptive).
         #[arg(long, value_enum, default_value_t = DirectLighting::Texels)]
         direct_light: DirectLighting,
+        /// Final gather: each texel gathers its reflected light with this many hemisphere rays
+        /// (exact direct light at each hit) instead of reading the element field; 0: off.
+        /// Far slower, and more accurate on any element mesh (docs/lightmaps.md). Needs
+        /// --direct-light texels.
+        #[arg(long, default_value_t = 0)]
+        final_gather: usize,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -449,6 +455,7 @@ fn run(command: Command) -> Result<String, String> {
             probes_out,
             probe_gather_rays,
             direct_light,
+            final_gather,
             quiet,
         } => {
             use_threads(solver.threads)?;
@@ -470,6 +477,7 @@ fn run(command: Command) -> Result<String, String> {
                 solver: solver.settings_over(BakeSettings::default().solver),
                 probe_gather_rays,
                 direct_light,
+                final_gather_rays: final_gather,
                 ..Default::default()
             };
             let probes: Vec<Probe> = match &probes {
@@ -647,6 +655,10 @@ fn bake_command(
                 ));
             }
             BakeProgress::Preview(_) => {}
+            BakeProgress::Gather { done, total } => {
+                bar.set_position((1000 * done / total.max(1)) as u64);
+                bar.set_message(format!("{done} of {total} texels"));
+            }
         }
         ControlFlow::Continue(())
     })
