@@ -31,7 +31,7 @@
 //! `cornell-gather` for the final gather, `BakeSettings::final_gather_rays`) prints the
 //! Markdown tables in docs/adaptive.md.
 
-use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, Probe, bake};
+use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
 use bevy_radiosity::reconstruct::NodalRule;
 use bevy_radiosity::refine::SubdivisionMode;
@@ -591,9 +591,9 @@ fn final_gather_table() {
     );
     println!("\n### Cornell box, final gather\n");
     println!(
-        "| solver | mesh | elements | final gather rays | probe RMS error | solve s | gather s | total s |"
+        "| solver | mesh | elements | final gather rays | scope | gathered texels | probe RMS error | solve s | gather s | total s |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let uniform = |per_edge: usize| {
         let mut s = BakeSettings::default();
         s.subdivision.elements_per_patch_edge = per_edge;
@@ -619,21 +619,36 @@ fn final_gather_table() {
         } else {
             settings
         };
-        for rays in [0, 256, 1024] {
+        for (rays, scope) in [
+            (0, GatherScope::Everywhere),
+            (256, GatherScope::Everywhere),
+            (1024, GatherScope::Everywhere),
+            (1024, GatherScope::Contacts),
+        ] {
             let settings = BakeSettings {
                 final_gather_rays: rays,
+                final_gather_scope: scope,
                 ..settings
             };
             let (baked, total) = run(&scene, &settings, &probes);
             let error = relative_rms(&irradiance(&baked), &truth);
             println!(
-                "| {solver} | {mesh} | {} | {} | {:.2}% | {:.2} | {:.2} | {total:.2} |",
+                "| {solver} | {mesh} | {} | {} | {} | {} of {} | {:.2}% | {:.2} | {:.2} | {total:.2} |",
                 baked.report.elements,
                 if rays == 0 {
                     "– (field)".to_string()
                 } else {
                     rays.to_string()
                 },
+                if rays == 0 {
+                    "–"
+                } else if scope == GatherScope::Everywhere {
+                    "everywhere"
+                } else {
+                    "contacts"
+                },
+                baked.report.gathered_texels,
+                baked.report.covered_texels,
                 100.0 * error,
                 baked.report.seconds.solve,
                 baked.report.seconds.gather,

@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 use std::time::Instant;
 
+use crate::contact::nearest_contacts;
 use crate::formfactor::{ReceiverSet, mix_seed};
 use crate::gather::GatherScene;
 use crate::geometry::{Placement, stratified_points};
@@ -97,6 +98,22 @@ pub struct BakeSettings {
     /// Needs direct light per texel ([`DirectLighting::Texels`]).
     #[serde(default)]
     pub final_gather_rays: usize,
+    /// Which texels the final gather gathers (the rest read the field).
+    #[serde(default)]
+    pub final_gather_scope: GatherScope,
+}
+
+/// Which texels a final gather ([`BakeSettings::final_gather_rays`]) gathers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum GatherScope {
+    /// Every open texel.
+    #[default]
+    Everywhere,
+    /// The open texels within their element's size of a contact ([`crate::contact`]: a wall at
+    /// a corner, a block's side at its foot), where the field's interpolation is least right;
+    /// the others read the field.
+    Contacts,
 }
 
 fn gradient_rule() -> NodalRule {
@@ -149,6 +166,7 @@ impl Default for BakeSettings {
             direct_light: DirectLighting::Texels,
             nodal_rule: NodalRule::Gradient,
             final_gather_rays: 0,
+            final_gather_scope: GatherScope::Everywhere,
         }
     }
 }
@@ -249,6 +267,9 @@ pub struct BakeReport {
     pub elements: usize,
     pub texels: usize,
     pub covered_texels: usize,
+    /// Texels the final gather gathered (the others of its scope read the field); 0 without one.
+    #[serde(default)]
+    pub gathered_texels: usize,
     pub lights: usize,
     pub shots: usize,
     /// Shots per resolution level: level k at 2^(−k/2) of the configured frequency per side
@@ -776,8 +797,21 @@ pub fn bake(
         normals: &normals,
         refine_penumbrae: false,
     };
-    // The final gather, in batches so that a cancel is heard: per plan, per texel, the
-    // gathered reflected light (sealed texels and those of no triangle: none).
+    // Whether the final gather gathers at a point (else it reads the field there).
+    let gathers_at = |point: DVec3, normal: DVec3, surface: u32| match settings.final_gather_scope {
+        GatherScope::Everywhere => true,
+        GatherScope::Contacts => field
+            .sample_with_element(surface as usize, point)
+            .is_some_and(|(_, j)| {
+                let size = discretization.elements[j].area.sqrt();
+                nearest_contacts(&geometry, point, normal, surface, size, gap)
+                    .corner
+                    .is_some()
+            }),
+    };
+    // The final gather, in batches so that a cancel is heard: per plan, per texel, its
+    // reflected light, gathered or (outside the gather's scope) from the field; sealed texels
+    // and those of no triangle: none.
     let clock = Instant::now();
     let rays = settings.final_gather_rays;
     let gathered: Vec<Option<Vec<DVec3>>> = if rays > 0 {
@@ -800,13 +834,24 @@ pub fn bake(
                 .chunks_mut(GATHER_BATCH)
                 .zip(plan.texels.chunks(GATHER_BATCH))
             {
-                chunk.par_iter_mut().zip(texels).for_each(|(value, t)| {
-                    if let Some(t) = t.as_ref().filter(|t| !t.sealed) {
+                report.gathered_texels += chunk
+                    .par_iter_mut()
+                    .zip(texels)
+                    .map(|(value, t)| {
+                        let Some(t) = t.as_ref().filter(|t| !t.sealed) else {
+                            return 0;
+                        };
                         let normal = normals[t.surface as usize];
-                        let seed = point_seed(settings.solver.seed, t.point);
-                        *value = gather.indirect(t.point, normal, t.surface, rays, seed);
-                    }
-                });
+                        if gathers_at(t.point, normal, t.surface) {
+                            let seed = point_seed(settings.solver.seed, t.point);
+                            *value = gather.indirect(t.point, normal, t.surface, rays, seed);
+                            1
+                        } else {
+                            *value = field.sample(t.surface as usize, t.point);
+                            0
+                        }
+                    })
+                    .sum::<usize>();
                 done += texels.iter().filter(|t| open(t)).count();
                 if on_progress(BakeProgress::Gather { done, total }).is_break() {
                     return Err(BakeError::Cancelled);
@@ -886,7 +931,7 @@ pub fn bake(
             let seed = point_seed(settings.solver.seed, point);
             e += if gathering {
                 probe_gather.indirect(point, normal, surface, settings.probe_gather_rays, seed)
-            } else if rays > 0 {
+            } else if rays > 0 && gathers_at(point, normal, surface) {
                 gather.indirect(point, normal, surface, rays, seed)
             } else {
                 field.sample(surface as usize, point)

@@ -8,7 +8,8 @@
 //! [`scene`] (validated polygons) → [`patches`] (patches shoot, elements receive; [`refine`]
 //! splits elements where light changes) →
 //! [`formfactor`] (dome / hemicube / ray casting, per shooting point) → [`solver`] (progressive
-//! refinement) → per-element radiosity.
+//! refinement) → per-element radiosity → texels ([`reconstruct`]: exact direct light plus the
+//! elements' interpolated field, or with a final gather [`gather`]ed per texel).
 //!
 //! Features (all on by default): `baker` — the engine-independent core and the `radiosity` CLI,
 //! plain Rust with `glam` (the same 0.32 as Bevy 0.19), no Bevy; `bevy` — the runtime plugin
@@ -22,6 +23,8 @@ pub mod bake;
 pub mod benchmark;
 #[cfg(feature = "bake")]
 pub mod bevy_adapter;
+#[cfg(feature = "baker")]
+pub mod contact;
 #[cfg(feature = "baker")]
 pub mod cornell;
 #[cfg(feature = "bake")]

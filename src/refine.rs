@@ -62,6 +62,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
+use crate::contact::{Contacts, nearest_contacts};
 use crate::formfactor::ReceiverSet;
 use crate::geometry::{Frame, centroid, hemisphere_strata, point_to_polygon_form_factor};
 use crate::lights::PunctualLight;
@@ -186,13 +187,6 @@ pub struct AdaptiveMesh<'a> {
     /// Per surface: it emits (its patches stay as they are: the exact direct light's shadow-ray
     /// targets are laid on them).
     emitting: Vec<bool>,
-}
-
-/// Distances to the nearest contacts of an element (see [`AdaptiveMesh::contacts`]).
-#[derive(Default)]
-struct Contacts {
-    against: Option<f64>,
-    corner: Option<f64>,
 }
 
 /// The fewest smooth neighbours whose differences can depart from a fitted plane (two fix it).
@@ -607,38 +601,14 @@ impl<'a> AdaptiveMesh<'a> {
     /// its front (facing back at it, within the sealing gap), and one reaching in front of it
     /// from elsewhere (a wall at a corner, the side of an object standing on it).
     fn contacts(&self, e: &Element, size: f64) -> Contacts {
-        let c = e.centroid + e.normal * (0.01 * self.gap);
-        let mut out = Contacts::default();
-        for k in self.geometry.near(c, size) {
-            let other = &self.geometry.receivers()[k];
-            if other.surface == e.surface {
-                continue;
-            }
-            let heights: Vec<f64> = other
-                .vertices()
-                .iter()
-                .map(|v| e.normal.dot(*v - e.centroid))
-                .collect();
-            let coplanar = heights.iter().all(|h| h.abs() <= self.gap);
-            let against = coplanar && other.normal.dot(e.normal) < 0.0;
-            // A neighbour in the same plane facing the same way, or a surface wholly behind.
-            if !against && (coplanar || heights.iter().all(|h| *h <= self.gap)) {
-                continue;
-            }
-            let distance = distance_to_polygon(c, other.vertices());
-            if distance >= size {
-                continue;
-            }
-            let slot = if against {
-                &mut out.against
-            } else {
-                &mut out.corner
-            };
-            if slot.is_none_or(|b| distance < b) {
-                *slot = Some(distance);
-            }
-        }
-        out
+        nearest_contacts(
+            self.geometry,
+            e.centroid,
+            e.normal,
+            e.surface,
+            size,
+            self.gap,
+        )
     }
 
     /// Half the range, over the element's corners, of the unoccluded irradiance from the
@@ -721,29 +691,6 @@ fn faces_nothing(
             && hemisphere_strata(&frame, 4, 8)
                 .all(|d| geometry.nearest_hit(p, d, Some(surface)).is_none())
     })
-}
-
-/// The distance from `p` to a convex polygon.
-fn distance_to_polygon(p: DVec3, vertices: &[DVec3]) -> f64 {
-    let normal = crate::geometry::newell(vertices).normalize_or_zero();
-    let height = normal.dot(p - vertices[0]);
-    let on_plane = p - normal * height;
-    let n = vertices.len();
-    let inside = (0..n).all(|k| {
-        let (a, b) = (vertices[k], vertices[(k + 1) % n]);
-        (b - a).cross(on_plane - a).dot(normal) >= 0.0
-    });
-    if inside {
-        return height.abs();
-    }
-    (0..n)
-        .map(|k| {
-            let (a, b) = (vertices[k], vertices[(k + 1) % n]);
-            let ab = b - a;
-            let t = ((p - a).dot(ab) / ab.length_squared().max(1e-300)).clamp(0.0, 1.0);
-            (p - (a + ab * t)).length()
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 /// The smallest interior angle of a polygon (radians).

@@ -3,7 +3,7 @@
 
 mod common;
 
-use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, Probe, bake};
+use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
 use bevy_radiosity::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
 use bevy_radiosity::gltf_import::{ImportedScene, load};
 use bevy_radiosity::lightmap::texel_touches_triangle;
@@ -397,6 +397,45 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
     settings.final_gather_rays = 64;
     let gathered = worst_texel(&settings);
     assert!(gathered < 0.0075, "final gather: worst texel {gathered}");
+}
+
+#[test]
+fn a_final_gather_of_contacts_gathers_near_them_and_reads_the_field_elsewhere() {
+    let imported =
+        load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
+    let settings = BakeSettings::default();
+    // On the back wall (facing -z): 5 mm above the floor, a contact; and 14 cm from the green
+    // wall, 20 cm below the ceiling, farther than its element's size (about 14 cm) from any.
+    let probes = [
+        DVec3::new(0.28, 0.005, 0.5592),
+        DVec3::new(0.14, 0.35, 0.5592),
+    ]
+    .map(|p| Probe { p, n: DVec3::NEG_Z });
+    let bake_with = |rays: usize, scope: GatherScope| {
+        let settings = BakeSettings {
+            final_gather_rays: rays,
+            final_gather_scope: scope,
+            ..settings
+        };
+        run(&imported, &settings, &probes)
+    };
+    let field = bake_with(0, GatherScope::Everywhere);
+    let everywhere = bake_with(16, GatherScope::Everywhere);
+    let contacts = bake_with(16, GatherScope::Contacts);
+    let at = |baked: &Baked, k: usize| baked.probes[k].irradiance.expect("on the back wall");
+    assert_eq!(at(&contacts, 0), at(&everywhere, 0));
+    assert_ne!(at(&contacts, 0), at(&field, 0));
+    assert_eq!(at(&contacts, 1), at(&field, 1));
+    assert_ne!(at(&everywhere, 1), at(&field, 1));
+    assert_eq!(field.report.gathered_texels, 0);
+    let (some, all) = (
+        contacts.report.gathered_texels,
+        everywhere.report.gathered_texels,
+    );
+    assert!(
+        0 < some && some < all && all < everywhere.report.covered_texels,
+        "{some} of {all}"
+    );
 }
 
 #[test]

@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use bevy_radiosity::bake::{BakeMode, BakeSettings, DirectLighting, Probe};
+use bevy_radiosity::bake::{BakeMode, BakeSettings, DirectLighting, GatherScope, Probe};
 use bevy_radiosity::dome::{DeltaRule, Dome};
 use bevy_radiosity::formfactor::{
     DomeRotation, DomeSettings, DomeVisibility, HemicubeSettings, Method,
@@ -141,6 +141,10 @@ enum Command {
         /// --direct-light texels.
         #[arg(long, default_value_t = 0)]
         final_gather: usize,
+        /// Which texels the final gather gathers: every open one, or those within their
+        /// element's size of a contact (a corner, an object's foot; the others read the field).
+        #[arg(long, value_enum, default_value_t = GatherScope::Everywhere)]
+        final_gather_scope: GatherScope,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -456,6 +460,7 @@ fn run(command: Command) -> Result<String, String> {
             probe_gather_rays,
             direct_light,
             final_gather,
+            final_gather_scope,
             quiet,
         } => {
             use_threads(solver.threads)?;
@@ -478,6 +483,7 @@ fn run(command: Command) -> Result<String, String> {
                 probe_gather_rays,
                 direct_light,
                 final_gather_rays: final_gather,
+                final_gather_scope,
                 ..Default::default()
             };
             let probes: Vec<Probe> = match &probes {
