@@ -779,6 +779,8 @@ pub fn bake(
         0.0
     };
 
+    // The texels' phase: the field, then (after the final gather, timed apart) the lightmaps.
+    let field_clock = Instant::now();
     let discretization = solver.discretization();
     let sealed =
         sealed.unwrap_or_else(|| sealed_fractions(&discretization.elements, &geometry, gap));
@@ -789,6 +791,7 @@ pub fn bake(
         &sealed,
         nodal_rule,
     );
+    let field_seconds = field_clock.elapsed().as_secs_f64();
     let gather = GatherScene {
         geometry: &geometry,
         field: &field,
@@ -955,7 +958,7 @@ pub fn bake(
         .par_iter()
         .map(|probe| evaluate_probe(probe, &radiosity_scene, &normals, tolerance, &irradiance_at))
         .collect();
-    report.seconds.texels = clock.elapsed().as_secs_f64();
+    report.seconds.texels = field_seconds + clock.elapsed().as_secs_f64();
     Ok(Baked {
         lightmaps,
         probes,
