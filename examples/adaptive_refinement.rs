@@ -28,8 +28,8 @@
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
 //! patches, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
 //! form-factor noise and a second reference, the same method's own finest mesh, and
-//! `cornell-gather` for the final gather, `BakeSettings::final_gather_rays`) prints the
-//! Markdown tables in docs/adaptive.md.
+//! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`)
+//! prints the Markdown tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
@@ -571,25 +571,35 @@ fn study(study: &Study) {
 }
 
 /// The element count at which the uniform curve (decreasing error) reaches `error`.
-/// The final gather ([`BakeSettings::final_gather_rays`]) on the Cornell box: the same probes
-/// and gathered reference as the other tables, for uniform and adaptive meshes with the bake's
-/// default solver and the accurate one, each read from the field and gathered at 256 and 1,024
-/// rays. Probes read what the texels store (with a final gather: the gather at the probe).
-fn final_gather_table() {
-    let file = "assets/cornell_box.glb";
+/// The final gather ([`BakeSettings::final_gather_rays`]): the same probes and gathered
+/// reference as the other tables. On the Cornell box uniform and adaptive meshes with the bake's
+/// default solver and the accurate one, each read from the field, gathered everywhere at 256 and
+/// 1,024 rays and at contacts at 1,024; on the furnished room (`room`) the default bake, read
+/// from the field and gathered at 256 rays everywhere and at contacts. Probes read what the
+/// texels store (with a final gather: the gather at the probe).
+fn final_gather_table(room: bool) {
+    let (name, file, reference, hq, reference_rays) = if room {
+        (
+            "Furnished room",
+            "assets/furnished_room.glb",
+            (0.25, 4),
+            false,
+            1024,
+        )
+    } else {
+        (
+            "Cornell box",
+            "assets/cornell_box.glb",
+            (0.0625, 2),
+            true,
+            4096,
+        )
+    };
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
     let (probes, _) = probes(&scene, 4000);
-    let truth = reference_irradiance(
-        "Cornell box, final gather",
-        &scene,
-        file,
-        &probes,
-        (0.0625, 2),
-        true,
-        4096,
-    );
-    println!("\n### Cornell box, final gather\n");
+    let truth = reference_irradiance(name, &scene, file, &probes, reference, hq, reference_rays);
+    println!("\n### {name}, final gather\n");
     println!(
         "| solver | mesh | elements | final gather rays | scope | gathered texels | probe RMS error | solve s | gather s | total s |"
     );
@@ -605,26 +615,39 @@ fn final_gather_table() {
         s.refinement.max_elements = budget;
         (format!("adaptive from 2, at most {budget}"), s)
     };
-    let rows = [
-        ("default", uniform(1)),
-        ("default", uniform(2)),
-        ("default", uniform(3)),
-        ("accurate", uniform(2)),
-        ("accurate", uniform(6)),
-        ("accurate", adaptive(1851)),
-    ];
+    let rows = if room {
+        vec![("default", uniform(2))]
+    } else {
+        vec![
+            ("default", uniform(1)),
+            ("default", uniform(2)),
+            ("default", uniform(3)),
+            ("accurate", uniform(2)),
+            ("accurate", uniform(6)),
+            ("accurate", adaptive(1851)),
+        ]
+    };
+    let gathers: &[(usize, GatherScope)] = if room {
+        &[
+            (0, GatherScope::Everywhere),
+            (256, GatherScope::Everywhere),
+            (256, GatherScope::Contacts),
+        ]
+    } else {
+        &[
+            (0, GatherScope::Everywhere),
+            (256, GatherScope::Everywhere),
+            (1024, GatherScope::Everywhere),
+            (1024, GatherScope::Contacts),
+        ]
+    };
     for (solver, (mesh, settings)) in rows {
         let settings = if solver == "accurate" {
             accurate(settings)
         } else {
             settings
         };
-        for (rays, scope) in [
-            (0, GatherScope::Everywhere),
-            (256, GatherScope::Everywhere),
-            (1024, GatherScope::Everywhere),
-            (1024, GatherScope::Contacts),
-        ] {
+        for &(rays, scope) in gathers {
             let settings = BakeSettings {
                 final_gather_rays: rays,
                 final_gather_scope: scope,
@@ -783,7 +806,10 @@ fn main() {
         }
     }
     if which.as_deref() == Some("cornell-gather") {
-        final_gather_table();
+        final_gather_table(false);
+    }
+    if which.as_deref() == Some("room-gather") {
+        final_gather_table(true);
     }
     if which.as_deref() == Some("cornell-patches") {
         study(&Study {
