@@ -800,23 +800,28 @@ pub fn bake(
         normals: &normals,
         refine_penumbrae: false,
     };
-    // Whether the final gather gathers at a point (else it reads the field there).
-    let gathers_at = |point: DVec3, normal: DVec3, surface: u32| match settings.final_gather_scope {
-        GatherScope::Everywhere => true,
-        GatherScope::Contacts => field
-            .sample_with_element(surface as usize, point)
-            .is_some_and(|(_, j)| {
-                let size = discretization.elements[j].area.sqrt();
-                nearest_contacts(&geometry, point, normal, surface, size, gap)
-                    .corner
-                    .is_some()
-            }),
+    let rays = settings.final_gather_rays;
+    // The final gather's reflected light at an open point: gathered, or outside the gather's
+    // scope the field's; and whether it gathered.
+    let final_gather_at = |point: DVec3, normal: DVec3, surface: u32| -> (DVec3, bool) {
+        if settings.final_gather_scope == GatherScope::Contacts {
+            let Some((value, j)) = field.sample_with_element(surface as usize, point) else {
+                return (DVec3::ZERO, false);
+            };
+            let size = discretization.elements[j].area.sqrt();
+            let contacts = nearest_contacts(&geometry, point, normal, surface, size, gap);
+            if contacts.corner.is_none() {
+                return (value, false);
+            }
+        }
+        // Seeded by the point: a texel's gather does not depend on the others, nor on the
+        // thread, and a probe at a texel's point reads what the texel stored.
+        let seed = point_seed(settings.solver.seed, point);
+        (gather.indirect(point, normal, surface, rays, seed), true)
     };
     // The final gather, in batches so that a cancel is heard: per plan, per texel, its
-    // reflected light, gathered or (outside the gather's scope) from the field; sealed texels
-    // and those of no triangle: none.
+    // reflected light; sealed texels and those of no triangle: none.
     let clock = Instant::now();
-    let rays = settings.final_gather_rays;
     let gathered: Vec<Option<Vec<DVec3>>> = if rays > 0 {
         let _ = on_progress(BakeProgress::Phase(Phase::Gather));
         let open = |t: &Option<PlannedTexel>| t.as_ref().is_some_and(|t| !t.sealed);
@@ -844,15 +849,10 @@ pub fn bake(
                         let Some(t) = t.as_ref().filter(|t| !t.sealed) else {
                             return 0;
                         };
-                        let normal = normals[t.surface as usize];
-                        if gathers_at(t.point, normal, t.surface) {
-                            let seed = point_seed(settings.solver.seed, t.point);
-                            *value = gather.indirect(t.point, normal, t.surface, rays, seed);
-                            1
-                        } else {
-                            *value = field.sample(t.surface as usize, t.point);
-                            0
-                        }
+                        let gathered;
+                        (*value, gathered) =
+                            final_gather_at(t.point, normals[t.surface as usize], t.surface);
+                        usize::from(gathered)
                     })
                     .sum::<usize>();
                 done += texels.iter().filter(|t| open(t)).count();
@@ -929,13 +929,12 @@ pub fn bake(
         let d = direct.at(point, normal, surface);
         let mut e = d.emitters;
         if !point_is_sealed(point, normal, surface, &geometry, gap) {
-            // Seeded by the point, so a probe's answer does not depend on the others, and a
-            // probe at a texel's point reads what the final gather stored there.
-            let seed = point_seed(settings.solver.seed, point);
             e += if gathering {
+                // Seeded by the point, so a probe's answer does not depend on the others.
+                let seed = point_seed(settings.solver.seed, point);
                 probe_gather.indirect(point, normal, surface, settings.probe_gather_rays, seed)
-            } else if rays > 0 && gathers_at(point, normal, surface) {
-                gather.indirect(point, normal, surface, rays, seed)
+            } else if rays > 0 {
+                final_gather_at(point, normal, surface).0
             } else {
                 field.sample(surface as usize, point)
             };
@@ -967,7 +966,8 @@ pub fn bake(
 }
 
 /// Texels the final gather computes between two looks at the progress callback (a cancel waits
-/// for at most one batch: about a second at 1,024 rays on two cores).
+/// for at most one batch: about 4 s at 1,024 rays on two cores, from the Cornell box's 34 s for
+/// 8,599 texels, docs/adaptive.md).
 const GATHER_BATCH: usize = 1024;
 
 /// A seed decided by a point alone (and the solver's seed): gathers at a point answer the same

@@ -700,8 +700,8 @@ impl<'a> DirectLight<'a> {
 
     /// [`Self::at`], with `refine_penumbrae` false taking every emitter's visible share from
     /// its first targets only: visibility in steps of about 1/16 in a penumbra, for points
-    /// whose light is averaged over many others (a final gather's hits): a 256-ray gather of
-    /// the Cornell box's texels took 9.3 s instead of 32.6 s (docs/lightmaps.md).
+    /// whose light is averaged over many others (a final gather's hits), without the
+    /// [`PENUMBRA_REFINEMENT`] × as many rays a penumbra point pays otherwise.
     pub fn at_resolved(
         &self,
         point: DVec3,
