@@ -570,7 +570,6 @@ fn study(study: &Study) {
     }
 }
 
-/// The element count at which the uniform curve (decreasing error) reaches `error`.
 /// The final gather ([`BakeSettings::final_gather_rays`]): the same probes and gathered
 /// reference as the other tables. On the Cornell box uniform and adaptive meshes with the bake's
 /// default solver and the accurate one, each read from the field, gathered everywhere at 256 and
@@ -680,6 +679,7 @@ fn final_gather_table(room: bool) {
     }
 }
 
+/// The element count at which the uniform curve (decreasing error) reaches `error`.
 fn elements_for_error(curve: &[(f64, f64)], error: f64) -> Option<f64> {
     curve
         .windows(2)

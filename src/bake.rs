@@ -541,8 +541,10 @@ pub fn bake(
     let nodal_rule = settings.nodal_rule;
     // Once per instance, not per preview.
     let hashes: Vec<String> = scene.instances.iter().map(geometry_hash).collect();
+    // The lightmaps, given each open texel's reflected light `indirect(instance, texel, t)`.
+    type Indirect<'a> = dyn Fn(usize, usize, &PlannedTexel) -> DVec3 + Sync + 'a;
     let lightmaps_of =
-        |field: &ElementField, plans: &[Option<TexelPlan>]| -> Vec<InstanceLightmap> {
+        |indirect: &Indirect, plans: &[Option<TexelPlan>]| -> Vec<InstanceLightmap> {
             plans
                 .iter()
                 .zip(&atlases)
@@ -550,10 +552,9 @@ pub fn bake(
                 .filter_map(|(index, (plan, atlas))| {
                     Some(InstanceLightmap {
                         instance: index,
-                        lightmap: plan.as_ref()?.lightmap(
-                            &|_, t| field.sample(t.surface as usize, t.point),
-                            settings.padding,
-                        ),
+                        lightmap: plan
+                            .as_ref()?
+                            .lightmap(&|texel, t| indirect(index, texel, t), settings.padding),
                         primitives: atlas.as_ref()?.primitives.clone(),
                         geometry_hash: hashes[index].clone(),
                     })
@@ -666,7 +667,8 @@ pub fn bake(
                 sealed.as_deref().unwrap_or_default(),
                 nodal_rule,
             );
-            let _ = on_progress(BakeProgress::Preview(&lightmaps_of(&field, &plans)));
+            let from_field = |_, _, t: &PlannedTexel| field.sample(t.surface as usize, t.point);
+            let _ = on_progress(BakeProgress::Preview(&lightmaps_of(&from_field, &plans)));
         };
         solve_seconds += clock.elapsed().as_secs_f64();
         Ok(SolvedPass {
@@ -871,25 +873,17 @@ pub fn bake(
     let _ = on_progress(BakeProgress::Phase(Phase::Texels));
     let clock = Instant::now();
     let lightmaps = if rays > 0 {
-        plans
-            .iter()
-            .zip(&atlases)
-            .zip(&gathered)
-            .enumerate()
-            .filter_map(|(index, ((plan, atlas), gathered))| {
-                let gathered = gathered.as_ref()?;
-                Some(InstanceLightmap {
-                    instance: index,
-                    lightmap: plan
-                        .as_ref()?
-                        .lightmap(&|texel, _| gathered[texel], settings.padding),
-                    primitives: atlas.as_ref()?.primitives.clone(),
-                    geometry_hash: hashes[index].clone(),
-                })
-            })
-            .collect()
+        // Every plan that has a lightmap was gathered.
+        lightmaps_of(
+            &|instance, texel, _| {
+                gathered[instance]
+                    .as_ref()
+                    .map_or(DVec3::ZERO, |g| g[texel])
+            },
+            &plans,
+        )
     } else {
-        lightmaps_of(&field, &plans)
+        lightmaps_of(&|_, _, t| field.sample(t.surface as usize, t.point), &plans)
     };
     for lightmap in &lightmaps {
         report.covered_texels += lightmap.lightmap.covered.iter().filter(|c| **c).count();
