@@ -28,8 +28,9 @@
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
 //! patches, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
 //! form-factor noise and a second reference, the same method's own finest mesh, and
-//! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`)
-//! prints the Markdown tables in docs/adaptive.md.
+//! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
+//! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
+//! gathered run) prints the Markdown tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
@@ -576,7 +577,9 @@ fn study(study: &Study) {
 /// 1,024 rays and at contacts at 1,024; on the furnished room (`room`) the default bake, read
 /// from the field and gathered at 256 rays everywhere and at contacts. Probes read what the
 /// texels store (with a final gather: the gather at the probe).
-fn final_gather_table(room: bool) {
+/// The final gather's table: `room` the furnished room's, `cache` the irradiance cache's rows
+/// (`GatherScope::Cache`) beside the gather everywhere they stand in for.
+fn final_gather_table(room: bool, cache: bool) {
     let (name, file, reference, hq, reference_rays) = if room {
         (
             "Furnished room",
@@ -598,7 +601,10 @@ fn final_gather_table(room: bool) {
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
     let (probes, _) = probes(&scene, 4000);
     let truth = reference_irradiance(name, &scene, file, &probes, reference, hq, reference_rays);
-    println!("\n### {name}, final gather\n");
+    println!(
+        "\n### {name}, final gather{}\n",
+        if cache { ", irradiance cache" } else { "" }
+    );
     println!(
         "| solver | mesh | elements | final gather rays | scope | gathered texels | probe RMS error | solve s | gather s | total s |"
     );
@@ -616,6 +622,12 @@ fn final_gather_table(room: bool) {
     };
     let rows = if room {
         vec![("default", uniform(2))]
+    } else if cache {
+        vec![
+            ("default", uniform(2)),
+            ("accurate", uniform(6)),
+            ("accurate", adaptive(1851)),
+        ]
     } else {
         vec![
             ("default", uniform(1)),
@@ -627,11 +639,10 @@ fn final_gather_table(room: bool) {
         ]
     };
     let gathers: &[(usize, GatherScope)] = if room {
-        &[
-            (0, GatherScope::Everywhere),
-            (256, GatherScope::Everywhere),
-            (256, GatherScope::Contacts),
-        ]
+        // Everywhere, 256 rays did not finish in 49 minutes (docs/adaptive.md).
+        &[(0, GatherScope::Everywhere), (256, GatherScope::Cache)]
+    } else if cache {
+        &[(1024, GatherScope::Everywhere), (1024, GatherScope::Cache)]
     } else {
         &[
             (0, GatherScope::Everywhere),
@@ -662,12 +673,11 @@ fn final_gather_table(room: bool) {
                 } else {
                     rays.to_string()
                 },
-                if rays == 0 {
-                    "–"
-                } else if scope == GatherScope::Everywhere {
-                    "everywhere"
-                } else {
-                    "contacts"
+                match (rays, scope) {
+                    (0, _) => "–",
+                    (_, GatherScope::Everywhere) => "everywhere",
+                    (_, GatherScope::Contacts) => "contacts",
+                    (_, GatherScope::Cache) => "cache",
                 },
                 baked.report.gathered_texels,
                 baked.report.covered_texels,
@@ -806,10 +816,13 @@ fn main() {
         }
     }
     if which.as_deref() == Some("cornell-gather") {
-        final_gather_table(false);
+        final_gather_table(false, false);
+    }
+    if which.as_deref() == Some("cornell-cache") {
+        final_gather_table(false, true);
     }
     if which.as_deref() == Some("room-gather") {
-        final_gather_table(true);
+        final_gather_table(true, true);
     }
     if which.as_deref() == Some("cornell-patches") {
         study(&Study {

@@ -37,6 +37,7 @@ use crate::formfactor::{ReceiverSet, mix_seed};
 use crate::gather::GatherScene;
 use crate::geometry::{Placement, stratified_points};
 use crate::gltf_import::{ImportedScene, barycentric};
+use crate::irradiance_cache::{CACHE_SPACING, CacheRecord, IrradianceCache};
 use crate::lightmap::{Lightmap, cover, dilate};
 use crate::patches::{Discretization, SubdivisionSettings};
 use crate::reconstruct::{DirectLight, ElementField, NodalRule};
@@ -114,6 +115,10 @@ pub enum GatherScope {
     /// a corner, a block's side at its foot), where the field's interpolation is least right;
     /// the others read the field.
     Contacts,
+    /// Every open texel, through an irradiance cache ([`crate::irradiance_cache`]): one texel in
+    /// 16 gathers, the others interpolate those gathers where they are valid (away from other
+    /// surfaces) and gather for themselves where none is (beside a contact).
+    Cache,
 }
 
 fn gradient_rule() -> NodalRule {
@@ -267,9 +272,14 @@ pub struct BakeReport {
     pub elements: usize,
     pub texels: usize,
     pub covered_texels: usize,
-    /// Texels the final gather gathered (the others of its scope read the field); 0 without one.
+    /// Texels the final gather gathered (the others of its scope read the field, or the
+    /// irradiance cache's records); 0 without one.
     #[serde(default)]
     pub gathered_texels: usize,
+    /// Of those, the irradiance cache's records (`GatherScope::Cache`: the lattice texels, the
+    /// rest are the texels no record served); 0 without one.
+    #[serde(default)]
+    pub gather_records: usize,
     pub lights: usize,
     pub shots: usize,
     /// Shots per resolution level: level k at 2^(−k/2) of the configured frequency per side
@@ -803,18 +813,82 @@ pub fn bake(
         refine_penumbrae: false,
     };
     let rays = settings.final_gather_rays;
-    // The final gather's reflected light at an open point: gathered, or outside the gather's
-    // scope the field's; and whether it gathered.
-    let final_gather_at = |point: DVec3, normal: DVec3, surface: u32| -> (DVec3, bool) {
-        if settings.final_gather_scope == GatherScope::Contacts {
-            let Some((value, j)) = field.sample_with_element(surface as usize, point) else {
-                return (DVec3::ZERO, false);
-            };
-            let size = discretization.elements[j].area.sqrt();
-            let contacts = nearest_contacts(&geometry, point, normal, surface, size, gap);
-            if contacts.corner.is_none() {
-                return (value, false);
+    let clock = Instant::now();
+    let open = |t: &Option<PlannedTexel>| t.as_ref().is_some_and(|t| !t.sealed);
+    let open_texels: usize = plans
+        .iter()
+        .flatten()
+        .map(|plan| plan.texels.iter().filter(|t| open(t)).count())
+        .sum();
+    // The irradiance cache's records: the open texels of a lattice every CACHE_SPACING texels
+    // of each atlas, gathered first, in batches so that a cancel is heard.
+    let cache_scope = rays > 0 && settings.final_gather_scope == GatherScope::Cache;
+    let lattice: Vec<&PlannedTexel> = if cache_scope {
+        plans
+            .iter()
+            .flatten()
+            .flat_map(|plan| {
+                plan.texels.iter().enumerate().filter_map(|(index, t)| {
+                    let (x, y) = (index as u32 % plan.width, index as u32 / plan.width);
+                    let on_lattice = x % CACHE_SPACING == 0 && y % CACHE_SPACING == 0;
+                    t.as_ref().filter(|t| on_lattice && !t.sealed)
+                })
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let gather_total = lattice.len() + open_texels;
+    if rays > 0 {
+        let _ = on_progress(BakeProgress::Phase(Phase::Gather));
+    }
+    let mut records = Vec::with_capacity(lattice.len());
+    for batch in lattice.chunks(GATHER_BATCH) {
+        records.par_extend(batch.par_iter().map(|t| {
+            let normal = normals[t.surface as usize];
+            let seed = point_seed(settings.solver.seed, t.point);
+            let g = gather.gather(t.point, normal, t.surface, rays, seed);
+            CacheRecord {
+                point: t.point,
+                normal,
+                irradiance: g.irradiance,
+                harmonic_distance: g.harmonic_distance,
+                standard_error: g.standard_error,
             }
+        }));
+        let done = records.len();
+        if on_progress(BakeProgress::Gather {
+            done,
+            total: gather_total,
+        })
+        .is_break()
+        {
+            return Err(BakeError::Cancelled);
+        }
+    }
+    report.gather_records = records.len();
+    let cache = cache_scope
+        .then(|| IrradianceCache::new(records, 1.0 / settings.texels_per_unit.max(1e-6) as f64));
+    // The final gather's reflected light at an open point: gathered, or outside the gather's
+    // scope the field's (or the cache's); and whether it gathered.
+    let final_gather_at = |point: DVec3, normal: DVec3, surface: u32| -> (DVec3, bool) {
+        match (&cache, settings.final_gather_scope) {
+            (Some(cache), _) => {
+                if let Some(value) = cache.interpolate(point, normal) {
+                    return (value, false);
+                }
+            }
+            (None, GatherScope::Contacts) => {
+                let Some((value, j)) = field.sample_with_element(surface as usize, point) else {
+                    return (DVec3::ZERO, false);
+                };
+                let size = discretization.elements[j].area.sqrt();
+                let contacts = nearest_contacts(&geometry, point, normal, surface, size, gap);
+                if contacts.corner.is_none() {
+                    return (value, false);
+                }
+            }
+            (None, _) => {}
         }
         // Seeded by the point: a texel's gather does not depend on the others, nor on the
         // thread, and a probe at a texel's point reads what the texel stored.
@@ -823,16 +897,9 @@ pub fn bake(
     };
     // The final gather, in batches so that a cancel is heard: per plan, per texel, its
     // reflected light; sealed texels and those of no triangle: none.
-    let clock = Instant::now();
     let gathered: Vec<Option<Vec<DVec3>>> = if rays > 0 {
-        let _ = on_progress(BakeProgress::Phase(Phase::Gather));
-        let open = |t: &Option<PlannedTexel>| t.as_ref().is_some_and(|t| !t.sealed);
-        let total: usize = plans
-            .iter()
-            .flatten()
-            .map(|plan| plan.texels.iter().filter(|t| open(t)).count())
-            .sum();
-        let mut done = 0;
+        let mut done = report.gather_records;
+        report.gathered_texels = report.gather_records;
         let mut out = Vec::with_capacity(plans.len());
         for plan in &plans {
             let Some(plan) = plan else {
@@ -858,7 +925,12 @@ pub fn bake(
                     })
                     .sum::<usize>();
                 done += texels.iter().filter(|t| open(t)).count();
-                if on_progress(BakeProgress::Gather { done, total }).is_break() {
+                if on_progress(BakeProgress::Gather {
+                    done,
+                    total: gather_total,
+                })
+                .is_break()
+                {
                     return Err(BakeError::Cancelled);
                 }
             }

@@ -70,10 +70,23 @@ impl GatherScene<'_> {
         rays: usize,
         seed: u64,
     ) -> DVec3 {
+        self.gather(point, normal, surface, rays, seed).irradiance
+    }
+
+    /// [`Self::indirect`], and the harmonic mean distance of the rays' hits that an irradiance
+    /// cache needs ([`crate::irradiance_cache`]).
+    pub fn gather(
+        &self,
+        point: DVec3,
+        normal: DVec3,
+        surface: u32,
+        rays: usize,
+        seed: u64,
+    ) -> Gathered {
         let side = (rays as f64).sqrt().ceil().max(1.0) as usize;
         let frame = Frame::from_normal(normal);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(mix_seed(seed, 0x9a7e));
-        let mut sum = DVec3::ZERO;
+        let (mut sum, mut squares, mut inverse_distances) = (DVec3::ZERO, 0.0, 0.0);
         for i in 0..side {
             for j in 0..side {
                 let u = (i as f64 + rng.random::<f64>()) / side as f64;
@@ -85,16 +98,44 @@ impl GatherScene<'_> {
                 else {
                     continue;
                 };
+                inverse_distances += 1.0 / t.max(1e-12);
                 let receiver = &self.geometry.receivers()[index];
                 // One-sided surfaces: the back of one reflects nothing.
                 if receiver.normal.dot(direction) >= 0.0 {
                     continue;
                 }
-                sum += self.reflected(point + direction * t, receiver.surface);
+                let b = self.reflected(point + direction * t, receiver.surface);
+                sum += b;
+                squares += b.element_sum().powi(2);
             }
         }
-        sum / (side * side) as f64
+        let n = (side * side) as f64;
+        // The sample variance of the channel sums, over n − 1, and the mean's: s² / n.
+        let mean = sum.element_sum() / n;
+        let variance = ((squares - n * mean * mean) / (n - 1.0).max(1.0)).max(0.0);
+        Gathered {
+            irradiance: sum / n,
+            standard_error: (variance / n).sqrt(),
+            // R = N / Σ 1/t_k, escaped rays counting as infinitely far (1/t = 0).
+            harmonic_distance: if inverse_distances > 0.0 {
+                n / inverse_distances
+            } else {
+                f64::INFINITY
+            },
+        }
     }
+}
+
+/// One point's gather.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gathered {
+    /// Ê, the reflected irradiance.
+    pub irradiance: DVec3,
+    /// R = N / Σ_k 1/t_k over the rays' hit distances t_k (escaped rays count as infinitely far).
+    pub harmonic_distance: f64,
+    /// The standard error of Ê's channel sum, s / √N from the rays' own scatter (stratification
+    /// makes the true error smaller: an upper estimate).
+    pub standard_error: f64,
 }
 
 #[cfg(test)]

@@ -42,6 +42,8 @@ pub mod gltf_export;
 #[cfg(feature = "baker")]
 pub mod gltf_import;
 #[cfg(feature = "baker")]
+pub mod irradiance_cache;
+#[cfg(feature = "baker")]
 pub mod kdtree;
 #[cfg(feature = "baker")]
 pub mod lightmap;

@@ -43,7 +43,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use crate::bake::{BakeMode, BakeProgress, BakeSettings, Baked, InstanceLightmap, bake};
+use crate::bake::{
+    BakeMode, BakeProgress, BakeSettings, Baked, GatherScope, InstanceLightmap, bake,
+};
 use crate::gltf_import::{ImportedScene, Material, MeshInstance, Primitive};
 use crate::lights::{LightKind, PunctualLight};
 use crate::runtime::{LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap_lightmap};
@@ -99,6 +101,19 @@ pub enum ElementSubdivision {
     Adaptive,
 }
 
+/// Which texels a final gather gathers (see [`crate::bake::GatherScope`]).
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FinalGatherScope {
+    /// Every open texel.
+    #[default]
+    Everywhere,
+    /// The texels within their element's size of a contact; the others read the field.
+    Contacts,
+    /// Every open texel through an irradiance cache: one in 16 gathers, the others interpolate
+    /// where those gathers are valid and gather for themselves beside contacts.
+    Cache,
+}
+
 /// How bakes run.
 #[derive(Resource, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Resource)]
@@ -123,6 +138,8 @@ pub struct RadiositySettings {
     /// rays instead of reading the element field (`BakeSettings::final_gather_rays`); 0, the
     /// default, is off. Far slower, more accurate on any mesh; the status shows its progress.
     pub final_gather_rays: usize,
+    /// Which texels the final gather gathers.
+    pub final_gather_scope: FinalGatherScope,
 }
 
 impl Default for RadiositySettings {
@@ -140,6 +157,11 @@ impl Default for RadiositySettings {
             subdivision: ElementSubdivision::Uniform,
             max_elements: core.refinement.max_elements,
             final_gather_rays: core.final_gather_rays,
+            final_gather_scope: match core.final_gather_scope {
+                GatherScope::Everywhere => FinalGatherScope::Everywhere,
+                GatherScope::Contacts => FinalGatherScope::Contacts,
+                GatherScope::Cache => FinalGatherScope::Cache,
+            },
         }
     }
 }
@@ -155,6 +177,11 @@ impl RadiositySettings {
             },
             preview_every_shots: self.preview_every_shots,
             final_gather_rays: self.final_gather_rays,
+            final_gather_scope: match self.final_gather_scope {
+                FinalGatherScope::Everywhere => GatherScope::Everywhere,
+                FinalGatherScope::Contacts => GatherScope::Contacts,
+                FinalGatherScope::Cache => GatherScope::Cache,
+            },
             ..Default::default()
         };
         settings.solver.method = match self.method {

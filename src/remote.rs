@@ -9,7 +9,8 @@
 //! Methods:
 //! - `radiosity.bake`, params optional `{"convergence": f64, "dome_frequency": u32,
 //!   "texels_per_unit": f32, "preview_every_shots": usize, "mode": "full" | "indirect",
-//!   "subdivision": "uniform" | "adaptive", "max_elements": usize, "final_gather_rays": usize}`:
+//!   "subdivision": "uniform" | "adaptive", "max_elements": usize, "final_gather_rays": usize,
+//!   "final_gather_scope": "everywhere" | "contacts" | "cache"}`:
 //!   starts a bake of every `BakeLightmap` entity; `{"started": true}`, or an error while one
 //!   runs or for a bad param (nothing changes then).
 //! - `radiosity.status`: `{"running", "phase", "shots", "unshot_fraction", "previews",
@@ -31,7 +32,8 @@ use bevy_remote::{BrpError, BrpResult, RemoteMethodSystemId, RemoteMethods, erro
 use serde_json::{Value, json};
 
 use crate::plugin::{
-    BakeLightmaps, BakeStatus, CancelBake, ElementSubdivision, LightmapMode, RadiositySettings,
+    BakeLightmaps, BakeStatus, CancelBake, ElementSubdivision, FinalGatherScope, LightmapMode,
+    RadiositySettings,
 };
 
 /// Registers `radiosity.bake`, `radiosity.status` and `radiosity.cancel` with `RemotePlugin`.
@@ -141,6 +143,18 @@ fn apply_params(
                     .ok_or_else(|| invalid("final_gather_rays must be a non-negative integer"))?
                     as usize
             }
+            "final_gather_scope" => {
+                out.final_gather_scope = match value.as_str() {
+                    Some("everywhere") => FinalGatherScope::Everywhere,
+                    Some("contacts") => FinalGatherScope::Contacts,
+                    Some("cache") => FinalGatherScope::Cache,
+                    _ => {
+                        return Err(invalid(
+                            "final_gather_scope must be \"everywhere\", \"contacts\" or \"cache\"",
+                        ));
+                    }
+                }
+            }
             other => return Err(invalid(format!("unknown param `{other}`"))),
         }
     }
@@ -203,7 +217,7 @@ mod tests {
             Some(
                 &json!({"convergence": 0.01, "dome_frequency": 16, "mode": "indirect",
                 "preview_every_shots": 0, "texels_per_unit": 32, "subdivision": "adaptive",
-                "max_elements": 5000, "final_gather_rays": 64}),
+                "max_elements": 5000, "final_gather_rays": 64, "final_gather_scope": "cache"}),
             ),
         )
         .unwrap();
@@ -218,6 +232,10 @@ mod tests {
         assert_eq!(core.mode, crate::refine::SubdivisionMode::Adaptive);
         assert_eq!(core.max_elements, 5000);
         assert_eq!(applied.bake_settings().final_gather_rays, 64);
+        assert_eq!(
+            applied.bake_settings().final_gather_scope,
+            crate::bake::GatherScope::Cache
+        );
         assert_eq!(apply_params(&base, None).unwrap(), base);
         for bad in [
             json!([1]),
@@ -228,6 +246,7 @@ mod tests {
             json!({"subdivision": "fine"}),
             json!({"max_elements": 0}),
             json!({"final_gather_rays": -1}),
+            json!({"final_gather_scope": "texels"}),
             json!({"colour": 1}),
         ] {
             let error = apply_params(&base, Some(&bad)).unwrap_err();

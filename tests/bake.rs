@@ -3,7 +3,9 @@
 
 mod common;
 
-use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
+use bevy_radiosity::bake::{
+    BakeReport, BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake,
+};
 use bevy_radiosity::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
 use bevy_radiosity::gltf_import::{ImportedScene, load};
 use bevy_radiosity::lightmap::texel_touches_triangle;
@@ -342,8 +344,8 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
     let mut settings = quick_settings();
     settings.texels_per_unit = 16.0;
     let truth = radiance / (1.0 - albedo);
-    // The worst texel's relative error, after checking the ledger.
-    let worst_texel = |settings: &BakeSettings| -> f64 {
+    // The worst texel's relative error, after checking the ledger; and the report.
+    let worst_texel = |settings: &BakeSettings| -> (f64, BakeReport) {
         let baked = run(&imported, settings, &[]);
         // Exact direct light replaced the emitters' first shots; the ledger still balances.
         assert!(
@@ -362,16 +364,16 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
                 }
             }
         }
-        worst
+        (worst, baked.report)
     };
     // The default solver's 16 near-field points leave a bias in the elements along the box's
     // edges (the contact's logarithmic ridge), which the gradient nodal rule carries out to
     // the outline: 1.45% at worst. With 64 points the bias goes, and 0.66% is left.
-    let default = worst_texel(&settings);
+    let (default, _) = worst_texel(&settings);
     assert!(default < 0.02, "default solver: worst texel {default}");
     let mut fine = settings;
     fine.solver.near_field_points = 64;
-    let fine = worst_texel(&fine);
+    let (fine, _) = worst_texel(&fine);
     assert!(fine < 0.01, "64 near-field points: worst texel {fine}");
     // Gathered probes hold it too: exact direct light πL from the five other faces, and ρ ×
     // (direct + indirect) gathered from every hit, ρ πL / (1 − ρ): E = πL / (1 − ρ).
@@ -395,8 +397,21 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
     // as ρ × its mean over the hemisphere (the worst texel measures 0.50%).
     settings.probe_gather_rays = 0;
     settings.final_gather_rays = 64;
-    let gathered = worst_texel(&settings);
+    let (gathered, everywhere) = worst_texel(&settings);
     assert!(gathered < 0.0075, "final gather: worst texel {gathered}");
+    // Through the irradiance cache: the records hold the same values, and what interpolates
+    // them is their weighted mean.
+    settings.final_gather_scope = GatherScope::Cache;
+    let (cached, cache) = worst_texel(&settings);
+    assert!(cached < 0.0075, "cached final gather: worst texel {cached}");
+    assert_eq!(cache.covered_texels, everywhere.covered_texels);
+    assert!(
+        cache.gather_records > 0 && cache.gathered_texels < everywhere.gathered_texels,
+        "{} records, {} of {} texels gathered",
+        cache.gather_records,
+        cache.gathered_texels,
+        cache.covered_texels
+    );
 }
 
 #[test]
@@ -698,13 +713,15 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     let mut listings = Vec::new();
     let mut adaptive = Vec::new();
     let mut gathered = Vec::new();
+    let mut cached = Vec::new();
     for threads in ["1", "2"] {
-        for (mode, gather, into) in [
-            ("uniform", "0", &mut listings),
-            ("adaptive", "0", &mut adaptive),
-            ("uniform", "16", &mut gathered),
+        for (mode, gather, scope, into) in [
+            ("uniform", "0", "everywhere", &mut listings),
+            ("adaptive", "0", "everywhere", &mut adaptive),
+            ("uniform", "16", "everywhere", &mut gathered),
+            ("uniform", "16", "cache", &mut cached),
         ] {
-            let out = dir.join(format!("{mode}-{gather}-{threads}"));
+            let out = dir.join(format!("{mode}-{gather}-{scope}-{threads}"));
             let (code, _, stderr) = radiosity(&[
                 "bake",
                 scene.to_str().unwrap(),
@@ -718,6 +735,8 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
                 mode,
                 "--final-gather",
                 gather,
+                "--final-gather-scope",
+                scope,
                 "--quiet",
             ]);
             assert_eq!(code, 0, "{stderr}");
@@ -729,6 +748,8 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     assert_ne!(adaptive[0], listings[0]);
     assert_eq!(gathered[0], gathered[1]);
     assert_ne!(gathered[0], listings[0]);
+    assert_eq!(cached[0], cached[1]);
+    assert_ne!(cached[0], gathered[0]);
     assert!(
         listings[0].len() >= 2 * 8 + 2,
         "{} files",
@@ -737,7 +758,7 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     assert!(listings[0].iter().all(|(name, _)| !name.contains(".tmp")));
     assert_eq!(listings[0], listings[1]);
     // The manifest names every lightmap, and the glb carries TEXCOORD_1.
-    let out = dir.join("uniform-0-1");
+    let out = dir.join("uniform-0-everywhere-1");
     let manifest: bevy_radiosity::output::Manifest =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.lightmaps.len(), 8);

@@ -141,8 +141,10 @@ enum Command {
         /// --direct-light texels.
         #[arg(long, default_value_t = 0)]
         final_gather: usize,
-        /// Which texels the final gather gathers: every open one, or those within their
-        /// element's size of a contact (a corner, an object's foot; the others read the field).
+        /// Which texels the final gather gathers: every open one; those within their element's
+        /// size of a contact (a corner, an object's foot; the others read the field); or every
+        /// open one through an irradiance cache (one texel in 16 gathers, the others
+        /// interpolate those gathers where valid and gather for themselves beside contacts).
         #[arg(long, value_enum, default_value_t = GatherScope::Everywhere)]
         final_gather_scope: GatherScope,
         /// No progress bar.
