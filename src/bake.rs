@@ -117,7 +117,8 @@ pub enum GatherScope {
     Contacts,
     /// Every open texel, through an irradiance cache ([`crate::irradiance_cache`]): one texel in
     /// 16 gathers, the others interpolate those gathers where they are valid (away from other
-    /// surfaces) and gather for themselves where none is (beside a contact).
+    /// surfaces, where neighbouring gathers agree) and gather for themselves where none is
+    /// (beside a contact, where light changes).
     Cache,
 }
 

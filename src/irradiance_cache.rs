@@ -27,7 +27,8 @@
 //! standard error is the rays' scatter over √N, an upper estimate for stratified rays; a
 //! record's Monte Carlo noise spreads over its radius (low-frequency blotches rather than
 //! per-texel grain at low ray counts). On a scene as small as the Cornell box, where light
-//! changes within a few centimetres almost everywhere, it saves less than a third of the gather
+//! changes within a few centimetres almost everywhere, half the texels still gather and the
+//! error rises (0.65% → 0.80% at 1,024 rays); on the furnished room 15% gather
 //! (docs/adaptive.md).
 
 use glam::DVec3;
