@@ -353,7 +353,7 @@ fn gradients(
         .collect()
 }
 
-/// The k of [`least_squares_gradient`]'s shrinkage.
+/// The k of `least_squares_gradient`'s shrinkage.
 pub const GRADIENT_SIGNIFICANCE: f64 = 3.0;
 
 /// How [`least_squares_gradient`] fits the neighbours' differences.

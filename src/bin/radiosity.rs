@@ -40,7 +40,7 @@ struct Cli {
 enum Command {
     /// Area-averaged form factor F(from → to) between two polygons, with occluders.
     FormFactor {
-        /// JSON: {"from": [[x,y,z],…], "to": [[x,y,z],…], "occluders": [[[x,y,z],…],…]}
+        /// JSON: `{"from": [[x,y,z],…], "to": [[x,y,z],…], "occluders": [[[x,y,z],…],…]}`
         pair: PathBuf,
         #[arg(long, value_enum, default_value_t = PairMethod::Dome)]
         method: PairMethod,
@@ -120,7 +120,7 @@ enum Command {
         /// Also write the report to this file.
         #[arg(long)]
         report: Option<PathBuf>,
-        /// Probe points: [{"p": [x,y,z], "n": [x,y,z]}, ...] in the glTF's coordinates.
+        /// Probe points: `[{"p": [x,y,z], "n": [x,y,z]}, ...]` in the glTF's coordinates.
         #[arg(long, requires = "probes_out")]
         probes: Option<PathBuf>,
         /// Where the probes' irradiance goes.

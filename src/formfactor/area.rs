@@ -46,7 +46,7 @@ impl Default for AreaSampling {
 
 /// F(from → every receiver id), averaged over the shooting points of `sampling` placed by
 /// `placement` — weighted by `density` (the shooter's unshot radiosity at a point, any scale;
-/// zero where the shooter cannot shoot from, see [`shooting_samples`]) when given, uniformly by
+/// zero where the shooter cannot shoot from, see `shooting_samples`) when given, uniformly by
 /// area when `None` — with the losses averaged the same way.
 /// Deterministic for a given `seed`, whatever the thread count.
 #[allow(clippy::too_many_arguments)]
