@@ -894,7 +894,10 @@ pub fn bake(
         // Seeded by the point: a texel's gather does not depend on the others, nor on the
         // thread, and a probe at a texel's point reads what the texel stored.
         let seed = point_seed(settings.solver.seed, point);
-        (gather.indirect(point, normal, surface, rays, seed), true)
+        (
+            gather.gather(point, normal, surface, rays, seed).irradiance,
+            true,
+        )
     };
     // The final gather, in batches so that a cancel is heard: per plan, per texel, its
     // reflected light; sealed texels and those of no triangle: none.
@@ -999,7 +1002,9 @@ pub fn bake(
             e += if gathering {
                 // Seeded by the point, so a probe's answer does not depend on the others.
                 let seed = point_seed(settings.solver.seed, point);
-                probe_gather.indirect(point, normal, surface, settings.probe_gather_rays, seed)
+                probe_gather
+                    .gather(point, normal, surface, settings.probe_gather_rays, seed)
+                    .irradiance
             } else if rays > 0 {
                 final_gather_at(point, normal, surface).0
             } else {

@@ -61,20 +61,9 @@ impl GatherScene<'_> {
     }
 
     /// Ê = (1/R) Σ_k B(y_k) over `rays` (rounded up to a square) cosine-distributed directions
-    /// from `point` on `surface` (unit `normal`); `seed` decides the jitter.
-    pub fn indirect(
-        &self,
-        point: DVec3,
-        normal: DVec3,
-        surface: u32,
-        rays: usize,
-        seed: u64,
-    ) -> DVec3 {
-        self.gather(point, normal, surface, rays, seed).irradiance
-    }
-
-    /// [`Self::indirect`], and the harmonic mean distance of the rays' hits that an irradiance
-    /// cache needs ([`crate::irradiance_cache`]).
+    /// from `point` on `surface` (unit `normal`), `seed` deciding the jitter; with the rays'
+    /// harmonic mean hit distance and Ê's standard error, which an irradiance cache needs
+    /// ([`crate::irradiance_cache`]).
     pub fn gather(
         &self,
         point: DVec3,
@@ -185,7 +174,9 @@ mod tests {
         for surface in [0, 2, 5] {
             let v = &scene.surfaces[surface].vertices;
             let point = v[0] * 0.3 + scene.surfaces[surface].centroid() * 0.7;
-            let got = gather.indirect(point, normals[surface], surface as u32, 256, 7);
+            let got = gather
+                .gather(point, normals[surface], surface as u32, 256, 7)
+                .irradiance;
             assert!(
                 (got - rho * e).abs().max_element() < 1e-12,
                 "{got:?} at {point:?}"

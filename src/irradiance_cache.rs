@@ -69,7 +69,8 @@ pub struct CacheRecord {
 /// Records in a uniform 3D grid of cells as large as the largest validity radius.
 pub struct IrradianceCache {
     records: Vec<CacheRecord>,
-    /// Per record, R_i capped so that a R_i is at most the maximum radius.
+    /// Per record, R_i capped so that a R_i is at most the maximum radius; 0 where its
+    /// neighbours disagree with its plane (read at its own point only).
     reach: Vec<f64>,
     /// Per record and channel, the gradient of its irradiance along its plane.
     gradient: Vec<[DVec3; 3]>,
