@@ -574,11 +574,11 @@ fn study(study: &Study) {
 /// The final gather ([`BakeSettings::final_gather_rays`]): the same probes and gathered
 /// reference as the other tables. On the Cornell box uniform and adaptive meshes with the bake's
 /// default solver and the accurate one, each read from the field, gathered everywhere at 256 and
-/// 1,024 rays and at contacts at 1,024; on the furnished room (`room`) the default bake, read
-/// from the field and gathered at 256 rays everywhere and at contacts. Probes read what the
-/// texels store (with a final gather: the gather at the probe).
-/// The final gather's table: `room` the furnished room's, `cache` the irradiance cache's rows
-/// (`GatherScope::Cache`) beside the gather everywhere they stand in for.
+/// 1,024 rays and at contacts at 1,024; with `cache`, three of those meshes gathered at 1,024
+/// rays everywhere and through the irradiance cache (`GatherScope::Cache`). On the furnished
+/// room (`room`) the default bake read from the field and gathered at 256 rays through the
+/// cache (everywhere it ran past 49 minutes). Probes read what the texels store (with a final
+/// gather: the gather, or the cache, at the probe).
 fn final_gather_table(room: bool, cache: bool) {
     let (name, file, reference, hq, reference_rays) = if room {
         (

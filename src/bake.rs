@@ -816,11 +816,15 @@ pub fn bake(
     let rays = settings.final_gather_rays;
     let clock = Instant::now();
     let open = |t: &Option<PlannedTexel>| t.as_ref().is_some_and(|t| !t.sealed);
-    let open_texels: usize = plans
-        .iter()
-        .flatten()
-        .map(|plan| plan.texels.iter().filter(|t| open(t)).count())
-        .sum();
+    let open_texels: usize = if rays > 0 {
+        plans
+            .iter()
+            .flatten()
+            .map(|plan| plan.texels.iter().filter(|t| open(t)).count())
+            .sum()
+    } else {
+        0
+    };
     // The irradiance cache's records: the open texels of a lattice every CACHE_SPACING texels
     // of each atlas, gathered first, in batches so that a cancel is heard.
     let cache_scope = rays > 0 && settings.final_gather_scope == GatherScope::Cache;
