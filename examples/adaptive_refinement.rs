@@ -10,8 +10,9 @@
 //! light carried by the elements (`DirectLighting::Elements`, where refinement has the lights'
 //! shadows to find). Adaptive runs start from 1 and from 2 (the bake's default) elements per
 //! patch edge and get the uniform runs' element counts as budgets. On the Cornell box the
-//! uniform runs also run with patches shooting uniformly and with the mean nodal rule, to show
-//! what those two choices buy; the runs with the accurate solver are split by where their
+//! uniform runs also run with patches shooting uniformly, with the mean nodal rule and with the
+//! conserving one (those whose elements carry direct light: with the gradient rule), to show
+//! what those choices buy; the runs with the accurate solver are split by where their
 //! error lies (near contacts, and per surface).
 //!
 //! The reference gathers each probe's reflected light over its hemisphere
@@ -285,6 +286,9 @@ struct Study<'a> {
     /// The adaptive runs' solve-and-refine passes and mark threshold, where not the bake's
     /// (`RefinementSettings::passes`, `gradient_threshold`).
     refine: Option<(u32, f64)>,
+    /// Also the uniform runs with this nodal rule instead of the bake's choice
+    /// (`BakeSettings::field_rule`).
+    rule_ablation: Option<NodalRule>,
     /// Also a table of the finest uniform run's form-factor noise: its error at three dome
     /// frequencies, and how far two solver seeds land apart (per run: that / √2).
     noise_table: bool,
@@ -308,6 +312,7 @@ fn study(study: &Study) {
         error_breakdown,
         patch_sizes,
         refine,
+        rule_ablation,
         noise_table,
     } = study;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
@@ -483,13 +488,32 @@ fn study(study: &Study) {
             let uniform_shooting = relative_rms(&irradiance(&baked), &truth_values);
             let mut settings = base();
             settings.subdivision.elements_per_patch_edge = n;
-            settings.nodal_rule = NodalRule::Mean;
+            settings.nodal_rule = Some(NodalRule::Mean);
             let (baked, _) = run(&scene, &settings, &probes);
             let mean_rule = relative_rms(&irradiance(&baked), &truth_values);
             println!(
                 "| {n} | {elements} | {:.2}% | {:.2}% | {:.2}% |",
                 100.0 * uniform_shooting,
                 100.0 * mean_rule,
+                100.0 * built
+            );
+        }
+    }
+
+    if let Some(rule) = rule_ablation {
+        let built = base().field_rule();
+        println!(
+            "\n| elements per patch edge | elements | probe RMS error, {rule:?} nodal rule | probe RMS error, as built ({built:?}, rows above) |"
+        );
+        println!("|---|---|---|---|");
+        for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {
+            let mut settings = base();
+            settings.subdivision.elements_per_patch_edge = n;
+            settings.nodal_rule = Some(rule);
+            let (baked, _) = run(&scene, &settings, &probes);
+            println!(
+                "| {n} | {elements} | {:.2}% | {:.2}% |",
+                100.0 * relative_rms(&irradiance(&baked), &truth_values),
                 100.0 * built
             );
         }
@@ -725,6 +749,7 @@ fn main() {
             error_breakdown: false,
             patch_sizes: &[],
             refine: None,
+            rule_ablation: Some(NodalRule::Conserving),
             noise_table: false,
         });
         study(&Study {
@@ -744,6 +769,7 @@ fn main() {
             error_breakdown: true,
             patch_sizes: &[],
             refine: None,
+            rule_ablation: Some(NodalRule::Conserving),
             noise_table: false,
         });
     }
@@ -768,6 +794,7 @@ fn main() {
             error_breakdown: true,
             patch_sizes: &[],
             refine: None,
+            rule_ablation: Some(NodalRule::Gradient),
             noise_table: false,
         });
     }
@@ -811,6 +838,7 @@ fn main() {
                 error_breakdown: false,
                 patch_sizes: &[],
                 refine: Some((4, 0.01)),
+                rule_ablation: None,
                 noise_table,
             });
         }
@@ -842,6 +870,7 @@ fn main() {
             error_breakdown: false,
             patch_sizes: &[(0.25, 3), (0.25, 6), (0.125, 2), (0.125, 3)],
             refine: None,
+            rule_ablation: None,
             noise_table: false,
         });
     }
@@ -872,6 +901,7 @@ fn main() {
             error_breakdown: false,
             patch_sizes: &[],
             refine: None,
+            rule_ablation: None,
             noise_table: false,
         });
     }
@@ -896,6 +926,7 @@ fn main() {
             error_breakdown: false,
             patch_sizes: &[],
             refine: None,
+            rule_ablation: None,
             noise_table: false,
         });
     }

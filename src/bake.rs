@@ -85,11 +85,10 @@ pub struct BakeSettings {
     /// (the default), or by the elements like the reflected light (classical radiosity).
     #[serde(default)]
     pub direct_light: DirectLighting,
-    /// How the element field gets its nodal values ([`NodalRule`]): each element carried along
-    /// its fitted gradient (the default: exact for linearly varying light out to outlines and
-    /// on graded meshes), or the plain distance-weighted mean of the elements there.
-    #[serde(default = "gradient_rule")]
-    pub nodal_rule: NodalRule,
+    /// How the element field gets its nodal values ([`NodalRule`]); `None` (the default) lets
+    /// the bake choose by what the elements carry ([`BakeSettings::field_rule`]).
+    #[serde(default)]
+    pub nodal_rule: Option<NodalRule>,
     /// Final gather: every open texel gathers its reflected light over its hemisphere with this
     /// many rays ([`crate::gather`]: the exact direct light at every hit, the element field only
     /// for light reflected more than once) instead of reading the element field; 0 (the
@@ -122,8 +121,22 @@ pub enum GatherScope {
     Cache,
 }
 
-fn gradient_rule() -> NodalRule {
-    NodalRule::Gradient
+impl BakeSettings {
+    /// The nodal rule of the fields texels read: `nodal_rule` where set, otherwise by what the
+    /// elements carry. Reflected light alone: [`NodalRule::Gradient`] (exact for linearly
+    /// varying light out to outlines and on graded meshes). Direct light too
+    /// ([`DirectLighting::Elements`]): [`NodalRule::Conserving`] — the elements' values are
+    /// then accurate means of light that bends inside them (a penumbra, averaged over 64 points
+    /// where it varies), and the gradient rule's nodes, pulled toward an umbra's lit side, lose
+    /// those means. Reflected light alone is smooth, and with the default solver its elements'
+    /// form-factor noise, which conserving their means sharpens, outweighs the gain on meshes
+    /// finer than the default (both measured in docs/adaptive.md).
+    pub fn field_rule(&self) -> NodalRule {
+        self.nodal_rule.unwrap_or(match self.direct_light {
+            DirectLighting::Texels => NodalRule::Gradient,
+            DirectLighting::Elements => NodalRule::Conserving,
+        })
+    }
 }
 
 /// Where a bake resolves direct light.
@@ -170,7 +183,7 @@ impl Default for BakeSettings {
             preview_every_shots: 0,
             probe_gather_rays: 0,
             direct_light: DirectLighting::Texels,
-            nodal_rule: NodalRule::Gradient,
+            nodal_rule: None,
             final_gather_rays: 0,
             final_gather_scope: GatherScope::Everywhere,
         }
@@ -549,7 +562,7 @@ pub fn bake(
     report.seconds.direct = clock.elapsed().as_secs_f64();
 
     let surface_count = radiosity_scene.surfaces.len();
-    let nodal_rule = settings.nodal_rule;
+    let nodal_rule = settings.field_rule();
     // Once per instance, not per preview.
     let hashes: Vec<String> = scene.instances.iter().map(geometry_hash).collect();
     // The lightmaps, given each open texel's reflected light `indirect(instance, texel, t)`.
@@ -981,7 +994,7 @@ pub fn bake(
                 surface_count,
                 &indirect_part(&solution),
                 &sealed,
-                nodal_rule,
+                settings.nodal_rule.unwrap_or(NodalRule::Gradient),
             )
         });
     let probe_gather = GatherScene {
@@ -1674,6 +1687,26 @@ mod tests {
         DVec3::new(1.0, 1.0, 0.0),
         DVec3::new(0.0, 1.0, 0.0),
     ];
+
+    #[test]
+    fn the_field_conserves_element_means_only_where_they_carry_direct_light_unless_told() {
+        let texels = BakeSettings::default();
+        assert_eq!(texels.field_rule(), NodalRule::Gradient);
+        let elements = BakeSettings {
+            direct_light: DirectLighting::Elements,
+            ..texels
+        };
+        assert_eq!(elements.field_rule(), NodalRule::Conserving);
+        for rule in [NodalRule::Mean, NodalRule::Gradient, NodalRule::Conserving] {
+            for base in [texels, elements] {
+                let told = BakeSettings {
+                    nodal_rule: Some(rule),
+                    ..base
+                };
+                assert_eq!(told.field_rule(), rule);
+            }
+        }
+    }
 
     #[test]
     fn a_partly_sealed_element_carries_its_open_parts_light_times_the_open_fraction() {

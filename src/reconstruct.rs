@@ -28,7 +28,9 @@
 //! gradient, so the field is exact for linearly varying light out to a surface's outline and on
 //! graded meshes. On the Cornell box (accurate solver, 3 elements per 0.25 m patch edge) it
 //! lowers the probe error against gathered probes from 1.86% ([`NodalRule::Mean`]) to 1.10%
-//! (docs/adaptive.md).
+//! (docs/adaptive.md). Where the elements carry direct light it uses [`NodalRule::Conserving`],
+//! the same nodes relaxed until each element's interpolated mean is its value (with the
+//! accurate solver, 2 elements per patch edge: 5.05% → 3.87%).
 //!
 //! Limits: nodal averaging blurs light over about one element, and what varies faster than
 //! linearly within an element (the last centimetres of a concave corner) is not followed; the
@@ -36,7 +38,9 @@
 //! quadrature bias beside a contact reaches a closed box's outline as 1.5% at worst, test
 //! `every_texel_of_a_closed_box_holds_the_closed_form`); T-junctions between unrelated surfaces
 //! of one plane (vertices of one not on the other, and not from refinement) leave small steps
-//! there.
+//! there; the conserving rule's two sweeps remove only part of a residual that alternates
+//! from element to element (a checkerboard of nodal values changes no element's mean, so such
+//! modes relax slowly; the test penumbra's worst element keeps 0.019 of its 0.044).
 
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
@@ -143,7 +147,20 @@ pub enum NodalRule {
     /// clamped to the elements' range inside a surface: exact for linearly varying light on
     /// any mesh grading and out to the outline. What the bake uses.
     Gradient,
+    /// The gradient rule's nodes, then relaxed so that every element's interpolated mean is its
+    /// own value ([`CONSERVING_SWEEPS`] Jacobi sweeps): each node moves by the area-weighted
+    /// mean of its elements' residuals E_j − Ē_j, Ē_j the mean of the element's nodal values
+    /// (the exact mean of its linear or bilinear interpolant). For fields whose element values
+    /// are accurate means of light that bends inside them — direct light carried by the
+    /// elements, a penumbra across elements near the minimum size, where the gradient rule
+    /// pulls the nodes toward the lit side — so the field keeps each element's power. What the
+    /// bake uses when the elements carry direct light.
+    Conserving,
 }
+
+/// Jacobi sweeps of [`NodalRule::Conserving`]. Each sweep removes most of the residual an
+/// element's own nodes can remove; on the Cornell box two and eight sweeps measured alike.
+pub const CONSERVING_SWEEPS: usize = 2;
 
 /// Elements whose normals differ by less than this share nodal values: the facets of a curved
 /// mesh get one continuous field, the faces of a box (90°) keep their own. Between a 12-sided
@@ -193,7 +210,7 @@ impl Nodes {
         let wholly_sealed = |j: usize| sealed.get(j).is_some_and(|f| *f >= 1.0 - 1e-9);
         let gradients: Vec<[DVec3; 3]> = match rule {
             NodalRule::Mean => vec![[DVec3::ZERO; 3]; elements.len()],
-            NodalRule::Gradient => gradients(
+            NodalRule::Gradient | NodalRule::Conserving => gradients(
                 elements,
                 per_element,
                 &of_vertex,
@@ -216,7 +233,7 @@ impl Nodes {
             let vertices = e.vertices();
             for (k, v) in vertices.iter().enumerate() {
                 // Only the gradient rule extrapolates; a mean stays in its range anyway.
-                if rule == NodalRule::Gradient && !wholly_sealed(j) {
+                if rule != NodalRule::Mean && !wholly_sealed(j) {
                     let n = vertices.len();
                     let (a, b) = (vertices[(k + 1) % n] - *v, vertices[(k + n - 1) % n] - *v);
                     let r = &mut range[of_vertex[j][k] as usize];
@@ -260,6 +277,10 @@ impl Nodes {
                 }
             })
             .collect();
+
+        if rule == NodalRule::Conserving {
+            conserve_means(elements, per_element, sealed, &of_vertex, &mut value);
+        }
 
         // T-junctions: a node in the middle of a coarser element's edge (where refinement
         // stopped on one side) takes the mean of that edge's ends, and so on down the halves,
@@ -307,6 +328,41 @@ impl Nodes {
             }
         }
         Self { of_vertex, value }
+    }
+}
+
+/// [`NodalRule::Conserving`]'s relaxation: [`CONSERVING_SWEEPS`] Jacobi sweeps, each moving
+/// every node by Σ_j A_j (E_j − Ē_j) / Σ_j A_j over the open elements j that share it (Ē_j the
+/// mean of j's nodal values, its interpolant's mean), never below zero. Partly sealed elements
+/// take no part: their value belongs to their open part, not to their whole interpolant.
+fn conserve_means(
+    elements: &[crate::patches::Element],
+    per_element: &[DVec3],
+    sealed: &[f64],
+    of_vertex: &[[u32; 4]],
+    value: &mut [DVec3],
+) {
+    let open = |j: usize| sealed.get(j).is_none_or(|f| *f <= 0.0);
+    for _ in 0..CONSERVING_SWEEPS {
+        let mut shift = vec![(DVec3::ZERO, 0.0f64); value.len()];
+        for (j, e) in elements.iter().enumerate() {
+            if !open(j) {
+                continue;
+            }
+            let nodes = &of_vertex[j][..e.vertices().len()];
+            let mean = nodes.iter().map(|&n| value[n as usize]).sum::<DVec3>() / nodes.len() as f64;
+            let residual = per_element[j] - mean;
+            for &n in nodes {
+                let s = &mut shift[n as usize];
+                s.0 += residual * e.area;
+                s.1 += e.area;
+            }
+        }
+        for (v, (sum, area)) in value.iter_mut().zip(shift) {
+            if area > 0.0 {
+                *v = (*v + sum / area).max(DVec3::ZERO);
+            }
+        }
     }
 }
 
@@ -843,17 +899,124 @@ mod tests {
         d.elements.splice(1..2, children);
         d.patches[0].element_count = d.elements.len() as u32;
         let per_element: Vec<DVec3> = d.elements.iter().map(|e| light(e.centroid)).collect();
-        let field = ElementField::new(&d, 1, &per_element, &[], NodalRule::Gradient);
-        for i in 0..=40 {
-            for j in 0..=40 {
-                let p = DVec3::new(i as f64 / 40.0, j as f64 / 40.0, 0.0);
-                let (value, truth) = (field.sample(0, p), light(p));
-                assert!(
-                    (value - truth).abs().max_element() < 1e-5,
-                    "at {p}: {value} vs {truth}"
-                );
+        // The conserving rule's residuals are zero there: it keeps the gradient rule's field.
+        for rule in [NodalRule::Gradient, NodalRule::Conserving] {
+            let field = ElementField::new(&d, 1, &per_element, &[], rule);
+            for i in 0..=40 {
+                for j in 0..=40 {
+                    let p = DVec3::new(i as f64 / 40.0, j as f64 / 40.0, 0.0);
+                    let (value, truth) = (field.sample(0, p), light(p));
+                    assert!(
+                        (value - truth).abs().max_element() < 1e-5,
+                        "{rule:?} at {p}: {value} vs {truth}"
+                    );
+                }
             }
         }
+    }
+
+    #[test]
+    fn the_conserving_rule_keeps_the_elements_means_across_a_penumbra() {
+        // A unit wall cut 8 × 8 under a penumbra 0.25 wide (a ramp from dark to lit, two
+        // elements wide, its ends inside elements), each element valued at the ramp's exact mean over it: light
+        // that bends inside elements, as direct light carried by elements does. The gradient
+        // rule's nodes follow the elements' gradients, which a bend misleads; the conserving
+        // rule moves them until each element's interpolated mean is its value again.
+        let light = |x: f64| ((x - 0.40) / 0.25).clamp(0.0, 1.0);
+        let scene = Scene::new(vec![Surface::new(
+            "wall",
+            quad(DVec3::ZERO, DVec3::X, DVec3::Y),
+            DVec3::splat(0.5),
+            DVec3::ZERO,
+        )]);
+        let settings = SubdivisionSettings {
+            patch_size: 1.0,
+            elements_per_patch_edge: 8,
+            ..SubdivisionSettings::default()
+        };
+        let d = Discretization::uniform(&scene, &settings).unwrap();
+        // The mean of f over [a, b] by the midpoint rule on 4,096 strips (exact to ~1e-7).
+        let mean_over = |f: &dyn Fn(f64) -> f64, a: f64, b: f64| {
+            (0..4096)
+                .map(|k| f(a + (b - a) * (k as f64 + 0.5) / 4096.0))
+                .sum::<f64>()
+                / 4096.0
+        };
+        let span = |e: &crate::patches::Element| {
+            let xs = e.vertices().iter().map(|v| v.x);
+            (
+                xs.clone().fold(f64::INFINITY, f64::min),
+                xs.fold(f64::NEG_INFINITY, f64::max),
+            )
+        };
+        let per_element: Vec<DVec3> = d
+            .elements
+            .iter()
+            .map(|e| {
+                let (a, b) = span(e);
+                DVec3::splat(mean_over(&light, a, b))
+            })
+            .collect();
+        // Per rule: the largest |interpolated mean − value| over the elements (the mean of the
+        // field over an element by the midpoint rule on 32 × 32 points).
+        let worst = |rule: NodalRule| {
+            let field = ElementField::new(&d, 1, &per_element, &[], rule);
+            d.elements
+                .iter()
+                .zip(&per_element)
+                .map(|(e, value)| {
+                    let (a, b) = span(e);
+                    let (lo, hi) = e
+                        .vertices()
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |m, v| {
+                            (m.0.min(v.y), m.1.max(v.y))
+                        });
+                    let mut sum = 0.0;
+                    for i in 0..32 {
+                        for j in 0..32 {
+                            let x = a + (b - a) * (i as f64 + 0.5) / 32.0;
+                            let y = lo + (hi - lo) * (j as f64 + 0.5) / 32.0;
+                            sum += field.sample(0, DVec3::new(x, y, 0.0)).x;
+                        }
+                    }
+                    (sum / 1024.0 - value.x).abs()
+                })
+                .fold(0.0f64, f64::max)
+        };
+        // Per rule: the field's RMS error against the light itself, along the wall's middle.
+        let field_error = |rule: NodalRule| {
+            let field = ElementField::new(&d, 1, &per_element, &[], rule);
+            let sum: f64 = (0..400)
+                .map(|i| {
+                    let x = (i as f64 + 0.5) / 400.0;
+                    (field.sample(0, DVec3::new(x, 0.5, 0.0)).x - light(x)).powi(2)
+                })
+                .sum();
+            (sum / 400.0).sqrt()
+        };
+        let (gradient, conserving) = (worst(NodalRule::Gradient), worst(NodalRule::Conserving));
+        let (gradient_rms, conserving_rms) = (
+            field_error(NodalRule::Gradient),
+            field_error(NodalRule::Conserving),
+        );
+        println!(
+            "largest element-mean error: gradient {gradient:.4}, conserving {conserving:.4}; \
+             field RMS error: gradient {gradient_rms:.4}, conserving {conserving_rms:.4}"
+        );
+        // Measured: 0.0441 → 0.0188 and 0.0260 → 0.0182.
+        assert!(
+            gradient > 0.03,
+            "the bend misleads the gradients: {gradient}"
+        );
+        assert!(
+            conserving < 0.5 * gradient,
+            "element means: conserving {conserving} against gradient {gradient}"
+        );
+        assert!(
+            conserving_rms < 0.8 * gradient_rms,
+            "field: conserving {conserving_rms} against gradient {gradient_rms}"
+        );
     }
 
     #[test]
