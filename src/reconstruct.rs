@@ -134,7 +134,7 @@ impl SurfaceIndex {
 }
 
 /// How a node gets its value from the elements that meet there.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum NodalRule {
     /// The elements' values, weighted by 1 / |v − c_j|: smooth, but one-sided along a

@@ -707,6 +707,36 @@ fn a_broken_gltf_is_a_one_line_error_and_keeps_the_previous_outputs() {
 }
 
 #[test]
+fn the_nodal_rule_flag_is_honoured_and_conserving_is_the_element_lit_default() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
+    let dir = temp_dir("nodal-rule");
+    let bake = |rule: Option<&str>| {
+        let out = dir.join(rule.unwrap_or("default"));
+        let mut args = vec![
+            "bake",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--converge",
+            "1e-2",
+            "--direct-light",
+            "elements",
+            "--quiet",
+        ];
+        if let Some(rule) = rule {
+            args.extend(["--nodal-rule", rule]);
+        }
+        let (code, _, stderr) = radiosity(&args);
+        assert_eq!(code, 0, "{stderr}");
+        snapshot(&out)
+    };
+    let default = bake(None);
+    assert_eq!(default, bake(Some("conserving")));
+    assert_ne!(default, bake(Some("gradient")));
+    assert_ne!(default, bake(Some("mean")));
+}
+
+#[test]
 fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
     let dir = temp_dir("determinism");

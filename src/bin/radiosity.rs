@@ -17,6 +17,7 @@ use bevy_radiosity::formfactor::{
 };
 use bevy_radiosity::pair::{Pair, PairMethod, PairSettings};
 use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::reconstruct::NodalRule;
 use bevy_radiosity::refine::{RefinementSettings, SubdivisionMode};
 use bevy_radiosity::scene::Scene;
 use bevy_radiosity::solver::{Solver, SolverSettings, surface_means};
@@ -135,6 +136,12 @@ enum Command {
         /// texel; pair with --subdivision adaptive).
         #[arg(long, value_enum, default_value_t = DirectLighting::Texels)]
         direct_light: DirectLighting,
+        /// How the field's nodes take their elements' values: gradient (each element carried
+        /// along its fitted gradient), conserving (gradient, then relaxed until every element
+        /// keeps its mean), or mean. Default: conserving with --direct-light elements, gradient
+        /// otherwise (docs/lightmaps.md).
+        #[arg(long, value_enum)]
+        nodal_rule: Option<NodalRule>,
         /// Final gather: each texel gathers its reflected light with this many hemisphere rays
         /// (exact direct light at each hit) instead of reading the element field; 0: off.
         /// Far slower, and more accurate on any element mesh (docs/lightmaps.md). Needs
@@ -461,6 +468,7 @@ fn run(command: Command) -> Result<String, String> {
             probes_out,
             probe_gather_rays,
             direct_light,
+            nodal_rule,
             final_gather,
             final_gather_scope,
             quiet,
@@ -484,6 +492,7 @@ fn run(command: Command) -> Result<String, String> {
                 solver: solver.settings_over(BakeSettings::default().solver),
                 probe_gather_rays,
                 direct_light,
+                nodal_rule,
                 final_gather_rays: final_gather,
                 final_gather_scope,
                 ..Default::default()
