@@ -864,6 +864,22 @@ mod tests {
         vec![a, a + u, a + u + v, a + v]
     }
 
+    /// A unit wall in z = 0, one patch cut `per_edge` × `per_edge`.
+    fn unit_wall(per_edge: usize) -> Discretization {
+        let scene = Scene::new(vec![Surface::new(
+            "wall",
+            quad(DVec3::ZERO, DVec3::X, DVec3::Y),
+            DVec3::splat(0.5),
+            DVec3::ZERO,
+        )]);
+        let settings = SubdivisionSettings {
+            patch_size: 1.0,
+            elements_per_patch_edge: per_edge,
+            ..SubdivisionSettings::default()
+        };
+        Discretization::uniform(&scene, &settings).unwrap()
+    }
+
     /// Deterministic, uneven values: a field with steps everywhere.
     fn values(n: usize) -> Vec<DVec3> {
         (0..n)
@@ -879,18 +895,7 @@ mod tests {
         // inside, at the T-junctions and on the outline, where a mean of the elements there
         // would stop half an element short.
         let light = |p: DVec3| DVec3::new(3.0 + 2.0 * p.x - p.y, 1.0 + p.y, 2.0 - 0.5 * p.x);
-        let scene = Scene::new(vec![Surface::new(
-            "wall",
-            quad(DVec3::ZERO, DVec3::X, DVec3::Y),
-            DVec3::splat(0.5),
-            DVec3::ZERO,
-        )]);
-        let settings = SubdivisionSettings {
-            patch_size: 1.0,
-            elements_per_patch_edge: 4,
-            ..SubdivisionSettings::default()
-        };
-        let mut d = Discretization::uniform(&scene, &settings).unwrap();
+        let mut d = unit_wall(4);
         assert_eq!((d.patches.len(), d.elements.len()), (1, 16));
         let mut children = split_element(&d.elements[1]);
         let grandchildren = split_element(&children[2]);
@@ -918,23 +923,13 @@ mod tests {
     #[test]
     fn the_conserving_rule_keeps_the_elements_means_across_a_penumbra() {
         // A unit wall cut 8 × 8 under a penumbra 0.25 wide (a ramp from dark to lit, two
-        // elements wide, its ends inside elements), each element valued at the ramp's exact mean over it: light
-        // that bends inside elements, as direct light carried by elements does. The gradient
-        // rule's nodes follow the elements' gradients, which a bend misleads; the conserving
-        // rule moves them until each element's interpolated mean is its value again.
+        // elements wide, its ends inside elements), each element valued at the ramp's exact
+        // mean over it: light that bends inside elements, as direct light carried by elements
+        // does. The gradient rule's nodes follow the elements' gradients, which a bend
+        // misleads; the conserving rule moves them until each element's interpolated mean is
+        // its value again.
         let light = |x: f64| ((x - 0.40) / 0.25).clamp(0.0, 1.0);
-        let scene = Scene::new(vec![Surface::new(
-            "wall",
-            quad(DVec3::ZERO, DVec3::X, DVec3::Y),
-            DVec3::splat(0.5),
-            DVec3::ZERO,
-        )]);
-        let settings = SubdivisionSettings {
-            patch_size: 1.0,
-            elements_per_patch_edge: 8,
-            ..SubdivisionSettings::default()
-        };
-        let d = Discretization::uniform(&scene, &settings).unwrap();
+        let d = unit_wall(8);
         // The mean of f over [a, b] by the midpoint rule on 4,096 strips (exact to ~1e-7).
         let mean_over = |f: &dyn Fn(f64) -> f64, a: f64, b: f64| {
             (0..4096)
