@@ -134,18 +134,18 @@ impl SurfaceIndex {
 }
 
 /// How a node gets its value from the elements that meet there.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum NodalRule {
     /// The elements' values, weighted by 1 / |v − c_j|: smooth, but one-sided along a
     /// surface's outline (it stops about half an element short of the light's change there)
     /// and biased toward a coarse neighbour's centre on graded meshes.
-    #[default]
     Mean,
     /// Each element's value carried along its least-squares gradient to the node,
     /// E_j + ∇E_j · (v − c_j), gradients the neighbours cannot tell from noise shrunk away,
     /// clamped to the elements' range inside a surface: exact for linearly varying light on
-    /// any mesh grading and out to the outline. What the bake uses.
+    /// any mesh grading and out to the outline. What the bake uses for reflected light alone
+    /// (`crate::bake::BakeSettings::field_rule`).
     Gradient,
     /// The gradient rule's nodes, then relaxed so that every element's interpolated mean is its
     /// own value ([`CONSERVING_SWEEPS`] Jacobi sweeps): each node moves by the area-weighted
