@@ -985,7 +985,8 @@ pub fn bake(
     drop(plans);
 
     // Gathering probes add the exact direct light at each hit to the field's light reflected
-    // more than once, so they read an indirect-only field whatever `direct_light` is.
+    // more than once, so they read an indirect-only field whatever `direct_light` is, built by
+    // the rule for reflected light alone.
     let indirect_field = (settings.probe_gather_rays > 0
         && settings.direct_light == DirectLighting::Elements)
         .then(|| {
@@ -994,7 +995,11 @@ pub fn bake(
                 surface_count,
                 &indirect_part(&solution),
                 &sealed,
-                settings.nodal_rule.unwrap_or(NodalRule::Gradient),
+                BakeSettings {
+                    direct_light: DirectLighting::Texels,
+                    ..*settings
+                }
+                .field_rule(),
             )
         });
     let probe_gather = GatherScene {
