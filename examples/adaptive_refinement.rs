@@ -501,9 +501,9 @@ fn study(study: &Study) {
     }
 
     if let Some(rule) = rule_ablation {
-        let built = base().field_rule();
+        let built_rule = base().field_rule();
         println!(
-            "\n| elements per patch edge | elements | probe RMS error, {rule:?} nodal rule | probe RMS error, as built ({built:?}, rows above) |"
+            "\n| elements per patch edge | elements | probe RMS error, {rule:?} nodal rule | probe RMS error, as built ({built_rule:?}, rows above) |"
         );
         println!("|---|---|---|---|");
         for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {

@@ -159,7 +159,8 @@ pub enum NodalRule {
 }
 
 /// Jacobi sweeps of [`NodalRule::Conserving`]. Each sweep removes most of the residual an
-/// element's own nodes can remove; on the Cornell box two and eight sweeps measured alike.
+/// element's own nodes can remove. Two, because a prototype of this rule on the Cornell box
+/// (a scratch run, not in the repo's examples) measured two and eight sweeps alike.
 pub const CONSERVING_SWEEPS: usize = 2;
 
 /// Elements whose normals differ by less than this share nodal values: the facets of a curved
