@@ -28,10 +28,11 @@
 //! (or `room`, or both when no argument; `cornell-elements` / `room-elements` for the runs
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
 //! patches, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
-//! form-factor noise and a second reference, the same method's own finest mesh, and
+//! form-factor noise and a second reference, the same method's own finest mesh,
 //! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
 //! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
-//! gathered run) prints the Markdown tables in docs/adaptive.md.
+//! gathered run, and `headroom` for the equidistribution bound, what any element mesh could
+//! gain on each scene) prints the Markdown tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
@@ -89,22 +90,33 @@ fn distance_to_triangle(p: DVec3, [a, b, c]: [DVec3; 3]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Per probe: whether another surface — a triangle not in the probe's own plane — comes within
-/// `radius` of it (a corner, a block's foot).
+/// Per probe: the distance to the nearest other surface — a triangle not in the probe's own
+/// plane (a corner, a block's foot).
+fn contact_distances(triangles: &[([DVec3; 3], f64, usize)], probes: &[Probe]) -> Vec<f64> {
+    probes
+        .iter()
+        .map(|probe| {
+            triangles
+                .iter()
+                .filter(|&&(t, _, _)| {
+                    let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+                    !(n.dot(probe.n) > 0.999 && n.dot(probe.p - t[0]).abs() < 1e-6)
+                })
+                .map(|&(t, _, _)| distance_to_triangle(probe.p, t))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect()
+}
+
+/// Per probe: whether another surface comes within `radius` of it.
 fn near_contact(
     triangles: &[([DVec3; 3], f64, usize)],
     probes: &[Probe],
     radius: f64,
 ) -> Vec<bool> {
-    probes
-        .iter()
-        .map(|probe| {
-            triangles.iter().any(|&(t, _, _)| {
-                let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
-                let coplanar = n.dot(probe.n) > 0.999 && n.dot(probe.p - t[0]).abs() < 1e-6;
-                !coplanar && distance_to_triangle(probe.p, t) < radius
-            })
-        })
+    contact_distances(triangles, probes)
+        .into_iter()
+        .map(|d| d < radius)
         .collect()
 }
 
@@ -713,6 +725,335 @@ fn final_gather_table(room: bool, cache: bool) {
     }
 }
 
+/// How much any element mesh could gain on a scene, from a uniform run's own errors.
+///
+/// Refinement moves elements from where a uniform mesh's error is small to where it is large.
+/// With a local error density ε(x) at the uniform density n₀ that falls as (n₀ / n)^q where the
+/// density is n (elements per area; q = 2 for linear elements on smooth light, error ∝ h²), the
+/// squared error ∫ ε (n₀/n)^q subject to ∫ n = N is least for n ∝ ε^(1/(q+1)) (Lagrange), and
+/// at equal count the uniform error over the best mesh's is
+///   G = √( mean(ε) / mean(ε^(1/(q+1)))^(q+1) )
+/// (means by area; G = 1 when ε is even). By the same model equal error needs G^(2/q) times
+/// fewer elements. ε comes from the probes' squared errors, averaged over cells of a given size
+/// on each surface (a probe by itself also counts the error's swing inside an element, which no
+/// mesh redistributes), so G is an upper estimate: it also counts as movable the error that
+/// no mesh at the texel limit removes (sub-texel contacts, the reference's own noise).
+/// Beside it, per run: the share of the squared error the worst 1% of probes hold, and the
+/// error of the probes farther than a texel (1/64 m) from any other surface.
+fn headroom_table() {
+    println!("\n### What any mesh could gain: the equidistribution bound\n");
+    println!(
+        "| scene | direct light | mesh | elements | probe RMS error | worst 1% of probes' share | RMS beyond a texel from contacts | G, probes alone | G, 4.6 cm cells | G, 9.2 cm cells | G, 4.6 cm cells, beyond a texel from contacts |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    struct Scene<'a> {
+        name: &'a str,
+        file: &'a str,
+        reference: (f64, usize),
+        hq: bool,
+        rays: usize,
+        /// (direct light, the accurate solver, elements per patch edge, adaptive budget)
+        runs: Vec<(DirectLighting, bool, usize, Option<usize>)>,
+        /// The run whose worst probes are listed after the table.
+        listed: usize,
+    }
+    let cornell_runs = |direct| {
+        vec![
+            (direct, true, 2, None),
+            (direct, true, 4, None),
+            (direct, true, 6, None),
+            (direct, true, 8, None),
+            (direct, true, 2, Some(1851)),
+        ]
+    };
+    let mut cornell = cornell_runs(DirectLighting::Texels);
+    cornell.extend(cornell_runs(DirectLighting::Elements));
+    let scenes = [
+        Scene {
+            name: "Cornell box",
+            file: "assets/cornell_box.glb",
+            reference: (0.0625, 2),
+            hq: true,
+            rays: 4096,
+            runs: cornell,
+            listed: 1,
+        },
+        Scene {
+            name: "Furnished room",
+            file: "assets/furnished_room.glb",
+            reference: (0.25, 4),
+            hq: false,
+            rays: 1024,
+            runs: vec![
+                (DirectLighting::Texels, false, 1, None),
+                (DirectLighting::Texels, false, 2, None),
+                (DirectLighting::Texels, false, 1, Some(43648)),
+            ],
+            listed: 1,
+        },
+    ];
+    // The listed runs' worst probes and the patchwork oracle's rows, printed after the table.
+    let (mut listing, mut patchwork) = (Vec::new(), Vec::new());
+    for scene_runs in &scenes {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(scene_runs.file);
+        let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
+        let (probes, instances) = probes(&scene, 4000);
+        let truth = reference_irradiance(
+            scene_runs.name,
+            &scene,
+            scene_runs.file,
+            &probes,
+            scene_runs.reference,
+            scene_runs.hq,
+            scene_runs.rays,
+        );
+        let distances = contact_distances(&triangles(&scene), &probes);
+        let far: Vec<bool> = distances.iter().map(|&d| d > 1.0 / 64.0).collect();
+        // Uniform runs: (direct light, per edge) → (elements, per probe its squared error).
+        let mut uniform_errors = Vec::new();
+        for (run_index, &(direct_light, hq, per_edge, budget)) in scene_runs.runs.iter().enumerate()
+        {
+            let mut settings = BakeSettings {
+                direct_light,
+                ..Default::default()
+            };
+            if hq {
+                settings = accurate(settings);
+            }
+            settings.subdivision.elements_per_patch_edge = per_edge;
+            if let Some(budget) = budget {
+                settings.refinement.mode = SubdivisionMode::Adaptive;
+                settings.refinement.max_elements = budget;
+            }
+            let (baked, _) = run(&scene, &settings, &probes);
+            let values = irradiance(&baked);
+            // Per probe both answered: its squared error.
+            let squared: Vec<(usize, f64)> = values
+                .iter()
+                .zip(&truth)
+                .enumerate()
+                .filter_map(|(i, (a, t))| {
+                    Some((
+                        i,
+                        (a.as_ref()?.element_sum() - t.as_ref()?.element_sum()).powi(2),
+                    ))
+                })
+                .collect();
+            if budget.is_none() {
+                let mut per_probe = vec![None; probes.len()];
+                for &(i, e) in &squared {
+                    per_probe[i] = Some(e);
+                }
+                uniform_errors.push((direct_light, per_edge, baked.report.elements, per_probe));
+            }
+            let mut sorted = squared.clone();
+            sorted.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            let total: f64 = sorted.iter().map(|s| s.1).sum();
+            let worst = sorted[..sorted.len() / 100]
+                .iter()
+                .map(|s| s.1)
+                .sum::<f64>()
+                / total;
+            if run_index == scene_runs.listed {
+                for &(i, e) in &sorted[..8] {
+                    let (p, t, a) = (probes[i].p, truth[i].unwrap(), values[i].unwrap());
+                    listing.push(format!(
+                        "| {} | {} | ({:.3}, {:.3}, {:.3}) | {:.1} mm | {:.3} | {:.3} | {:.1}% |",
+                        scene_runs.name,
+                        scene.instances[instances[i]].node_name,
+                        p.x,
+                        p.y,
+                        p.z,
+                        1000.0 * distances[i],
+                        t.element_sum(),
+                        a.element_sum(),
+                        100.0 * e / total
+                    ));
+                }
+            }
+            // G for q = 2 from ε averaged per cell (0: per probe); each probe weighs its
+            // cell's mean, so cells weigh by their probes, i.e. by area.
+            let bound = |cell: f64, beyond_contacts: bool| {
+                let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), (f64, usize)> =
+                    Default::default();
+                for &(i, e) in squared.iter().filter(|(i, _)| far[*i] || !beyond_contacts) {
+                    let key = if cell > 0.0 {
+                        let q = (probes[i].p / cell).floor();
+                        (instances[i], [q.x as i64, q.y as i64, q.z as i64])
+                    } else {
+                        (i, [0; 3])
+                    };
+                    let c = cells.entry(key).or_default();
+                    c.0 += e;
+                    c.1 += 1;
+                }
+                let (mut mean, mut mean_root, mut n) = (0.0, 0.0, 0.0);
+                for &(sum, count) in cells.values() {
+                    let eps = sum / count as f64;
+                    mean += sum;
+                    mean_root += eps.cbrt() * count as f64;
+                    n += count as f64;
+                }
+                ((mean / n) / (mean_root / n).powi(3)).sqrt()
+            };
+            let mesh = match budget {
+                None => format!("uniform {per_edge} per patch edge"),
+                Some(b) => format!("adaptive from {per_edge}, at most {b}"),
+            };
+            let bounds = if budget.is_none() {
+                format!(
+                    "{:.2}× | {:.2}× | {:.2}× | {:.2}×",
+                    bound(0.0, false),
+                    bound(0.046, false),
+                    bound(0.092, false),
+                    bound(0.046, true)
+                )
+            } else {
+                // The model assumes the run's density is even: not for an adaptive mesh.
+                "– | – | – | –".to_string()
+            };
+            println!(
+                "| {} | {} | {mesh} | {} | {:.2}% | {:.0}% | {:.2}% | {bounds} |",
+                scene_runs.name,
+                match (direct_light, hq) {
+                    (DirectLighting::Texels, true) => "per texel, accurate solver",
+                    (DirectLighting::Texels, false) => "per texel, default solver",
+                    (DirectLighting::Elements, _) => "elements, accurate solver",
+                },
+                baked.report.elements,
+                100.0 * relative_rms(&values, &truth),
+                100.0 * worst,
+                100.0 * relative_rms_where(&values, &truth, |i| far[i]),
+            );
+        }
+        patchwork.extend(patchwork_rows(
+            scene_runs.name,
+            &probes,
+            &instances,
+            &truth,
+            &uniform_errors,
+        ));
+    }
+    println!(
+        "\n| scene | direct light | budget | best patchwork of uniform 2, 4 and 8 per patch edge, over 9.2 cm cells | uniform at that count | ratio |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for line in patchwork {
+        println!("{line}");
+    }
+    println!(
+        "\n| scene | surface (glTF node) | probe | to the nearest other surface | reference | uniform run | share of its squared error |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for line in listing {
+        println!("{line}");
+    }
+}
+
+/// The best that refinement's own steps could do with a perfect error estimate: each cell of
+/// 9.2 cm on each surface (about a uniform-2 element) takes the error its probes have in the
+/// uniform run of 2, 4 or 8 elements per patch edge — a split leaves four, so these are the
+/// levels an element of the default start reaches — at that run's element density, and the
+/// levels are chosen to least total squared error within a budget (Lagrange: per cell the level
+/// least in error + λ · elements, λ bisected to the budget). The cells choose with the probes
+/// that then score them, so the estimate is optimistic; it leaves out how a level's elements
+/// change the light shot onto the others.
+fn patchwork_rows(
+    scene: &str,
+    probes: &[Probe],
+    instances: &[usize],
+    truth: &[Option<DVec3>],
+    uniform_errors: &[(DirectLighting, usize, usize, Vec<Option<f64>>)],
+) -> Vec<String> {
+    let mut rows = Vec::new();
+    for direct_light in [DirectLighting::Texels, DirectLighting::Elements] {
+        let level = |n: usize| {
+            uniform_errors
+                .iter()
+                .find(|u| u.0 == direct_light && u.1 == n)
+        };
+        let (Some(l2), Some(l4), Some(l8)) = (level(2), level(4), level(8)) else {
+            continue;
+        };
+        let levels = [l2, l4, l8];
+        // Per cell: its probes (answered in every run) and each level's squared error.
+        let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), (f64, [f64; 3])> =
+            Default::default();
+        let (mut norm, mut used) = (0.0, Vec::new());
+        for i in 0..probes.len() {
+            let (Some(t), Some(e2), Some(e4), Some(e8)) = (truth[i], l2.3[i], l4.3[i], l8.3[i])
+            else {
+                continue;
+            };
+            norm += t.element_sum().powi(2);
+            used.push(i);
+            let q = (probes[i].p / 0.092).floor();
+            let c = cells
+                .entry((instances[i], [q.x as i64, q.y as i64, q.z as i64]))
+                .or_default();
+            c.0 += 1.0;
+            for (k, e) in [e2, e4, e8].into_iter().enumerate() {
+                c.1[k] += e;
+            }
+        }
+        let probe_count: f64 = cells.values().map(|c| c.0).sum();
+        // A cell's elements at level k: its share of the area × that run's element count.
+        let cost = |c: &(f64, [f64; 3]), k: usize| c.0 / probe_count * levels[k].2 as f64;
+        // Per cell the level least in error + λ · elements.
+        let choose = |lambda: f64| {
+            let (mut error, mut elements) = (0.0, 0.0);
+            for c in cells.values() {
+                let k = (0..levels.len())
+                    .min_by(|&a, &b| {
+                        (c.1[a] + lambda * cost(c, a)).total_cmp(&(c.1[b] + lambda * cost(c, b)))
+                    })
+                    .expect("a level");
+                error += c.1[k];
+                elements += cost(c, k);
+            }
+            (error, elements)
+        };
+        // λ bisected until the choice fits the budget: the relative RMS error it leaves.
+        let best = |budget: f64| {
+            let (mut lo, mut hi) = (0.0f64, 1.0f64);
+            while choose(hi).1 > budget {
+                hi *= 2.0;
+            }
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if choose(mid).1 > budget {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            (choose(hi).0 / norm).sqrt()
+        };
+        // At the counts of uniform 4 and 6 per patch edge, against those runs.
+        for at_count in [level(4), level(6)].into_iter().flatten() {
+            let budget = at_count.2;
+            let uniform_error = (used
+                .iter()
+                .map(|&i| at_count.3[i].unwrap_or(0.0))
+                .sum::<f64>()
+                / norm)
+                .sqrt();
+            let patchwork = best(budget as f64);
+            rows.push(format!(
+                "| {scene} | {} | {budget} | {:.2}% | {:.2}% | {:.2}× |",
+                match direct_light {
+                    DirectLighting::Texels => "per texel",
+                    DirectLighting::Elements => "elements",
+                },
+                100.0 * patchwork,
+                100.0 * uniform_error,
+                uniform_error / patchwork
+            ));
+        }
+    }
+    rows
+}
+
 /// The element count at which the uniform curve (decreasing error) reaches `error`.
 fn elements_for_error(curve: &[(f64, f64)], error: f64) -> Option<f64> {
     curve
@@ -842,6 +1183,9 @@ fn main() {
                 noise_table,
             });
         }
+    }
+    if which.as_deref() == Some("headroom") {
+        headroom_table();
     }
     if which.as_deref() == Some("cornell-gather") {
         final_gather_table(false, false);
