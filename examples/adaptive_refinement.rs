@@ -878,8 +878,7 @@ fn headroom_table() {
                     Default::default();
                 for &(i, e) in squared.iter().filter(|(i, _)| far[*i] || !beyond_contacts) {
                     let key = if cell > 0.0 {
-                        let q = (probes[i].p / cell).floor();
-                        (instances[i], [q.x as i64, q.y as i64, q.z as i64])
+                        cell_of(instances[i], probes[i].p, cell)
                     } else {
                         (i, [0; 3])
                     };
@@ -950,6 +949,12 @@ fn headroom_table() {
     }
 }
 
+/// The cube of side `size` (world grid) holding `p`, on the surface (glTF node) `instance`.
+fn cell_of(instance: usize, p: DVec3, size: f64) -> (usize, [i64; 3]) {
+    let q = (p / size).floor();
+    (instance, [q.x as i64, q.y as i64, q.z as i64])
+}
+
 /// The best that refinement's own steps could do with a perfect error estimate: each cell of
 /// 9.2 cm on each surface (about a uniform-2 element) takes the error its probes have in the
 /// uniform run of 2, 4 or 8 elements per patch edge — a split leaves four, so these are the
@@ -987,9 +992,8 @@ fn patchwork_rows(
             };
             norm += t.element_sum().powi(2);
             used.push(i);
-            let q = (probes[i].p / 0.092).floor();
             let c = cells
-                .entry((instances[i], [q.x as i64, q.y as i64, q.z as i64]))
+                .entry(cell_of(instances[i], probes[i].p, 0.092))
                 .or_default();
             c.0 += 1.0;
             for (k, e) in [e2, e4, e8].into_iter().enumerate() {
