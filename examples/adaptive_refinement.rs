@@ -760,6 +760,7 @@ fn headroom_table() {
     let cornell_runs = |direct| {
         vec![
             (direct, true, 2, None),
+            (direct, true, 3, None),
             (direct, true, 4, None),
             (direct, true, 6, None),
             (direct, true, 8, None),
@@ -776,7 +777,7 @@ fn headroom_table() {
             hq: true,
             rays: 4096,
             runs: cornell,
-            listed: 1,
+            listed: 2,
         },
         Scene {
             name: "Furnished room",
@@ -934,9 +935,9 @@ fn headroom_table() {
         ));
     }
     println!(
-        "\n| scene | direct light | budget | best patchwork of uniform 2, 4 and 8 per patch edge, over 9.2 cm cells | uniform at that count | ratio |"
+        "\n| scene | direct light | levels (uniform elements per patch edge) | budget | best patchwork of those levels over 9.2 cm cells | uniform at that count | ratio | uniform elements for the patchwork's error | element ratio |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for line in patchwork {
         println!("{line}");
     }
@@ -956,13 +957,14 @@ fn cell_of(instance: usize, p: DVec3, size: f64) -> (usize, [i64; 3]) {
 }
 
 /// The best that refinement's own steps could do with a perfect error estimate: each cell of
-/// 9.2 cm on each surface (about a uniform-2 element) takes the error its probes have in the
-/// uniform run of 2, 4 or 8 elements per patch edge — a split leaves four, so these are the
-/// levels an element of the default start reaches — at that run's element density, and the
+/// 9.2 cm on each surface (about a uniform-2 element) takes the error its probes have in one of
+/// the uniform runs `levels` (elements per patch edge) at that run's element density, and the
 /// levels are chosen to least total squared error within a budget (Lagrange: per cell the level
-/// least in error + λ · elements, λ bisected to the budget). The cells choose with the probes
-/// that then score them, so the estimate is optimistic; it leaves out how a level's elements
-/// change the light shot onto the others.
+/// least in error + λ · elements, λ bisected to the budget). Levels 2, 4 and 8 are those an
+/// element of the default start reaches (a split leaves four); 2, 3, 4, 6 and 8 step the edge by
+/// about √2, as splits into two would. The cells choose with the probes that then score them, so
+/// the estimate is optimistic; it leaves out how a level's elements change the light shot onto
+/// the others.
 fn patchwork_rows(
     scene: &str,
     probes: &[Probe],
@@ -970,89 +972,118 @@ fn patchwork_rows(
     truth: &[Option<DVec3>],
     uniform_errors: &[(DirectLighting, usize, usize, Vec<Option<f64>>)],
 ) -> Vec<String> {
+    type Run = (DirectLighting, usize, usize, Vec<Option<f64>>);
     let mut rows = Vec::new();
     for direct_light in [DirectLighting::Texels, DirectLighting::Elements] {
-        let level = |n: usize| {
-            uniform_errors
+        let runs: Vec<&Run> = uniform_errors
+            .iter()
+            .filter(|u| u.0 == direct_light)
+            .collect();
+        let level = |n: usize| runs.iter().copied().find(|u| u.1 == n);
+        // The probes every run answered, and their reference's squared norm.
+        let used: Vec<usize> = (0..probes.len())
+            .filter(|&i| truth[i].is_some() && runs.iter().all(|u| u.3[i].is_some()))
+            .collect();
+        let norm: f64 = used
+            .iter()
+            .map(|&i| truth[i].unwrap().element_sum().powi(2))
+            .sum();
+        let relative =
+            |run: &Run| (used.iter().map(|&i| run.3[i].unwrap()).sum::<f64>() / norm).sqrt();
+        // The uniform curve of this table (elements, error over the same probes), by count.
+        let mut curve: Vec<(f64, f64)> = runs.iter().map(|u| (u.2 as f64, relative(u))).collect();
+        curve.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for level_set in [&[2, 4, 8][..], &[2, 3, 4, 6, 8][..]] {
+            let Some(levels) = level_set
                 .iter()
-                .find(|u| u.0 == direct_light && u.1 == n)
-        };
-        let (Some(l2), Some(l4), Some(l8)) = (level(2), level(4), level(8)) else {
-            continue;
-        };
-        let levels = [l2, l4, l8];
-        // Per cell: its probes (answered in every run) and each level's squared error.
-        let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), (f64, [f64; 3])> =
-            Default::default();
-        let (mut norm, mut used) = (0.0, Vec::new());
-        for i in 0..probes.len() {
-            let (Some(t), Some(e2), Some(e4), Some(e8)) = (truth[i], l2.3[i], l4.3[i], l8.3[i])
+                .map(|&n| level(n))
+                .collect::<Option<Vec<_>>>()
             else {
                 continue;
             };
-            norm += t.element_sum().powi(2);
-            used.push(i);
-            let c = cells
-                .entry(cell_of(instances[i], probes[i].p, 0.092))
-                .or_default();
-            c.0 += 1.0;
-            for (k, e) in [e2, e4, e8].into_iter().enumerate() {
-                c.1[k] += e;
-            }
-        }
-        let probe_count: f64 = cells.values().map(|c| c.0).sum();
-        // A cell's elements at level k: its share of the area × that run's element count.
-        let cost = |c: &(f64, [f64; 3]), k: usize| c.0 / probe_count * levels[k].2 as f64;
-        // Per cell the level least in error + λ · elements.
-        let choose = |lambda: f64| {
-            let (mut error, mut elements) = (0.0, 0.0);
-            for c in cells.values() {
-                let k = (0..levels.len())
-                    .min_by(|&a, &b| {
-                        (c.1[a] + lambda * cost(c, a)).total_cmp(&(c.1[b] + lambda * cost(c, b)))
-                    })
-                    .expect("a level");
-                error += c.1[k];
-                elements += cost(c, k);
-            }
-            (error, elements)
-        };
-        // λ bisected until the choice fits the budget: the relative RMS error it leaves.
-        let best = |budget: f64| {
-            let (mut lo, mut hi) = (0.0f64, 1.0f64);
-            while choose(hi).1 > budget {
-                hi *= 2.0;
-            }
-            for _ in 0..100 {
-                let mid = 0.5 * (lo + hi);
-                if choose(mid).1 > budget {
-                    lo = mid;
-                } else {
-                    hi = mid;
+            // Per cell: its probe count and each level's squared error.
+            let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), (f64, Vec<f64>)> =
+                Default::default();
+            for &i in &used {
+                let c = cells
+                    .entry(cell_of(instances[i], probes[i].p, 0.092))
+                    .or_insert_with(|| (0.0, vec![0.0; levels.len()]));
+                c.0 += 1.0;
+                for (k, run) in levels.iter().enumerate() {
+                    c.1[k] += run.3[i].unwrap();
                 }
             }
-            (choose(hi).0 / norm).sqrt()
-        };
-        // At the counts of uniform 4 and 6 per patch edge, against those runs.
-        for at_count in [level(4), level(6)].into_iter().flatten() {
-            let budget = at_count.2;
-            let uniform_error = (used
-                .iter()
-                .map(|&i| at_count.3[i].unwrap_or(0.0))
-                .sum::<f64>()
-                / norm)
-                .sqrt();
-            let patchwork = best(budget as f64);
-            rows.push(format!(
-                "| {scene} | {} | {budget} | {:.2}% | {:.2}% | {:.2}× |",
-                match direct_light {
-                    DirectLighting::Texels => "per texel",
-                    DirectLighting::Elements => "elements",
-                },
-                100.0 * patchwork,
-                100.0 * uniform_error,
-                uniform_error / patchwork
-            ));
+            let probe_count = used.len() as f64;
+            // A cell's elements at level k: its share of the area × that run's element count.
+            let cost = |c: &(f64, Vec<f64>), k: usize| c.0 / probe_count * levels[k].2 as f64;
+            // Per cell the level least in error + λ · elements.
+            let choose = |lambda: f64| {
+                let (mut error, mut elements) = (0.0, 0.0);
+                for c in cells.values() {
+                    let k = (0..levels.len())
+                        .min_by(|&a, &b| {
+                            (c.1[a] + lambda * cost(c, a))
+                                .total_cmp(&(c.1[b] + lambda * cost(c, b)))
+                        })
+                        .expect("a level");
+                    error += c.1[k];
+                    elements += cost(c, k);
+                }
+                (error, elements)
+            };
+            // λ bisected until the choice fits the budget: the relative RMS error it leaves.
+            let best = |budget: f64| {
+                let (mut lo, mut hi) = (0.0f64, 1.0f64);
+                while choose(hi).1 > budget {
+                    hi *= 2.0;
+                }
+                for _ in 0..100 {
+                    let mid = 0.5 * (lo + hi);
+                    if choose(mid).1 > budget {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                (choose(hi).0 / norm).sqrt()
+            };
+            // At the counts of uniform 3, 4 and 6 per patch edge, against those runs.
+            for at_count in [level(3), level(4), level(6)].into_iter().flatten() {
+                let budget = at_count.2;
+                let uniform = relative(at_count);
+                let patchwork = best(budget as f64);
+                // Below the uniform curve's least error, the ratio is at least the count of
+                // that least run over the budget.
+                let least = curve
+                    .iter()
+                    .copied()
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .expect("uniform runs");
+                let equal_error = match elements_for_error(&curve, patchwork) {
+                    Some(n) => format!("{n:.0} | {:.1}×", n / budget as f64),
+                    None => format!(
+                        "below every uniform run (least: {:.2}% at {:.0}) | > {:.1}×",
+                        100.0 * least.1,
+                        least.0,
+                        least.0 / budget as f64
+                    ),
+                };
+                rows.push(format!(
+                    "| {scene} | {} | {} | {budget} | {:.2}% | {:.2}% | {:.2}× | {equal_error} |",
+                    match direct_light {
+                        DirectLighting::Texels => "per texel",
+                        DirectLighting::Elements => "elements",
+                    },
+                    level_set
+                        .iter()
+                        .map(|n| n.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    100.0 * patchwork,
+                    100.0 * uniform,
+                    uniform / patchwork
+                ));
+            }
         }
     }
     rows
