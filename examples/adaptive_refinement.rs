@@ -926,18 +926,32 @@ fn headroom_table() {
                 100.0 * relative_rms_where(&values, &truth, |i| far[i]),
             );
         }
+        // The Cornell box's uniform meshes, cut from the scene the asset was written from: per
+        // level, per probe the area of the element it lies on (the room's patchwork is not run).
+        let element_areas = (scene_runs.name == "Cornell box").then(|| {
+            uniform_errors
+                .iter()
+                .map(|u| (u.1, u.2))
+                .collect::<std::collections::BTreeMap<_, _>>()
+                .into_iter()
+                .map(|(per_edge, elements)| {
+                    (per_edge, probe_element_areas(&probes, per_edge, elements))
+                })
+                .collect::<std::collections::BTreeMap<_, _>>()
+        });
         patchwork.extend(patchwork_rows(
             scene_runs.name,
             &probes,
             &instances,
             &truth,
             &uniform_errors,
+            element_areas.as_ref(),
         ));
     }
     println!(
-        "\n| scene | direct light | levels (uniform elements per patch edge) | budget | best patchwork of those levels over 9.2 cm cells | uniform at that count | ratio | uniform elements for the patchwork's error | element ratio |"
+        "\n| scene | direct light | levels (uniform elements per patch edge) | finest element | budget | best patchwork of those levels over 9.2 cm cells | uniform at that count | ratio | uniform elements for the patchwork's error | element ratio |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for line in patchwork {
         println!("{line}");
     }
@@ -956,22 +970,60 @@ fn cell_of(instance: usize, p: DVec3, size: f64) -> (usize, [i64; 3]) {
     (instance, [q.x as i64, q.y as i64, q.z as i64])
 }
 
+/// Per probe, the area of the element it lies on in the Cornell box's uniform mesh of
+/// `per_edge` elements per patch edge (cut from [`bevy_radiosity::cornell::cornell_box`], the
+/// scene the bundled asset was written from; `elements` is the bake's count, checked).
+fn probe_element_areas(probes: &[Probe], per_edge: usize, elements: usize) -> Vec<f64> {
+    let settings = bevy_radiosity::patches::SubdivisionSettings {
+        elements_per_patch_edge: per_edge,
+        ..BakeSettings::default().subdivision
+    };
+    let mesh = bevy_radiosity::patches::Discretization::uniform(
+        &bevy_radiosity::cornell::cornell_box(),
+        &settings,
+    )
+    .expect("the Cornell box cuts");
+    assert_eq!(mesh.elements.len(), elements, "the bake's mesh");
+    probes
+        .iter()
+        .map(|probe| {
+            mesh.elements
+                .iter()
+                .find(|e| {
+                    let v = e.vertices();
+                    e.normal.dot(probe.n) > 0.999
+                        && e.normal.dot(probe.p - v[0]).abs() < 1e-5
+                        && (0..v.len()).all(|k| {
+                            let (a, b) = (v[k], v[(k + 1) % v.len()]);
+                            (b - a).cross(probe.p - a).dot(e.normal) >= -1e-12
+                        })
+                })
+                .expect("every probe lies on an element")
+                .area
+        })
+        .collect()
+}
+
 /// The best that refinement's own steps could do with a perfect error estimate: each cell of
 /// 9.2 cm on each surface (about a uniform-2 element) takes the error its probes have in one of
 /// the uniform runs `levels` (elements per patch edge) at that run's element density, and the
 /// levels are chosen to least total squared error within a budget (Lagrange: per cell the level
 /// least in error + λ · elements, λ bisected to the budget). Levels 2, 4 and 8 are those an
 /// element of the default start reaches (a split leaves four); 2, 3, 4, 6 and 8 step the edge by
-/// about √2, as splits into two would. The cells choose with the probes that then score them, so
-/// the estimate is optimistic; it leaves out how a level's elements change the light shot onto
-/// the others.
+/// about √2, as splits into two would. Each set runs twice: with every level in every cell, and
+/// (given `element_areas`, per level per probe its element's area) with a level finer than the
+/// start only where its elements cover at least a texel — refinement's own limit. The cells
+/// choose with the probes that then score them, so the estimate is optimistic; it leaves out
+/// how a level's elements change the light shot onto the others.
 fn patchwork_rows(
     scene: &str,
     probes: &[Probe],
     instances: &[usize],
     truth: &[Option<DVec3>],
     uniform_errors: &[(DirectLighting, usize, usize, Vec<Option<f64>>)],
+    element_areas: Option<&std::collections::BTreeMap<usize, Vec<f64>>>,
 ) -> Vec<String> {
+    let texel_area = (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2);
     type Run = (DirectLighting, usize, usize, Vec<Option<f64>>);
     let mut rows = Vec::new();
     for direct_light in [DirectLighting::Texels, DirectLighting::Elements] {
@@ -1001,26 +1053,31 @@ fn patchwork_rows(
             else {
                 continue;
             };
-            // Per cell: its probe count and each level's squared error.
-            let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), (f64, Vec<f64>)> =
-                Default::default();
+            // Per cell: its probe count, each level's squared error, and whether each level's
+            // elements there all cover a texel (the start's always may).
+            type Cell = (f64, Vec<f64>, Vec<bool>);
+            let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), Cell> = Default::default();
             for &i in &used {
                 let c = cells
                     .entry(cell_of(instances[i], probes[i].p, 0.092))
-                    .or_insert_with(|| (0.0, vec![0.0; levels.len()]));
+                    .or_insert_with(|| (0.0, vec![0.0; levels.len()], vec![true; levels.len()]));
                 c.0 += 1.0;
                 for (k, run) in levels.iter().enumerate() {
                     c.1[k] += run.3[i].unwrap();
+                    let area = element_areas.map_or(f64::INFINITY, |a| a[&run.1][i]);
+                    c.2[k] &= k == 0 || area >= texel_area * (1.0 - 1e-9);
                 }
             }
             let probe_count = used.len() as f64;
             // A cell's elements at level k: its share of the area × that run's element count.
-            let cost = |c: &(f64, Vec<f64>), k: usize| c.0 / probe_count * levels[k].2 as f64;
-            // Per cell the level least in error + λ · elements.
-            let choose = |lambda: f64| {
+            let cost = |c: &Cell, k: usize| c.0 / probe_count * levels[k].2 as f64;
+            // Per cell the level least in error + λ · elements (within the texel limit when
+            // `limited`).
+            let choose = |lambda: f64, limited: bool| {
                 let (mut error, mut elements) = (0.0, 0.0);
                 for c in cells.values() {
                     let k = (0..levels.len())
+                        .filter(|&k| !limited || c.2[k])
                         .min_by(|&a, &b| {
                             (c.1[a] + lambda * cost(c, a))
                                 .total_cmp(&(c.1[b] + lambda * cost(c, b)))
@@ -1032,26 +1089,36 @@ fn patchwork_rows(
                 (error, elements)
             };
             // λ bisected until the choice fits the budget: the relative RMS error it leaves.
-            let best = |budget: f64| {
+            let best = |budget: f64, limited: bool| {
                 let (mut lo, mut hi) = (0.0f64, 1.0f64);
-                while choose(hi).1 > budget {
+                while choose(hi, limited).1 > budget {
                     hi *= 2.0;
                 }
                 for _ in 0..100 {
                     let mid = 0.5 * (lo + hi);
-                    if choose(mid).1 > budget {
+                    if choose(mid, limited).1 > budget {
                         lo = mid;
                     } else {
                         hi = mid;
                     }
                 }
-                (choose(hi).0 / norm).sqrt()
+                (choose(hi, limited).0 / norm).sqrt()
             };
             // At the counts of uniform 3, 4 and 6 per patch edge, against those runs.
-            for at_count in [level(3), level(4), level(6)].into_iter().flatten() {
+            let limits = if element_areas.is_some() {
+                &[false, true][..]
+            } else {
+                &[false][..]
+            };
+            for (&limited, at_count) in limits.iter().flat_map(|l| {
+                [level(3), level(4), level(6)]
+                    .into_iter()
+                    .flatten()
+                    .map(move |a| (l, a))
+            }) {
                 let budget = at_count.2;
                 let uniform = relative(at_count);
-                let patchwork = best(budget as f64);
+                let patchwork = best(budget as f64, limited);
                 // Below the uniform curve's least error, the ratio is at least the count of
                 // that least run over the budget.
                 let least = curve
@@ -1069,7 +1136,7 @@ fn patchwork_rows(
                     ),
                 };
                 rows.push(format!(
-                    "| {scene} | {} | {} | {budget} | {:.2}% | {:.2}% | {:.2}× | {equal_error} |",
+                    "| {scene} | {} | {} | {} | {budget} | {:.2}% | {:.2}% | {:.2}× | {equal_error} |",
                     match direct_light {
                         DirectLighting::Texels => "per texel",
                         DirectLighting::Elements => "elements",
@@ -1079,6 +1146,7 @@ fn patchwork_rows(
                         .map(|n| n.to_string())
                         .collect::<Vec<_>>()
                         .join(", "),
+                    if limited { "a texel" } else { "any" },
                     100.0 * patchwork,
                     100.0 * uniform,
                     uniform / patchwork
