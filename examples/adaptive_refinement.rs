@@ -949,9 +949,9 @@ fn headroom_table() {
         ));
     }
     println!(
-        "\n| scene | direct light | levels (uniform elements per patch edge) | finest element | budget | best patchwork of those levels over 9.2 cm cells | uniform at that count | ratio | uniform elements for the patchwork's error | element ratio |"
+        "\n| scene | direct light | levels (uniform elements per patch edge) | finest element | cells | probes scored by the levels chosen by | at uniform 3's count: error · ratio to uniform · element ratio at equal error | at uniform 4's | at uniform 6's |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for line in patchwork {
         println!("{line}");
     }
@@ -1005,16 +1005,20 @@ fn probe_element_areas(probes: &[Probe], per_edge: usize, elements: usize) -> Ve
 }
 
 /// The best that refinement's own steps could do with a perfect error estimate: each cell of
-/// 9.2 cm on each surface (about a uniform-2 element) takes the error its probes have in one of
-/// the uniform runs `levels` (elements per patch edge) at that run's element density, and the
-/// levels are chosen to least total squared error within a budget (Lagrange: per cell the level
-/// least in error + λ · elements, λ bisected to the budget). Levels 2, 4 and 8 are those an
-/// element of the default start reaches (a split leaves four); 2, 3, 4, 6 and 8 step the edge by
-/// about √2, as splits into two would. Each set runs twice: with every level in every cell, and
-/// (given `element_areas`, per level per probe its element's area) with a level finer than the
-/// start only where its elements cover at least a texel — refinement's own limit. The cells
-/// choose with the probes that then score them, so the estimate is optimistic; it leaves out
-/// how a level's elements change the light shot onto the others.
+/// each surface takes the error its probes have in one of the uniform runs `levels` (elements
+/// per patch edge) at that run's element density, and the levels are chosen to least total
+/// squared error within a budget (Lagrange: per cell the level least in error + λ · elements, λ
+/// bisected to the budget). Levels 2, 4 and 8 are those an element of the default start reaches
+/// (a split leaves four); 2, 3, 4, 6 and 8 step the edge by about √2, as splits into two would.
+/// Each set runs with every level in every cell, and (given `element_areas`, per level per probe
+/// its element's area) with a level finer than the start only where its elements cover at least
+/// a texel — refinement's own limit; over cells of 9.2 cm (about a uniform-2 element) and 4.6 cm;
+/// and with the levels chosen by the probes that then score them (optimistic: a choice among
+/// levels picks their noise too), or cross-validated, each half of the probes (even and odd
+/// indices) scored by the choice the other half made. It leaves out how a level's elements
+/// change the light shot onto the others. One row per variant, at the counts of uniform 3, 4
+/// and 6 per patch edge: the error, the ratio to uniform at that count, and the element ratio
+/// at equal error along the uniform curve.
 fn patchwork_rows(
     scene: &str,
     probes: &[Probe],
@@ -1023,15 +1027,30 @@ fn patchwork_rows(
     uniform_errors: &[(DirectLighting, usize, usize, Vec<Option<f64>>)],
     element_areas: Option<&std::collections::BTreeMap<usize, Vec<f64>>>,
 ) -> Vec<String> {
-    let texel_area = (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2);
     type Run = (DirectLighting, usize, usize, Vec<Option<f64>>);
+    /// A cell: its probe count; per level the squared error of its even- and odd-indexed
+    /// probes; per level whether its elements all cover a texel there (the start's always may).
+    struct Cell {
+        count: f64,
+        error: [Vec<f64>; 2],
+        covers: Vec<bool>,
+    }
+    let texel_area = (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2);
     let mut rows = Vec::new();
     for direct_light in [DirectLighting::Texels, DirectLighting::Elements] {
+        let name = match direct_light {
+            DirectLighting::Texels => "per texel",
+            DirectLighting::Elements => "elements",
+        };
         let runs: Vec<&Run> = uniform_errors
             .iter()
             .filter(|u| u.0 == direct_light)
             .collect();
         let level = |n: usize| runs.iter().copied().find(|u| u.1 == n);
+        let budgets: Vec<&Run> = [level(3), level(4), level(6)]
+            .into_iter()
+            .flatten()
+            .collect();
         // The probes every run answered, and their reference's squared norm.
         let used: Vec<usize> = (0..probes.len())
             .filter(|&i| truth[i].is_some() && runs.iter().all(|u| u.3[i].is_some()))
@@ -1045,6 +1064,20 @@ fn patchwork_rows(
         // The uniform curve of this table (elements, error over the same probes), by count.
         let mut curve: Vec<(f64, f64)> = runs.iter().map(|u| (u.2 as f64, relative(u))).collect();
         curve.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let Some(least) = curve.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1)) else {
+            continue;
+        };
+        if budgets.is_empty() {
+            continue;
+        }
+        rows.push(format!(
+            "| {scene} | {name} | uniform | – | – | – | {} |",
+            budgets
+                .iter()
+                .map(|u| format!("{:.2}% ({})", 100.0 * relative(u), u.2))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        ));
         for level_set in [&[2, 4, 8][..], &[2, 3, 4, 6, 8][..]] {
             let Some(levels) = level_set
                 .iter()
@@ -1053,103 +1086,121 @@ fn patchwork_rows(
             else {
                 continue;
             };
-            // Per cell: its probe count, each level's squared error, and whether each level's
-            // elements there all cover a texel (the start's always may).
-            type Cell = (f64, Vec<f64>, Vec<bool>);
-            let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), Cell> = Default::default();
-            for &i in &used {
-                let c = cells
-                    .entry(cell_of(instances[i], probes[i].p, 0.092))
-                    .or_insert_with(|| (0.0, vec![0.0; levels.len()], vec![true; levels.len()]));
-                c.0 += 1.0;
-                for (k, run) in levels.iter().enumerate() {
-                    c.1[k] += run.3[i].unwrap();
-                    let area = element_areas.map_or(f64::INFINITY, |a| a[&run.1][i]);
-                    c.2[k] &= k == 0 || area >= texel_area * (1.0 - 1e-9);
-                }
-            }
-            let probe_count = used.len() as f64;
-            // A cell's elements at level k: its share of the area × that run's element count.
-            let cost = |c: &Cell, k: usize| c.0 / probe_count * levels[k].2 as f64;
-            // Per cell the level least in error + λ · elements (within the texel limit when
-            // `limited`).
-            let choose = |lambda: f64, limited: bool| {
-                let (mut error, mut elements) = (0.0, 0.0);
-                for c in cells.values() {
-                    let k = (0..levels.len())
-                        .filter(|&k| !limited || c.2[k])
-                        .min_by(|&a, &b| {
-                            (c.1[a] + lambda * cost(c, a))
-                                .total_cmp(&(c.1[b] + lambda * cost(c, b)))
-                        })
-                        .expect("a level");
-                    error += c.1[k];
-                    elements += cost(c, k);
-                }
-                (error, elements)
+            let limits: &[bool] = if element_areas.is_some() {
+                &[false, true]
+            } else {
+                &[false]
             };
-            // λ bisected until the choice fits the budget: the relative RMS error it leaves.
-            let best = |budget: f64, limited: bool| {
-                let (mut lo, mut hi) = (0.0f64, 1.0f64);
-                while choose(hi, limited).1 > budget {
-                    hi *= 2.0;
-                }
-                for _ in 0..100 {
-                    let mid = 0.5 * (lo + hi);
-                    if choose(mid, limited).1 > budget {
-                        lo = mid;
-                    } else {
-                        hi = mid;
+            for (&limited, cell_size, cross) in limits.iter().flat_map(|l| {
+                [0.092, 0.046]
+                    .into_iter()
+                    .flat_map(move |c| [false, true].map(|x| (l, c, x)))
+            }) {
+                let mut cells: std::collections::BTreeMap<(usize, [i64; 3]), Cell> =
+                    Default::default();
+                for &i in &used {
+                    let c = cells
+                        .entry(cell_of(instances[i], probes[i].p, cell_size))
+                        .or_insert_with(|| Cell {
+                            count: 0.0,
+                            error: [vec![0.0; levels.len()], vec![0.0; levels.len()]],
+                            covers: vec![true; levels.len()],
+                        });
+                    c.count += 1.0;
+                    for (k, run) in levels.iter().enumerate() {
+                        c.error[i % 2][k] += run.3[i].unwrap();
+                        let area = element_areas.map_or(f64::INFINITY, |a| a[&run.1][i]);
+                        c.covers[k] &= k == 0 || area >= texel_area * (1.0 - 1e-9);
                     }
                 }
-                (choose(hi, limited).0 / norm).sqrt()
-            };
-            // At the counts of uniform 3, 4 and 6 per patch edge, against those runs.
-            let limits = if element_areas.is_some() {
-                &[false, true][..]
-            } else {
-                &[false][..]
-            };
-            for (&limited, at_count) in limits.iter().flat_map(|l| {
-                [level(3), level(4), level(6)]
-                    .into_iter()
-                    .flatten()
-                    .map(move |a| (l, a))
-            }) {
-                let budget = at_count.2;
-                let uniform = relative(at_count);
-                let patchwork = best(budget as f64, limited);
-                // Below the uniform curve's least error, the ratio is at least the count of
-                // that least run over the budget.
-                let least = curve
-                    .iter()
-                    .copied()
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .expect("uniform runs");
-                let equal_error = match elements_for_error(&curve, patchwork) {
-                    Some(n) => format!("{n:.0} | {:.1}×", n / budget as f64),
-                    None => format!(
-                        "below every uniform run (least: {:.2}% at {:.0}) | > {:.1}×",
-                        100.0 * least.1,
-                        least.0,
-                        least.0 / budget as f64
-                    ),
+                let probe_count = used.len() as f64;
+                // A cell's elements at level k: its share of the area × that run's count.
+                let cost = |c: &Cell, k: usize| c.count / probe_count * levels[k].2 as f64;
+                // Per cell the level least in `judged` error + λ · elements; the elements.
+                let choose = |lambda: f64, judged: &dyn Fn(&Cell, usize) -> f64| {
+                    let mut elements = 0.0;
+                    let chosen: Vec<usize> = cells
+                        .values()
+                        .map(|c| {
+                            let k = (0..levels.len())
+                                .filter(|&k| !limited || c.covers[k])
+                                .min_by(|&a, &b| {
+                                    (judged(c, a) + lambda * cost(c, a))
+                                        .total_cmp(&(judged(c, b) + lambda * cost(c, b)))
+                                })
+                                .expect("a level");
+                            elements += cost(c, k);
+                            k
+                        })
+                        .collect();
+                    (chosen, elements)
                 };
+                // λ bisected until the choice fits the budget.
+                let best = |budget: f64, judged: &dyn Fn(&Cell, usize) -> f64| {
+                    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+                    while choose(hi, judged).1 > budget {
+                        hi *= 2.0;
+                    }
+                    for _ in 0..100 {
+                        let mid = 0.5 * (lo + hi);
+                        if choose(mid, judged).1 > budget {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    choose(hi, judged).0
+                };
+                // The squared error of `half` (or of all probes) under a choice.
+                let scored = |chosen: &[usize], half: Option<usize>| -> f64 {
+                    cells
+                        .values()
+                        .zip(chosen)
+                        .map(|(c, &k)| {
+                            half.map_or(c.error[0][k] + c.error[1][k], |h| c.error[h][k])
+                        })
+                        .sum()
+                };
+                let columns: Vec<String> = budgets
+                    .iter()
+                    .map(|at_count| {
+                        let budget = at_count.2 as f64;
+                        let squared = if cross {
+                            let by_even = best(budget, &|c, k| c.error[0][k]);
+                            let by_odd = best(budget, &|c, k| c.error[1][k]);
+                            scored(&by_even, Some(1)) + scored(&by_odd, Some(0))
+                        } else {
+                            scored(&best(budget, &|c, k| c.error[0][k] + c.error[1][k]), None)
+                        };
+                        let patchwork = (squared / norm).sqrt();
+                        // Below the uniform curve's least error, the element ratio is at
+                        // least that run's count over the budget.
+                        let elements = match elements_for_error(&curve, patchwork) {
+                            Some(n) => format!("{:.1}×", n / budget),
+                            None => format!("> {:.1}×", least.0 / budget),
+                        };
+                        format!(
+                            "{:.2}% · {:.2}× · {elements}",
+                            100.0 * patchwork,
+                            relative(at_count) / patchwork
+                        )
+                    })
+                    .collect();
                 rows.push(format!(
-                    "| {scene} | {} | {} | {} | {budget} | {:.2}% | {:.2}% | {:.2}× | {equal_error} |",
-                    match direct_light {
-                        DirectLighting::Texels => "per texel",
-                        DirectLighting::Elements => "elements",
-                    },
+                    "| {scene} | {name} | {} | {} | {:.1} cm | {} | {} |",
                     level_set
                         .iter()
                         .map(|n| n.to_string())
                         .collect::<Vec<_>>()
                         .join(", "),
                     if limited { "a texel" } else { "any" },
-                    100.0 * patchwork,
-                    100.0 * uniform,
-                    uniform / patchwork
+                    100.0 * cell_size,
+                    if cross {
+                        "the other half"
+                    } else {
+                        "themselves"
+                    },
+                    columns.join(" | ")
                 ));
             }
         }
