@@ -794,7 +794,7 @@ fn headroom_table() {
         },
     ];
     // The listed runs' worst probes and the patchwork oracle's rows, printed after the table.
-    let (mut listing, mut patchwork) = (Vec::new(), Vec::new());
+    let (mut listing, mut patchwork, mut under_a_texel) = (Vec::new(), Vec::new(), Vec::new());
     for scene_runs in &scenes {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(scene_runs.file);
         let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
@@ -939,6 +939,32 @@ fn headroom_table() {
                 })
                 .collect::<std::collections::BTreeMap<_, _>>()
         });
+        // Where a uniform level's elements cover less than a texel: per level, per surface the
+        // smallest element its probes lie on.
+        let texel_area = (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2);
+        for (per_edge, areas) in element_areas.iter().flatten() {
+            let mut smallest: std::collections::BTreeMap<&str, f64> = Default::default();
+            for (i, &area) in areas.iter().enumerate() {
+                if area < texel_area {
+                    let name = scene.instances[instances[i]].node_name.as_str();
+                    let s = smallest.entry(name).or_insert(area);
+                    *s = s.min(area);
+                }
+            }
+            under_a_texel.push(format!(
+                "| {} | {per_edge} | {} |",
+                scene_runs.name,
+                if smallest.is_empty() {
+                    "none".to_string()
+                } else {
+                    smallest
+                        .iter()
+                        .map(|(name, a)| format!("{name} ({:.2} cm²)", 1e4 * a))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                }
+            ));
+        }
         patchwork.extend(patchwork_rows(
             scene_runs.name,
             &probes,
@@ -953,6 +979,13 @@ fn headroom_table() {
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     for line in patchwork {
+        println!("{line}");
+    }
+    println!(
+        "\n| scene | uniform elements per patch edge | surfaces whose probes lie on elements under a texel (the smallest) |"
+    );
+    println!("|---|---|---|");
+    for line in under_a_texel {
         println!("{line}");
     }
     println!(
