@@ -941,11 +941,10 @@ fn headroom_table() {
         });
         // Where a uniform level's elements cover less than a texel: per level, per surface the
         // smallest element its probes lie on.
-        let texel_area = (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2);
         for (per_edge, areas) in element_areas.iter().flatten() {
             let mut smallest: std::collections::BTreeMap<&str, f64> = Default::default();
             for (i, &area) in areas.iter().enumerate() {
-                if area < texel_area {
+                if !covers_a_texel(area) {
                     let name = scene.instances[instances[i]].node_name.as_str();
                     let s = smallest.entry(name).or_insert(area);
                     *s = s.min(area);
@@ -1001,6 +1000,12 @@ fn headroom_table() {
 fn cell_of(instance: usize, p: DVec3, size: f64) -> (usize, [i64; 3]) {
     let q = (p / size).floor();
     (instance, [q.x as i64, q.y as i64, q.z as i64])
+}
+
+/// Whether an element of `area` covers a texel of the bake's default density, the least a
+/// refinement split may leave (`RefinementSettings::min_element_size`, raised to a texel).
+fn covers_a_texel(area: f64) -> bool {
+    area >= (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2) * (1.0 - 1e-9)
 }
 
 /// Per probe, the area of the element it lies on in the Cornell box's uniform mesh of
@@ -1068,7 +1073,6 @@ fn patchwork_rows(
         error: [Vec<f64>; 2],
         covers: Vec<bool>,
     }
-    let texel_area = (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2);
     let mut rows = Vec::new();
     for direct_light in [DirectLighting::Texels, DirectLighting::Elements] {
         let name = match direct_light {
@@ -1143,7 +1147,7 @@ fn patchwork_rows(
                     for (k, run) in levels.iter().enumerate() {
                         c.error[i % 2][k] += run.3[i].unwrap();
                         let area = element_areas.map_or(f64::INFINITY, |a| a[&run.1][i]);
-                        c.covers[k] &= k == 0 || area >= texel_area * (1.0 - 1e-9);
+                        c.covers[k] &= k == 0 || covers_a_texel(area);
                     }
                 }
                 let probe_count = used.len() as f64;
