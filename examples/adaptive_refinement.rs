@@ -31,8 +31,9 @@
 //! form-factor noise and a second reference, the same method's own finest mesh,
 //! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
 //! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
-//! gathered run, and `headroom` for the equidistribution bound, what any element mesh could
-//! gain on each scene) prints the Markdown tables in docs/adaptive.md.
+//! gathered run, `headroom` for the equidistribution bound, what any element mesh could gain
+//! on each scene, and `reference-noise` for the references' own noise, each computed again with
+//! another seed) prints the Markdown tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
@@ -215,11 +216,37 @@ fn reference_irradiance(
     scene: &ImportedScene,
     file: &str,
     probes: &[Probe],
-    (reference_patch_size, reference_per_edge): (f64, usize),
+    reference: (f64, usize),
     hq_reference: bool,
     reference_gather_rays: usize,
 ) -> Vec<Option<DVec3>> {
-    let probe_count = probes.len();
+    let settings = reference_settings(reference, hq_reference, reference_gather_rays);
+    let key = reference_key(file, probes, reference, hq_reference, reference_gather_rays);
+    cached_reference(name, scene, probes, &settings, &key)
+}
+
+/// What a cached reference's file is named by: the scene and what decides its reference.
+fn reference_key(
+    file: &str,
+    probes: &[Probe],
+    (reference_patch_size, reference_per_edge): (f64, usize),
+    hq_reference: bool,
+    reference_gather_rays: usize,
+) -> String {
+    format!(
+        "{}-{reference_patch_size}-{reference_per_edge}-{}-{hq_reference}-gather{reference_gather_rays}",
+        file.replace(['/', '.'], "_"),
+        probes.len(),
+    )
+}
+
+/// What a reference bake runs: the accurate solver at dome f = 64 where `hq_reference`, unshot
+/// 1e-4, its probes gathering `reference_gather_rays` rays (0: read from the field).
+fn reference_settings(
+    (reference_patch_size, reference_per_edge): (f64, usize),
+    hq_reference: bool,
+    reference_gather_rays: usize,
+) -> BakeSettings {
     let mut reference = BakeSettings::default();
     reference.subdivision.patch_size = reference_patch_size;
     reference.subdivision.elements_per_patch_edge = reference_per_edge;
@@ -229,11 +256,18 @@ fn reference_irradiance(
     }
     reference.solver.convergence = 1e-4;
     reference.probe_gather_rays = reference_gather_rays;
-    // The reference is the slow part: kept in target/ between runs, keyed by what decides it.
-    let key = format!(
-        "{}-{reference_patch_size}-{reference_per_edge}-{probe_count}-{hq_reference}-gather{reference_gather_rays}",
-        file.replace(['/', '.'], "_"),
-    );
+    reference
+}
+
+/// The probes' irradiance baked with `reference`, kept in target/ between runs (it is the slow
+/// part) under `key`, which must name what decides it.
+fn cached_reference(
+    name: &str,
+    scene: &ImportedScene,
+    probes: &[Probe],
+    reference: &BakeSettings,
+    key: &str,
+) -> Vec<Option<DVec3>> {
     let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("target")
         .join(format!("adaptive-reference-{key}.json"));
@@ -243,7 +277,7 @@ fn reference_irradiance(
     {
         Some(values) => values,
         None => {
-            let (truth, seconds) = run(scene, &reference, probes);
+            let (truth, seconds) = run(scene, reference, probes);
             eprintln!(
                 "{name}: reference {} elements, {seconds:.1} s",
                 truth.report.elements
@@ -1245,6 +1279,145 @@ fn patchwork_rows(
     rows
 }
 
+/// The references' own noise (`reference-noise`). Each scene's reference again with another
+/// solver seed, which reseeds its fine solve and its probes' gathers (kept in target/ like the
+/// first): two independent estimates r₁, r₂ of the same irradiance t, each with noise of
+/// variance σ², land √2 σ apart. A run x measured against r₁ carries σ² on top of its own
+/// error, E[(x − r₁)²] = (x − t)² + σ², while E[(x − r₁)(x − r₂)] = (x − t)²: the second
+/// table's last column is each run's error with the references' noise removed,
+/// √(Σ (x − r₁)(x − r₂) / Σ r₁ r₂), and what that does to the ratio at equal count.
+fn reference_noise_table() {
+    println!("\n### The references' own noise\n");
+    println!(
+        "| scene | probe gather rays | two solver seeds apart (RMS, relative to the reference) | one reference's noise (÷ √2) |"
+    );
+    println!("|---|---|---|---|");
+    struct Scene<'a> {
+        name: &'a str,
+        file: &'a str,
+        reference: (f64, usize),
+        hq: bool,
+        rays: usize,
+        /// Uniform, then adaptive at its count: (label, the accurate solver, per edge, budget).
+        runs: [(&'a str, bool, usize, Option<usize>); 2],
+    }
+    let scenes = [
+        Scene {
+            name: "Cornell box",
+            file: "assets/cornell_box.glb",
+            reference: (0.0625, 2),
+            hq: true,
+            rays: 4096,
+            runs: [
+                ("uniform 4 per patch edge, accurate solver", true, 4, None),
+                (
+                    "adaptive from 2, at most 1851, accurate solver",
+                    true,
+                    2,
+                    Some(1851),
+                ),
+            ],
+        },
+        Scene {
+            name: "Furnished room",
+            file: "assets/furnished_room.glb",
+            reference: (0.25, 4),
+            hq: false,
+            rays: 1024,
+            runs: [
+                ("uniform 2 per patch edge", false, 2, None),
+                ("adaptive from 1, at most 43648", false, 1, Some(43648)),
+            ],
+        },
+    ];
+    let mut rows = Vec::new();
+    for Scene {
+        name,
+        file,
+        reference,
+        hq,
+        rays,
+        runs,
+    } in scenes
+    {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+        let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
+        let (probes, _) = probes(&scene, 4000);
+        let first = reference_irradiance(name, &scene, file, &probes, reference, hq, rays);
+        let mut settings = reference_settings(reference, hq, rays);
+        settings.solver.seed = SECOND_REFERENCE_SEED;
+        let key = format!(
+            "{}-seed{SECOND_REFERENCE_SEED}",
+            reference_key(file, &probes, reference, hq, rays)
+        );
+        let second = cached_reference(name, &scene, &probes, &settings, &key);
+        let apart = relative_rms(&second, &first);
+        println!(
+            "| {name} | {rays} | {:.3}% | {:.3}% |",
+            100.0 * apart,
+            100.0 * apart / 2f64.sqrt()
+        );
+        let mut errors = Vec::new();
+        for (label, accurate_solver, per_edge, budget) in runs {
+            let mut settings = BakeSettings::default();
+            if accurate_solver {
+                settings = accurate(settings);
+            }
+            settings.subdivision.elements_per_patch_edge = per_edge;
+            if let Some(budget) = budget {
+                settings.refinement.mode = SubdivisionMode::Adaptive;
+                settings.refinement.max_elements = budget;
+            }
+            let (baked, _) = run(&scene, &settings, &probes);
+            let values = irradiance(&baked);
+            let errors_now = (
+                relative_rms(&values, &first),
+                relative_rms(&values, &second),
+                noise_free_rms(&values, &first, &second),
+            );
+            rows.push(format!(
+                "| {name} | {label} | {} | {:.3}% | {:.3}% | {:.3}% |",
+                baked.report.elements,
+                100.0 * errors_now.0,
+                100.0 * errors_now.1,
+                100.0 * errors_now.2
+            ));
+            errors.push(errors_now);
+        }
+        rows.push(format!(
+            "| {name} | uniform / adaptive at equal count | | {:.3}× | {:.3}× | {:.3}× |",
+            errors[0].0 / errors[1].0,
+            errors[0].1 / errors[1].1,
+            errors[0].2 / errors[1].2
+        ));
+    }
+    println!(
+        "\n| scene | run | elements | probe RMS error (the tables' reference) | against the second reference | the references' noise removed |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for row in rows {
+        println!("{row}");
+    }
+}
+
+/// The second reference's solver seed (the first is the bake's default).
+const SECOND_REFERENCE_SEED: u64 = 1;
+
+/// √(Σ (x − r₁)(x − r₂) / Σ r₁ r₂) over probes all three answered, channels summed: the RMS
+/// error of `a` relative to the truth two independent references estimate, their noise removed
+/// (0 where the noise exceeds what the run's error can be told from).
+fn noise_free_rms(a: &[Option<DVec3>], first: &[Option<DVec3>], second: &[Option<DVec3>]) -> f64 {
+    let (mut error, mut norm) = (0.0, 0.0);
+    for ((x, r), q) in a.iter().zip(first).zip(second) {
+        if let (Some(x), Some(r), Some(q)) = (x, r, q) {
+            let (x, r, q) = (x.element_sum(), r.element_sum(), q.element_sum());
+            error += (x - r) * (x - q);
+            norm += r * q;
+        }
+    }
+    (error.max(0.0) / norm).sqrt()
+}
+
 /// The element count at which the uniform curve (decreasing error) reaches `error`.
 fn elements_for_error(curve: &[(f64, f64)], error: f64) -> Option<f64> {
     curve
@@ -1377,6 +1550,9 @@ fn main() {
     }
     if which.as_deref() == Some("headroom") {
         headroom_table();
+    }
+    if which.as_deref() == Some("reference-noise") {
+        reference_noise_table();
     }
     if which.as_deref() == Some("cornell-gather") {
         final_gather_table(false, false);
