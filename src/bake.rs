@@ -841,7 +841,8 @@ pub fn bake(
     // The irradiance cache's records: the open texels of a lattice every CACHE_SPACING texels
     // of each atlas, gathered first, in batches so that a cancel is heard.
     let cache_scope = rays > 0 && settings.final_gather_scope == GatherScope::Cache;
-    let lattice: Vec<&PlannedTexel> = if cache_scope {
+    // Each with its atlas's texel size, which sets its lattice spacing in the world.
+    let lattice: Vec<(f64, &PlannedTexel)> = if cache_scope {
         plans
             .iter()
             .flatten()
@@ -849,7 +850,9 @@ pub fn bake(
                 plan.texels.iter().enumerate().filter_map(|(index, t)| {
                     let (x, y) = (index as u32 % plan.width, index as u32 / plan.width);
                     let on_lattice = x % CACHE_SPACING == 0 && y % CACHE_SPACING == 0;
-                    t.as_ref().filter(|t| on_lattice && !t.sealed)
+                    t.as_ref()
+                        .filter(|t| on_lattice && !t.sealed)
+                        .map(|t| (plan.texel, t))
                 })
             })
             .collect()
@@ -862,7 +865,7 @@ pub fn bake(
     }
     let mut records = Vec::with_capacity(lattice.len());
     for batch in lattice.chunks(GATHER_BATCH) {
-        records.par_extend(batch.par_iter().map(|t| {
+        records.par_extend(batch.par_iter().map(|&(texel, t)| {
             let normal = normals[t.surface as usize];
             let seed = point_seed(settings.solver.seed, t.point);
             let g = gather.gather(t.point, normal, t.surface, rays, seed);
@@ -872,6 +875,7 @@ pub fn bake(
                 irradiance: g.irradiance,
                 harmonic_distance: g.harmonic_distance,
                 standard_error: g.standard_error,
+                texel,
             }
         }));
         let done = records.len();
@@ -885,8 +889,7 @@ pub fn bake(
         }
     }
     report.gather_records = records.len();
-    let cache = cache_scope
-        .then(|| IrradianceCache::new(records, 1.0 / settings.texels_per_unit.max(1e-6) as f64));
+    let cache = cache_scope.then(|| IrradianceCache::new(records));
     // The final gather's reflected light at an open point: gathered, or outside the gather's
     // scope the field's (or the cache's); and whether it gathered.
     let final_gather_at = |point: DVec3, normal: DVec3, surface: u32| -> (DVec3, bool) {
@@ -1202,6 +1205,8 @@ struct PlannedTexel {
 struct TexelPlan {
     width: u32,
     height: u32,
+    /// The world size of one of its texels ([`Atlas::texel`]).
+    texel: f64,
     texels: Vec<Option<PlannedTexel>>,
 }
 
@@ -1301,6 +1306,7 @@ fn plan_texels(
     TexelPlan {
         width: atlas.width,
         height: atlas.height,
+        texel: atlas.texel,
         texels,
     }
 }
@@ -1365,6 +1371,9 @@ fn evaluate_probe(
 struct Atlas {
     width: u32,
     height: u32,
+    /// The world size of one texel: 1 / `texels_per_unit`, or more where the atlas was shrunk
+    /// to fit `max_atlas_size` (or, kept from TEXCOORD_1, its UV area's share of the world's).
+    texel: f64,
     primitives: Vec<UnwrappedPrimitive>,
 }
 
@@ -1402,9 +1411,16 @@ fn unwrap_instance(
             1
         };
         let side = side.clamp(1, settings.max_atlas_size);
+        // A texel covers 1 / side² of UV space: (world area / UV area) / side² of the world.
+        let texel = if uv_area > 0.0 {
+            (world_area / uv_area).sqrt() / side as f64
+        } else {
+            1.0 / settings.texels_per_unit.max(1e-6) as f64
+        };
         return Ok(Atlas {
             width: side,
             height: side,
+            texel,
             primitives: instance
                 .primitives
                 .iter()
@@ -1457,6 +1473,7 @@ fn unwrap_instance(
         return Ok(Atlas {
             width: atlas.width.max(1),
             height: atlas.height.max(1),
+            texel: 1.0 / density.max(1e-6) as f64,
             primitives: atlas
                 .meshes
                 .into_iter()

@@ -23,7 +23,10 @@
 //!
 //! Limits: the gradients come from the neighbours' differences, not from each record's own rays
 //! (Ward & Heckbert 1992), so they carry the neighbours' noise, shrunk where it cannot be told
-//! from flat; a record's validity radius is capped at [`CACHE_MAX_RADIUS_TEXELS`] texels; the
+//! from flat; a record's validity radius is capped at [`CACHE_MAX_RADIUS_TEXELS`] texels of its
+//! own atlas (and its neighbours are sought within 1.5 of its atlas's lattice steps), so atlases
+//! of different densities — one shrunk to fit `max_atlas_size`, or kept from TEXCOORD_1 — each
+//! keep their own spacing; the
 //! standard error is the rays' scatter over √N, an upper estimate for stratified rays; a
 //! record's Monte Carlo noise spreads over its radius (low-frequency blotches rather than
 //! per-texel grain at low ray counts). On a scene as small as the Cornell box, where light
@@ -64,6 +67,10 @@ pub struct CacheRecord {
     pub harmonic_distance: f64,
     /// The standard error of its irradiance's channel sum ([`crate::gather::Gathered`]).
     pub standard_error: f64,
+    /// The world size of a texel of the atlas whose lattice it lies on: its lattice neighbours
+    /// lie [`CACHE_SPACING`] of them away, and it is read at most [`CACHE_MAX_RADIUS_TEXELS`]
+    /// of them from its point.
+    pub texel: f64,
 }
 
 /// Records in a uniform 3D grid of cells as large as the largest validity radius.
@@ -79,13 +86,15 @@ pub struct IrradianceCache {
 }
 
 impl IrradianceCache {
-    /// The cache of `records` gathered on a lattice of texels `texel` apart (world units), each
-    /// read within a · R_i of its point, at most [`CACHE_MAX_RADIUS_TEXELS`] texels.
-    pub fn new(records: Vec<CacheRecord>, texel: f64) -> Self {
-        let max_radius = CACHE_MAX_RADIUS_TEXELS * texel;
+    /// The cache of `records`, each gathered on a lattice of its atlas's texels and read within
+    /// a · R_i of its point, at most [`CACHE_MAX_RADIUS_TEXELS`] of those texels.
+    pub fn new(records: Vec<CacheRecord>) -> Self {
         let reach: Vec<f64> = records
             .iter()
-            .map(|r| r.harmonic_distance.min(max_radius / CACHE_TOLERANCE))
+            .map(|r| {
+                let max_radius = CACHE_MAX_RADIUS_TEXELS * r.texel;
+                r.harmonic_distance.min(max_radius / CACHE_TOLERANCE)
+            })
             .collect();
         // A record is read within a · reach of its point: one cell of that size around it.
         let cell = reach
@@ -102,8 +111,8 @@ impl IrradianceCache {
         // plane (within 1.5 lattice steps: the eight around it), shrunk where their noise
         // cannot tell it from flat ([`least_squares_gradient`]). Ward & Heckbert (1992) take it
         // from the record's own rays instead; the neighbours' differences need no extra rays.
-        let near = 1.5 * CACHE_SPACING as f64 * texel;
-        let neighbour_cell = near.max(1e-9);
+        let near = |r: &CacheRecord| 1.5 * CACHE_SPACING as f64 * r.texel;
+        let neighbour_cell = records.iter().map(near).fold(1e-9, f64::max);
         let mut neighbour_grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
         for (i, r) in records.iter().enumerate() {
             neighbour_grid
@@ -128,9 +137,9 @@ impl IrradianceCache {
                                 let other = &records[k as usize];
                                 let d = other.point - r.point;
                                 if k as usize == i
-                                    || d.length() > near
+                                    || d.length() > near(r)
                                     || other.normal.dot(r.normal) < 0.999
-                                    || d.dot(r.normal).abs() > 0.1 * texel
+                                    || d.dot(r.normal).abs() > 0.1 * r.texel
                                 {
                                     continue;
                                 }
@@ -243,25 +252,24 @@ impl IrradianceCache {
 mod tests {
     use super::*;
 
-    fn record(point: DVec3, irradiance: f64, harmonic_distance: f64) -> CacheRecord {
+    /// A record on an atlas whose texels are `texel` apart.
+    fn record(point: DVec3, irradiance: f64, harmonic_distance: f64, texel: f64) -> CacheRecord {
         CacheRecord {
             point,
             normal: DVec3::Y,
             irradiance: DVec3::splat(irradiance),
             harmonic_distance,
             standard_error: 0.0,
+            texel,
         }
     }
 
     #[test]
     fn a_record_reads_its_own_value_at_its_point() {
-        let cache = IrradianceCache::new(
-            vec![
-                record(DVec3::ZERO, 2.0, 1.0),
-                record(DVec3::X * 0.1, 4.0, 1.0),
-            ],
-            1.0,
-        );
+        let cache = IrradianceCache::new(vec![
+            record(DVec3::ZERO, 2.0, 1.0, 1.0),
+            record(DVec3::X * 0.1, 4.0, 1.0, 1.0),
+        ]);
         assert_eq!(
             cache.interpolate(DVec3::ZERO, DVec3::Y),
             Some(DVec3::splat(2.0))
@@ -274,13 +282,10 @@ mod tests {
         // within 6 cm), so neither has a gradient; R = 1 capped to 8 texels / a = 0.4. x at 3 cm
         // from record 0 and 7 cm from record 1: ε = 0.075 and 0.175 (both below a = 0.2),
         // E = (2 / 0.075 + 4 / 0.175) / (1 / 0.075 + 1 / 0.175) = 2.6.
-        let cache = IrradianceCache::new(
-            vec![
-                record(DVec3::ZERO, 2.0, 1.0),
-                record(DVec3::X * 0.1, 4.0, 1.0),
-            ],
-            0.01,
-        );
+        let cache = IrradianceCache::new(vec![
+            record(DVec3::ZERO, 2.0, 1.0, 0.01),
+            record(DVec3::X * 0.1, 4.0, 1.0, 0.01),
+        ]);
         let e = cache.interpolate(DVec3::X * 0.03, DVec3::Y).unwrap();
         assert!((e.x - 2.6).abs() < 1e-12, "{e}");
     }
@@ -296,11 +301,11 @@ mod tests {
                 let p = DVec3::new(0.04 * i as f64, 0.0, 0.04 * k as f64);
                 records.push(CacheRecord {
                     standard_error: 1e-3,
-                    ..record(p, ramp(p), 1.0)
+                    ..record(p, ramp(p), 1.0, 0.01)
                 });
             }
         }
-        let cache = IrradianceCache::new(records, 0.01);
+        let cache = IrradianceCache::new(records);
         let x = DVec3::new(0.055, 0.0, 0.021);
         let e = cache.interpolate(x, DVec3::Y).unwrap();
         // Up to the fit's ridge (1e-6 of its normal matrix).
@@ -310,14 +315,14 @@ mod tests {
     #[test]
     fn a_record_near_another_surface_is_read_only_close_to_it() {
         // R = 0.1 (a corner nearby): valid within a R = 0.02.
-        let cache = IrradianceCache::new(vec![record(DVec3::ZERO, 1.0, 0.1)], 1.0);
+        let cache = IrradianceCache::new(vec![record(DVec3::ZERO, 1.0, 0.1, 1.0)]);
         assert!(cache.interpolate(DVec3::X * 0.019, DVec3::Y).is_some());
         assert!(cache.interpolate(DVec3::X * 0.021, DVec3::Y).is_none());
     }
 
     #[test]
     fn records_are_not_read_across_a_bend_nor_off_their_plane() {
-        let cache = IrradianceCache::new(vec![record(DVec3::ZERO, 1.0, 1.0)], 1.0);
+        let cache = IrradianceCache::new(vec![record(DVec3::ZERO, 1.0, 1.0, 1.0)]);
         // √(1 − n·n_i) ≥ a: a normal 17° off (1 − cos 17° = 0.044 > 0.04).
         let tilted = DVec3::new(17f64.to_radians().sin(), 17f64.to_radians().cos(), 0.0);
         assert!(cache.interpolate(DVec3::X * 0.01, tilted).is_none());
@@ -344,10 +349,10 @@ mod tests {
                 .zip([1.0, 1.0, 2.0])
                 .map(|(x, e)| CacheRecord {
                     standard_error,
-                    ..record(DVec3::X * x, e, 1.0)
+                    ..record(DVec3::X * x, e, 1.0, 1.0)
                 })
                 .collect();
-            IrradianceCache::new(records, 1.0)
+            IrradianceCache::new(records)
         };
         let exact = kinked(1e-3);
         assert_eq!(exact.interpolate(DVec3::X * 0.05, DVec3::Y), None);
@@ -362,9 +367,47 @@ mod tests {
     fn the_radius_is_capped() {
         // R infinite (every ray escaped): read within the cap only.
         // Texels 1/160 apart: at most 8 texels, 0.05.
-        let cache = IrradianceCache::new(vec![record(DVec3::ZERO, 1.0, f64::INFINITY)], 0.00625);
+        let cache = IrradianceCache::new(vec![record(DVec3::ZERO, 1.0, f64::INFINITY, 0.00625)]);
         assert!(cache.interpolate(DVec3::X * 0.049, DVec3::Y).is_some());
         assert!(cache.interpolate(DVec3::X * 0.051, DVec3::Y).is_none());
         assert!(!cache.is_empty() && cache.len() == 1);
+    }
+
+    #[test]
+    fn each_atlas_keeps_its_own_lattice_and_cap() {
+        // Two atlases in one cache: a ramp on a coarse one (texels 4 cm, records 16 cm apart,
+        // as an atlas shrunk four times to fit `max_atlas_size` has), and one record of a fine
+        // atlas (texels 1 cm) far away. The coarse records find their lattice neighbours
+        // (within 1.5 × 16 cm) and so the ramp's gradient, and are read up to 8 coarse texels,
+        // 32 cm: a point 10 cm from the nearest reads the ramp exactly. Measured in the fine
+        // texels, its neighbours (within 6 cm) and cap (8 cm) would leave it to gather for
+        // itself. The fine record is still read within 8 of its own texels only.
+        let ramp = |p: DVec3| 1.0 + 10.0 * p.x + 5.0 * p.z;
+        let mut records = Vec::new();
+        for i in 0..3 {
+            for k in 0..3 {
+                let p = DVec3::new(0.16 * i as f64, 0.0, 0.16 * k as f64);
+                records.push(CacheRecord {
+                    standard_error: 1e-3,
+                    ..record(p, ramp(p), f64::INFINITY, 0.04)
+                });
+            }
+        }
+        let far = DVec3::new(10.0, 0.0, 0.0);
+        records.push(record(far, 1.0, f64::INFINITY, 0.01));
+        let cache = IrradianceCache::new(records);
+        let x = DVec3::new(0.22, 0.0, 0.084);
+        let e = cache.interpolate(x, DVec3::Y).unwrap();
+        assert!((e.x - ramp(x)).abs() < 1e-6 * ramp(x), "{e} vs {}", ramp(x));
+        assert!(
+            cache
+                .interpolate(far + DVec3::X * 0.079, DVec3::Y)
+                .is_some()
+        );
+        assert!(
+            cache
+                .interpolate(far + DVec3::X * 0.081, DVec3::Y)
+                .is_none()
+        );
     }
 }
