@@ -289,6 +289,77 @@ fn cached_reference(
     }
 }
 
+/// A bundled scene and the reference its probes are measured against (the module docs).
+#[derive(Clone, Copy)]
+struct Measured {
+    name: &'static str,
+    file: &'static str,
+    /// (patch size, elements per patch edge) of the reference's fine solve.
+    reference: (f64, usize),
+    /// The reference's solve runs the accurate solver at dome f = 64.
+    hq: bool,
+    /// Rays each reference probe gathers.
+    rays: usize,
+}
+
+const CORNELL: Measured = Measured {
+    name: "Cornell box",
+    file: "assets/cornell_box.glb",
+    reference: (0.0625, 2),
+    hq: true,
+    rays: 4096,
+};
+
+const ROOM: Measured = Measured {
+    name: "Furnished room",
+    file: "assets/furnished_room.glb",
+    reference: (0.25, 4),
+    hq: false,
+    rays: 1024,
+};
+
+impl Measured {
+    /// The scene, its 4,000 probes with the glTF node each lies on, and their reference.
+    fn load(&self) -> (ImportedScene, Vec<Probe>, Vec<usize>, Vec<Option<DVec3>>) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(self.file);
+        let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
+        let (probes, instances) = probes(&scene, 4000);
+        let truth = reference_irradiance(
+            self.name,
+            &scene,
+            self.file,
+            &probes,
+            self.reference,
+            self.hq,
+            self.rays,
+        );
+        (scene, probes, instances, truth)
+    }
+}
+
+/// A run's settings: uniform elements, `per_edge` per patch edge, or adaptive from them up to
+/// `budget` elements; the accurate solver where `hq`.
+fn run_settings(
+    direct_light: DirectLighting,
+    hq: bool,
+    per_edge: usize,
+    budget: Option<usize>,
+) -> BakeSettings {
+    let mut settings = BakeSettings {
+        direct_light,
+        ..Default::default()
+    };
+    if hq {
+        settings = accurate(settings);
+    }
+    settings.subdivision.elements_per_patch_edge = per_edge;
+    if let Some(budget) = budget {
+        settings.refinement.mode = SubdivisionMode::Adaptive;
+        settings.refinement.max_elements = budget;
+    }
+    settings
+}
+
 /// The accurate solver: 4 shooting points, 64 near-field points, every shot at full resolution.
 fn accurate(mut s: BakeSettings) -> BakeSettings {
     s.solver.shooting_points = 4;
@@ -780,12 +851,8 @@ fn headroom_table() {
         "| scene | direct light | mesh | elements | probe RMS error | worst 1% of probes' share | RMS beyond a texel from contacts | G, probes alone | G, 4.6 cm cells | G, 9.2 cm cells | G, 4.6 cm cells, beyond a texel from contacts |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    struct Scene<'a> {
-        name: &'a str,
-        file: &'a str,
-        reference: (f64, usize),
-        hq: bool,
-        rays: usize,
+    struct Scene {
+        measured: Measured,
         /// (direct light, the accurate solver, elements per patch edge, adaptive budget)
         runs: Vec<(DirectLighting, bool, usize, Option<usize>)>,
         /// The run whose worst probes are listed after the table.
@@ -805,20 +872,12 @@ fn headroom_table() {
     cornell.extend(cornell_runs(DirectLighting::Elements));
     let scenes = [
         Scene {
-            name: "Cornell box",
-            file: "assets/cornell_box.glb",
-            reference: (0.0625, 2),
-            hq: true,
-            rays: 4096,
+            measured: CORNELL,
             runs: cornell,
             listed: 2,
         },
         Scene {
-            name: "Furnished room",
-            file: "assets/furnished_room.glb",
-            reference: (0.25, 4),
-            hq: false,
-            rays: 1024,
+            measured: ROOM,
             runs: vec![
                 (DirectLighting::Texels, false, 1, None),
                 (DirectLighting::Texels, false, 2, None),
@@ -830,36 +889,14 @@ fn headroom_table() {
     // The listed runs' worst probes and the patchwork oracle's rows, printed after the table.
     let (mut listing, mut patchwork, mut under_a_texel) = (Vec::new(), Vec::new(), Vec::new());
     for scene_runs in &scenes {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(scene_runs.file);
-        let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
-        let (probes, instances) = probes(&scene, 4000);
-        let truth = reference_irradiance(
-            scene_runs.name,
-            &scene,
-            scene_runs.file,
-            &probes,
-            scene_runs.reference,
-            scene_runs.hq,
-            scene_runs.rays,
-        );
+        let (scene, probes, instances, truth) = scene_runs.measured.load();
         let distances = contact_distances(&triangles(&scene), &probes);
         let far: Vec<bool> = distances.iter().map(|&d| d > 1.0 / 64.0).collect();
         // Uniform runs: (direct light, per edge) → (elements, per probe its squared error).
         let mut uniform_errors = Vec::new();
         for (run_index, &(direct_light, hq, per_edge, budget)) in scene_runs.runs.iter().enumerate()
         {
-            let mut settings = BakeSettings {
-                direct_light,
-                ..Default::default()
-            };
-            if hq {
-                settings = accurate(settings);
-            }
-            settings.subdivision.elements_per_patch_edge = per_edge;
-            if let Some(budget) = budget {
-                settings.refinement.mode = SubdivisionMode::Adaptive;
-                settings.refinement.max_elements = budget;
-            }
+            let settings = run_settings(direct_light, hq, per_edge, budget);
             let (baked, _) = run(&scene, &settings, &probes);
             let values = irradiance(&baked);
             // Per probe both answered: its squared error.
@@ -894,7 +931,7 @@ fn headroom_table() {
                     let (p, t, a) = (probes[i].p, truth[i].unwrap(), values[i].unwrap());
                     listing.push(format!(
                         "| {} | {} | ({:.3}, {:.3}, {:.3}) | {:.1} mm | {:.3} | {:.3} | {:.1}% |",
-                        scene_runs.name,
+                        scene_runs.measured.name,
                         scene.instances[instances[i]].node_name,
                         p.x,
                         p.y,
@@ -948,7 +985,7 @@ fn headroom_table() {
             };
             println!(
                 "| {} | {} | {mesh} | {} | {:.2}% | {:.0}% | {:.2}% | {bounds} |",
-                scene_runs.name,
+                scene_runs.measured.name,
                 match (direct_light, hq) {
                     (DirectLighting::Texels, true) => "per texel, accurate solver",
                     (DirectLighting::Texels, false) => "per texel, default solver",
@@ -962,7 +999,7 @@ fn headroom_table() {
         }
         // The Cornell box's uniform meshes, cut from the scene the asset was written from: per
         // level, per probe the area of the element it lies on (the room's patchwork is not run).
-        let element_areas = (scene_runs.name == "Cornell box").then(|| {
+        let element_areas = (scene_runs.measured.name == "Cornell box").then(|| {
             uniform_errors
                 .iter()
                 .map(|u| (u.1, u.2))
@@ -986,7 +1023,7 @@ fn headroom_table() {
             }
             under_a_texel.push(format!(
                 "| {} | {per_edge} | {} |",
-                scene_runs.name,
+                scene_runs.measured.name,
                 if smallest.is_empty() {
                     "none".to_string()
                 } else {
@@ -999,7 +1036,7 @@ fn headroom_table() {
             ));
         }
         patchwork.extend(patchwork_rows(
-            scene_runs.name,
+            scene_runs.measured.name,
             &probes,
             &instances,
             &truth,
@@ -1292,23 +1329,13 @@ fn reference_noise_table() {
         "| scene | probe gather rays | two solver seeds apart (RMS, relative to the reference) | one reference's noise (÷ √2) |"
     );
     println!("|---|---|---|---|");
-    struct Scene<'a> {
-        name: &'a str,
-        file: &'a str,
-        reference: (f64, usize),
-        hq: bool,
-        rays: usize,
-        /// Uniform, then adaptive at its count: (label, the accurate solver, per edge, budget).
-        runs: [(&'a str, bool, usize, Option<usize>); 2],
-    }
-    let scenes = [
-        Scene {
-            name: "Cornell box",
-            file: "assets/cornell_box.glb",
-            reference: (0.0625, 2),
-            hq: true,
-            rays: 4096,
-            runs: [
+    // Per scene: uniform, then adaptive at its count (label, the accurate solver, per edge,
+    // budget).
+    type Runs<'a> = [(&'a str, bool, usize, Option<usize>); 2];
+    let scenes: [(Measured, Runs); 2] = [
+        (
+            CORNELL,
+            [
                 ("uniform 4 per patch edge, accurate solver", true, 4, None),
                 (
                     "adaptive from 2, at most 1851, accurate solver",
@@ -1317,33 +1344,25 @@ fn reference_noise_table() {
                     Some(1851),
                 ),
             ],
-        },
-        Scene {
-            name: "Furnished room",
-            file: "assets/furnished_room.glb",
-            reference: (0.25, 4),
-            hq: false,
-            rays: 1024,
-            runs: [
+        ),
+        (
+            ROOM,
+            [
                 ("uniform 2 per patch edge", false, 2, None),
                 ("adaptive from 1, at most 43648", false, 1, Some(43648)),
             ],
-        },
+        ),
     ];
     let mut rows = Vec::new();
-    for Scene {
-        name,
-        file,
-        reference,
-        hq,
-        rays,
-        runs,
-    } in scenes
-    {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
-        let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
-        let (probes, _) = probes(&scene, 4000);
-        let first = reference_irradiance(name, &scene, file, &probes, reference, hq, rays);
+    for (measured, runs) in scenes {
+        let Measured {
+            name,
+            file,
+            reference,
+            hq,
+            rays,
+        } = measured;
+        let (scene, probes, _, first) = measured.load();
         let mut settings = reference_settings(reference, hq, rays);
         settings.solver.seed = SECOND_REFERENCE_SEED;
         let key = format!(
@@ -1359,15 +1378,7 @@ fn reference_noise_table() {
         );
         let mut errors = Vec::new();
         for (label, accurate_solver, per_edge, budget) in runs {
-            let mut settings = BakeSettings::default();
-            if accurate_solver {
-                settings = accurate(settings);
-            }
-            settings.subdivision.elements_per_patch_edge = per_edge;
-            if let Some(budget) = budget {
-                settings.refinement.mode = SubdivisionMode::Adaptive;
-                settings.refinement.max_elements = budget;
-            }
+            let settings = run_settings(DirectLighting::Texels, accurate_solver, per_edge, budget);
             let (baked, _) = run(&scene, &settings, &probes);
             let values = irradiance(&baked);
             let errors_now = (

@@ -290,22 +290,32 @@ mod tests {
         assert!((e.x - 2.6).abs() < 1e-12, "{e}");
     }
 
+    /// E = 1 + 10 x + 5 z.
+    fn ramp(p: DVec3) -> f64 {
+        1.0 + 10.0 * p.x + 5.0 * p.z
+    }
+
+    /// The ramp's records on a 3 × 3 lattice `spacing` apart in x and z, each with a standard
+    /// error of 1e-3.
+    fn ramp_lattice(spacing: f64, harmonic_distance: f64, texel: f64) -> Vec<CacheRecord> {
+        let mut records = Vec::new();
+        for i in 0..3 {
+            for k in 0..3 {
+                let p = DVec3::new(spacing * i as f64, 0.0, spacing * k as f64);
+                records.push(CacheRecord {
+                    standard_error: 1e-3,
+                    ..record(p, ramp(p), harmonic_distance, texel)
+                });
+            }
+        }
+        records
+    }
+
     #[test]
     fn a_ramp_is_read_exactly_between_its_records() {
         // E = 1 + 10 x + 5 z on a 3 × 3 lattice 4 cm apart (texels 1 cm): each record's gradient
         // is the ramp's, so the weighted mean of their extrapolations is the ramp itself.
-        let ramp = |p: DVec3| 1.0 + 10.0 * p.x + 5.0 * p.z;
-        let mut records = Vec::new();
-        for i in 0..3 {
-            for k in 0..3 {
-                let p = DVec3::new(0.04 * i as f64, 0.0, 0.04 * k as f64);
-                records.push(CacheRecord {
-                    standard_error: 1e-3,
-                    ..record(p, ramp(p), 1.0, 0.01)
-                });
-            }
-        }
-        let cache = IrradianceCache::new(records);
+        let cache = IrradianceCache::new(ramp_lattice(0.04, 1.0, 0.01));
         let x = DVec3::new(0.055, 0.0, 0.021);
         let e = cache.interpolate(x, DVec3::Y).unwrap();
         // Up to the fit's ridge (1e-6 of its normal matrix).
@@ -382,17 +392,7 @@ mod tests {
         // 32 cm: a point 10 cm from the nearest reads the ramp exactly. Measured in the fine
         // texels, its neighbours (within 6 cm) and cap (8 cm) would leave it to gather for
         // itself. The fine record is still read within 8 of its own texels only.
-        let ramp = |p: DVec3| 1.0 + 10.0 * p.x + 5.0 * p.z;
-        let mut records = Vec::new();
-        for i in 0..3 {
-            for k in 0..3 {
-                let p = DVec3::new(0.16 * i as f64, 0.0, 0.16 * k as f64);
-                records.push(CacheRecord {
-                    standard_error: 1e-3,
-                    ..record(p, ramp(p), f64::INFINITY, 0.04)
-                });
-            }
-        }
+        let mut records = ramp_lattice(0.16, f64::INFINITY, 0.04);
         let far = DVec3::new(10.0, 0.0, 0.0);
         records.push(record(far, 1.0, f64::INFINITY, 0.01));
         let cache = IrradianceCache::new(records);
