@@ -26,12 +26,11 @@
 //! from flat; a record's validity radius is capped at [`CACHE_MAX_RADIUS_TEXELS`] texels of its
 //! own atlas (and its neighbours are sought within 1.5 of its atlas's lattice steps), so atlases
 //! of different densities — one shrunk to fit `max_atlas_size`, or kept from TEXCOORD_1 — each
-//! keep their own spacing; the
-//! standard error is the rays' scatter over √N, an upper estimate for stratified rays; a
-//! record's Monte Carlo noise spreads over its radius (low-frequency blotches rather than
-//! per-texel grain at low ray counts). On a scene as small as the Cornell box, where light
-//! changes within a few centimetres almost everywhere, half the texels still gather and the
-//! error rises (0.65% → 0.80% at 1,024 rays); on the furnished room 15% gather
+//! keep their own spacing; the standard error is the rays' scatter over √N, an upper estimate
+//! for stratified rays; a record's Monte Carlo noise spreads over its radius (low-frequency
+//! blotches rather than per-texel grain at low ray counts). On a scene as small as the Cornell
+//! box, where light changes within a few centimetres almost everywhere, half the texels still
+//! gather and the error rises (0.65% → 0.80% at 1,024 rays); on the furnished room 15% gather
 //! (docs/adaptive.md).
 
 use glam::DVec3;
