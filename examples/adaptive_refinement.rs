@@ -1321,8 +1321,9 @@ fn patchwork_rows(
 /// first): two independent estimates r₁, r₂ of the same irradiance t, each with noise of
 /// variance σ², land √2 σ apart. A run x measured against r₁ carries σ² on top of its own
 /// error, E[(x − r₁)²] = (x − t)² + σ², while E[(x − r₁)(x − r₂)] = (x − t)²: the second
-/// table's last column is each run's error with the references' noise removed,
-/// √(Σ (x − r₁)(x − r₂) / Σ r₁ r₂), and what that does to the ratio at equal count.
+/// table's third error column is each run's error with the references' noise removed,
+/// √(Σ (x − r₁)(x − r₂) / Σ r₁ r₂), and what that does to the ratio at equal count; the last,
+/// the run's own form-factor noise (the run again with the second seed).
 fn reference_noise_table() {
     println!("\n### The references' own noise\n");
     println!(
@@ -1386,26 +1387,35 @@ fn reference_noise_table() {
                 relative_rms(&values, &second),
                 noise_free_rms(&values, &first, &second),
             );
+            // The run's own form-factor noise: the same run with the second seed, how far the
+            // two land apart against the reference's norm, ÷ √2.
+            let mut reseeded = settings;
+            reseeded.solver.seed = SECOND_REFERENCE_SEED;
+            let (again, _) = run(&scene, &reseeded, &probes);
+            let run_noise = relative_rms(&irradiance(&again), &values)
+                * norm_ratio(&values, &first)
+                / 2f64.sqrt();
             rows.push(format!(
-                "| {name} | {label} | {} | {:.3}% | {:.3}% | {:.3}% |",
+                "| {name} | {label} | {} | {:.3}% | {:.3}% | {:.3}% | {:.3}% |",
                 baked.report.elements,
                 100.0 * errors_now.0,
                 100.0 * errors_now.1,
-                100.0 * errors_now.2
+                100.0 * errors_now.2,
+                100.0 * run_noise
             ));
             errors.push(errors_now);
         }
         rows.push(format!(
-            "| {name} | uniform / adaptive at equal count | | {:.3}× | {:.3}× | {:.3}× |",
+            "| {name} | uniform / adaptive at equal count | | {:.3}× | {:.3}× | {:.3}× | |",
             errors[0].0 / errors[1].0,
             errors[0].1 / errors[1].1,
             errors[0].2 / errors[1].2
         ));
     }
     println!(
-        "\n| scene | run | elements | probe RMS error (the tables' reference) | against the second reference | the references' noise removed |"
+        "\n| scene | run | elements | probe RMS error (the tables' reference) | against the second reference | the references' noise removed | the run's own form-factor noise (two seeds apart ÷ √2) |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     for row in rows {
         println!("{row}");
     }
