@@ -196,6 +196,12 @@ fn relative_rms_where(
     (error / norm).sqrt()
 }
 
+/// How far two runs land apart against the reference's norm, √(Σ (a − b)² / Σ ref²): the
+/// spread of a run's form-factor noise when `a` and `b` differ only by the solver's seed.
+fn rms_apart(a: &[Option<DVec3>], b: &[Option<DVec3>], reference: &[Option<DVec3>]) -> f64 {
+    relative_rms(a, b) * norm_ratio(b, reference)
+}
+
 /// √(Σ a² / Σ b²) over probes both answered: turns an RMS relative to `a` into one relative to `b`.
 fn norm_ratio(a: &[Option<DVec3>], b: &[Option<DVec3>]) -> f64 {
     let (mut x, mut y) = (0.0, 0.0);
@@ -670,8 +676,7 @@ fn study(study: &Study) {
                 irradiance(&run(&scene, &settings, &probes).0)
             };
             let (a, b) = (run_with(1), run_with(2));
-            // The two runs' difference against the reference's norm.
-            let apart = relative_rms(&a, &b) * norm_ratio(&b, &truth_values);
+            let apart = rms_apart(&a, &b, &truth_values);
             println!(
                 "| {n} | {elements} | {:.2}% | {:.2}% |",
                 100.0 * apart,
@@ -1387,14 +1392,11 @@ fn reference_noise_table() {
                 relative_rms(&values, &second),
                 noise_free_rms(&values, &first, &second),
             );
-            // The run's own form-factor noise: the same run with the second seed, how far the
-            // two land apart against the reference's norm, ÷ √2.
+            // The run's own form-factor noise: the same run with the second seed, ÷ √2.
             let mut reseeded = settings;
             reseeded.solver.seed = SECOND_REFERENCE_SEED;
             let (again, _) = run(&scene, &reseeded, &probes);
-            let run_noise = relative_rms(&irradiance(&again), &values)
-                * norm_ratio(&values, &first)
-                / 2f64.sqrt();
+            let run_noise = rms_apart(&irradiance(&again), &values, &first) / 2f64.sqrt();
             rows.push(format!(
                 "| {name} | {label} | {} | {:.3}% | {:.3}% | {:.3}% | {:.3}% |",
                 baked.report.elements,
