@@ -27,7 +27,8 @@
 //! `cargo run --release --no-default-features --features baker --example adaptive_refinement -- cornell`
 //! (or `room`, or both when no argument; `cornell-elements` / `room-elements` for the runs
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
-//! patches, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
+//! patches, `cornell-shooters` for both modes with smaller patches and with shooters that split
+//! with their elements, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
 //! form-factor noise and a second reference, the same method's own finest mesh,
 //! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
 //! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
@@ -415,6 +416,8 @@ struct Study<'a> {
     /// Also a table of the finest uniform run's form-factor noise: its error at three dome
     /// frequencies, and how far two solver seeds land apart (per run: that / √2).
     noise_table: bool,
+    /// The runs' patch size and `--patch-splits`, where not the bake's (0.25 m, 0).
+    shooters: Option<(f64, u32)>,
 }
 
 fn study(study: &Study) {
@@ -437,6 +440,7 @@ fn study(study: &Study) {
         refine,
         rule_ablation,
         noise_table,
+        shooters,
     } = study;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
     let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
@@ -485,6 +489,10 @@ fn study(study: &Study) {
         };
         if hq_runs {
             settings = accurate(settings);
+        }
+        if let Some((patch_size, patch_splits)) = shooters {
+            settings.subdivision.patch_size = patch_size;
+            settings.refinement.patch_splits = patch_splits;
         }
         settings
     };
@@ -1479,6 +1487,7 @@ fn main() {
             refine: None,
             rule_ablation: Some(NodalRule::Conserving),
             noise_table: false,
+            shooters: None,
         });
         study(&Study {
             name: "Cornell box, the accurate solver (4 shooting points, 64 near-field points, every shot at full resolution)",
@@ -1499,6 +1508,7 @@ fn main() {
             refine: None,
             rule_ablation: Some(NodalRule::Conserving),
             noise_table: false,
+            shooters: None,
         });
     }
     if which
@@ -1524,6 +1534,7 @@ fn main() {
             refine: None,
             rule_ablation: Some(NodalRule::Gradient),
             noise_table: false,
+            shooters: None,
         });
     }
     if which.as_deref() == Some("cornell-floor") {
@@ -1568,6 +1579,53 @@ fn main() {
                 refine: Some((4, 0.01)),
                 rule_ablation: None,
                 noise_table,
+                shooters: None,
+            });
+        }
+    }
+    if which.as_deref() == Some("cornell-shooters") {
+        // Finer shooters for both modes (patches of 0.125 m instead of 0.25 m; adaptive runs
+        // also refined deeper), and shooters that refine with their elements.
+        for (name, shooters, adaptive_starts, refine) in [
+            (
+                "Cornell box, patches of 0.125 m (the accurate solver)",
+                (0.125, 0),
+                &[1, 2][..],
+                None,
+            ),
+            (
+                "Cornell box, patches of 0.125 m, deeper refinement (4 passes, marks above 1% of the mean; the accurate solver)",
+                (0.125, 0),
+                &[2][..],
+                Some((4, 0.01)),
+            ),
+            (
+                "Cornell box, single-element patches split with their elements (`--patch-splits 2`, the accurate solver)",
+                (0.25, 2),
+                &[1][..],
+                None,
+            ),
+        ] {
+            study(&Study {
+                name,
+                file: "assets/cornell_box.glb",
+                per_edge: &[1, 2, 3, 4],
+                probe_count: 4000,
+                hq_reference: true,
+                hq_runs: true,
+                reference_patch_size: 0.0625,
+                reference_per_edge: 2,
+                reference_gather_rays: 4096,
+                adaptive_runs: 4,
+                adaptive_starts,
+                shooting_ablation: false,
+                direct_light: DirectLighting::Texels,
+                error_breakdown: false,
+                patch_sizes: &[],
+                refine,
+                rule_ablation: None,
+                noise_table: false,
+                shooters: Some(shooters),
             });
         }
     }
@@ -1606,6 +1664,7 @@ fn main() {
             refine: None,
             rule_ablation: None,
             noise_table: false,
+            shooters: None,
         });
     }
     // Uniform goes two steps further than adaptive on the room, to see how many elements it
@@ -1637,6 +1696,7 @@ fn main() {
             refine: None,
             rule_ablation: None,
             noise_table: false,
+            shooters: None,
         });
     }
     if which
@@ -1662,6 +1722,7 @@ fn main() {
             refine: None,
             rule_ablation: None,
             noise_table: false,
+            shooters: None,
         });
     }
 }
