@@ -1465,50 +1465,62 @@ fn elements_for_error(curve: &[(f64, f64)], error: f64) -> Option<f64> {
         .or_else(|| (curve.first()?.1 <= error).then(|| curve[0].0))
 }
 
+impl Study<'static> {
+    /// The Cornell box against its gathered reference, both modes with the accurate solver and
+    /// direct light per texel: uniform 1 to 6 elements per patch edge, adaptive from 1 and from
+    /// 2 at each of their counts, no ablation or breakdown. Each study names what it changes.
+    const CORNELL_ACCURATE: Study<'static> = Study {
+        name: "",
+        file: CORNELL.file,
+        per_edge: &[1, 2, 3, 4, 6],
+        probe_count: 4000,
+        hq_reference: CORNELL.hq,
+        hq_runs: true,
+        reference_patch_size: CORNELL.reference.0,
+        reference_per_edge: CORNELL.reference.1,
+        reference_gather_rays: CORNELL.rays,
+        adaptive_runs: 5,
+        adaptive_starts: &[1, 2],
+        shooting_ablation: false,
+        direct_light: DirectLighting::Texels,
+        error_breakdown: false,
+        patch_sizes: &[],
+        refine: None,
+        rule_ablation: None,
+        noise_table: false,
+        shooters: None,
+    };
+
+    /// The furnished room against its gathered reference, both modes with the bake's default
+    /// solver and direct light per texel.
+    const ROOM_DEFAULT: Study<'static> = Study {
+        name: "",
+        file: ROOM.file,
+        hq_reference: ROOM.hq,
+        hq_runs: false,
+        reference_patch_size: ROOM.reference.0,
+        reference_per_edge: ROOM.reference.1,
+        reference_gather_rays: ROOM.rays,
+        ..Study::CORNELL_ACCURATE
+    };
+}
+
 fn main() {
     let which = std::env::args().nth(1);
     if which.as_deref().is_none_or(|w| w == "cornell") {
         study(&Study {
             name: "Cornell box, the bake's default solver",
-            file: "assets/cornell_box.glb",
-            per_edge: &[1, 2, 3, 4, 6],
-            probe_count: 4000,
-            hq_reference: true,
             hq_runs: false,
-            reference_patch_size: 0.0625,
-            reference_per_edge: 2,
-            reference_gather_rays: 4096,
-            adaptive_runs: 5,
-            adaptive_starts: &[1, 2],
             shooting_ablation: true,
-            direct_light: DirectLighting::Texels,
-            error_breakdown: false,
-            patch_sizes: &[],
-            refine: None,
             rule_ablation: Some(NodalRule::Conserving),
-            noise_table: false,
-            shooters: None,
+            ..Study::CORNELL_ACCURATE
         });
         study(&Study {
             name: "Cornell box, the accurate solver (4 shooting points, 64 near-field points, every shot at full resolution)",
-            file: "assets/cornell_box.glb",
-            per_edge: &[1, 2, 3, 4, 6],
-            probe_count: 4000,
-            hq_reference: true,
-            hq_runs: true,
-            reference_patch_size: 0.0625,
-            reference_per_edge: 2,
-            reference_gather_rays: 4096,
-            adaptive_runs: 5,
-            adaptive_starts: &[1, 2],
             shooting_ablation: true,
-            direct_light: DirectLighting::Texels,
             error_breakdown: true,
-            patch_sizes: &[],
-            refine: None,
             rule_ablation: Some(NodalRule::Conserving),
-            noise_table: false,
-            shooters: None,
+            ..Study::CORNELL_ACCURATE
         });
     }
     if which
@@ -1517,24 +1529,10 @@ fn main() {
     {
         study(&Study {
             name: "Cornell box, direct light from the elements (the accurate solver)",
-            file: "assets/cornell_box.glb",
-            per_edge: &[1, 2, 3, 4, 6],
-            probe_count: 4000,
-            hq_reference: true,
-            hq_runs: true,
-            reference_patch_size: 0.0625,
-            reference_per_edge: 2,
-            reference_gather_rays: 4096,
-            adaptive_runs: 5,
-            adaptive_starts: &[1, 2],
-            shooting_ablation: false,
             direct_light: DirectLighting::Elements,
             error_breakdown: true,
-            patch_sizes: &[],
-            refine: None,
             rule_ablation: Some(NodalRule::Gradient),
-            noise_table: false,
-            shooters: None,
+            ..Study::CORNELL_ACCURATE
         });
     }
     if which.as_deref() == Some("cornell-floor") {
@@ -1542,92 +1540,52 @@ fn main() {
         // other tables', adaptive runs allowed to refine deeper (4 passes, every mark above 1%
         // of the mean), the finest mesh's form-factor noise; then the same runs against the
         // same method's own finest mesh instead of the gathered reference.
-        for (reference_per_edge, reference_gather_rays, name, noise_table) in [
-            (
-                2,
-                4096,
-                "Cornell box, finer meshes and deeper refinement (the accurate solver)",
-                true,
-            ),
-            (
-                16,
-                0,
-                "Cornell box, the same runs against the same method's finest mesh (16 elements per patch edge, dome f = 64)",
-                false,
-            ),
-        ] {
-            study(&Study {
-                name,
-                file: "assets/cornell_box.glb",
-                per_edge: &[2, 3, 4, 6, 8, 12],
-                probe_count: 4000,
-                hq_reference: true,
-                hq_runs: true,
-                reference_patch_size: if reference_gather_rays > 0 {
-                    0.0625
-                } else {
-                    0.25
-                },
-                reference_per_edge,
-                reference_gather_rays,
-                adaptive_runs: 6,
-                adaptive_starts: &[2],
-                shooting_ablation: false,
-                direct_light: DirectLighting::Texels,
-                error_breakdown: false,
-                patch_sizes: &[],
-                refine: Some((4, 0.01)),
-                rule_ablation: None,
-                noise_table,
-                shooters: None,
-            });
-        }
+        let finer = Study {
+            per_edge: &[2, 3, 4, 6, 8, 12],
+            adaptive_runs: 6,
+            adaptive_starts: &[2],
+            refine: Some((4, 0.01)),
+            ..Study::CORNELL_ACCURATE
+        };
+        study(&Study {
+            name: "Cornell box, finer meshes and deeper refinement (the accurate solver)",
+            noise_table: true,
+            ..finer
+        });
+        study(&Study {
+            name: "Cornell box, the same runs against the same method's finest mesh (16 elements per patch edge, dome f = 64)",
+            reference_patch_size: 0.25,
+            reference_per_edge: 16,
+            reference_gather_rays: 0,
+            ..finer
+        });
     }
     if which.as_deref() == Some("cornell-shooters") {
         // Finer shooters for both modes (patches of 0.125 m instead of 0.25 m; adaptive runs
         // also refined deeper), and shooters that refine with their elements.
-        for (name, shooters, adaptive_starts, refine) in [
-            (
-                "Cornell box, patches of 0.125 m (the accurate solver)",
-                (0.125, 0),
-                &[1, 2][..],
-                None,
-            ),
-            (
-                "Cornell box, patches of 0.125 m, deeper refinement (4 passes, marks above 1% of the mean; the accurate solver)",
-                (0.125, 0),
-                &[2][..],
-                Some((4, 0.01)),
-            ),
-            (
-                "Cornell box, single-element patches split with their elements (`--patch-splits 2`, the accurate solver)",
-                (0.25, 2),
-                &[1][..],
-                None,
-            ),
-        ] {
-            study(&Study {
-                name,
-                file: "assets/cornell_box.glb",
-                per_edge: &[1, 2, 3, 4],
-                probe_count: 4000,
-                hq_reference: true,
-                hq_runs: true,
-                reference_patch_size: 0.0625,
-                reference_per_edge: 2,
-                reference_gather_rays: 4096,
-                adaptive_runs: 4,
-                adaptive_starts,
-                shooting_ablation: false,
-                direct_light: DirectLighting::Texels,
-                error_breakdown: false,
-                patch_sizes: &[],
-                refine,
-                rule_ablation: None,
-                noise_table: false,
-                shooters: Some(shooters),
-            });
-        }
+        let shooters = Study {
+            per_edge: &[1, 2, 3, 4],
+            adaptive_runs: 4,
+            ..Study::CORNELL_ACCURATE
+        };
+        study(&Study {
+            name: "Cornell box, patches of 0.125 m (the accurate solver)",
+            shooters: Some((0.125, 0)),
+            ..shooters
+        });
+        study(&Study {
+            name: "Cornell box, patches of 0.125 m, deeper refinement (4 passes, marks above 1% of the mean; the accurate solver)",
+            adaptive_starts: &[2],
+            refine: Some((4, 0.01)),
+            shooters: Some((0.125, 0)),
+            ..shooters
+        });
+        study(&Study {
+            name: "Cornell box, single-element patches split with their elements (`--patch-splits 2`, the accurate solver)",
+            adaptive_starts: &[1],
+            shooters: Some((0.25, 2)),
+            ..shooters
+        });
     }
     if which.as_deref() == Some("headroom") {
         headroom_table();
@@ -1647,24 +1605,11 @@ fn main() {
     if which.as_deref() == Some("cornell-patches") {
         study(&Study {
             name: "Cornell box, smaller patches (the accurate solver, uniform elements)",
-            file: "assets/cornell_box.glb",
             per_edge: &[],
-            probe_count: 4000,
-            hq_reference: true,
-            hq_runs: true,
-            reference_patch_size: 0.0625,
-            reference_per_edge: 2,
-            reference_gather_rays: 4096,
             adaptive_runs: 0,
             adaptive_starts: &[],
-            shooting_ablation: false,
-            direct_light: DirectLighting::Texels,
-            error_breakdown: false,
             patch_sizes: &[(0.25, 3), (0.25, 6), (0.125, 2), (0.125, 3)],
-            refine: None,
-            rule_ablation: None,
-            noise_table: false,
-            shooters: None,
+            ..Study::CORNELL_ACCURATE
         });
     }
     // Uniform goes two steps further than adaptive on the room, to see how many elements it
@@ -1679,24 +1624,9 @@ fn main() {
     {
         study(&Study {
             name: "Furnished room",
-            file: "assets/furnished_room.glb",
             per_edge: room_edges,
-            probe_count: 4000,
-            hq_reference: false,
-            hq_runs: false,
-            reference_patch_size: 0.25,
-            reference_per_edge: 4,
-            reference_gather_rays: 1024,
             adaptive_runs: room_adaptive,
-            adaptive_starts: &[1, 2],
-            shooting_ablation: false,
-            direct_light: DirectLighting::Texels,
-            error_breakdown: false,
-            patch_sizes: &[],
-            refine: None,
-            rule_ablation: None,
-            noise_table: false,
-            shooters: None,
+            ..Study::ROOM_DEFAULT
         });
     }
     if which
@@ -1705,24 +1635,11 @@ fn main() {
     {
         study(&Study {
             name: "Furnished room, direct light from the elements",
-            file: "assets/furnished_room.glb",
             per_edge: &[1, 2, 3, 4],
-            probe_count: 4000,
-            hq_reference: false,
-            hq_runs: false,
-            reference_patch_size: 0.25,
-            reference_per_edge: 4,
-            reference_gather_rays: 1024,
             adaptive_runs: 4,
             adaptive_starts: &[1],
-            shooting_ablation: false,
             direct_light: DirectLighting::Elements,
-            error_breakdown: false,
-            patch_sizes: &[],
-            refine: None,
-            rule_ablation: None,
-            noise_table: false,
-            shooters: None,
+            ..Study::ROOM_DEFAULT
         });
     }
 }
