@@ -378,20 +378,13 @@ fn accurate(mut s: BakeSettings) -> BakeSettings {
 /// One scene's comparison.
 struct Study<'a> {
     name: &'a str,
-    file: &'a str,
+    /// The scene, its probes and their reference.
+    scene: Measured,
     /// Uniform runs, elements per patch edge.
     per_edge: &'a [usize],
-    probe_count: usize,
-    /// The reference runs the accurate solver settings (4 shooting points, 64 near-field
-    /// points, every shot at full resolution, dome f = 64); otherwise the bake's defaults (the
-    /// furnished room, where the former would take too long).
-    hq_reference: bool,
     /// Both modes run the accurate solver settings too (at the default dome), so that the
     /// comparison sees the element mesh rather than the default solver's form-factor noise.
     hq_runs: bool,
-    reference_patch_size: f64,
-    reference_per_edge: usize,
-    reference_gather_rays: usize,
     /// Adaptive runs, at the first this many uniform runs' element counts.
     adaptive_runs: usize,
     /// Elements per patch edge the adaptive runs start from (each one a series; a budget not
@@ -423,14 +416,9 @@ struct Study<'a> {
 fn study(study: &Study) {
     let &Study {
         name,
-        file,
+        scene: measured,
         per_edge,
-        probe_count,
-        hq_reference,
         hq_runs,
-        reference_patch_size,
-        reference_per_edge,
-        reference_gather_rays,
         adaptive_runs,
         adaptive_starts,
         shooting_ablation,
@@ -442,19 +430,7 @@ fn study(study: &Study) {
         noise_table,
         shooters,
     } = study;
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
-    let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
-    let (probes, probe_instances) = probes(&scene, probe_count);
-
-    let truth_values = reference_irradiance(
-        name,
-        &scene,
-        file,
-        &probes,
-        (reference_patch_size, reference_per_edge),
-        hq_reference,
-        reference_gather_rays,
-    );
+    let (scene, probes, probe_instances, truth_values) = measured.load();
     println!("\n### {name}\n");
     if !patch_sizes.is_empty() {
         println!("| patch size | elements per patch edge | elements | probe RMS error | solve s |");
@@ -1471,14 +1447,9 @@ impl Study<'static> {
     /// 2 at each of their counts, no ablation or breakdown. Each study names what it changes.
     const CORNELL_ACCURATE: Study<'static> = Study {
         name: "",
-        file: CORNELL.file,
+        scene: CORNELL,
         per_edge: &[1, 2, 3, 4, 6],
-        probe_count: 4000,
-        hq_reference: CORNELL.hq,
         hq_runs: true,
-        reference_patch_size: CORNELL.reference.0,
-        reference_per_edge: CORNELL.reference.1,
-        reference_gather_rays: CORNELL.rays,
         adaptive_runs: 5,
         adaptive_starts: &[1, 2],
         shooting_ablation: false,
@@ -1495,12 +1466,8 @@ impl Study<'static> {
     /// solver and direct light per texel.
     const ROOM_DEFAULT: Study<'static> = Study {
         name: "",
-        file: ROOM.file,
-        hq_reference: ROOM.hq,
+        scene: ROOM,
         hq_runs: false,
-        reference_patch_size: ROOM.reference.0,
-        reference_per_edge: ROOM.reference.1,
-        reference_gather_rays: ROOM.rays,
         ..Study::CORNELL_ACCURATE
     };
 }
@@ -1554,9 +1521,11 @@ fn main() {
         });
         study(&Study {
             name: "Cornell box, the same runs against the same method's finest mesh (16 elements per patch edge, dome f = 64)",
-            reference_patch_size: 0.25,
-            reference_per_edge: 16,
-            reference_gather_rays: 0,
+            scene: Measured {
+                reference: (0.25, 16),
+                rays: 0,
+                ..CORNELL
+            },
             ..finer
         });
     }
@@ -1568,17 +1537,19 @@ fn main() {
             adaptive_runs: 4,
             ..Study::CORNELL_ACCURATE
         };
-        study(&Study {
-            name: "Cornell box, patches of 0.125 m (the accurate solver)",
+        let small_patches = Study {
             shooters: Some((0.125, 0)),
             ..shooters
+        };
+        study(&Study {
+            name: "Cornell box, patches of 0.125 m (the accurate solver)",
+            ..small_patches
         });
         study(&Study {
             name: "Cornell box, patches of 0.125 m, deeper refinement (4 passes, marks above 1% of the mean; the accurate solver)",
             adaptive_starts: &[2],
             refine: Some((4, 0.01)),
-            shooters: Some((0.125, 0)),
-            ..shooters
+            ..small_patches
         });
         study(&Study {
             name: "Cornell box, single-element patches split with their elements (`--patch-splits 2`, the accurate solver)",
