@@ -28,7 +28,8 @@
 //! (or `room`, or both when no argument; `cornell-elements` / `room-elements` for the runs
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
 //! patches, `cornell-shooters` for both modes with smaller patches and with shooters that split
-//! with their elements, `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
+//! with their elements, `room-patches` for both modes on the room with patches of 0.5 m,
+//! `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
 //! form-factor noise and a second reference, the same method's own finest mesh,
 //! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
 //! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
@@ -1556,6 +1557,18 @@ fn main() {
             adaptive_starts: &[1],
             shooters: Some((0.25, 2)),
             ..shooters
+        });
+    }
+    if which.as_deref() == Some("room-patches") {
+        // Coarser shooters and receivers on the room: patches of 0.5 m instead of 0.25 m, so
+        // that adaptive runs start below the coarsest uniform mesh of the room's main table.
+        study(&Study {
+            name: "Furnished room, patches of 0.5 m (the bake's default solver)",
+            per_edge: &[1, 2, 3, 4],
+            adaptive_runs: 4,
+            adaptive_starts: &[1],
+            shooters: Some((0.5, 0)),
+            ..Study::ROOM_DEFAULT
         });
     }
     if which.as_deref() == Some("headroom") {

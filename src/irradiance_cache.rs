@@ -351,7 +351,8 @@ mod tests {
     #[test]
     fn records_whose_neighbours_depart_beyond_their_noise_are_read_only_at_their_points() {
         // A kink (1, 1, 2 along x): no plane fits the three. With gathers this exact it is light
-        // changing, and nothing is interpolated; with noise of 1 it could be noise.
+        // changing, and nothing is interpolated; with noise of 2 it could be noise (the flat
+        // fit's departure, 3 summed over the channels, within CACHE_AGREEMENT · √2 · 2).
         let kinked = |standard_error: f64| {
             let records = [0.0, 0.1, 0.2]
                 .into_iter()
@@ -369,7 +370,7 @@ mod tests {
             exact.interpolate(DVec3::X * 0.1, DVec3::Y),
             Some(DVec3::ONE)
         );
-        assert!(kinked(1.0).interpolate(DVec3::X * 0.05, DVec3::Y).is_some());
+        assert!(kinked(2.0).interpolate(DVec3::X * 0.05, DVec3::Y).is_some());
     }
 
     #[test]

@@ -413,6 +413,11 @@ fn gradients(
 /// The k of `least_squares_gradient`'s shrinkage.
 pub const GRADIENT_SIGNIFICANCE: f64 = 3.0;
 
+/// Below this ratio of the smallest to the largest eigenvalue of a gradient fit's normal
+/// matrix (a spread across under a tenth of the spread along) the fit's points lie on one
+/// line and `least_squares_gradient` fits along it only.
+pub const ONE_LINE_SPREAD: f64 = 1e-2;
+
 /// How [`least_squares_gradient`] fits the neighbours' differences.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum GradientFit {
@@ -427,13 +432,15 @@ pub(crate) enum GradientFit {
 }
 
 /// The in-plane gradient, per channel, that best explains the neighbours' differences
-/// (offset d_k, difference ΔE_k), in the plane normal to `normal`, fitted as `fit` says. A
-/// small ridge (1e-6 of the normal matrix's trace) keeps it defined when the points lie on one
-/// line (a strip of elements) or there are none: the gradient across the line is then zero.
+/// (offset d_k, difference ΔE_k), in the plane normal to `normal`, fitted as `fit` says. When
+/// the points lie on one line or nearly ([`ONE_LINE_SPREAD`]: a strip of elements, a ring of
+/// facets round a tapered mesh) it is fitted along that line and is zero across it; with no
+/// points it is zero.
 ///
 /// `Smoothed` scales each channel's gradient by max(0, 1 − k Var(g) / |g|²), Var(g) =
 /// σ² tr(M⁻¹) with σ² = RSS / (n − 2) the fit's residual variance (n + 1 points, three
-/// parameters; M the centred normal matrix), k = [`GRADIENT_SIGNIFICANCE`]: a gradient the
+/// parameters; M the centred normal matrix; along a line σ² = RSS / (n − 1) and tr(M⁻¹) =
+/// 1 / Σ (q·e)²), k = [`GRADIENT_SIGNIFICANCE`]: a gradient the
 /// scatter cannot tell from zero — form-factor noise over flat light — is not extrapolated,
 /// and one it shows clearly is kept nearly whole. Over pure noise |g|² / Var(g) is about
 /// χ²₂ / 2, so k = 3 keeps some of a noise gradient in e^−3 ≈ 5% of the elements (the
@@ -472,23 +479,55 @@ pub(crate) fn least_squares_gradient(
             *r += *q * delta[c];
         }
     }
+    // Points on (nearly) one line fix no gradient across it: a strip of elements, or the ring
+    // of facets round a tapered mesh (a pot's side), whose centroids stand off the ring's line
+    // by a tenth of a millimetre where they lie a centimetre and more apart along it. Fitted in
+    // 2-D, the neighbours' common difference (both brighter than the element) reads as a slope
+    // across, and a node 15 cm away takes it a thousandfold: a pot's rim came out 70× too
+    // bright. Where M's eigenvalues λ_min < ONE_LINE_SPREAD · λ_max, the fit is the 1-D one
+    // along the line's axis e (M's eigenvector for λ_max): g = e Σ (q·e) ΔE / Σ (q·e)².
+    let half_trace = 0.5 * (m[0] + m[2]);
+    let root = (0.25 * (m[0] - m[2]).powi(2) + m[1] * m[1]).sqrt();
+    let (largest, smallest) = (half_trace + root, half_trace - root);
+    let line = (largest > 0.0 && smallest < ONE_LINE_SPREAD * largest).then(|| {
+        if m[0] >= m[2] {
+            DVec2::new(largest - m[2], m[1]).normalize()
+        } else {
+            DVec2::new(m[1], largest - m[0]).normalize()
+        }
+    });
     let ridge = 1e-6 * (m[0] + m[2]);
     let (a, b, d) = (m[0] + ridge, m[1], m[2] + ridge);
     let det = a * d - b * b;
-    if det.is_nan() || det <= 0.0 {
+    if line.is_none() && (det.is_nan() || det <= 0.0) {
         return [DVec3::ZERO; 3];
     }
     let mut out = [DVec3::ZERO; 3];
     for (c, r) in rhs.iter().enumerate() {
-        let g = DVec2::new((d * r.x - b * r.y) / det, (a * r.y - b * r.x) / det);
-        // n + 1 points (with the element) and three parameters: n − 2 degrees of freedom.
-        let dof = points.len() as f64 - 3.0;
+        // The fit, tr(M⁻¹) (along a line: 1 / Σ (q·e)²) and the degrees of freedom: n + 1
+        // points (with the element), three parameters in 2-D, two along a line.
+        let (g, inverse_spread, dof) = match line {
+            Some(axis) => {
+                let spread: f64 = points.iter().map(|(q, _)| q.dot(axis).powi(2)).sum();
+                let along: f64 = points.iter().map(|(q, delta)| q.dot(axis) * delta[c]).sum();
+                (
+                    axis * (along / spread),
+                    1.0 / spread,
+                    points.len() as f64 - 2.0,
+                )
+            }
+            None => (
+                DVec2::new((d * r.x - b * r.y) / det, (a * r.y - b * r.x) / det),
+                (a + d) / det,
+                points.len() as f64 - 3.0,
+            ),
+        };
         let scale = if fit == GradientFit::Smoothed && dof > 0.0 {
             let rss: f64 = points
                 .iter()
                 .map(|(q, delta)| (delta[c] - g.dot(*q)).powi(2))
                 .sum();
-            let variance = rss / dof * (a + d) / det;
+            let variance = rss / dof * inverse_spread;
             let size = g.length_squared();
             if size > 0.0 {
                 (1.0 - GRADIENT_SIGNIFICANCE * variance / size).max(0.0)
@@ -917,6 +956,100 @@ mod tests {
                         "{rule:?} at {p}: {value} vs {truth}"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_ring_of_facets_round_a_tapered_mesh_keeps_its_rims_within_its_light() {
+        // A flower pot's side (radius 0.12 → 0.16 m over 0.3 m, 64 facets), each facet one
+        // element: the facets' centroids form a ring, each element's two smooth neighbours
+        // stand 1.4 cm to either side and 0.09 mm across the ring's line (the taper). One facet
+        // darker than the rest (1.0 against 1.2) is darker than both its neighbours. Fitted in
+        // 2-D, that read as a slope up the facet, and its rims, 15 cm from the centroid, took
+        // it a thousandfold (83 here; a room's pot came out 70× too bright). Fitted along the
+        // ring, the field stays within the light's range, widened by what extrapolating the
+        // dark facet's neighbours half a facet along the ring adds (a quarter of the step).
+        let mut surfaces = Vec::new();
+        crate::room::lathe(
+            "pot",
+            DVec3::ZERO,
+            &[(0.12, 0.0), (0.16, 0.3)],
+            64,
+            DVec3::splat(0.5),
+            &mut surfaces,
+        );
+        let scene = Scene::new(surfaces);
+        let settings = SubdivisionSettings {
+            patch_size: 0.5,
+            elements_per_patch_edge: 1,
+            ..SubdivisionSettings::default()
+        };
+        let d = Discretization::uniform(&scene, &settings).unwrap();
+        assert_eq!(d.elements.len(), 64);
+        let per_element: Vec<DVec3> = d
+            .elements
+            .iter()
+            .map(|e| DVec3::splat(if e.surface == 0 { 1.0 } else { 1.2 }))
+            .collect();
+        for rule in [NodalRule::Gradient, NodalRule::Conserving] {
+            let field = ElementField::new(&d, 64, &per_element, &[], rule);
+            for e in &d.elements {
+                for &p in e.vertices() {
+                    // A hair inside the facet, towards its centroid.
+                    let value = field.sample(e.surface as usize, p + (e.centroid - p) * 1e-3);
+                    assert!(
+                        value.min_element() >= 1.0 - 0.05 && value.max_element() <= 1.2 + 0.05,
+                        "{rule:?}, facet {} at {p}: {value}",
+                        e.surface
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_gradient_fit_on_one_line_follows_the_line_and_is_zero_across_it() {
+        let normal = DVec3::Z;
+        // Four neighbours on the x axis (a strip of elements), light rising 2 per unit along
+        // it with some scatter; and the same four 1/1000 of their spacing off the axis, all
+        // on one side (a tapered ring), both 0.1 brighter than a straight line would have them.
+        let scatter = [0.01, -0.02, 0.015, -0.005];
+        for off_axis in [0.0, 1e-3] {
+            let offsets: Vec<(DVec3, DVec3)> = [-2.0, -1.0, 1.0, 2.0]
+                .iter()
+                .zip(scatter)
+                .map(|(&x, e)| {
+                    (
+                        DVec3::new(x, off_axis, 0.0),
+                        DVec3::splat(2.0 * x + e + 10.0 * off_axis.signum() * 0.01),
+                    )
+                })
+                .collect();
+            for fit in [GradientFit::Smoothed, GradientFit::Anchored] {
+                let g = least_squares_gradient(normal, &offsets, fit);
+                for channel in g {
+                    assert!(
+                        (channel.x - 2.0).abs() < 0.05,
+                        "{fit:?}, {off_axis}: {channel}"
+                    );
+                    assert_eq!(channel.y, 0.0, "{fit:?}, {off_axis}: {channel}");
+                    assert_eq!(channel.z, 0.0);
+                }
+            }
+        }
+        // Points spread in 2-D are fitted in 2-D: a plane's gradient, exactly.
+        let plane = |x: f64, y: f64| DVec3::splat(2.0 * x - 3.0 * y);
+        let offsets: Vec<(DVec3, DVec3)> = [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.5), (0.5, -1.0)]
+            .iter()
+            .map(|&(x, y)| (DVec3::new(x, y, 0.0), plane(x, y)))
+            .collect();
+        for fit in [GradientFit::Smoothed, GradientFit::Anchored] {
+            for channel in least_squares_gradient(normal, &offsets, fit) {
+                assert!(
+                    (channel - DVec3::new(2.0, -3.0, 0.0)).length() < 1e-5,
+                    "{channel}"
+                );
             }
         }
     }
