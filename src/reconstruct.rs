@@ -489,12 +489,15 @@ pub(crate) fn least_squares_gradient(
     let half_trace = 0.5 * (m[0] + m[2]);
     let root = (0.25 * (m[0] - m[2]).powi(2) + m[1] * m[1]).sqrt();
     let (largest, smallest) = (half_trace + root, half_trace - root);
+    // The axis and Σ (q·e)², the same for every channel.
     let line = (largest > 0.0 && smallest < ONE_LINE_SPREAD * largest).then(|| {
-        if m[0] >= m[2] {
+        let axis = if m[0] >= m[2] {
             DVec2::new(largest - m[2], m[1]).normalize()
         } else {
             DVec2::new(m[1], largest - m[0]).normalize()
-        }
+        };
+        let spread: f64 = points.iter().map(|(q, _)| q.dot(axis).powi(2)).sum();
+        (axis, spread)
     });
     let ridge = 1e-6 * (m[0] + m[2]);
     let (a, b, d) = (m[0] + ridge, m[1], m[2] + ridge);
@@ -507,8 +510,7 @@ pub(crate) fn least_squares_gradient(
         // The fit, tr(M⁻¹) (along a line: 1 / Σ (q·e)²) and the degrees of freedom: n + 1
         // points (with the element), three parameters in 2-D, two along a line.
         let (g, inverse_spread, dof) = match line {
-            Some(axis) => {
-                let spread: f64 = points.iter().map(|(q, _)| q.dot(axis).powi(2)).sum();
+            Some((axis, spread)) => {
                 let along: f64 = points.iter().map(|(q, delta)| q.dot(axis) * delta[c]).sum();
                 (
                     axis * (along / spread),
