@@ -847,6 +847,7 @@ fn headroom_table() {
         runs: Vec<(DirectLighting, bool, usize, Option<usize>)>,
         /// The run whose worst probes are listed after the table.
         listed: usize,
+        patchwork: Patchwork,
     }
     let cornell_runs = |direct| {
         vec![
@@ -865,19 +866,36 @@ fn headroom_table() {
             measured: CORNELL,
             runs: cornell,
             listed: 2,
+            patchwork: Patchwork {
+                level_sets: &[&[2, 4, 8], &[2, 3, 4, 6, 8]],
+                budget_levels: &[3, 4, 6],
+                // A uniform-2 element on the walls, and a uniform-4 one.
+                cell_sizes: [0.092, 0.046],
+            },
         },
         Scene {
             measured: ROOM,
             runs: vec![
                 (DirectLighting::Texels, false, 1, None),
                 (DirectLighting::Texels, false, 2, None),
+                (DirectLighting::Texels, false, 3, None),
+                (DirectLighting::Texels, false, 4, None),
                 (DirectLighting::Texels, false, 1, Some(43648)),
             ],
             listed: 1,
+            patchwork: Patchwork {
+                // The room's adaptive runs start from one element per patch edge.
+                level_sets: &[&[1, 2, 4], &[1, 2, 3, 4]],
+                budget_levels: &[2, 3],
+                // Cells of two patches and of one: the room's probes are far sparser (the
+                // table of probes per cell after the patchwork's).
+                cell_sizes: [0.5, 0.25],
+            },
         },
     ];
     // The listed runs' worst probes and the patchwork oracle's rows, printed after the table.
-    let (mut listing, mut patchwork, mut under_a_texel) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut listing, mut patchwork, mut under_a_texel, mut per_cell) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for scene_runs in &scenes {
         let (scene, probes, instances, truth) = scene_runs.measured.load();
         let distances = contact_distances(&triangles(&scene), &probes);
@@ -987,22 +1005,24 @@ fn headroom_table() {
                 100.0 * relative_rms_where(&values, &truth, |i| far[i]),
             );
         }
-        // The Cornell box's uniform meshes, cut from the scene the asset was written from: per
-        // level, per probe the area of the element it lies on (the room's patchwork is not run).
-        let element_areas = (scene_runs.measured.name == "Cornell box").then(|| {
-            uniform_errors
-                .iter()
-                .map(|u| (u.1, u.2))
-                .collect::<std::collections::BTreeMap<_, _>>()
-                .into_iter()
-                .map(|(per_edge, elements)| {
-                    (per_edge, probe_element_areas(&probes, per_edge, elements))
-                })
-                .collect::<std::collections::BTreeMap<_, _>>()
-        });
+        // The uniform meshes, cut as the bake cuts them: per level, per probe the area of the
+        // element it lies on.
+        let source = bevy_radiosity::bake::radiosity_scene(&scene, &BakeSettings::default());
+        let element_areas = uniform_errors
+            .iter()
+            .map(|u| (u.1, u.2))
+            .collect::<std::collections::BTreeMap<_, _>>()
+            .into_iter()
+            .map(|(per_edge, elements)| {
+                (
+                    per_edge,
+                    probe_element_areas(&source, &probes, per_edge, elements),
+                )
+            })
+            .collect::<std::collections::BTreeMap<_, _>>();
         // Where a uniform level's elements cover less than a texel: per level, per surface the
         // smallest element its probes lie on.
-        for (per_edge, areas) in element_areas.iter().flatten() {
+        for (per_edge, areas) in &element_areas {
             let mut smallest: std::collections::BTreeMap<&str, f64> = Default::default();
             for (i, &area) in areas.iter().enumerate() {
                 if !covers_a_texel(area) {
@@ -1025,20 +1045,60 @@ fn headroom_table() {
                 }
             ));
         }
-        patchwork.extend(patchwork_rows(
-            scene_runs.measured.name,
-            &probes,
-            &instances,
-            &truth,
-            &uniform_errors,
-            element_areas.as_ref(),
+        // The bound's cells and the patchwork's.
+        let mut sizes = vec![0.092, 0.046];
+        sizes.extend(scene_runs.patchwork.cell_sizes);
+        sizes.sort_by(|a, b| b.total_cmp(a));
+        sizes.dedup();
+        for size in sizes {
+            let cells: std::collections::BTreeSet<_> = (0..probes.len())
+                .map(|i| cell_of(instances[i], probes[i].p, size))
+                .collect();
+            per_cell.push(format!(
+                "| {} | {:.1} cm | {} | {:.1} |",
+                scene_runs.measured.name,
+                100.0 * size,
+                cells.len(),
+                probes.len() as f64 / cells.len() as f64
+            ));
+        }
+        patchwork.push((
+            scene_runs.patchwork.budget_levels,
+            patchwork_rows(
+                scene_runs.measured.name,
+                &probes,
+                &instances,
+                &truth,
+                &uniform_errors,
+                &element_areas,
+                scene_runs.patchwork,
+            ),
         ));
     }
-    println!(
-        "\n| scene | direct light | levels (uniform elements per patch edge) | finest element | cells | probes scored by the levels chosen by | at uniform 3's count: error · ratio to uniform · element ratio at equal error | at uniform 4's | at uniform 6's |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for line in patchwork {
+    // One patchwork table per scene: their columns are the scenes' own budgets.
+    for (budget_levels, rows) in patchwork {
+        let columns: Vec<String> = budget_levels
+            .iter()
+            .enumerate()
+            .map(|(k, n)| match k {
+                0 => format!(
+                    "at uniform {n}'s count: error · ratio to uniform · element ratio at equal error"
+                ),
+                _ => format!("at uniform {n}'s"),
+            })
+            .collect();
+        println!(
+            "\n| scene | direct light | levels (uniform elements per patch edge) | finest element | cells | probes scored by the levels chosen by | {} |",
+            columns.join(" | ")
+        );
+        println!("|---|---|---|---|---|---|{}", "---|".repeat(columns.len()));
+        for line in rows {
+            println!("{line}");
+        }
+    }
+    println!("\n| scene | cells | cells holding probes | probes per cell, mean |");
+    println!("|---|---|---|---|");
+    for line in per_cell {
         println!("{line}");
     }
     println!(
@@ -1069,19 +1129,21 @@ fn covers_a_texel(area: f64) -> bool {
     area >= (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2) * (1.0 - 1e-9)
 }
 
-/// Per probe, the area of the element it lies on in the Cornell box's uniform mesh of
-/// `per_edge` elements per patch edge (cut from [`bevy_radiosity::cornell::cornell_box`], the
-/// scene the bundled asset was written from; `elements` is the bake's count, checked).
-fn probe_element_areas(probes: &[Probe], per_edge: usize, elements: usize) -> Vec<f64> {
+/// Per probe, the area of the element it lies on in the uniform mesh of `per_edge` elements per
+/// patch edge cut from `source`, the bake's radiosity scene (`elements` is the bake's count,
+/// checked).
+fn probe_element_areas(
+    source: &bevy_radiosity::scene::Scene,
+    probes: &[Probe],
+    per_edge: usize,
+    elements: usize,
+) -> Vec<f64> {
     let settings = bevy_radiosity::patches::SubdivisionSettings {
         elements_per_patch_edge: per_edge,
         ..BakeSettings::default().subdivision
     };
-    let mesh = bevy_radiosity::patches::Discretization::uniform(
-        &bevy_radiosity::cornell::cornell_box(),
-        &settings,
-    )
-    .expect("the Cornell box cuts");
+    let mesh = bevy_radiosity::patches::Discretization::uniform(source, &settings)
+        .expect("the bundled scene cuts");
     assert_eq!(mesh.elements.len(), elements, "the bake's mesh");
     probes
         .iter()
@@ -1103,28 +1165,47 @@ fn probe_element_areas(probes: &[Probe], per_edge: usize, elements: usize) -> Ve
         .collect()
 }
 
+/// A scene's patchwork oracle ([`patchwork_rows`]).
+#[derive(Clone, Copy)]
+struct Patchwork {
+    /// Its level sets: uniform elements per patch edge, the adaptive runs' start first.
+    level_sets: &'static [&'static [usize]],
+    /// The uniform levels at whose element counts it runs.
+    budget_levels: &'static [usize],
+    /// Its cells' sizes, coarse first.
+    cell_sizes: [f64; 2],
+}
+
 /// The best that refinement's own steps could do with a perfect error estimate: each cell of
 /// each surface takes the error its probes have in one of the uniform runs `levels` (elements
 /// per patch edge) at that run's element density, and the levels are chosen to least total
 /// squared error within a budget (Lagrange: per cell the level least in error + λ · elements, λ
-/// bisected to the budget). Levels 2, 4 and 8 are those an element of the default start reaches
-/// (a split leaves four); 2, 3, 4, 6 and 8 step the edge by about √2, as splits into two would.
-/// Each set runs with every level in every cell, and (given `element_areas`, per level per probe
-/// its element's area) with a level finer than the start only where its elements cover at least
-/// a texel — refinement's own limit; over cells of 9.2 cm (about a uniform-2 element) and 4.6 cm;
-/// and with the levels chosen by the probes that then score them (optimistic: a choice among
-/// levels picks their noise too), or cross-validated, each half of the probes (even and odd
-/// indices) scored by the choice the other half made. It leaves out how a level's elements
-/// change the light shot onto the others. One row per variant, at the counts of uniform 3, 4
-/// and 6 per patch edge: the error, the ratio to uniform at that count, and the element ratio
-/// at equal error along the uniform curve.
+/// bisected to the budget). Each of `level_sets` starts from the adaptive runs' start: on the
+/// Cornell box 2, 4 and 8 are the levels an element of the default start reaches (a split
+/// leaves four), and 2, 3, 4, 6 and 8 step the edge by about √2, as splits into two would; on
+/// the room, whose adaptive runs start from 1, 1, 2 and 4, and 1, 2, 3 and 4. Each set runs
+/// with every level in every cell, and (`element_areas`: per level per probe its element's
+/// area) with a level finer than the start only where its elements cover at least a texel —
+/// refinement's own limit; over cells of both `cell_sizes`; and with the levels chosen by the
+/// probes that then score them (optimistic: a choice among levels picks their noise too), or
+/// cross-validated, each half of the probes (even and odd indices) scored by the choice the
+/// other half made. It leaves out how a level's elements change the light shot onto the others,
+/// and it costs a cell its share of the area (of the probes) × the level's element count, as if
+/// each uniform mesh were equally dense everywhere. One row per variant, at the counts of the
+/// uniform levels `budget_levels`: the error, the ratio to uniform at that count, and the
+/// element ratio at equal error along the uniform curve.
 fn patchwork_rows(
     scene: &str,
     probes: &[Probe],
     instances: &[usize],
     truth: &[Option<DVec3>],
     uniform_errors: &[(DirectLighting, usize, usize, Vec<Option<f64>>)],
-    element_areas: Option<&std::collections::BTreeMap<usize, Vec<f64>>>,
+    element_areas: &std::collections::BTreeMap<usize, Vec<f64>>,
+    Patchwork {
+        level_sets,
+        budget_levels,
+        cell_sizes,
+    }: Patchwork,
 ) -> Vec<String> {
     type Run = (DirectLighting, usize, usize, Vec<Option<f64>>);
     /// A cell: its probe count; per level the squared error of its even- and odd-indexed
@@ -1145,10 +1226,7 @@ fn patchwork_rows(
             .filter(|u| u.0 == direct_light)
             .collect();
         let level = |n: usize| runs.iter().copied().find(|u| u.1 == n);
-        let budgets: Vec<&Run> = [level(3), level(4), level(6)]
-            .into_iter()
-            .flatten()
-            .collect();
+        let budgets: Vec<&Run> = budget_levels.iter().filter_map(|&n| level(n)).collect();
         // The probes every run answered, and their reference's squared norm.
         let used: Vec<usize> = (0..probes.len())
             .filter(|&i| truth[i].is_some() && runs.iter().all(|u| u.3[i].is_some()))
@@ -1176,7 +1254,7 @@ fn patchwork_rows(
                 .collect::<Vec<_>>()
                 .join(" | ")
         ));
-        for level_set in [&[2, 4, 8][..], &[2, 3, 4, 6, 8][..]] {
+        for &level_set in level_sets {
             let Some(levels) = level_set
                 .iter()
                 .map(|&n| level(n))
@@ -1184,13 +1262,8 @@ fn patchwork_rows(
             else {
                 continue;
             };
-            let limits: &[bool] = if element_areas.is_some() {
-                &[false, true]
-            } else {
-                &[false]
-            };
-            for (&limited, cell_size, cross) in limits.iter().flat_map(|l| {
-                [0.092, 0.046]
+            for (limited, cell_size, cross) in [false, true].into_iter().flat_map(|l| {
+                cell_sizes
                     .into_iter()
                     .flat_map(move |c| [false, true].map(|x| (l, c, x)))
             }) {
@@ -1207,8 +1280,7 @@ fn patchwork_rows(
                     c.count += 1.0;
                     for (k, run) in levels.iter().enumerate() {
                         c.error[i % 2][k] += run.3[i].unwrap();
-                        let area = element_areas.map_or(f64::INFINITY, |a| a[&run.1][i]);
-                        c.covers[k] &= k == 0 || covers_a_texel(area);
+                        c.covers[k] &= k == 0 || covers_a_texel(element_areas[&run.1][i]);
                     }
                 }
                 let probe_count = used.len() as f64;

@@ -1502,6 +1502,13 @@ struct SurfaceStats {
 
 type TriangleSurfaces = Vec<Vec<Vec<Option<u32>>>>;
 
+/// The radiosity scene a bake of `scene` cuts its patches and elements from: its triangles as
+/// surfaces, each merged with the next one of its primitive where the two form a planar convex
+/// quad, albedos capped at `settings.max_albedo` (for tools that measure a bake's mesh).
+pub fn radiosity_scene(scene: &ImportedScene, settings: &BakeSettings) -> Scene {
+    build_surfaces(scene, settings).0
+}
+
 /// Triangles → surfaces, merging each triangle with the next one of its primitive when the two
 /// share an edge and form a planar convex quad.
 fn build_surfaces(

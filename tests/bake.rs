@@ -1327,3 +1327,34 @@ fn an_occluder_only_mesh_blocks_light_but_gets_no_lightmap() {
         .unwrap();
     assert!(kept.occluder_only && kept.primitives.iter().all(|p| p.uv1.is_none()));
 }
+
+#[test]
+fn the_radiosity_scene_a_bake_reports_cuts_into_that_bakes_own_mesh() {
+    // Tools that measure a bake's mesh (the adaptive_refinement example's per-probe element
+    // areas) cut `radiosity_scene` themselves: it must be the scene the bake cut.
+    let scene = import(
+        "radiosity-scene",
+        &bevy_radiosity::cornell::cornell_box(),
+        &[],
+    );
+    for per_edge in [1, 3] {
+        let mut settings = quick_settings();
+        settings.subdivision.elements_per_patch_edge = per_edge;
+        let baked = run(&scene, &settings, &[]);
+        let surfaces = bevy_radiosity::bake::radiosity_scene(&scene, &settings);
+        let mesh =
+            bevy_radiosity::patches::Discretization::uniform(&surfaces, &settings.subdivision)
+                .unwrap();
+        assert_eq!(surfaces.surfaces.len(), baked.report.surfaces);
+        assert_eq!(mesh.patches.len(), baked.report.patches);
+        assert_eq!(mesh.elements.len(), baked.report.elements);
+        // The triangles of the box's quads merge back into quads: fewer surfaces than triangles.
+        let triangles: usize = scene
+            .instances
+            .iter()
+            .flat_map(|i| &i.primitives)
+            .map(|p| p.indices.len() / 3)
+            .sum();
+        assert!(surfaces.surfaces.len() < triangles, "{triangles} triangles");
+    }
+}
