@@ -34,7 +34,7 @@ use std::time::Instant;
 
 use crate::contact::nearest_contacts;
 use crate::formfactor::{ReceiverSet, mix_seed};
-use crate::gather::GatherScene;
+use crate::gather::{GatherScene, HitVisibility};
 use crate::geometry::{Placement, stratified_points};
 use crate::gltf_import::{ImportedScene, barycentric};
 use crate::irradiance_cache::{CACHE_SPACING, CacheRecord, IrradianceCache};
@@ -824,7 +824,7 @@ pub fn bake(
         albedo: solver.element_albedo(),
         direct: &direct,
         normals: &normals,
-        refine_penumbrae: false,
+        hit_visibility: HitVisibility::Sampled,
     };
     let rays = settings.final_gather_rays;
     let clock = Instant::now();
@@ -1007,7 +1007,7 @@ pub fn bake(
         });
     let probe_gather = GatherScene {
         field: indirect_field.as_ref().unwrap_or(&field),
-        refine_penumbrae: true,
+        hit_visibility: HitVisibility::Resolved,
         ..gather
     };
     let irradiance_at = |point: DVec3, surface: u32| -> DVec3 {

@@ -1,8 +1,8 @@
 //! Final gather: a point's reflected irradiance gathered over its hemisphere from the solved
 //! scene, instead of interpolated from the elements — slow, and independent of the element mesh
 //! at the point: for probes that serve as references, and for every texel of a bake that asks
-//! for it (`BakeSettings::final_gather_rays`, which resolves the hits' penumbrae coarsely, see
-//! [`GatherScene::refine_penumbrae`]).
+//! for it (`BakeSettings::final_gather_rays`, whose hits take their direct light from one shadow
+//! ray, see [`HitVisibility`]).
 //!
 //! Data flow: solved elements (their indirect field) + exact direct light → the radiosity of
 //! any surface point → one bounce to the gathering point. With directions drawn by cosine
@@ -12,12 +12,14 @@
 //! where y_k is the first surface the k-th ray meets, and
 //!   B(y) = ρ(y) · (E_emitters(y) + E_lights(y) + E_indirect,elements(y))
 //! (the light y reflects; emitters' own emission is left out, as the gathering point's direct
-//! light is computed exactly from the emitters). The direct light at y is exact (Lambert ×
-//! shadow rays, [`DirectLight`]), so the first bounce of reflected light — most of it — carries
-//! no element error at all: shadows and penumbrae on the surfaces the point sees (the floor at a
-//! block's foot) are resolved at the rays' hit points; only the light reflected two or more
-//! times comes from the elements, averaged over the many elements the hemisphere covers, which
-//! also averages their form-factor noise away.
+//! light is computed exactly from the emitters). The direct light at y is Lambert's exact
+//! unshadowed light times shadow rays' visibility ([`DirectLight`]: the full test at a
+//! reference's hits, one ray drawn for all the emitters at a final gather's, whose mean over the
+//! draws is that test's over the first targets, [`HitVisibility`]), so the first bounce of
+//! reflected light — most of it — carries no element error at all: shadows and penumbrae on the
+//! surfaces the point sees (the floor at a block's foot) are resolved at the rays' hit points;
+//! only the light reflected two or more times comes from the elements, averaged over the many
+//! elements the hemisphere covers, which also averages their form-factor noise away.
 //!
 //! Limits: a ray that meets a surface's back sees no light (surfaces are one-sided); a hit point
 //! is not tested for sealing (a ray reaches a sealed point only through a gap narrower than the
@@ -42,21 +44,36 @@ pub struct GatherScene<'a> {
     pub direct: &'a DirectLight<'a>,
     /// Per surface, its unit normal.
     pub normals: &'a [DVec3],
-    /// Resolve penumbrae at the hits finely ([`DirectLight::at_resolved`]): for references;
-    /// a final gather averages its hits' coarse visibility steps instead, in far fewer rays.
-    pub refine_penumbrae: bool,
+    /// How the hits' direct light is shadowed.
+    pub hit_visibility: HitVisibility,
+}
+
+/// How a gather's hits test their direct light's visibility.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HitVisibility {
+    /// Every emitter's visible share from its targets, penumbrae resolved again over 16× as
+    /// many ([`DirectLight::at`]): for references, whose every hit should be right.
+    Resolved,
+    /// One shadow ray for all the emitters, drawn by their light and their kernel
+    /// ([`DirectLight::at_sampled`], unbiased for the targets' share): for a final gather,
+    /// whose R hits average it. A hit costs one ray to emitters instead of 16 or more per
+    /// emitting patch; a hit in a penumbra reads it as lit or dark.
+    Sampled,
 }
 
 impl GatherScene<'_> {
-    /// The light y reflects, B(y) = ρ(y) (E_direct(y) + E_indirect(y)), at `point` on `surface`.
-    fn reflected(&self, point: DVec3, surface: u32) -> DVec3 {
+    /// The light y reflects, B(y) = ρ(y) (E_direct(y) + E_indirect(y)), at `point` on `surface`;
+    /// `pick` draws its shadow ray where the hits' visibility is sampled.
+    fn reflected(&self, point: DVec3, surface: u32, pick: [f64; 2]) -> DVec3 {
         let s = surface as usize;
         let Some((indirect, element)) = self.field.sample_with_element(s, point) else {
             return DVec3::ZERO;
         };
-        let direct =
-            self.direct
-                .at_resolved(point, self.normals[s], surface, self.refine_penumbrae);
+        let normal = self.normals[s];
+        let direct = match self.hit_visibility {
+            HitVisibility::Resolved => self.direct.at(point, normal, surface),
+            HitVisibility::Sampled => self.direct.at_sampled(point, normal, surface, pick),
+        };
         self.albedo[element] * (direct.emitters + direct.lights + indirect)
     }
 
@@ -75,6 +92,9 @@ impl GatherScene<'_> {
         let side = (rays as f64).sqrt().ceil().max(1.0) as usize;
         let frame = Frame::from_normal(normal);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(mix_seed(seed, 0x9a7e));
+        // The hits' shadow-ray picks, a stream of their own: the directions do not depend on
+        // how the hits are shadowed.
+        let mut picks = rand_pcg::Pcg64::seed_from_u64(mix_seed(seed, 0x5a3d));
         let (mut sum, mut squares, mut inverse_distances) = (DVec3::ZERO, 0.0, 0.0);
         for i in 0..side {
             for j in 0..side {
@@ -93,7 +113,11 @@ impl GatherScene<'_> {
                 if receiver.normal.dot(direction) >= 0.0 {
                     continue;
                 }
-                let b = self.reflected(point + direction * t, receiver.surface);
+                let pick = match self.hit_visibility {
+                    HitVisibility::Resolved => [0.0; 2],
+                    HitVisibility::Sampled => [picks.random(), picks.random()],
+                };
+                let b = self.reflected(point + direction * t, receiver.surface, pick);
                 sum += b;
                 squares += b.element_sum().powi(2);
             }
@@ -168,7 +192,7 @@ mod tests {
             albedo: &albedo,
             direct: &direct,
             normals: &normals,
-            refine_penumbrae: true,
+            hit_visibility: HitVisibility::Resolved,
         };
         // Off-centre points of three faces (between a corner and the centroid).
         for surface in [0, 2, 5] {

@@ -793,21 +793,10 @@ impl<'a> DirectLight<'a> {
 
     /// Direct irradiance at `point` (unit `normal`) on `surface`.
     pub fn at(&self, point: DVec3, normal: DVec3, surface: u32) -> DirectIrradiance {
-        self.at_resolved(point, normal, surface, true)
-    }
-
-    /// [`Self::at`], with `refine_penumbrae` false taking every emitter's visible share from
-    /// its first targets only: visibility in steps of about 1/16 in a penumbra, for points
-    /// whose light is averaged over many others (a final gather's hits), without the
-    /// [`PENUMBRA_REFINEMENT`] × as many rays a penumbra point pays otherwise.
-    pub fn at_resolved(
-        &self,
-        point: DVec3,
-        normal: DVec3,
-        surface: u32,
-        refine_penumbrae: bool,
-    ) -> DirectIrradiance {
-        let mut out = DirectIrradiance::default();
+        let mut out = DirectIrradiance {
+            emitters: DVec3::ZERO,
+            lights: self.punctual(point, normal, surface),
+        };
         for emitter in &self.emitters {
             if emitter.surface == surface {
                 continue;
@@ -852,7 +841,7 @@ impl<'a> DirectLight<'a> {
             // In a penumbra (some targets seen, some not) the share is resolved with
             // PENUMBRA_REFINEMENT × as many targets: with 16 a soft shadow would fall in 16
             // steps. Only penumbra points pay for it.
-            if refine_penumbrae && blocked && seen > 0.0 {
+            if blocked && seen > 0.0 {
                 (seen, total, _) = visible_share(&emitter.penumbra_samples);
             }
             let visible = if total > 0.0 {
@@ -876,6 +865,86 @@ impl<'a> DirectLight<'a> {
             // E = L ∫ cosθ dω = π L F_dA→A (Lambert; F from the exact polygon formula).
             out.emitters += emitter.radiance * (std::f64::consts::PI * f * visible);
         }
+        out
+    }
+
+    /// [`Self::at`] from one shadow ray for all the emitters, for points whose light is
+    /// averaged over many others (a final gather's hits): an unbiased estimate of it without
+    /// its penumbra pass, exact where emitters of one colour are all wholly seen or all wholly
+    /// hidden. With `pick` two uniform numbers in [0, 1): an emitter e is drawn with
+    /// probability p_e = w_e / Σ w, w_e the channel sum of its unshadowed irradiance
+    /// E_e = π L_e F_e (Lambert, exact polygon F); one of its targets q_i with probability
+    /// k_i / Σ k (k_i its share of the point-to-area kernel, as [`Self::at`] weighs them); and
+    /// E ≈ E_e / p_e × V(q_i). Its mean over the picks is
+    /// Σ_e E_e Σ_i (k_i / Σ k) V(q_i), [`Self::at`]'s light over each emitter's first targets
+    /// (16 while there are at most four emitting patches) without its penumbra pass; emitters
+    /// of one colour give Σ_e E_e exactly where the drawn target is seen. Punctual lights are
+    /// tested as in [`Self::at`], one ray each.
+    pub fn at_sampled(
+        &self,
+        point: DVec3,
+        normal: DVec3,
+        surface: u32,
+        pick: [f64; 2],
+    ) -> DirectIrradiance {
+        let mut out = DirectIrradiance {
+            emitters: DVec3::ZERO,
+            lights: self.punctual(point, normal, surface),
+        };
+        let unshadowed: Vec<(usize, DVec3)> = self
+            .emitters
+            .iter()
+            .enumerate()
+            .filter(|(_, emitter)| emitter.surface != surface)
+            .filter_map(|(index, emitter)| {
+                let f = point_to_polygon_form_factor(point, normal, &emitter.vertices);
+                let e = emitter.radiance * (std::f64::consts::PI * f);
+                (f > 0.0 && e.element_sum() > 0.0).then_some((index, e))
+            })
+            .collect();
+        let total: f64 = unshadowed.iter().map(|(_, e)| e.element_sum()).sum();
+        let Some(&(index, e)) =
+            pick_by_weight(&unshadowed, pick[0] * total, |(_, e)| e.element_sum())
+        else {
+            return out;
+        };
+        let emitter = &self.emitters[index];
+        let kernel: Vec<f64> = emitter
+            .samples
+            .iter()
+            .map(|&(q, area)| {
+                let to = q - point;
+                let r2 = to.length_squared();
+                let k =
+                    area * normal.dot(to).max(0.0) * emitter.normal.dot(-to).max(0.0) / (r2 * r2);
+                if k.is_nan() { 0.0 } else { k }
+            })
+            .collect();
+        let kernel_total: f64 = kernel.iter().sum();
+        // F > 0 but no target in front (a grazing point): the targets weigh alike, as in
+        // [`Self::at`].
+        let target = if kernel_total > 0.0 {
+            let indexed: Vec<(usize, f64)> = kernel.into_iter().enumerate().collect();
+            pick_by_weight(&indexed, pick[1] * kernel_total, |(_, k)| *k).map_or(0, |(i, _)| *i)
+        } else {
+            ((pick[1] * emitter.samples.len() as f64) as usize).min(emitter.samples.len() - 1)
+        };
+        let q = emitter.samples[target].0;
+        if !self.receivers.occluded(
+            point,
+            q - point,
+            1.0,
+            [Some(surface), Some(emitter.surface)],
+        ) {
+            out.emitters = e * (total / e.element_sum());
+        }
+        out
+    }
+
+    /// The punctual lights' irradiance at `point` (unit `normal`) on `surface`: Bevy's
+    /// falloffs, one shadow ray each.
+    fn punctual(&self, point: DVec3, normal: DVec3, surface: u32) -> DVec3 {
+        let mut sum = DVec3::ZERO;
         for light in self.lights {
             let Some((e, target)) = light.irradiance(point, normal) else {
                 continue;
@@ -888,11 +957,30 @@ impl<'a> DirectLight<'a> {
                 .receivers
                 .occluded(point, direction, t_max, [Some(surface), None])
             {
-                out.lights += e;
+                sum += e;
             }
         }
-        out
+        sum
     }
+}
+
+/// The item of `items` whose weight's running sum first passes `at` (in [0, Σ weight)); the
+/// last one of positive weight where rounding leaves `at` past the sum; none if all weigh 0.
+fn pick_by_weight<T>(items: &[T], at: f64, weight: impl Fn(&T) -> f64) -> Option<&T> {
+    let mut rest = at;
+    let mut last = None;
+    for item in items {
+        let w = weight(item);
+        if w <= 0.0 {
+            continue;
+        }
+        if rest < w {
+            return Some(item);
+        }
+        rest -= w;
+        last = Some(item);
+    }
+    last
 }
 
 #[cfg(test)]
@@ -1236,6 +1324,120 @@ mod tests {
             let seam = DVec3::new(1.0, k as f64 / 16.0, 0.0);
             let (a, b) = (field.sample(0, seam), field.sample(1, seam));
             assert!((a - b).abs().max_element() < 1e-9);
+        }
+    }
+
+    /// A 4 m floor (z = 0, facing up) under a 1 m emitting panel at z = 2 (facing down) cut
+    /// into patches of `patch_size`, and a blocker at z = 1 over x < 0 (facing down), so that
+    /// the floor's origin sees the panel's half x > 0 and a point at x = 2.5 all of it.
+    fn half_shadowed_floor(patch_size: f64) -> (Scene, Discretization, ReceiverSet) {
+        let grey = DVec3::splat(0.5);
+        let scene = Scene::new(vec![
+            Surface::new(
+                "floor",
+                quad(DVec3::new(-2.0, -2.0, 0.0), 4.0 * DVec3::X, 4.0 * DVec3::Y),
+                grey,
+                DVec3::ZERO,
+            ),
+            Surface::new(
+                "panel",
+                quad(DVec3::new(-0.5, -0.5, 2.0), DVec3::Y, DVec3::X),
+                grey,
+                DVec3::new(3.0, 2.0, 1.0),
+            ),
+            Surface::new(
+                "blocker",
+                quad(DVec3::new(-3.0, -3.0, 1.0), 6.0 * DVec3::Y, 3.0 * DVec3::X),
+                grey,
+                DVec3::ZERO,
+            ),
+        ]);
+        scene.validate().expect("a valid scene");
+        let d = Discretization::uniform(
+            &scene,
+            &SubdivisionSettings {
+                patch_size,
+                elements_per_patch_edge: 1,
+                ..SubdivisionSettings::default()
+            },
+        )
+        .expect("valid");
+        let geometry = ReceiverSet::from_elements(&d.elements);
+        (scene, d, geometry)
+    }
+
+    #[test]
+    fn sampled_direct_light_is_exact_where_every_emitter_is_seen() {
+        // Four emitting patches of one colour, all in view: whatever the picks, one shadow ray
+        // gives the sum of their unshadowed light, Σ π L F, as the full test does.
+        let (scene, d, geometry) = half_shadowed_floor(0.5);
+        let direct = DirectLight::new(&scene, &d, &[], &geometry, 16);
+        assert_eq!(direct.emitters.len(), 4);
+        let (point, normal) = (DVec3::new(2.5, 0.3, 0.0), DVec3::Z);
+        let full = direct.at(point, normal, 0).emitters;
+        let panel = &scene.surfaces[1].vertices;
+        let exact = std::f64::consts::PI * point_to_polygon_form_factor(point, normal, panel);
+        assert!((full - exact * DVec3::new(3.0, 2.0, 1.0)).length() < 1e-9 * full.length());
+        for pick in [[0.0, 0.0], [0.3, 0.9], [0.74, 0.2], [0.999_999, 0.5]] {
+            let sampled = direct.at_sampled(point, normal, 0, pick).emitters;
+            assert!(
+                (sampled - full).length() < 1e-12 * full.length(),
+                "{pick:?}: {sampled} against {full}"
+            );
+        }
+    }
+
+    #[test]
+    fn sampled_direct_light_averages_to_the_targets_visible_share_in_a_penumbra() {
+        // One emitting patch, half of it hidden from the floor's origin. Each pick reads the
+        // panel as lit or dark; over a fine grid of picks the mean is the targets' visible
+        // share of the kernel, Σ_seen k_i / Σ k_i (targets with x > 0), times π L F — about
+        // half, as the full test's 256 penumbra targets find.
+        let (scene, d, geometry) = half_shadowed_floor(2.0);
+        let direct = DirectLight::new(&scene, &d, &[], &geometry, 16);
+        assert_eq!(direct.emitters.len(), 1);
+        let (point, normal) = (DVec3::ZERO, DVec3::Z);
+        let emitter = &direct.emitters[0];
+        let kernel = |(q, area): &(DVec3, f64)| {
+            let to = *q - point;
+            area * normal.dot(to) * emitter.normal.dot(-to) / to.length_squared().powi(2)
+        };
+        let total: f64 = emitter.samples.iter().map(kernel).sum();
+        let seen: f64 = emitter
+            .samples
+            .iter()
+            .filter(|(q, _)| q.x > 0.0)
+            .map(kernel)
+            .sum();
+        let panel = &scene.surfaces[1].vertices;
+        let unshadowed = std::f64::consts::PI
+            * point_to_polygon_form_factor(point, normal, panel)
+            * DVec3::new(3.0, 2.0, 1.0);
+        let expected = unshadowed * (seen / total);
+        let n = 512;
+        let mean = (0..n)
+            .map(|i| {
+                let pick = [0.5, (i as f64 + 0.5) / n as f64];
+                direct.at_sampled(point, normal, 0, pick).emitters
+            })
+            .sum::<DVec3>()
+            / n as f64;
+        assert!(
+            (mean - expected).length() < 2e-3 * expected.length(),
+            "{mean} against {expected}"
+        );
+        let resolved = direct.at(point, normal, 0).emitters;
+        assert!(
+            (resolved - 0.5 * unshadowed).length() < 0.02 * resolved.length(),
+            "{resolved} against half of {unshadowed}"
+        );
+        assert!((mean - 0.5 * unshadowed).length() < 0.1 * mean.length());
+        // A single pick is one of the two: lit or dark.
+        for i in 0..16 {
+            let e = direct
+                .at_sampled(point, normal, 0, [0.5, (i as f64 + 0.5) / 16.0])
+                .emitters;
+            assert!(e == DVec3::ZERO || (e - unshadowed).length() < 1e-12 * unshadowed.length());
         }
     }
 
