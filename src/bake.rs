@@ -90,10 +90,11 @@ pub struct BakeSettings {
     #[serde(default)]
     pub nodal_rule: Option<NodalRule>,
     /// Final gather: every open texel gathers its reflected light over its hemisphere with this
-    /// many rays ([`crate::gather`]: the exact direct light at every hit, the element field only
-    /// for light reflected more than once) instead of reading the element field; 0 (the
-    /// default) reads the field. Far slower (each ray costs the shadow rays of the direct light
-    /// at its hit), and the lightmap then hardly depends on the element mesh: what nodal
+    /// many rays ([`crate::gather`]: Lambert's exact direct light at every hit, shadowed by one
+    /// ray drawn for all the emitters, the element field only for light reflected more than
+    /// once) instead of reading the element field; 0 (the default) reads the field. Far slower
+    /// (each ray costs a shadow ray to the emitters and one per punctual light at its hit), and
+    /// the lightmap then hardly depends on the element mesh: what nodal
     /// interpolation blurs (contacts, the reflected light of a penumbra) is resolved per texel.
     /// Needs direct light per texel ([`DirectLighting::Texels`]).
     #[serde(default)]
