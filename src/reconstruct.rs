@@ -903,9 +903,11 @@ impl<'a> DirectLight<'a> {
             })
             .collect();
         let total: f64 = unshadowed.iter().map(|(_, e)| e.element_sum()).sum();
-        let Some(&(index, e)) =
-            pick_by_weight(&unshadowed, pick[0] * total, |(_, e)| e.element_sum())
-        else {
+        let Some((index, e)) = pick_by_weight(
+            unshadowed.iter().map(|(_, e)| e.element_sum()),
+            pick[0] * total,
+        )
+        .map(|k| unshadowed[k]) else {
             return out;
         };
         let emitter = &self.emitters[index];
@@ -924,8 +926,7 @@ impl<'a> DirectLight<'a> {
         // F > 0 but no target in front (a grazing point): the targets weigh alike, as in
         // [`Self::at`].
         let target = if kernel_total > 0.0 {
-            let indexed: Vec<(usize, f64)> = kernel.into_iter().enumerate().collect();
-            pick_by_weight(&indexed, pick[1] * kernel_total, |(_, k)| *k).map_or(0, |(i, _)| *i)
+            pick_by_weight(kernel.iter().copied(), pick[1] * kernel_total).unwrap_or(0)
         } else {
             ((pick[1] * emitter.samples.len() as f64) as usize).min(emitter.samples.len() - 1)
         };
@@ -964,21 +965,20 @@ impl<'a> DirectLight<'a> {
     }
 }
 
-/// The item of `items` whose weight's running sum first passes `at` (in [0, Σ weight)); the
-/// last one of positive weight where rounding leaves `at` past the sum; none if all weigh 0.
-fn pick_by_weight<T>(items: &[T], at: f64, weight: impl Fn(&T) -> f64) -> Option<&T> {
+/// The index of the weight whose running sum first passes `at` (in [0, Σ weights)); the last
+/// positive one where rounding leaves `at` past the sum; none if all are 0.
+fn pick_by_weight(weights: impl Iterator<Item = f64>, at: f64) -> Option<usize> {
     let mut rest = at;
     let mut last = None;
-    for item in items {
-        let w = weight(item);
+    for (index, w) in weights.enumerate() {
         if w <= 0.0 {
             continue;
         }
         if rest < w {
-            return Some(item);
+            return Some(index);
         }
         rest -= w;
-        last = Some(item);
+        last = Some(index);
     }
     last
 }
