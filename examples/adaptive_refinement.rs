@@ -835,6 +835,11 @@ fn final_gather_table(room: bool, cache: bool) {
 /// no mesh at the texel limit removes (sub-texel contacts, the reference's own noise).
 /// Beside it, per run: the share of the squared error the worst 1% of probes hold, and the
 /// error of the probes farther than a texel (1/64 m) from any other surface.
+/// The equidistribution bound's cells (m): about a uniform-2 and a uniform-4 element on the
+/// Cornell box's walls.
+const BOUND_COARSE_CELL: f64 = 0.092;
+const BOUND_FINE_CELL: f64 = 0.046;
+
 fn headroom_table() {
     println!("\n### What any mesh could gain: the equidistribution bound\n");
     println!(
@@ -869,8 +874,8 @@ fn headroom_table() {
             patchwork: Patchwork {
                 level_sets: &[&[2, 4, 8], &[2, 3, 4, 6, 8]],
                 budget_levels: &[3, 4, 6],
-                // A uniform-2 element on the walls, and a uniform-4 one.
-                cell_sizes: [0.092, 0.046],
+                // The bound's own cells.
+                cell_sizes: [BOUND_COARSE_CELL, BOUND_FINE_CELL],
             },
         },
         Scene {
@@ -983,9 +988,9 @@ fn headroom_table() {
                 format!(
                     "{:.2}× | {:.2}× | {:.2}× | {:.2}×",
                     bound(0.0, false),
-                    bound(0.046, false),
-                    bound(0.092, false),
-                    bound(0.046, true)
+                    bound(BOUND_FINE_CELL, false),
+                    bound(BOUND_COARSE_CELL, false),
+                    bound(BOUND_FINE_CELL, true)
                 )
             } else {
                 // The model assumes the run's density is even: not for an adaptive mesh.
@@ -1046,7 +1051,7 @@ fn headroom_table() {
             ));
         }
         // The bound's cells and the patchwork's.
-        let mut sizes = vec![0.092, 0.046];
+        let mut sizes = vec![BOUND_COARSE_CELL, BOUND_FINE_CELL];
         sizes.extend(scene_runs.patchwork.cell_sizes);
         sizes.sort_by(|a, b| b.total_cmp(a));
         sizes.dedup();

@@ -63,16 +63,16 @@ pub enum HitVisibility {
 
 impl GatherScene<'_> {
     /// The light y reflects, B(y) = ρ(y) (E_direct(y) + E_indirect(y)), at `point` on `surface`;
-    /// `pick` draws its shadow ray where the hits' visibility is sampled.
-    fn reflected(&self, point: DVec3, surface: u32, pick: [f64; 2]) -> DVec3 {
+    /// `pick` draws its shadow ray where the hits' visibility is sampled (none: resolved).
+    fn reflected(&self, point: DVec3, surface: u32, pick: Option<[f64; 2]>) -> DVec3 {
         let s = surface as usize;
         let Some((indirect, element)) = self.field.sample_with_element(s, point) else {
             return DVec3::ZERO;
         };
         let normal = self.normals[s];
-        let direct = match self.hit_visibility {
-            HitVisibility::Resolved => self.direct.at(point, normal, surface),
-            HitVisibility::Sampled => self.direct.at_sampled(point, normal, surface, pick),
+        let direct = match pick {
+            None => self.direct.at(point, normal, surface),
+            Some(pick) => self.direct.at_sampled(point, normal, surface, pick),
         };
         self.albedo[element] * (direct.emitters + direct.lights + indirect)
     }
@@ -113,10 +113,8 @@ impl GatherScene<'_> {
                 if receiver.normal.dot(direction) >= 0.0 {
                     continue;
                 }
-                let pick = match self.hit_visibility {
-                    HitVisibility::Resolved => [0.0; 2],
-                    HitVisibility::Sampled => [picks.random(), picks.random()],
-                };
+                let pick = (self.hit_visibility == HitVisibility::Sampled)
+                    .then(|| [picks.random(), picks.random()]);
                 let b = self.reflected(point + direction * t, receiver.surface, pick);
                 sum += b;
                 squares += b.element_sum().powi(2);

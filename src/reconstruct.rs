@@ -726,6 +726,18 @@ struct Emitter {
     penumbra_samples: Vec<(DVec3, f64)>,
 }
 
+impl Emitter {
+    /// A target's weight in the visible share: its area `area` × the point-to-area kernel
+    /// cosθ cosθ_e / r² at `q` (up to the 1/π both sides share), seen from `point` with unit
+    /// `normal`; 0 behind either plane, and where the point lies on the target (NaN).
+    fn kernel(&self, point: DVec3, normal: DVec3, q: DVec3, area: f64) -> f64 {
+        let to = q - point;
+        let r2 = to.length_squared();
+        let k = area * normal.dot(to).max(0.0) * self.normal.dot(-to).max(0.0) / (r2 * r2);
+        if k.is_nan() { 0.0 } else { k }
+    }
+}
+
 /// How many times more shadow-ray targets a point in a penumbra uses (see [`DirectLight::at`]).
 pub const PENUMBRA_REFINEMENT: usize = 16;
 
@@ -816,17 +828,14 @@ impl<'a> DirectLight<'a> {
             let visible_share = |targets: &[(DVec3, f64)]| {
                 let (mut seen, mut total, mut blocked) = (0.0, 0.0, false);
                 for &(q, area) in targets {
-                    let to = q - point;
-                    let r2 = to.length_squared();
-                    let k = area * normal.dot(to).max(0.0) * emitter.normal.dot(-to).max(0.0)
-                        / (r2 * r2);
-                    if k.is_nan() || k <= 0.0 {
+                    let k = emitter.kernel(point, normal, q, area);
+                    if k <= 0.0 {
                         continue;
                     }
                     total += k;
                     if self.receivers.occluded(
                         point,
-                        to,
+                        q - point,
                         1.0,
                         [Some(surface), Some(emitter.surface)],
                     ) {
@@ -875,11 +884,11 @@ impl<'a> DirectLight<'a> {
     /// probability p_e = w_e / Σ w, w_e the channel sum of its unshadowed irradiance
     /// E_e = π L_e F_e (Lambert, exact polygon F); one of its targets q_i with probability
     /// k_i / Σ k (k_i its share of the point-to-area kernel, as [`Self::at`] weighs them); and
-    /// E ≈ E_e / p_e × V(q_i). Its mean over the picks is
-    /// Σ_e E_e Σ_i (k_i / Σ k) V(q_i), [`Self::at`]'s light over each emitter's first targets
-    /// (16 while there are at most four emitting patches) without its penumbra pass; emitters
-    /// of one colour give Σ_e E_e exactly where the drawn target is seen. Punctual lights are
-    /// tested as in [`Self::at`], one ray each.
+    /// E ≈ E_e / p_e × V(q_i). Its mean over the picks is Σ_e E_e Σ_i (k_i / Σ k) V(q_i),
+    /// [`Self::at`]'s light over each emitter's first targets (16 while there are at most four
+    /// emitting patches) without its penumbra pass; emitters of one colour give Σ_e E_e exactly
+    /// where the drawn target is seen. Punctual lights are tested as in [`Self::at`], one ray
+    /// each.
     pub fn at_sampled(
         &self,
         point: DVec3,
@@ -914,13 +923,7 @@ impl<'a> DirectLight<'a> {
         let kernel: Vec<f64> = emitter
             .samples
             .iter()
-            .map(|&(q, area)| {
-                let to = q - point;
-                let r2 = to.length_squared();
-                let k =
-                    area * normal.dot(to).max(0.0) * emitter.normal.dot(-to).max(0.0) / (r2 * r2);
-                if k.is_nan() { 0.0 } else { k }
-            })
+            .map(|&(q, area)| emitter.kernel(point, normal, q, area))
             .collect();
         let kernel_total: f64 = kernel.iter().sum();
         // F > 0 but no target in front (a grazing point): the targets weigh alike, as in
