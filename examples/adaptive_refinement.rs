@@ -264,6 +264,10 @@ fn reference_settings(
     }
     reference.solver.convergence = 1e-4;
     reference.probe_gather_rays = reference_gather_rays;
+    // The references keep the weak-shot floor they were computed with: the room's fine solve
+    // (4 elements per patch edge, the default solver) predates the floor following the
+    // elements; the Cornell box's shoots everything at full resolution anyway.
+    reference.weak_shots_follow_elements = false;
     reference
 }
 
@@ -308,6 +312,11 @@ struct Measured {
     hq: bool,
     /// Rays each reference probe gathers.
     rays: usize,
+    /// The runs' weak-shot floor follows their elements (`BakeSettings::weak_shots_follow_elements`,
+    /// the bake's default). The room's tables were measured before it did, and rerunning them
+    /// all takes hours on this machine: its runs keep the floor fixed, and `-- room-weak-shots`
+    /// measures what following it changes there.
+    weak_shots_follow_elements: bool,
 }
 
 const CORNELL: Measured = Measured {
@@ -316,6 +325,7 @@ const CORNELL: Measured = Measured {
     reference: (0.0625, 2),
     hq: true,
     rays: 4096,
+    weak_shots_follow_elements: true,
 };
 
 const ROOM: Measured = Measured {
@@ -324,9 +334,18 @@ const ROOM: Measured = Measured {
     reference: (0.25, 4),
     hq: false,
     rays: 1024,
+    weak_shots_follow_elements: false,
 };
 
 impl Measured {
+    /// `settings` as this scene's runs are measured (`weak_shots_follow_elements`).
+    fn runs(&self, settings: BakeSettings) -> BakeSettings {
+        BakeSettings {
+            weak_shots_follow_elements: self.weak_shots_follow_elements,
+            ..settings
+        }
+    }
+
     /// The scene, its 4,000 probes with the glTF node each lies on, and their reference.
     fn load(&self) -> (ImportedScene, Vec<Probe>, Vec<usize>, Vec<Option<DVec3>>) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(self.file);
@@ -471,7 +490,7 @@ fn study(study: &Study) {
             settings.subdivision.patch_size = patch_size;
             settings.refinement.patch_splits = patch_splits;
         }
-        settings
+        measured.runs(settings)
     };
     // One table row; the (elements, error) point.
     // Per run (mode, per edge, elements, error, irradiance): for the error breakdown.
@@ -710,6 +729,45 @@ fn study(study: &Study) {
 /// room (`room`) the default bake read from the field and gathered at 256 rays through the
 /// cache (everywhere it ran past 49 minutes). Probes read what the texels store (with a final
 /// gather: the gather, or the cache, at the probe).
+/// The furnished room's runs with the weak-shot floor fixed (as its other tables) and
+/// following the elements (`BakeSettings::weak_shots_follow_elements`, the bake's default).
+fn weak_shots_table() {
+    let (scene, probes, _, truth) = ROOM.load();
+    println!("\n### Furnished room, the weak-shot floor fixed and following the elements\n");
+    println!(
+        "| mesh | elements | weak-shot floor | probe RMS error | solve s | total s | weak-shot floor | probe RMS error | solve s | total s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let meshes = [
+        ("uniform 2 per patch edge", 2, None),
+        ("uniform 3 per patch edge", 3, None),
+        ("uniform 4 per patch edge", 4, None),
+        ("adaptive from 1, at most 43648", 1, Some(43648)),
+        ("adaptive from 1, at most 66369", 1, Some(66369)),
+    ];
+    for (label, per_edge, budget) in meshes {
+        let mut row = format!("| {label} |");
+        for follow in [false, true] {
+            let settings = BakeSettings {
+                weak_shots_follow_elements: follow,
+                ..run_settings(DirectLighting::Texels, false, per_edge, budget)
+            };
+            let (baked, total) = run(&scene, &settings, &probes);
+            if !follow {
+                row += &format!(" {} |", baked.report.elements);
+            }
+            row += &format!(
+                " {} | {:.2}% | {:.1} | {:.1} |",
+                baked.report.weak_shot_resolution,
+                100.0 * relative_rms(&irradiance(&baked), &truth),
+                baked.report.seconds.solve,
+                total
+            );
+        }
+        println!("{row}");
+    }
+}
+
 fn final_gather_table(room: bool, cache: bool) {
     let (name, file, reference, hq, reference_rays) = if room {
         (
@@ -909,7 +967,10 @@ fn headroom_table() {
         let mut uniform_errors = Vec::new();
         for (run_index, &(direct_light, hq, per_edge, budget)) in scene_runs.runs.iter().enumerate()
         {
-            let settings = run_settings(direct_light, hq, per_edge, budget);
+            let settings =
+                scene_runs
+                    .measured
+                    .runs(run_settings(direct_light, hq, per_edge, budget));
             let (baked, _) = run(&scene, &settings, &probes);
             let values = irradiance(&baked);
             // Per probe both answered: its squared error.
@@ -1429,6 +1490,7 @@ fn reference_noise_table() {
             reference,
             hq,
             rays,
+            ..
         } = measured;
         let (scene, probes, _, first) = measured.load();
         let mut settings = reference_settings(reference, hq, rays);
@@ -1446,7 +1508,12 @@ fn reference_noise_table() {
         );
         let mut errors = Vec::new();
         for (label, accurate_solver, per_edge, budget) in runs {
-            let settings = run_settings(DirectLighting::Texels, accurate_solver, per_edge, budget);
+            let settings = measured.runs(run_settings(
+                DirectLighting::Texels,
+                accurate_solver,
+                per_edge,
+                budget,
+            ));
             let (baked, _) = run(&scene, &settings, &probes);
             let values = irradiance(&baked);
             let errors_now = (
@@ -1647,6 +1714,9 @@ fn main() {
             shooters: Some((0.5, 0)),
             ..Study::ROOM_DEFAULT
         });
+    }
+    if which.as_deref() == Some("room-weak-shots") {
+        weak_shots_table();
     }
     if which.as_deref() == Some("headroom") {
         headroom_table();

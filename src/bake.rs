@@ -102,6 +102,17 @@ pub struct BakeSettings {
     /// Which texels the final gather gathers (the rest read the field).
     #[serde(default)]
     pub final_gather_scope: GatherScope,
+    /// The solver's weak-shot floor rises with the finest elements' depth
+    /// ([`SolverSettings::for_receivers`]: meshes finer than the default's two elements per
+    /// patch edge shoot weak shots at more cells, so their form-factor noise does not outgrow
+    /// what they resolve); off, every mesh keeps `solver.weak_shot_resolution`, faster and
+    /// noisier on fine meshes.
+    #[serde(default = "yes")]
+    pub weak_shots_follow_elements: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Which texels a final gather ([`BakeSettings::final_gather_rays`]) gathers.
@@ -123,6 +134,19 @@ pub enum GatherScope {
 }
 
 impl BakeSettings {
+    /// The solver settings for a solve on `discretization`: `solver`, with its weak-shot floor
+    /// raised for the finest elements where [`BakeSettings::weak_shots_follow_elements`] (an
+    /// element split k times is 2^k times finer than its initial one).
+    pub fn solver_for(&self, discretization: &Discretization) -> SolverSettings {
+        if !self.weak_shots_follow_elements {
+            return self.solver;
+        }
+        let depth = discretization.elements.iter().map(|e| e.level).max();
+        let per_patch_edge =
+            self.subdivision.elements_per_patch_edge as f64 * 2f64.powi(depth.unwrap_or(0).into());
+        self.solver.for_receivers(per_patch_edge)
+    }
+
     /// The nodal rule of the fields texels read: `nodal_rule` where set, otherwise by what the
     /// elements carry. Reflected light alone: [`NodalRule::Gradient`] (exact for linearly
     /// varying light out to outlines and on graded meshes). Direct light too
@@ -172,7 +196,8 @@ impl Default for BakeSettings {
             // Reflected shots weaken fast, and each needs cells only in proportion to its power
             // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
             // 0.125 and 0.25 are equally far from a full-resolution reference, 0.125 solves in 37%
-            // less time; docs/lightmaps.md).
+            // less time; docs/lightmaps.md). That floor is for these two elements per patch
+            // edge: finer meshes raise it (`weak_shots_follow_elements`).
             solver: SolverSettings {
                 shooting_points: 1,
                 near_field_points: 16,
@@ -187,6 +212,7 @@ impl Default for BakeSettings {
             nodal_rule: None,
             final_gather_rays: 0,
             final_gather_scope: GatherScope::Everywhere,
+            weak_shots_follow_elements: true,
         }
     }
 }
@@ -300,6 +326,9 @@ pub struct BakeReport {
     /// Shots per resolution level: level k at 2^(−k/2) of the configured frequency per side
     /// (resolution by power, see [`crate::solver`]).
     pub shots_by_resolution: Vec<usize>,
+    /// The weak-shot floor the final solve used ([`BakeSettings::solver_for`]).
+    #[serde(default)]
+    pub weak_shot_resolution: f64,
     pub unshot_fraction: f64,
     pub stop: Option<StopReason>,
     pub energy: EnergyBalance,
@@ -721,7 +750,7 @@ pub fn bake(
             Some(mesh) => mesh.discretization.clone(),
             None => initial.take().expect("uniform mode solves once"),
         };
-        let mut solver_settings = settings.solver;
+        let mut solver_settings = settings.solver_for(&discretization);
         if refining {
             solver_settings.convergence = (solver_settings.convergence * 10.0).min(0.05);
         }
@@ -782,7 +811,8 @@ pub fn bake(
             // Nothing left to split: this mesh is the result, but its solve stopped at the
             // looser tolerance of a pass meant to be refined. It resumes to the final one
             // (ending there left early-stopping adaptive bakes about 1% too dark).
-            break solve_pass(PassStart::Resume(Box::new(pass)), settings.solver)?;
+            let final_settings = settings.solver_for(pass.solver.discretization());
+            break solve_pass(PassStart::Resume(Box::new(pass)), final_settings)?;
         }
         break pass;
     };
@@ -796,6 +826,7 @@ pub fn bake(
     report.seconds.solve = solve_seconds;
     report.shots = solution.shots;
     report.shots_by_resolution = solver.shots_by_level().to_vec();
+    report.weak_shot_resolution = solver.settings().weak_shot_resolution;
     report.stop = Some(solution.stop);
     report.energy = solution.energy;
     report.energy_relative_error = solution.energy.relative_error();

@@ -36,6 +36,15 @@
 //! progressive refinement. Each shot stays unbiased (the dome's random rotation); weak shots are
 //! only noisier, in proportion to how little they carry.
 //!
+//! Fine receivers raise the floor ([`SolverSettings::for_receivers`]). The cells a shot lands on
+//! an element of edge h number about C_s h², so the shot's noise on it has a relative spread
+//! ∝ 1/√(C_s h²) ∝ 1/(s h): halving the elements doubles it. For the noise to fall as fast as
+//! the elements' own error, which is first order in h where light bends (a penumbra, a
+//! contact), s must grow as 1/h². So the floor m holds for the default subdivision's elements
+//! (two to a patch edge), and elements n to a patch edge get min(1, m (n/2)²). Measured on the
+//! Cornell box (docs/adaptive.md): with m held at 0.125 the probe error rose from 2.01% at 2 per
+//! patch edge to 2.67% at 6, the weak shots' noise outgrowing what the finer mesh resolves.
+//!
 //! The ambient term (ibid. §4) is for intermediate display only; the solution never includes it:
 //!   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg),  ρ_avg = Σ ρ_i A_i / Σ A_i.
 //!
@@ -53,7 +62,7 @@ use crate::formfactor::{
     RayCastProjector, RayCastSettings, ReceiverSet, mix_seed,
 };
 use crate::geometry::Placement;
-use crate::patches::Discretization;
+use crate::patches::{Discretization, SubdivisionSettings};
 use crate::scene::Scene;
 use crate::sealing::{point_is_sealed, sealing_gap};
 
@@ -154,6 +163,19 @@ impl SolverSettings {
         }
         let side = 0.5f64.powf(level as f64 / 2.0);
         ((n as f64 * side).round() as usize).max(self.shooting_points + 1)
+    }
+
+    /// These settings for receivers `per_patch_edge` elements to a patch edge (the finest
+    /// there are): a weak-shot floor m < 1, meant for the default subdivision's two, becomes
+    /// min(1, m (n/2)²) for n = `per_patch_edge` above two (the module docs); m ≥ 1 and coarser
+    /// receivers keep m.
+    pub fn for_receivers(mut self, per_patch_edge: f64) -> Self {
+        let m = self.weak_shot_resolution;
+        let default = SubdivisionSettings::default().elements_per_patch_edge as f64;
+        if m > 0.0 && m < 1.0 && per_patch_edge > default {
+            self.weak_shot_resolution = (m * (per_patch_edge / default).powi(2)).min(1.0);
+        }
+        self
     }
 
     /// The coarsest level `weak_shot_resolution` allows.

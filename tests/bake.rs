@@ -1358,3 +1358,64 @@ fn the_radiosity_scene_a_bake_reports_cuts_into_that_bakes_own_mesh() {
         assert!(surfaces.surfaces.len() < triangles, "{triangles} triangles");
     }
 }
+
+/// √(Σ (a − b)² / Σ b²) over the texels both bakes cover, channels summed.
+fn lightmaps_apart(a: &Baked, b: &Baked) -> f64 {
+    let (mut apart, mut norm) = (0.0, 0.0);
+    for (x, y) in a.lightmaps.iter().zip(&b.lightmaps) {
+        for (((p, q), cp), cq) in x
+            .lightmap
+            .texels
+            .iter()
+            .zip(&y.lightmap.texels)
+            .zip(&x.lightmap.covered)
+            .zip(&y.lightmap.covered)
+        {
+            if *cp && *cq {
+                apart += (p.element_sum() - q.element_sum()).powi(2);
+                norm += q.element_sum().powi(2);
+            }
+        }
+    }
+    (apart / norm).sqrt()
+}
+
+#[test]
+fn finer_elements_raise_the_weak_shot_floor_so_their_noise_falls() {
+    // Four elements per patch edge, the default solver: two solver seeds land apart by the
+    // form-factor noise of each. Weak shots at the default floor (an eighth of the frequency)
+    // leave the finer elements noisier than the default mesh; the floor raised by (4/2)² cuts
+    // that noise.
+    let scene =
+        load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
+    let spread = |per_edge: usize, follow: bool| {
+        let mut settings = BakeSettings {
+            weak_shots_follow_elements: follow,
+            ..BakeSettings::default()
+        };
+        settings.subdivision.elements_per_patch_edge = per_edge;
+        let first = run(&scene, &settings, &[]);
+        settings.solver.seed += 1;
+        let second = run(&scene, &settings, &[]);
+        (
+            first.report.weak_shot_resolution,
+            lightmaps_apart(&first, &second) / 2f64.sqrt(),
+        )
+    };
+    let (default_floor, default_noise) = spread(2, true);
+    let (fixed_floor, fixed_noise) = spread(4, false);
+    let (raised_floor, raised_noise) = spread(4, true);
+    println!(
+        "noise per bake: 2 per edge {:.3}% (floor {default_floor}), 4 per edge {:.3}% (floor \
+         {fixed_floor}), raised {:.3}% (floor {raised_floor})",
+        100.0 * default_noise,
+        100.0 * fixed_noise,
+        100.0 * raised_noise
+    );
+    assert_eq!(default_floor, 0.125);
+    assert_eq!(fixed_floor, 0.125);
+    assert_eq!(raised_floor, 0.5);
+    assert!(fixed_noise > default_noise);
+    assert!(raised_noise < 0.6 * fixed_noise);
+    assert!(raised_noise < default_noise);
+}

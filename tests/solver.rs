@@ -285,3 +285,26 @@ fn no_power_is_shot_from_where_a_patch_is_sealed() {
         assert!(solution.energy.relative_error() < 1e-9);
     }
 }
+
+#[test]
+fn the_weak_shot_floor_rises_with_the_square_of_the_receivers_fineness() {
+    let floor = |m: f64, per_edge: f64| {
+        SolverSettings {
+            weak_shot_resolution: m,
+            ..Default::default()
+        }
+        .for_receivers(per_edge)
+        .weak_shot_resolution
+    };
+    // The default subdivision (two per patch edge) and coarser keep the floor.
+    assert_eq!(floor(0.125, 2.0), 0.125);
+    assert_eq!(floor(0.125, 1.0), 0.125);
+    // n per edge: m (n/2)², at most full resolution.
+    assert_eq!(floor(0.125, 4.0), 0.5);
+    assert_eq!(floor(0.125, 3.0), 0.125 * 2.25);
+    assert_eq!(floor(0.125, 6.0), 1.0);
+    assert_eq!(floor(0.125, 64.0), 1.0);
+    // Full resolution, or no floor at all, stays as it is.
+    assert_eq!(floor(1.0, 8.0), 1.0);
+    assert_eq!(floor(0.0, 8.0), 0.0);
+}

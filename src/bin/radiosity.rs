@@ -118,6 +118,11 @@ enum Command {
         /// where the receivers refine); 0 refines receivers only.
         #[arg(long, default_value_t = RefinementSettings::default().patch_splits)]
         patch_splits: u32,
+        /// Keep --weak-shot-resolution whatever the elements (by default meshes finer than two
+        /// elements per patch edge raise it by (n/2)², so that weak shots' noise does not
+        /// outgrow what the finer elements resolve): faster, noisier on fine meshes.
+        #[arg(long)]
+        fixed_weak_shots: bool,
         /// Also write the report to this file.
         #[arg(long)]
         report: Option<PathBuf>,
@@ -210,7 +215,8 @@ struct SolverArgs {
     #[arg(long)]
     near_field_points: Option<usize>,
     /// Smallest fraction of the resolution a weak shot uses (cells ∝ the shot's power, at least
-    /// this squared; 1: every shot at full resolution) [default: 1 for solve, 0.125 for bake].
+    /// this squared; 1: every shot at full resolution) [default: 1 for solve, 0.125 for bake;
+    /// a bake's elements finer than two per patch edge raise it, see --fixed-weak-shots].
     #[arg(long)]
     weak_shot_resolution: Option<f64>,
     /// Stop when unshot power ≤ this × emitted power.
@@ -463,6 +469,7 @@ fn run(command: Command) -> Result<String, String> {
             refine_passes,
             refine_threshold,
             patch_splits,
+            fixed_weak_shots,
             report,
             probes,
             probes_out,
@@ -495,6 +502,7 @@ fn run(command: Command) -> Result<String, String> {
                 nodal_rule,
                 final_gather_rays: final_gather,
                 final_gather_scope,
+                weak_shots_follow_elements: !fixed_weak_shots,
                 ..Default::default()
             };
             let probes: Vec<Probe> = match &probes {
