@@ -34,8 +34,10 @@
 //! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
 //! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
 //! gathered run, `headroom` for the equidistribution bound, what any element mesh could gain
-//! on each scene, and `reference-noise` for the references' own noise, each computed again with
-//! another seed) prints the Markdown tables in docs/adaptive.md.
+//! on each scene, `reference-noise` for the references' own noise, each computed again with
+//! another seed, and `room-weak-shots` for the room's runs with the weak-shot floor fixed, as
+//! its other tables keep it, and following the elements, as the bake does) prints the Markdown
+//! tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
 use bevy_radiosity::gltf_import::ImportedScene;
