@@ -1219,9 +1219,18 @@ fn an_adaptive_bake_reports_both_element_counts_and_keeps_its_budget() {
     assert!(passes.iter().any(|p| p["gradient"].as_u64().unwrap() > 0));
     // The floor inside each block (the blocks have no bottom) is sealed.
     assert!(r["skipped"]["sealed_elements"].as_u64().unwrap() > 0);
+    // The weak-shot floor follows the finest elements: 1 · 2^depth to a patch edge, depth
+    // from the uniform equivalent (initial · 4^depth), floor min(1, 0.125 (n/2)²).
+    let depth = (r["uniform_equivalent_elements"].as_u64().unwrap() / initial).ilog(4);
+    let per_edge = 2f64.powi(depth as i32);
+    assert_eq!(
+        r["weak_shot_resolution"].as_f64().unwrap(),
+        (0.125 * (per_edge / 2.0).powi(2)).clamp(0.125, 1.0),
+        "depth {depth}"
+    );
 
     // Direct light from the elements, shooters refined with them: the direct criterion marks,
-    // and the books still balance with patches split mid-bake.
+    // and the books still balance with patches split mid-bake. The floor kept as given.
     let (code, _, stderr) = radiosity(&[
         "bake",
         scene.to_str().unwrap(),
@@ -1239,6 +1248,7 @@ fn an_adaptive_bake_reports_both_element_counts_and_keeps_its_budget() {
         "1",
         "--direct-light",
         "elements",
+        "--fixed-weak-shots",
         "--report",
         report.to_str().unwrap(),
         "--quiet",
@@ -1246,6 +1256,7 @@ fn an_adaptive_bake_reports_both_element_counts_and_keeps_its_budget() {
     assert_eq!(code, 0, "{stderr}");
     let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     assert!(r["elements"].as_u64().unwrap() <= 600);
+    assert_eq!(r["weak_shot_resolution"].as_f64().unwrap(), 0.125);
     let passes = r["refinement"].as_array().unwrap();
     assert!(passes.iter().any(|p| p["direct"].as_u64().unwrap() > 0));
     assert!(
