@@ -735,7 +735,11 @@ pub fn bake(
 
     // Adaptive: solve, mark, split, until nothing is marked or the budget or the passes run
     // out. A pass that will be refined again only needs the solution well enough to see where
-    // light changes: it converges to ten times the final tolerance.
+    // light changes: it converges to ten times the final tolerance, at the configured weak-shot
+    // floor; only the final mesh's solve takes the floor its finest elements ask for (Cornell
+    // box, default solver, adaptive from 2 per patch edge at 1,133 elements: 1.29% probe error
+    // in 1.3 s of solve, against 1.40% in 1.9 s with every pass at the raised floor, an
+    // exploratory run; docs/adaptive.md).
     let mut passes = 0;
     let SolvedPass {
         solver,
@@ -750,7 +754,11 @@ pub fn bake(
             Some(mesh) => mesh.discretization.clone(),
             None => initial.take().expect("uniform mode solves once"),
         };
-        let mut solver_settings = settings.solver_for(&discretization);
+        let mut solver_settings = if refining {
+            settings.solver
+        } else {
+            settings.solver_for(&discretization)
+        };
         if refining {
             solver_settings.convergence = (solver_settings.convergence * 10.0).min(0.05);
         }
@@ -809,10 +817,16 @@ pub fn bake(
                 continue;
             }
             // Nothing left to split: this mesh is the result, but its solve stopped at the
-            // looser tolerance of a pass meant to be refined. It resumes to the final one
-            // (ending there left early-stopping adaptive bakes about 1% too dark).
+            // looser tolerance of a pass meant to be refined (ending there left early-stopping
+            // adaptive bakes about 1% too dark), and at the configured weak-shot floor. It
+            // resumes to the final tolerance, or solves again where its elements raise the
+            // floor: the weak shots already shot would keep their noise.
             let final_settings = settings.solver_for(pass.solver.discretization());
-            break solve_pass(PassStart::Resume(Box::new(pass)), final_settings)?;
+            if final_settings.weak_shot_resolution == pass.solver.settings().weak_shot_resolution {
+                break solve_pass(PassStart::Resume(Box::new(pass)), final_settings)?;
+            }
+            let discretization = pass.solver.discretization().clone();
+            break solve_pass(PassStart::Mesh(discretization), final_settings)?;
         }
         break pass;
     };
