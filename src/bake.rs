@@ -102,11 +102,11 @@ pub struct BakeSettings {
     /// Which texels the final gather gathers (the rest read the field).
     #[serde(default)]
     pub final_gather_scope: GatherScope,
-    /// The solver's weak-shot floor rises with the finest elements' depth
-    /// ([`SolverSettings::for_receivers`]: meshes finer than the default's two elements per
-    /// patch edge shoot weak shots at more cells, so their form-factor noise does not outgrow
-    /// what they resolve); off, every mesh keeps `solver.weak_shot_resolution`, faster and
-    /// noisier on fine meshes.
+    /// The final solve's weak-shot floor rises with its finest elements
+    /// ([`BakeSettings::solver_for`]: meshes finer than the default's two elements per patch
+    /// edge shoot weak shots at more cells, so their form-factor noise does not outgrow what
+    /// they resolve; refinement's intermediate passes keep the configured floor); off, every
+    /// solve keeps `solver.weak_shot_resolution`, faster and noisier on fine meshes.
     #[serde(default = "yes")]
     pub weak_shots_follow_elements: bool,
 }
