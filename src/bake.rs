@@ -107,12 +107,8 @@ pub struct BakeSettings {
     /// edge shoot weak shots at more cells, so their form-factor noise does not outgrow what
     /// they resolve; refinement's intermediate passes keep the configured floor); off, every
     /// solve keeps `solver.weak_shot_resolution`, faster and noisier on fine meshes.
-    #[serde(default = "yes")]
+    #[serde(default = "crate::solver::yes")]
     pub weak_shots_follow_elements: bool,
-}
-
-fn yes() -> bool {
-    true
 }
 
 /// Which texels a final gather ([`BakeSettings::final_gather_rays`]) gathers.
@@ -736,10 +732,9 @@ pub fn bake(
     // Adaptive: solve, mark, split, until nothing is marked or the budget or the passes run
     // out. A pass that will be refined again only needs the solution well enough to see where
     // light changes: it converges to ten times the final tolerance, at the configured weak-shot
-    // floor; only the final mesh's solve takes the floor its finest elements ask for (Cornell
-    // box, default solver, adaptive from 2 per patch edge at 1,133 elements: 1.29% probe error
-    // in 1.3 s of solve, against 1.40% in 1.9 s with every pass at the raised floor, an
-    // exploratory run; docs/adaptive.md).
+    // floor; only the final mesh's solve takes the floor its finest elements ask for (raised
+    // in every pass, commit cd25c8b, the room's adaptive bakes solved twice as long and were
+    // no more accurate on the whole; docs/adaptive.md).
     let mut passes = 0;
     let SolvedPass {
         solver,

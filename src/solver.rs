@@ -123,7 +123,8 @@ fn full_resolution() -> f64 {
     1.0
 }
 
-fn yes() -> bool {
+/// `true`, for serde defaults.
+pub(crate) fn yes() -> bool {
     true
 }
 
