@@ -629,6 +629,26 @@ fn study(study: &Study) {
         }
     }
 
+    if base().weak_shots_follow_elements && base().solver.weak_shot_resolution < 1.0 {
+        // What the weak-shot floor following the elements buys: the same uniform runs with it
+        // fixed at the solver's (`--fixed-weak-shots`).
+        println!(
+            "\n| elements per patch edge | elements | probe RMS error, weak-shot floor fixed | probe RMS error, as built (rows above) |"
+        );
+        println!("|---|---|---|---|");
+        for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {
+            let mut settings = base();
+            settings.subdivision.elements_per_patch_edge = n;
+            settings.weak_shots_follow_elements = false;
+            let (baked, _) = run(&scene, &settings, &probes);
+            println!(
+                "| {n} | {elements} | {:.2}% | {:.2}% |",
+                100.0 * relative_rms(&irradiance(&baked), &truth_values),
+                100.0 * built
+            );
+        }
+    }
+
     if let Some(rule) = rule_ablation {
         let built_rule = base().field_rule();
         println!(

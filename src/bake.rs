@@ -749,14 +749,14 @@ pub fn bake(
             Some(mesh) => mesh.discretization.clone(),
             None => initial.take().expect("uniform mode solves once"),
         };
-        let mut solver_settings = if refining {
-            settings.solver
+        let solver_settings = if refining {
+            SolverSettings {
+                convergence: (settings.solver.convergence * 10.0).min(0.05),
+                ..settings.solver
+            }
         } else {
             settings.solver_for(&discretization)
         };
-        if refining {
-            solver_settings.convergence = (solver_settings.convergence * 10.0).min(0.05);
-        }
         let pass = solve_pass(PassStart::Mesh(discretization), solver_settings)?;
         if let (true, Some(mesh)) = (refining, &mut mesh) {
             let solution = &pass.solution;
