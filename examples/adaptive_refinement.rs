@@ -36,7 +36,9 @@
 //! gathered run, `headroom` for the equidistribution bound, what any element mesh could gain
 //! on each scene, `reference-noise` for the references' own noise, each computed again with
 //! another seed, and `room-weak-shots` for the room's runs with the weak-shot floor fixed, as
-//! its other tables keep it, and following the elements, as the bake does) prints the Markdown
+//! its other tables keep it, following the elements, as the bake does, and at full resolution;
+//! the Cornell box's default-solver study runs its uniform meshes with the floor fixed and at
+//! full resolution too, and sets the adaptive runs against the latter as well) prints the Markdown
 //! tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
@@ -629,26 +631,34 @@ fn study(study: &Study) {
         }
     }
 
+    // What the weak-shot floor following the elements buys, and what the finer mesh buys at
+    // equal shot resolution: the same uniform runs with the floor fixed at the solver's
+    // (`--fixed-weak-shots`) and with every shot at full resolution (the floor an adaptive run's
+    // final solve reaches once its finest elements are six or more to a patch edge).
+    let mut full_resolution_curve = Vec::new();
     if base().weak_shots_follow_elements && base().solver.weak_shot_resolution < 1.0 {
-        // What the weak-shot floor following the elements buys: the same uniform runs with it
-        // fixed at the solver's (`--fixed-weak-shots`).
         println!(
-            "\n| elements per patch edge | elements | probe RMS error, weak-shot floor fixed | probe RMS error, as built (rows above) |"
+            "\n| elements per patch edge | elements | probe RMS error, weak-shot floor fixed | probe RMS error, every shot at full resolution | probe RMS error, as built (rows above) |"
         );
-        println!("|---|---|---|---|");
+        println!("|---|---|---|---|---|");
         for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {
             let mut settings = base();
             settings.subdivision.elements_per_patch_edge = n;
             settings.weak_shots_follow_elements = false;
             let (baked, _) = run(&scene, &settings, &probes);
+            let fixed = relative_rms(&irradiance(&baked), &truth_values);
+            settings.solver.weak_shot_resolution = 1.0;
+            let (baked, _) = run(&scene, &settings, &probes);
+            let full = relative_rms(&irradiance(&baked), &truth_values);
+            full_resolution_curve.push((elements, full));
             println!(
-                "| {n} | {elements} | {:.2}% | {:.2}% |",
-                100.0 * relative_rms(&irradiance(&baked), &truth_values),
+                "| {n} | {elements} | {:.2}% | {:.2}% | {:.2}% |",
+                100.0 * fixed,
+                100.0 * full,
                 100.0 * built
             );
         }
     }
-
     if let Some(rule) = rule_ablation {
         let built_rule = base().field_rule();
         println!(
@@ -712,34 +722,150 @@ fn study(study: &Study) {
     }
 
     // Equal count: the error ratio at each budget. Equal error: the uniform element count
-    // that reaches each adaptive error, interpolated on log–log axes.
-    for (start, curve) in &adaptive_curves {
-        if curve.is_empty() {
+    // that reaches each adaptive error, interpolated on log–log axes. Against the uniform runs
+    // as built, and (where the floor follows the elements) against them with every shot at full
+    // resolution, as the adaptive runs' final solves are.
+    let against = [
+        ("", &uniform_curve),
+        (
+            ", against uniform with every shot at full resolution",
+            &full_resolution_curve,
+        ),
+    ];
+    for (label, uniform) in against {
+        if uniform.is_empty() {
             continue;
         }
+        for (start, curve) in &adaptive_curves {
+            if !curve.is_empty() {
+                ratio_table(
+                    &format!("adaptive from {start} per patch edge{label}"),
+                    uniform,
+                    curve,
+                );
+            }
+        }
+    }
+}
+
+/// Per adaptive run (budget, (elements, error)): the error ratio to the uniform run whose count
+/// is its budget, the uniform element count that reaches its error (log–log along `uniform`,
+/// decreasing) and that count over its own.
+fn ratio_table(name: &str, uniform: &[(f64, f64)], adaptive: &[(f64, (f64, f64))]) {
+    println!(
+        "\n| {name}: elements (uniform) | error ratio uniform / adaptive at equal count | uniform elements for the adaptive error | element ratio |"
+    );
+    println!("|---|---|---|---|");
+    let finest = uniform.last().expect("uniform runs").0;
+    for &(budget, (elements, error)) in adaptive {
+        let u = uniform
+            .iter()
+            .find(|u| u.0 == budget)
+            .expect("budgets are uniform counts");
+        let needed = elements_for_error(uniform, error);
         println!(
-            "\n| adaptive from {start} per patch edge: elements (uniform) | error ratio uniform / adaptive at equal count | uniform elements for the adaptive error | element ratio |"
+            "| {} | {:.2}× | {} | {} |",
+            u.0,
+            u.1 / error,
+            needed.map_or("beyond the finest uniform mesh".into(), |n| format!(
+                "{n:.0}"
+            )),
+            needed.map_or(format!("> {:.1}×", finest / elements), |n| format!(
+                "{:.1}×",
+                n / elements
+            )),
         );
-        println!("|---|---|---|---|");
-        for (budget, a) in curve {
-            let u = uniform_curve
-                .iter()
-                .find(|u| u.0 == *budget)
-                .expect("budgets are uniform counts");
-            let needed = elements_for_error(&uniform_curve, a.1);
-            println!(
-                "| {} | {:.2}× | {} | {} |",
-                u.0,
-                u.1 / a.1,
-                needed.map_or("beyond the finest uniform mesh".into(), |n| format!(
-                    "{n:.0}"
-                )),
-                needed.map_or(
-                    "> ".to_string() + &format!("{:.1}×", uniform_curve.last().unwrap().0 / a.0),
-                    |n| format!("{:.1}×", n / a.0)
-                ),
+    }
+}
+
+/// The furnished room's runs with the weak-shot floor fixed (as its other tables), following
+/// the elements (`BakeSettings::weak_shots_follow_elements`, the bake's default) and, for the
+/// uniform runs, at full resolution (every shot, as the adaptive runs' final solves are):
+/// uniform 1 to 6 elements per patch edge and adaptive from 1 at uniform 2's and 3's counts;
+/// then the adaptive runs against the uniform runs with the floor fixed, following, and at full
+/// resolution.
+fn weak_shots_table() {
+    let (scene, probes, _, truth) = ROOM.load();
+    println!("\n### Furnished room, the weak-shot floor fixed and following the elements\n");
+    let floors = ["fixed", "following the elements", "full resolution"];
+    let columns: String = floors
+        .iter()
+        .map(|f| format!(" {f}: weak-shot floor | probe RMS error | solve s | total s |"))
+        .collect();
+    println!("| mesh | elements |{columns}");
+    println!("|---|---|{}", "---|".repeat(4 * floors.len()));
+    let meshes = [
+        ("uniform 1 per patch edge", 1, None),
+        ("uniform 2 per patch edge", 2, None),
+        ("uniform 3 per patch edge", 3, None),
+        ("uniform 4 per patch edge", 4, None),
+        ("uniform 5 per patch edge", 5, None),
+        ("uniform 6 per patch edge", 6, None),
+        ("adaptive from 1, at most 43648", 1, Some(43648)),
+        ("adaptive from 1, at most 66369", 1, Some(66369)),
+    ];
+    // Per floor: the uniform curve (elements, error) and the adaptive runs (budget, (elements,
+    // error)).
+    let mut uniform_curves = [Vec::new(), Vec::new(), Vec::new()];
+    let mut adaptive_runs = [Vec::new(), Vec::new()];
+    for (label, per_edge, budget) in meshes {
+        let mut row = String::new();
+        let mut elements = 0;
+        // (floor, error, solve s, total s) of the run before: a uniform run whose floor
+        // already followed its elements to full resolution is not run again at full resolution.
+        let mut previous: Option<(f64, f64, f64, f64)> = None;
+        for (k, _) in floors.iter().enumerate() {
+            if k == 2 && budget.is_some() {
+                row += " – | – | – | – |";
+                continue;
+            }
+            let mut settings = BakeSettings {
+                weak_shots_follow_elements: k == 1,
+                ..run_settings(DirectLighting::Texels, false, per_edge, budget)
+            };
+            if k == 2 {
+                settings.solver.weak_shot_resolution = 1.0;
+            }
+            let measured = match previous {
+                Some(p) if k == 2 && p.0 == 1.0 => p,
+                _ => {
+                    let (baked, total) = run(&scene, &settings, &probes);
+                    elements = baked.report.elements;
+                    (
+                        baked.report.weak_shot_resolution,
+                        relative_rms(&irradiance(&baked), &truth),
+                        baked.report.seconds.solve,
+                        total,
+                    )
+                }
+            };
+            let (floor, error, solve, total) = measured;
+            previous = Some(measured);
+            match budget {
+                None => uniform_curves[k].push((elements as f64, error)),
+                Some(budget) => adaptive_runs[k].push((budget as f64, (elements as f64, error))),
+            }
+            row += &format!(
+                " {floor} | {:.2}% | {solve:.1} | {total:.1} |",
+                100.0 * error
             );
         }
+        println!("| {label} | {elements} |{row}");
+    }
+    for (name, uniform, adaptive) in [
+        ("weak-shot floor fixed", 0, 0),
+        ("weak-shot floor following the elements", 1, 1),
+        (
+            "weak-shot floor following the elements, against uniform at full resolution",
+            2,
+            1,
+        ),
+    ] {
+        ratio_table(
+            &format!("{name}, adaptive from 1 per patch edge"),
+            &uniform_curves[uniform],
+            &adaptive_runs[adaptive],
+        );
     }
 }
 
@@ -751,45 +877,6 @@ fn study(study: &Study) {
 /// room (`room`) the default bake read from the field and gathered at 256 rays through the
 /// cache (everywhere it ran past 49 minutes). Probes read what the texels store (with a final
 /// gather: the gather, or the cache, at the probe).
-/// The furnished room's runs with the weak-shot floor fixed (as its other tables) and
-/// following the elements (`BakeSettings::weak_shots_follow_elements`, the bake's default).
-fn weak_shots_table() {
-    let (scene, probes, _, truth) = ROOM.load();
-    println!("\n### Furnished room, the weak-shot floor fixed and following the elements\n");
-    println!(
-        "| mesh | elements | weak-shot floor | probe RMS error | solve s | total s | weak-shot floor | probe RMS error | solve s | total s |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
-    let meshes = [
-        ("uniform 2 per patch edge", 2, None),
-        ("uniform 3 per patch edge", 3, None),
-        ("uniform 4 per patch edge", 4, None),
-        ("adaptive from 1, at most 43648", 1, Some(43648)),
-        ("adaptive from 1, at most 66369", 1, Some(66369)),
-    ];
-    for (label, per_edge, budget) in meshes {
-        let mut row = format!("| {label} |");
-        for follow in [false, true] {
-            let settings = BakeSettings {
-                weak_shots_follow_elements: follow,
-                ..run_settings(DirectLighting::Texels, false, per_edge, budget)
-            };
-            let (baked, total) = run(&scene, &settings, &probes);
-            if !follow {
-                row += &format!(" {} |", baked.report.elements);
-            }
-            row += &format!(
-                " {} | {:.2}% | {:.1} | {:.1} |",
-                baked.report.weak_shot_resolution,
-                100.0 * relative_rms(&irradiance(&baked), &truth),
-                baked.report.seconds.solve,
-                total
-            );
-        }
-        println!("{row}");
-    }
-}
-
 fn final_gather_table(room: bool, cache: bool) {
     let (name, file, reference, hq, reference_rays) = if room {
         (
