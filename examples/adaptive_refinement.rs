@@ -603,6 +603,17 @@ fn study(study: &Study) {
         }
     }
 
+    // The error of uniform `n` per patch edge with `change` made to the study's settings.
+    let uniform_error_with = |n: usize, change: &dyn Fn(&mut BakeSettings)| {
+        let mut settings = base();
+        settings.subdivision.elements_per_patch_edge = n;
+        change(&mut settings);
+        relative_rms(
+            &irradiance(&run(&scene, &settings, &probes).0),
+            &truth_values,
+        )
+    };
+
     if shooting_ablation {
         // What two of the bake's choices buy: the same uniform runs with patches shooting
         // uniformly over their area, and with the field's nodes taking their elements' mean.
@@ -612,16 +623,9 @@ fn study(study: &Study) {
         println!("|---|---|---|---|---|");
         // The as-built column is the uniform rows above (same settings): only the others run.
         for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {
-            let mut settings = base();
-            settings.subdivision.elements_per_patch_edge = n;
-            settings.solver.shoot_element_distribution = false;
-            let (baked, _) = run(&scene, &settings, &probes);
-            let uniform_shooting = relative_rms(&irradiance(&baked), &truth_values);
-            let mut settings = base();
-            settings.subdivision.elements_per_patch_edge = n;
-            settings.nodal_rule = Some(NodalRule::Mean);
-            let (baked, _) = run(&scene, &settings, &probes);
-            let mean_rule = relative_rms(&irradiance(&baked), &truth_values);
+            let uniform_shooting =
+                uniform_error_with(n, &|s| s.solver.shoot_element_distribution = false);
+            let mean_rule = uniform_error_with(n, &|s| s.nodal_rule = Some(NodalRule::Mean));
             println!(
                 "| {n} | {elements} | {:.2}% | {:.2}% | {:.2}% |",
                 100.0 * uniform_shooting,
@@ -642,14 +646,8 @@ fn study(study: &Study) {
         );
         println!("|---|---|---|---|---|");
         for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {
-            let mut settings = base();
-            settings.subdivision.elements_per_patch_edge = n;
-            settings.weak_shots_follow_elements = false;
-            let (baked, _) = run(&scene, &settings, &probes);
-            let fixed = relative_rms(&irradiance(&baked), &truth_values);
-            settings.solver.weak_shot_resolution = 1.0;
-            let (baked, _) = run(&scene, &settings, &probes);
-            let full = relative_rms(&irradiance(&baked), &truth_values);
+            let fixed = uniform_error_with(n, &|s| s.weak_shots_follow_elements = false);
+            let full = uniform_error_with(n, &|s| s.solver.weak_shot_resolution = 1.0);
             full_resolution_curve.push((elements, full));
             println!(
                 "| {n} | {elements} | {:.2}% | {:.2}% | {:.2}% |",
@@ -659,6 +657,7 @@ fn study(study: &Study) {
             );
         }
     }
+
     if let Some(rule) = rule_ablation {
         let built_rule = base().field_rule();
         println!(
@@ -666,13 +665,9 @@ fn study(study: &Study) {
         );
         println!("|---|---|---|---|");
         for (&n, &(elements, built)) in per_edge.iter().zip(&uniform_curve) {
-            let mut settings = base();
-            settings.subdivision.elements_per_patch_edge = n;
-            settings.nodal_rule = Some(rule);
-            let (baked, _) = run(&scene, &settings, &probes);
             println!(
                 "| {n} | {elements} | {:.2}% | {:.2}% |",
-                100.0 * relative_rms(&irradiance(&baked), &truth_values),
+                100.0 * uniform_error_with(n, &|s| s.nodal_rule = Some(rule)),
                 100.0 * built
             );
         }
