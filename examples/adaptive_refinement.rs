@@ -781,7 +781,9 @@ fn ratio_table(name: &str, uniform: &[(f64, f64)], adaptive: &[(f64, (f64, f64))
 /// resolution.
 fn weak_shots_table() {
     let (scene, probes, _, truth) = ROOM.load();
-    println!("\n### Furnished room, the weak-shot floor fixed and following the elements\n");
+    println!(
+        "\n### Furnished room, the weak-shot floor fixed, following the elements and at full resolution\n"
+    );
     let floors = ["fixed", "following the elements", "full resolution"];
     let columns: String = floors
         .iter()
@@ -806,9 +808,9 @@ fn weak_shots_table() {
     for (label, per_edge, budget) in meshes {
         let mut row = String::new();
         let mut elements = 0;
-        // (floor, error, solve s, total s) of the run before: a uniform run whose floor
-        // already followed its elements to full resolution is not run again at full resolution.
-        let mut previous: Option<(f64, f64, f64, f64)> = None;
+        // (floor, error, solve s, total s) following the elements: a uniform run whose floor
+        // following its elements is already full resolution is not run again at it.
+        let mut following: Option<(f64, f64, f64, f64)> = None;
         for (k, _) in floors.iter().enumerate() {
             if k == 2 && budget.is_some() {
                 row += " – | – | – | – |";
@@ -821,7 +823,7 @@ fn weak_shots_table() {
             if k == 2 {
                 settings.solver.weak_shot_resolution = 1.0;
             }
-            let measured = match previous {
+            let measured = match following {
                 Some(p) if k == 2 && p.0 == 1.0 => p,
                 _ => {
                     let (baked, total) = run(&scene, &settings, &probes);
@@ -835,7 +837,9 @@ fn weak_shots_table() {
                 }
             };
             let (floor, error, solve, total) = measured;
-            previous = Some(measured);
+            if k == 1 {
+                following = Some(measured);
+            }
             match budget {
                 None => uniform_curves[k].push((elements as f64, error)),
                 Some(budget) => adaptive_runs[k].push((budget as f64, (elements as f64, error))),
