@@ -31,6 +31,8 @@
 //! with their elements, `room-patches` for both modes on the room with patches of 0.5 m,
 //! `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
 //! form-factor noise and a second reference, the same method's own finest mesh,
+//! `cornell-texels` for refinement allowed down to a quarter of the bake's texel (also at a
+//! finer dome) and the contact criterion's weight,
 //! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
 //! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
 //! gathered run, `headroom` for the equidistribution bound, what any element mesh could gain
@@ -435,6 +437,9 @@ struct Study<'a> {
     noise_table: bool,
     /// The runs' patch size and `--patch-splits`, where not the bake's (0.25 m, 0).
     shooters: Option<(f64, u32)>,
+    /// Any other change to both modes' settings (a lightmap density, a dome frequency, a
+    /// criterion's weight); the study's name says which.
+    adjust: fn(&mut BakeSettings),
 }
 
 fn study(study: &Study) {
@@ -453,6 +458,7 @@ fn study(study: &Study) {
         rule_ablation,
         noise_table,
         shooters,
+        adjust,
     } = study;
     let (scene, probes, probe_instances, truth_values) = measured.load();
     println!("\n### {name}\n");
@@ -494,6 +500,7 @@ fn study(study: &Study) {
             settings.subdivision.patch_size = patch_size;
             settings.refinement.patch_splits = patch_splits;
         }
+        adjust(&mut settings);
         measured.runs(settings)
     };
     // One table row; the (elements, error) point.
@@ -1713,6 +1720,7 @@ impl Study<'static> {
         rule_ablation: None,
         noise_table: false,
         shooters: None,
+        adjust: |_| {},
     };
 
     /// The furnished room against its gathered reference, both modes with the bake's default
@@ -1809,6 +1817,50 @@ fn main() {
             adaptive_starts: &[1],
             shooters: Some((0.25, 2)),
             ..shooters
+        });
+    }
+    if which.as_deref() == Some("cornell-texels") {
+        // Elements allowed down to a quarter of the bake's texel, and refinement allowed to take
+        // them there: at the dome as built, at f = 64 (less form-factor noise on small
+        // elements), and the contact criterion's weight at the bake's texel and refinement.
+        let deep = Study {
+            per_edge: &[2, 3, 4, 6, 8, 12, 16],
+            adaptive_runs: 7,
+            adaptive_starts: &[2],
+            refine: Some((5, 0.01)),
+            adjust: |s| s.texels_per_unit = 256.0,
+            ..Study::CORNELL_ACCURATE
+        };
+        study(&Study {
+            name: "Cornell box, 256 texels per metre, deeper refinement (5 passes, marks above 1% of the mean; the accurate solver)",
+            error_breakdown: true,
+            ..deep
+        });
+        study(&Study {
+            name: "Cornell box, 256 texels per metre, deeper refinement, dome f = 64 (the accurate solver)",
+            per_edge: &[2, 3, 4, 6, 8],
+            adaptive_runs: 5,
+            adjust: |s| {
+                s.texels_per_unit = 256.0;
+                s.solver.dome.frequency = 64;
+            },
+            ..deep
+        });
+        let contacts = Study {
+            per_edge: &[2, 3, 4, 6],
+            adaptive_runs: 4,
+            adaptive_starts: &[2],
+            ..Study::CORNELL_ACCURATE
+        };
+        study(&Study {
+            name: "Cornell box, no contact criterion (weight 0 instead of 0.5; the accurate solver)",
+            adjust: |s| s.refinement.contact_weight = 0.0,
+            ..contacts
+        });
+        study(&Study {
+            name: "Cornell box, contacts weighed 2 instead of 0.5 (the accurate solver)",
+            adjust: |s| s.refinement.contact_weight = 2.0,
+            ..contacts
         });
     }
     if which.as_deref() == Some("room-patches") {
