@@ -783,9 +783,9 @@ fn ratio_table(name: &str, uniform: &[(f64, f64)], adaptive: &[(f64, (f64, f64))
 /// The furnished room's runs with the weak-shot floor fixed (as its other tables), following
 /// the elements (`BakeSettings::weak_shots_follow_elements`, the bake's default) and, for the
 /// uniform runs, at full resolution (every shot, as the adaptive runs' final solves are):
-/// uniform 1 to 6 elements per patch edge and adaptive from 1 at uniform 2's and 3's counts;
-/// then the adaptive runs against the uniform runs with the floor fixed, following, and at full
-/// resolution.
+/// uniform 1 to 6 elements per patch edge, and adaptive from 1 and from 2 at the budgets of the
+/// room's main table; then each start's adaptive runs against the uniform runs with the floor
+/// fixed, following, and at full resolution.
 fn weak_shots_table() {
     let (scene, probes, _, truth) = ROOM.load();
     println!(
@@ -807,11 +807,14 @@ fn weak_shots_table() {
         ("uniform 6 per patch edge", 6, None),
         ("adaptive from 1, at most 43648", 1, Some(43648)),
         ("adaptive from 1, at most 66369", 1, Some(66369)),
+        ("adaptive from 1, at most 112580", 1, Some(112580)),
+        ("adaptive from 2, at most 66369", 2, Some(66369)),
+        ("adaptive from 2, at most 112580", 2, Some(112580)),
     ];
-    // Per floor: the uniform curve (elements, error) and the adaptive runs (budget, (elements,
-    // error)).
+    // Per floor: the uniform curve (elements, error), and per start (1, 2) the adaptive runs
+    // (budget, (elements, error)).
     let mut uniform_curves = [Vec::new(), Vec::new(), Vec::new()];
-    let mut adaptive_runs = [Vec::new(), Vec::new()];
+    let mut adaptive_runs = [[Vec::new(), Vec::new()], [Vec::new(), Vec::new()]];
     for (label, per_edge, budget) in meshes {
         let mut row = String::new();
         let mut elements = 0;
@@ -849,7 +852,9 @@ fn weak_shots_table() {
             }
             match budget {
                 None => uniform_curves[k].push((elements as f64, error)),
-                Some(budget) => adaptive_runs[k].push((budget as f64, (elements as f64, error))),
+                Some(budget) => {
+                    adaptive_runs[k][per_edge - 1].push((budget as f64, (elements as f64, error)))
+                }
             }
             row += &format!(
                 " {floor} | {:.2}% | {solve:.1} | {total:.1} |",
@@ -858,20 +863,22 @@ fn weak_shots_table() {
         }
         println!("| {label} | {elements} |{row}");
     }
-    for (name, uniform, adaptive) in [
-        ("weak-shot floor fixed", 0, 0),
-        ("weak-shot floor following the elements", 1, 1),
-        (
-            "weak-shot floor following the elements, against uniform at full resolution",
-            2,
-            1,
-        ),
-    ] {
-        ratio_table(
-            &format!("{name}, adaptive from 1 per patch edge"),
-            &uniform_curves[uniform],
-            &adaptive_runs[adaptive],
-        );
+    for start in [1, 2] {
+        for (name, uniform, adaptive) in [
+            ("weak-shot floor fixed", 0, 0),
+            ("weak-shot floor following the elements", 1, 1),
+            (
+                "weak-shot floor following the elements, against uniform at full resolution",
+                2,
+                1,
+            ),
+        ] {
+            ratio_table(
+                &format!("{name}, adaptive from {start} per patch edge"),
+                &uniform_curves[uniform],
+                &adaptive_runs[adaptive][start - 1],
+            );
+        }
     }
 }
 
