@@ -32,7 +32,10 @@
 //! `cornell-floor` for finer uniform meshes, deeper refinement, the finest mesh's
 //! form-factor noise and a second reference, the same method's own finest mesh,
 //! `cornell-texels` for refinement allowed down to a quarter of the bake's texel (also at a
-//! finer dome) and the contact criterion's weight,
+//! finer dome) and the contact criterion's weight, `cornell-small-receivers` for both modes
+//! with the small receivers' form factors exact (`DomeSettings::small_receiver_cells`,
+//! `SolverSettings::reciprocal_near_field`) at the bake's texel and below it, and
+//! `cornell-small-receivers-cost` for each of those options alone,
 //! `cornell-gather` and `room-gather` for the final gather, `BakeSettings::final_gather_rays`,
 //! `cornell-cache` for its irradiance cache beside the gather everywhere, the room's only
 //! gathered run, `headroom` for the equidistribution bound, what any element mesh could gain
@@ -777,6 +780,56 @@ fn ratio_table(name: &str, uniform: &[(f64, f64)], adaptive: &[(f64, (f64, f64))
                 n / elements
             )),
         );
+    }
+}
+
+/// The Cornell box with each small-receiver option alone and both, against neither, in one run:
+/// probe error and solve time of two uniform meshes and of the deep adaptive run at 5,953.
+fn small_receivers_cost_table() {
+    let (scene, probes, _, truth) = CORNELL.load();
+    println!("\n### Cornell box, the small-receiver options one by one (the accurate solver)\n");
+    let options = ["neither", "dome cells only", "reciprocity only", "both"];
+    let columns: String = options
+        .iter()
+        .map(|o| format!(" {o}: probe RMS error | solve s |"))
+        .collect();
+    println!("| mesh | elements |{columns}");
+    println!("|---|---|{}", "---|".repeat(2 * options.len()));
+    let meshes = [
+        ("uniform 6 per patch edge", 6, None),
+        ("uniform 12 per patch edge", 12, None),
+        (
+            "adaptive from 2, at most 5953, 256 texels per metre, 5 passes, marks above 1%",
+            2,
+            Some(5953),
+        ),
+    ];
+    for (label, per_edge, budget) in meshes {
+        let mut row = String::new();
+        let mut elements = 0;
+        for k in 0..options.len() {
+            let mut settings =
+                CORNELL.runs(run_settings(DirectLighting::Texels, true, per_edge, budget));
+            if budget.is_some() {
+                settings.texels_per_unit = 256.0;
+                settings.refinement.passes = 5;
+                settings.refinement.gradient_threshold = 0.01;
+            }
+            if k & 1 == 1 {
+                settings.solver.dome.small_receiver_cells = SMALL_RECEIVER_CELLS;
+            }
+            if k >= 2 {
+                settings.solver.reciprocal_near_field = true;
+            }
+            let (baked, _) = run(&scene, &settings, &probes);
+            elements = baked.report.elements;
+            row += &format!(
+                " {:.2}% | {:.2} |",
+                100.0 * relative_rms(&irradiance(&baked), &truth),
+                baked.report.seconds.solve
+            );
+        }
+        println!("| {label} | {elements} |{row}");
     }
 }
 
@@ -1708,6 +1761,18 @@ fn elements_for_error(curve: &[(f64, f64)], error: f64) -> Option<f64> {
         .or_else(|| (curve.first()?.1 <= error).then(|| curve[0].0))
 }
 
+/// `DomeSettings::small_receiver_cells` where the example turns it on.
+const SMALL_RECEIVER_CELLS: f64 = 4.0;
+
+/// The `cornell-small-receivers` runs' solver: receivers expected to cover fewer than four of a
+/// shot's dome cells get Lambert's value times a shadow ray (`DomeSettings::small_receiver_cells`),
+/// and near receivers smaller than a near-field stratum their value by reciprocity
+/// (`SolverSettings::reciprocal_near_field`).
+fn small_receivers_exact(settings: &mut BakeSettings) {
+    settings.solver.dome.small_receiver_cells = SMALL_RECEIVER_CELLS;
+    settings.solver.reciprocal_near_field = true;
+}
+
 impl Study<'static> {
     /// The Cornell box against its gathered reference, both modes with the accurate solver and
     /// direct light per texel: uniform 1 to 6 elements per patch edge, adaptive from 1 and from
@@ -1869,6 +1934,43 @@ fn main() {
             adjust: |s| s.refinement.contact_weight = 2.0,
             ..contacts
         });
+    }
+    if which.as_deref() == Some("cornell-small-receivers") {
+        // Receivers smaller than what the solver samples them with, given their exact values
+        // (`small_receivers_exact`), in both modes: the accurate solver's table, the finer
+        // meshes and deeper refinement of `-- cornell-floor`, and the elements below the bake's
+        // texel of `-- cornell-texels`.
+        study(&Study {
+            name: "Cornell box, small receivers exact (the accurate solver)",
+            error_breakdown: true,
+            adjust: small_receivers_exact,
+            ..Study::CORNELL_ACCURATE
+        });
+        study(&Study {
+            name: "Cornell box, small receivers exact, finer meshes and deeper refinement (the accurate solver)",
+            per_edge: &[2, 3, 4, 6, 8, 12],
+            adaptive_runs: 6,
+            adaptive_starts: &[2],
+            refine: Some((4, 0.01)),
+            adjust: small_receivers_exact,
+            ..Study::CORNELL_ACCURATE
+        });
+        study(&Study {
+            name: "Cornell box, small receivers exact, 256 texels per metre, deeper refinement (5 passes; the accurate solver)",
+            per_edge: &[2, 3, 4, 6, 8, 12, 16, 24],
+            adaptive_runs: 6,
+            adaptive_starts: &[2],
+            refine: Some((5, 0.01)),
+            error_breakdown: true,
+            adjust: |s| {
+                small_receivers_exact(s);
+                s.texels_per_unit = 256.0;
+            },
+            ..Study::CORNELL_ACCURATE
+        });
+    }
+    if which.as_deref() == Some("cornell-small-receivers-cost") {
+        small_receivers_cost_table();
     }
     if which.as_deref() == Some("room-patches") {
         // Coarser shooters and receivers on the room: patches of 0.5 m instead of 0.25 m, so

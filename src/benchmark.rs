@@ -184,6 +184,7 @@ impl Configuration {
         let sampling = AreaSampling {
             points,
             near_field_points: 0,
+            reciprocal_near_field: false,
         };
         area_form_factors(
             projector,

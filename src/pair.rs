@@ -189,6 +189,7 @@ impl Pair {
                 &AreaSampling {
                     points: samples,
                     near_field_points: 0,
+                    reciprocal_near_field: false,
                 },
                 placement,
                 None,

@@ -78,6 +78,11 @@ pub struct SolverSettings {
     /// Lambert quadrature points of the near-field correction for receivers within a patch
     /// diameter of the shooter (see [`crate::formfactor::area`]); 0 turns it off.
     pub near_field_points: usize,
+    /// Near-field receivers smaller than one of the correction's strata get the strata's error
+    /// removed from its fine value by reciprocity, from points on the receiver (see
+    /// [`crate::formfactor::area`]): at a contact the strata miss where the light comes from.
+    #[serde(default)]
+    pub reciprocal_near_field: bool,
     /// Jitter the shooting points within their strata on every shot (see [`Placement`]) instead
     /// of using the strata's centroids. Unbiased, but near contacts its noise is far larger than
     /// the midpoint rule's bias (measured in docs/design.md), so it is off by default.
@@ -109,6 +114,7 @@ impl Default for SolverSettings {
             raycast: RayCastSettings::default(),
             shooting_points: 4,
             near_field_points: 64,
+            reciprocal_near_field: false,
             jitter: false,
             weak_shot_resolution: 1.0,
             shoot_element_distribution: true,
@@ -591,6 +597,7 @@ impl Solver {
             &AreaSampling {
                 points: self.settings.shooting_points,
                 near_field_points: self.settings.near_field_points_at_level(level),
+                reciprocal_near_field: self.settings.reciprocal_near_field,
             },
             if self.settings.jitter {
                 Placement::Jittered(mix_seed(seed, 0x717))

@@ -1,4 +1,5 @@
-//! The `radiosity form-factor` command, end to end through the binary.
+//! The `radiosity form-factor` command, and the solver flags of `solve`, end to end through the
+//! binary.
 
 use std::process::Command;
 
@@ -127,4 +128,40 @@ fn the_dome_command_reports_its_statistics() {
     assert!((json["exact_sum"].as_f64().unwrap() - 1.0).abs() < 1e-12);
     assert!((json["raw_centre_rule_sum"].as_f64().unwrap() - 1.0).abs() < 1e-3);
     assert!(json["max_min_area_ratio"].as_f64().unwrap() > 1.0);
+}
+
+#[test]
+fn the_small_receiver_options_reach_the_solver_and_bad_values_are_refused() {
+    // A unit emitter facing a grey unit square at distance 1.
+    let scene = write(
+        "pair-scene.json",
+        r#"{"surfaces": [
+            {"name": "light", "vertices": [[0,0,0],[1,0,0],[1,1,0],[0,1,0]],
+             "albedo": [0,0,0], "emission": [1,1,1]},
+            {"name": "grey", "vertices": [[0,0,1],[0,1,1],[1,1,1],[1,0,1]],
+             "albedo": [0.5,0.5,0.5], "emission": [0,0,0]}]}"#,
+    );
+    let report = write("pair-report.json", "");
+    let (code, _, stderr) = radiosity(&[
+        "solve",
+        &scene,
+        "--small-receiver-cells",
+        "4",
+        "--reciprocal-near-field",
+        "--report",
+        &report,
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(r["settings"]["dome"]["small_receiver_cells"], 4.0);
+    assert_eq!(r["settings"]["reciprocal_near_field"], true);
+    assert!(r["energy_relative_error"].as_f64().unwrap() < 1e-9);
+    for bad in ["-1", "nan", "inf"] {
+        let flag = format!("--small-receiver-cells={bad}");
+        let (code, stdout, stderr) = radiosity(&["solve", &scene, &flag, "--quiet"]);
+        assert_ne!(code, 0, "{bad}");
+        assert!(stdout.is_empty());
+        assert!(stderr.contains("finite number"), "{bad}: {stderr}");
+    }
 }

@@ -344,6 +344,7 @@ fn closed_cube_faces_sum_to_one_as_areas_too() {
             &bevy_radiosity::formfactor::area::AreaSampling {
                 points: 16,
                 near_field_points: 0,
+                reciprocal_near_field: false,
             },
             bevy_radiosity::geometry::Placement::Centroid,
             None,
@@ -465,6 +466,7 @@ fn a_shooter_lit_on_one_half_shoots_as_that_half() {
                 &bevy_radiosity::formfactor::area::AreaSampling {
                     points: 4,
                     near_field_points: 512,
+                    reciprocal_near_field: false,
                 },
                 bevy_radiosity::geometry::Placement::Centroid,
                 density,
@@ -483,5 +485,50 @@ fn a_shooter_lit_on_one_half_shoots_as_that_half() {
             "{}: {uniform} vs {whole}",
             projector.name()
         );
+    }
+}
+
+#[test]
+fn a_receiver_smaller_than_a_near_field_stratum_takes_its_value_by_reciprocity() {
+    // A wall strip 1 cm high standing on the edge of a unit floor (C-14): its light comes from
+    // the floor's first centimetres, which the 64 strata of the near-field correction (1/8 wide)
+    // sample only at their centres 1/16 away. By reciprocity, from points on the strip, the
+    // value is within a percent of the closed form; from the strata it is not.
+    let (floor, _) = floor_and_wall(1.0, 1.0);
+    let strip = vec![
+        DVec3::new(0.0, 0.0, 0.0),
+        DVec3::new(0.0, 0.0, 0.01),
+        DVec3::new(1.0, 0.0, 0.01),
+        DVec3::new(1.0, 0.0, 0.0),
+    ];
+    let set = receivers(&[strip]);
+    let exact = perpendicular_rectangles_common_edge(1.0, 0.01, 1.0);
+    for projector in default_projectors() {
+        let shoot = |reciprocal_near_field| {
+            area_form_factors(
+                projector.as_ref(),
+                &points(&floor),
+                None,
+                &set,
+                &bevy_radiosity::formfactor::area::AreaSampling {
+                    points: 4,
+                    near_field_points: 64,
+                    reciprocal_near_field,
+                },
+                bevy_radiosity::geometry::Placement::Centroid,
+                None,
+                3,
+            )
+            .0[0]
+        };
+        let (strata, reciprocal) = (shoot(false), shoot(true));
+        println!(
+            "{}: exact {exact:.5}, strata {strata:.5} ({:+.1}%), reciprocity {reciprocal:.5} ({:+.2}%)",
+            projector.name(),
+            100.0 * (strata / exact - 1.0),
+            100.0 * (reciprocal / exact - 1.0)
+        );
+        assert!(relative_error(reciprocal, exact) < TOLERANCE);
+        assert!(relative_error(strata, exact) > 5.0 * relative_error(reciprocal, exact));
     }
 }

@@ -61,6 +61,55 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
     }
 }
 
+#[test]
+fn exact_small_receivers_bring_the_closed_box_nearer_its_closed_form_and_keep_its_books() {
+    // Both small-receiver options on a mesh where they act everywhere: 6.25 cm elements cover
+    // about 20 cells of a shot at f = 32 (all below 64: Lambert times a shadow ray), and with 16
+    // near-field points a stratum is 12.5 cm wide, larger than an element (reciprocity near
+    // every shooter). The strata miss the light the elements along the box's edges draw from
+    // their neighbour walls; reciprocity gets it.
+    let (rho, emission) = (0.5, 1.0);
+    let scene = closed_box(1.0, DVec3::splat(rho), DVec3::splat(emission));
+    let truth = PI * emission / (1.0 - rho);
+    let subdivision = SubdivisionSettings {
+        patch_size: 0.5,
+        elements_per_patch_edge: 8,
+        ..Default::default()
+    };
+    let worst_and_leak = |exact: bool| {
+        let mut settings = SolverSettings {
+            near_field_points: 16,
+            reciprocal_near_field: exact,
+            convergence: 1e-6,
+            ..Default::default()
+        };
+        if exact {
+            settings.dome.small_receiver_cells = 64.0;
+        }
+        let solution = solve(&scene, subdivision, settings);
+        assert_eq!(solution.stop, StopReason::Converged);
+        let worst = solution
+            .radiosity
+            .iter()
+            .flat_map(|b| b.to_array())
+            .map(|b| (b - truth).abs() / truth)
+            .fold(0.0, f64::max);
+        let leak = solution.energy.escaped.max_element() / solution.energy.emitted.max_element();
+        (worst, leak)
+    };
+    let ((strata, _), (exact, leak)) = (worst_and_leak(false), worst_and_leak(true));
+    println!(
+        "worst element error: {:.2}% as built, {:.2}% with both options",
+        100.0 * strata,
+        100.0 * exact
+    );
+    assert!(
+        exact < 0.025 && exact < strata / 3.0,
+        "{exact} against {strata}"
+    );
+    assert!(leak < 1e-7, "{leak} escaped");
+}
+
 /// A unit emitter facing a unit grey receiver at distance 1, both open to the sky.
 fn open_pair() -> Scene {
     let v = DVec3::new;
@@ -130,13 +179,23 @@ fn one_and_two_threads_give_byte_identical_solutions() {
         elements_per_patch_edge: 4,
         ..Default::default()
     };
-    for method in [Method::Dome, Method::Hemicube, Method::Raycast] {
-        let settings = SolverSettings {
+    // The dome also with both small-receiver options, whose passes run in parallel too.
+    for (method, small_receivers) in [
+        (Method::Dome, false),
+        (Method::Dome, true),
+        (Method::Hemicube, false),
+        (Method::Raycast, false),
+    ] {
+        let mut settings = SolverSettings {
             method,
             max_shots: 60,
             raycast: bevy_radiosity::formfactor::RayCastSettings { rays: 256 },
+            reciprocal_near_field: small_receivers,
             ..Default::default()
         };
+        if small_receivers {
+            settings.dome.small_receiver_cells = 64.0;
+        }
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)

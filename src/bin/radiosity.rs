@@ -192,6 +192,14 @@ struct SolverArgs {
     /// trace one ray per cell, or auto (trace above one element per cell).
     #[arg(long, value_enum, default_value_t = DomeVisibility::Auto)]
     dome_visibility: DomeVisibility,
+    /// Elements expected to cover fewer than this many of a shot's dome cells get Lambert's
+    /// exact form factor times a shadow ray instead of the cells they catch (0: off).
+    #[arg(long, default_value_t = 0.0, value_parser = non_negative)]
+    small_receiver_cells: f64,
+    /// Near elements smaller than a near-field stratum (at contacts) get the strata's error
+    /// removed from the near-field correction by reciprocity, from points on the element.
+    #[arg(long)]
+    reciprocal_near_field: bool,
     #[arg(long, default_value_t = HemicubeSettings::default().resolution)]
     hemicube_resolution: u32,
     /// Rays per shooting point (raycast).
@@ -253,9 +261,11 @@ impl SolverArgs {
                 .unwrap_or(base.weak_shot_resolution),
             convergence: self.converge,
             max_shots: self.max_shots,
+            reciprocal_near_field: self.reciprocal_near_field,
             ..Default::default()
         };
         settings.dome.frequency = self.dome_frequency;
+        settings.dome.small_receiver_cells = self.small_receiver_cells;
         settings.dome.rotation = self.dome_rotation;
         settings.dome.visibility = self.dome_visibility;
         settings.hemicube.resolution = self.hemicube_resolution;
@@ -293,6 +303,14 @@ struct SurfaceResult {
     name: String,
     radiosity: [f64; 3],
     irradiance: [f64; 3],
+}
+
+/// A finite number ≥ 0, for clap.
+fn non_negative(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(value) if value.is_finite() && value >= 0.0 => Ok(value),
+        _ => Err(format!("{text:?} is not a finite number ≥ 0")),
+    }
 }
 
 /// `--threads N`: rayon's global pool gets N workers (the results do not depend on it).

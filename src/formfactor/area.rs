@@ -16,12 +16,19 @@
 //! where F̂ is the projector's estimate at the shot points, L the area average of Lambert's
 //! point-to-polygon value over a point set, and V the visible fraction seen at the shot points
 //! (so an occluded contact is not lit through its occluder).
+//!
+//! Receivers smaller than one of the fine points' strata, within a stratum's side of the
+//! shooter (a contact: an element at a wall's foot), draw their light from a part of the shooter
+//! no fine point samples, and the correction misses most of it (the estimate is −82% for a 1 cm
+//! strip on a floor's edge with 64 points). With `reciprocal_near_field` their L(fine) gets the
+//! strata's geometric error removed by reciprocity, F_ij = (A_j / A_i) F_ji, from points on the
+//! receiver (`correct_near_field`).
 
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Projector, ReceiverSet, Shooter, ShotLoss, mix_seed};
+use super::{Projector, Receiver, ReceiverSet, Shooter, ShotLoss, mix_seed};
 use crate::geometry::{
     Placement, WeightedPoint, centroid, newell, point_to_polygon_form_factor, stratified_points,
 };
@@ -33,6 +40,11 @@ pub struct AreaSampling {
     pub points: usize,
     /// Lambert quadrature points for the near-field correction; 0 turns it off.
     pub near_field_points: usize,
+    /// Near receivers smaller than one of those points' strata get the strata's error removed
+    /// from the correction's fine value by reciprocity, from points on the receiver (the module
+    /// docs); off by default.
+    #[serde(default)]
+    pub reciprocal_near_field: bool,
 }
 
 impl Default for AreaSampling {
@@ -40,6 +52,7 @@ impl Default for AreaSampling {
         Self {
             points: 4,
             near_field_points: 64,
+            reciprocal_near_field: false,
         }
     }
 }
@@ -94,6 +107,7 @@ pub fn area_form_factors(
             receivers,
             &samples,
             sampling.near_field_points,
+            sampling.reciprocal_near_field,
             density,
             &mut total,
             &mut loss,
@@ -186,6 +200,7 @@ fn correct_near_field(
     receivers: &ReceiverSet,
     shot_points: &[WeightedPoint],
     fine_points: usize,
+    reciprocal: bool,
     density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
     total: &mut [f64],
     loss: &mut ShotLoss,
@@ -198,14 +213,58 @@ fn correct_near_field(
             .fold(0.0, f64::max);
     // Area weights where there is no density or it vanishes everywhere.
     let grid = stratified_points(from, fine_points, Placement::Centroid);
+    // The grid's mean density ρ̄, which its weights are normalized by (`weighted`).
+    let mean_density = density.map(|density| {
+        grid.iter()
+            .map(|p| p.weight * density(p.position))
+            .filter(|d| d.is_finite())
+            .sum::<f64>()
+    });
     let fine = density
         .and_then(|density| weighted(&grid, density))
-        .unwrap_or(grid);
+        .unwrap_or_else(|| grid.clone());
     let lambert = |points: &[WeightedPoint], vertices: &[DVec3]| -> f64 {
         points
             .iter()
             .map(|p| p.weight * point_to_polygon_form_factor(p.position, normal, vertices))
             .sum()
+    };
+    // A stratum of the grid: its area and side.
+    let shooter_area = 0.5 * newell(from).length();
+    let stratum_area = shooter_area / fine_points as f64;
+    let stratum_side = stratum_area.sqrt();
+    // Reciprocity, F_ij = (A_j / A_i) F_ji, as a control variate on the strata's geometric
+    // error, the shooter's density taken as constant where that error lies:
+    //   L_ij(fine) = L_ij(strata, ρ) + (ρ(x*) / ρ̄) [(A_j / A_i) Σ_m w_m F_L(dA_{y_m} → A_i) − L_ij(strata)],
+    // L_ij(strata, ρ) and L_ij(strata) the strata's density-weighted and area-weighted values,
+    // y_m stratified points of j, F_L Lambert's exact point-to-polygon value (unoccluded), and x*
+    // the point of i in front of j's centroid at its height above i (clamped to i), where the
+    // kernel cosθ_i cosθ_j / (π r²) peaks for a receiver standing on the shooter. The strata's
+    // value alone where j is larger than a stratum or farther than a stratum's side from i:
+    // there they resolve it.
+    let fine_value = |r: &Receiver| -> f64 {
+        let vertices = r.vertices();
+        let strata = lambert(&fine, vertices);
+        let receiver_area = 0.5 * newell(vertices).length();
+        let receiver_centre = centroid(vertices);
+        if !reciprocal
+            || receiver_area > stratum_area
+            || distance_to_polygon(receiver_centre, from, normal) > stratum_side
+        {
+            return strata;
+        }
+        let height = normal.dot(receiver_centre - from[0]).max(0.0);
+        let footprint = closest_point_of_polygon(receiver_centre + r.normal * height, from, normal);
+        let share = match (density, mean_density) {
+            (Some(density), Some(mean)) if mean > 0.0 => density(footprint).max(0.0) / mean,
+            _ => 1.0,
+        };
+        let seen: f64 = stratified_points(vertices, RECIPROCAL_POINTS, Placement::Centroid)
+            .iter()
+            .map(|p| p.weight * point_to_polygon_form_factor(p.position, r.normal, from))
+            .sum();
+        let geometric_error = receiver_area / shooter_area * seen - lambert(&grid, vertices);
+        (strata + share * geometric_error).max(0.0)
     };
     // Per receiver id: Σ L(fine) and Σ L(shot points) over its pieces near the shooter.
     let list = receivers.receivers();
@@ -221,13 +280,7 @@ fn correct_near_field(
                 && r.vertices().iter().any(|v| normal.dot(*v - centre) > 0.0)
                 && distance_to_polygon(centre, r.vertices(), r.normal) < 2.0 * diameter
         })
-        .map(|r| {
-            (
-                r.id,
-                lambert(&fine, r.vertices()),
-                lambert(shot_points, r.vertices()),
-            )
-        })
+        .map(|r| (r.id, fine_value(r), lambert(shot_points, r.vertices())))
         .collect();
     let mut by_id: Vec<(u32, f64, f64)> = Vec::with_capacity(near.len());
     for (id, fine, coarse) in near {
@@ -262,8 +315,12 @@ fn correct_near_field(
     }
 }
 
-/// Distance from `p` to a convex planar polygon (to its plane inside it, else to its nearest edge).
-fn distance_to_polygon(p: DVec3, vertices: &[DVec3], normal: DVec3) -> f64 {
+/// Points on a near receiver for the reciprocal value of [`correct_near_field`].
+const RECIPROCAL_POINTS: usize = 16;
+
+/// The point of a convex planar polygon nearest to `p`'s projection on its plane: the projection
+/// itself inside it, else the nearest point of its nearest edge.
+fn closest_point_of_polygon(p: DVec3, vertices: &[DVec3], normal: DVec3) -> DVec3 {
     let n = vertices.len();
     let projected = p - normal * normal.dot(p - vertices[0]);
     let inside = (0..n).all(|k| {
@@ -273,15 +330,27 @@ fn distance_to_polygon(p: DVec3, vertices: &[DVec3], normal: DVec3) -> f64 {
             >= 0.0
     });
     if inside {
-        return normal.dot(p - vertices[0]).abs();
+        return projected;
     }
     (0..n)
         .map(|k| {
             let (a, b) = (vertices[k], vertices[(k + 1) % n]);
-            let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
-            (p - (a + (b - a) * t)).length()
+            let t = ((projected - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            a + (b - a) * t
         })
-        .fold(f64::INFINITY, f64::min)
+        .min_by(|x, y| {
+            (*x - projected)
+                .length()
+                .total_cmp(&(*y - projected).length())
+        })
+        .unwrap_or(projected)
+}
+
+/// Distance from `p` to a convex planar polygon (to its plane inside it, else to its nearest edge).
+fn distance_to_polygon(p: DVec3, vertices: &[DVec3], normal: DVec3) -> f64 {
+    // |p − q|² = h² + |p' − q|² for p' the projection and q in the plane: the nearest point of
+    // the polygon to p is the nearest to p'.
+    (p - closest_point_of_polygon(p, vertices, normal)).length()
 }
 
 #[cfg(test)]
@@ -300,6 +369,7 @@ mod tests {
         let sampling = AreaSampling {
             points: 4,
             near_field_points: 64,
+            reciprocal_near_field: false,
         };
         let points = shooting_samples(
             &unit_square(),
@@ -323,6 +393,7 @@ mod tests {
             let sampling = AreaSampling {
                 points,
                 near_field_points: 64,
+                reciprocal_near_field: false,
             };
             let chosen = shooting_samples(
                 &unit_square(),

@@ -21,6 +21,10 @@
 //! With `Full`, a receiver's region is split at the sphere's equator and each part is queried in
 //! its half's 2D tree; both halves keep the paper's base-plane tree.
 //!
+//! Receivers smaller than a cell catch all of one or none (relative spread about 1/√c for c cells
+//! expected): `small_receiver_cells` > 0 gives those expected below it Lambert's exact value times
+//! a shadow ray instead, the shot's books kept ([`super::small_receivers`]). Off by default.
+//!
 //! [`DomeVisibility`] says how the item buffer is filled. `Project` is the paper's: every receiver
 //! is projected and the 2D tree finds its cells, O(receivers) per shot whatever they cover.
 //! `Trace` asks the other way round — one ray per cell along its centre direction, through the
@@ -33,6 +37,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::item_buffer::{shoot_with_item_buffer, shoot_with_rays};
+use super::small_receivers::replace_small_receivers;
 use super::{Projector, Receiver, ReceiverSet, Shooter, ShotLoss, mix_seed, unit_interval};
 use crate::dome::{DeltaRule, Dome, SphericalRegion, uniform_rotation};
 use crate::geometry::{Frame, SmallPolygon};
@@ -76,6 +81,12 @@ pub struct DomeSettings {
     pub delta_rule: DeltaRule,
     #[serde(default)]
     pub visibility: DomeVisibility,
+    /// Receivers expected to cover fewer than this many of a shot's cells get Lambert's exact
+    /// unoccluded form factor times one shadow ray's visibility instead of the cells they
+    /// catch, the shot's books kept ([`super::small_receivers`]); 0 (the default) keeps the
+    /// cells' estimate for every receiver, as the paper does.
+    #[serde(default)]
+    pub small_receiver_cells: f64,
 }
 
 impl Default for DomeSettings {
@@ -85,6 +96,7 @@ impl Default for DomeSettings {
             rotation: DomeRotation::Full,
             delta_rule: DeltaRule::Exact,
             visibility: DomeVisibility::Auto,
+            small_receiver_cells: 0.0,
         }
     }
 }
@@ -247,10 +259,21 @@ impl Projector for DomeProjector {
         receivers: &ReceiverSet,
         form_factors: &mut [f64],
     ) -> ShotLoss {
-        match self.settings.rotation {
+        let cells = |form_factors: &mut [f64]| match self.settings.rotation {
             DomeRotation::Full => self.shoot_sphere(shooter, receivers, form_factors),
             _ => self.shoot_hemisphere(shooter, receivers, form_factors),
+        };
+        let small = self.settings.small_receiver_cells;
+        if small.is_nan() || small <= 0.0 {
+            return cells(form_factors);
         }
+        let mut shot = vec![0.0; form_factors.len()];
+        let loss = cells(&mut shot);
+        replace_small_receivers(shooter, receivers, self.cells_per_shot(), small, &mut shot);
+        for (f, s) in form_factors.iter_mut().zip(&shot) {
+            *f += s;
+        }
+        loss
     }
 
     fn name(&self) -> &'static str {

@@ -10,7 +10,8 @@
 //!
 //! [`analytic`] holds Lambert's exact point-to-polygon formula (unoccluded), [`closed_form`] the
 //! textbook configurations used as ground truth, and [`area`] averages point form factors over a
-//! shooting polygon at stratified points to get area-to-area form factors.
+//! shooting polygon at stratified points to get area-to-area form factors; [`small_receivers`]
+//! replaces the dome's estimate for receivers smaller than its cells (opt-in).
 //!
 //! Data flow: elements → [`ReceiverSet`] (polygons, planes, BVH) → `Projector::shoot` for each
 //! shooting point → per-element form factors and the fractions that escaped or hit a back face.
@@ -26,6 +27,7 @@ mod dome_projector;
 mod hemicube;
 mod item_buffer;
 mod raycast;
+pub mod small_receivers;
 
 pub use dome_projector::{
     DomeProjector, DomeRotation, DomeSettings, DomeVisibility, TRACE_ABOVE_RECEIVERS_PER_CELL,
