@@ -134,7 +134,7 @@ fn shooting_samples(
     let Some(density) = density else {
         return strata;
     };
-    if let Some(chosen) = weighted(&strata, density) {
+    if let Some((chosen, _)) = weighted(&strata, density) {
         return chosen;
     }
     let grid = stratified_points(
@@ -142,7 +142,7 @@ fn shooting_samples(
         sampling.near_field_points.max(OPEN_SEARCH_POINTS),
         Placement::Centroid,
     );
-    let Some(open) = weighted(&grid, density) else {
+    let Some((open, _)) = weighted(&grid, density) else {
         return strata;
     };
     let runs = sampling.points.clamp(1, open.len());
@@ -166,13 +166,13 @@ fn shooting_samples(
 const OPEN_SEARCH_POINTS: usize = 64;
 
 /// Strata weights times a power density over the shooter, renormalized to sum to one: the
-/// quadrature of (1/Φ) ∫ B(x) F(dA_x → A_j) dA_x for a shooter whose radiosity B varies. The
-/// points where the density vanishes are left out (they carry nothing); `None` where it
-/// vanishes at every point.
+/// quadrature of (1/Φ) ∫ B(x) F(dA_x → A_j) dA_x for a shooter whose radiosity B varies; with
+/// them the density's mean ρ̄ = Σ w_k ρ(x_k) they were divided by. The points where the density
+/// vanishes are left out (they carry nothing); `None` where it vanishes at every point.
 fn weighted(
     points: &[WeightedPoint],
     density: &(dyn Fn(DVec3) -> f64 + Sync),
-) -> Option<Vec<WeightedPoint>> {
+) -> Option<(Vec<WeightedPoint>, f64)> {
     let mut dense: Vec<WeightedPoint> = points
         .iter()
         .map(|p| WeightedPoint {
@@ -188,7 +188,7 @@ fn weighted(
     for p in &mut dense {
         p.weight /= sum;
     }
-    Some(dense)
+    Some((dense, sum))
 }
 
 /// The control-variate correction of the module docs, for receivers within two shooter diameters.
@@ -211,18 +211,12 @@ fn correct_near_field(
             .iter()
             .map(|v| (*v - centre).length())
             .fold(0.0, f64::max);
-    // Area weights where there is no density or it vanishes everywhere.
+    // Area weights where there is no density or it vanishes everywhere; with them, the
+    // density's mean ρ̄ over the grid.
     let grid = stratified_points(from, fine_points, Placement::Centroid);
-    // The grid's mean density ρ̄, which its weights are normalized by (`weighted`).
-    let mean_density = density.map(|density| {
-        grid.iter()
-            .map(|p| p.weight * density(p.position))
-            .filter(|d| d.is_finite())
-            .sum::<f64>()
-    });
-    let fine = density
-        .and_then(|density| weighted(&grid, density))
-        .unwrap_or_else(|| grid.clone());
+    let density_weighted = density.and_then(|density| weighted(&grid, density));
+    let mean_density = density_weighted.as_ref().map(|(_, mean)| *mean);
+    let fine = density_weighted.map_or_else(|| grid.clone(), |(points, _)| points);
     let lambert = |points: &[WeightedPoint], vertices: &[DVec3]| -> f64 {
         points
             .iter()
@@ -255,15 +249,18 @@ fn correct_near_field(
         }
         let height = normal.dot(receiver_centre - from[0]).max(0.0);
         let footprint = closest_point_of_polygon(receiver_centre + r.normal * height, from, normal);
-        let share = match (density, mean_density) {
-            (Some(density), Some(mean)) if mean > 0.0 => density(footprint).max(0.0) / mean,
-            _ => 1.0,
+        // Without a density the strata's value is already the area-weighted one.
+        let (share, area_weighted) = match (density, mean_density) {
+            (Some(density), Some(mean)) => {
+                (density(footprint).max(0.0) / mean, lambert(&grid, vertices))
+            }
+            _ => (1.0, strata),
         };
         let seen: f64 = stratified_points(vertices, RECIPROCAL_POINTS, Placement::Centroid)
             .iter()
             .map(|p| p.weight * point_to_polygon_form_factor(p.position, r.normal, from))
             .sum();
-        let geometric_error = receiver_area / shooter_area * seen - lambert(&grid, vertices);
+        let geometric_error = receiver_area / shooter_area * seen - area_weighted;
         (strata + share * geometric_error).max(0.0)
     };
     // Per receiver id: Σ L(fine) and Σ L(shot points) over its pieces near the shooter.
