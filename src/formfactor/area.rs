@@ -216,7 +216,9 @@ fn correct_near_field(
     let grid = stratified_points(from, fine_points, Placement::Centroid);
     let density_weighted = density.and_then(|density| weighted(&grid, density));
     let mean_density = density_weighted.as_ref().map(|(_, mean)| *mean);
-    let fine = density_weighted.map_or_else(|| grid.clone(), |(points, _)| points);
+    let fine: &[WeightedPoint] = density_weighted
+        .as_ref()
+        .map_or(&grid, |(points, _)| points);
     let lambert = |points: &[WeightedPoint], vertices: &[DVec3]| -> f64 {
         points
             .iter()
@@ -238,7 +240,7 @@ fn correct_near_field(
     // there they resolve it.
     let fine_value = |r: &Receiver| -> f64 {
         let vertices = r.vertices();
-        let strata = lambert(&fine, vertices);
+        let strata = lambert(fine, vertices);
         let receiver_area = 0.5 * newell(vertices).length();
         let receiver_centre = centroid(vertices);
         if !reciprocal
