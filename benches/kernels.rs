@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the form-factor kernels: `cargo bench --no-default-features --features baker`.
+//! Criterion benchmarks of the form-factor kernels: `cargo bench --no-default-features --features baker,scenes`.
 //!
 //! - `kdtree_query`: one 2D-tree rectangle query on the default dome's cells;
 //! - `dome_projection_per_element`: one receiving element projected onto the dome (clip, region,
@@ -6,14 +6,14 @@
 //! - `hemicube_rasterization_per_element`: the same element on the hemicube (five faces);
 //! - `one_shot`: one shooting point against every element of the bundled Cornell box, per method.
 
-use bevy_radiosity::cornell::cornell_box;
-use bevy_radiosity::dome::{DeltaRule, Dome, SphericalRegion};
-use bevy_radiosity::formfactor::{
+use bevy_radiosity::core::dome::{DeltaRule, Dome, SphericalRegion};
+use bevy_radiosity::core::formfactor::{
     DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Projector, Receiver,
     ReceiverSet, Shooter,
 };
-use bevy_radiosity::geometry::SmallPolygon;
-use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::core::geometry::SmallPolygon;
+use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::scenes::cornell::cornell_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{DQuat, DVec3};
 use std::hint::black_box;
@@ -91,7 +91,7 @@ fn kernels(c: &mut Criterion) {
         .find(|p| scene.surfaces[p.surface as usize].name == "light")
         .unwrap();
     let shooter = Shooter {
-        origin: bevy_radiosity::geometry::centroid(&light.vertices),
+        origin: bevy_radiosity::core::geometry::centroid(&light.vertices),
         normal: light.normal,
         surface: Some(light.surface),
         seed: 7,

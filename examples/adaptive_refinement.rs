@@ -3,7 +3,7 @@
 //!
 //! Probes are points spread uniformly by area over every triangle (seeded, so every run uses
 //! the same ones); each reads the irradiance the lightmap stores there (exact direct light plus
-//! the element field's indirect light, [`bevy_radiosity::reconstruct`]). The error is
+//! the element field's indirect light, [`bevy_radiosity::core::field`]). The error is
 //! √(Σ (E − E_ref)² / Σ E_ref²), channels summed. Both modes run the bake's default solver
 //! settings (and, on the Cornell box, once more with the reference's solver, so that the element
 //! mesh is all that differs), with direct light per texel (the default) and again with direct
@@ -16,7 +16,7 @@
 //! error lies (near contacts, and per surface).
 //!
 //! The reference gathers each probe's reflected light over its hemisphere
-//! ([`bevy_radiosity::gather`]: exact direct light at every ray's hit, the fine solve's field for
+//! ([`bevy_radiosity::bake::gather`]: exact direct light at every ray's hit, the fine solve's field for
 //! the light reflected more than once) instead of interpolating it from an element mesh, so its
 //! error does not follow any mesh's pattern, and the solve under it averages out its elements'
 //! form-factor noise. On the Cornell box: patches of 1/16 m with 2 elements per edge, a dome of
@@ -24,7 +24,7 @@
 //! the furnished room: the default patches with 4 elements per edge, the default solver, unshot
 //! 1e-4, 1,024 rays a probe. References are kept in target/ between runs.
 //!
-//! `cargo run --release --no-default-features --features baker --example adaptive_refinement -- cornell`
+//! `cargo run --release --no-default-features --features baker,scenes --example adaptive_refinement -- cornell`
 //! (or `room`, or both when no argument; `cornell-elements` / `room-elements` for the runs
 //! whose elements carry direct light alone, `cornell-patches` for uniform runs at smaller
 //! patches, `cornell-shooters` for both modes with smaller patches and with shooters that split
@@ -47,9 +47,9 @@
 //! tables in docs/adaptive.md.
 
 use bevy_radiosity::bake::{BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake};
-use bevy_radiosity::gltf_import::ImportedScene;
-use bevy_radiosity::reconstruct::NodalRule;
-use bevy_radiosity::refine::SubdivisionMode;
+use bevy_radiosity::core::field::NodalRule;
+use bevy_radiosity::core::refine::SubdivisionMode;
+use bevy_radiosity::io::gltf_import::ImportedScene;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use std::ops::ControlFlow;
@@ -358,7 +358,7 @@ impl Measured {
     /// The scene, its 4,000 probes with the glTF node each lies on, and their reference.
     fn load(&self) -> (ImportedScene, Vec<Probe>, Vec<usize>, Vec<Option<DVec3>>) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(self.file);
-        let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
+        let scene = bevy_radiosity::io::gltf_import::load(&path).expect("a bundled scene");
         let (probes, instances) = probes(&scene, 4000);
         let truth = reference_irradiance(
             self.name,
@@ -962,7 +962,7 @@ fn final_gather_table(room: bool, cache: bool) {
         )
     };
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
-    let scene = bevy_radiosity::gltf_import::load(&path).expect("a bundled scene");
+    let scene = bevy_radiosity::io::gltf_import::load(&path).expect("a bundled scene");
     let (probes, _) = probes(&scene, 4000);
     let truth = reference_irradiance(name, &scene, file, &probes, reference, hq, reference_rays);
     println!(
@@ -1374,16 +1374,16 @@ fn covers_a_texel(area: f64) -> bool {
 /// patch edge cut from `source`, the bake's radiosity scene (`elements` is the bake's count,
 /// checked).
 fn probe_element_areas(
-    source: &bevy_radiosity::scene::Scene,
+    source: &bevy_radiosity::core::scene::Scene,
     probes: &[Probe],
     per_edge: usize,
     elements: usize,
 ) -> Vec<f64> {
-    let settings = bevy_radiosity::patches::SubdivisionSettings {
+    let settings = bevy_radiosity::core::patches::SubdivisionSettings {
         elements_per_patch_edge: per_edge,
         ..BakeSettings::default().subdivision
     };
-    let mesh = bevy_radiosity::patches::Discretization::uniform(source, &settings)
+    let mesh = bevy_radiosity::core::patches::Discretization::uniform(source, &settings)
         .expect("the bundled scene cuts");
     assert_eq!(mesh.elements.len(), elements, "the bake's mesh");
     probes

@@ -2,7 +2,9 @@
 //! `cargo run --release --example add_plugin`
 
 use bevy::prelude::*;
-use bevy_radiosity::plugin::{BakeLightmap, BakeLightmaps, RadiosityPlugin, RadiositySettings};
+use bevy_radiosity::bevy::plugin::{
+    BakeLightmap, BakeLightmaps, RadiosityPlugin, RadiositySettings,
+};
 
 fn main() {
     App::new()

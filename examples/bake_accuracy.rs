@@ -2,16 +2,22 @@
 //! solver settings and compares every covered texel with a converged fine reference (dome
 //! f = 64, 16 shooting points, 64 near-field points, unshot 1e-5), all in one run.
 //!
-//! `cargo run --release --no-default-features --features baker --example bake_accuracy` (about 2 minutes on 2
+//! `cargo run --release --no-default-features --features baker,scenes --example bake_accuracy` (about 2 minutes on 2
 //! cores) prints the Markdown table in docs/lightmaps.md.
+//!
+//! `... --example bake_accuracy -- presets` bakes the box at every `--quality` preset instead and
+//! compares each with a reference that hardly depends on any preset's element mesh or solver: 8
+//! elements per patch edge, the accurate solver at dome f = 64 converged to 1e-5, and a
+//! 4,096-ray final gather at every texel (about 4 minutes on 2 cores; the table in
+//! docs/accuracy.md).
 
-use bevy_radiosity::bake::{BakeSettings, Baked, bake};
-use bevy_radiosity::formfactor::Method;
+use bevy_radiosity::bake::{BakeSettings, Baked, GatherScope, Quality, bake};
+use bevy_radiosity::core::formfactor::Method;
 use std::ops::ControlFlow;
 use std::time::Instant;
 
 fn run(
-    scene: &bevy_radiosity::gltf_import::ImportedScene,
+    scene: &bevy_radiosity::io::gltf_import::ImportedScene,
     settings: &BakeSettings,
 ) -> (Baked, f64) {
     let start = Instant::now();
@@ -39,9 +45,38 @@ fn relative_rms(a: &Baked, reference: &Baked) -> f64 {
     (error / norm).sqrt()
 }
 
+/// Every preset's time and texel error against a gathered reference.
+fn presets(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
+    let mut reference = Quality::Ultra.settings();
+    reference.solver.dome.frequency = 64;
+    reference.solver.convergence = 1e-5;
+    reference.final_gather_rays = 4096;
+    reference.final_gather_scope = GatherScope::Everywhere;
+    let (truth, seconds) = run(scene, &reference);
+    eprintln!("reference: {seconds:.1} s, {} shots", truth.report.shots);
+    println!("| preset | elements | shots | gathered texels | bake s (total) | texel RMS error |");
+    println!("|---|---|---|---|---|---|");
+    for quality in Quality::ALL {
+        let (baked, seconds) = run(scene, &quality.settings());
+        let r = &baked.report;
+        println!(
+            "| {} | {} | {} | {} | {seconds:.2} | {:.2}% |",
+            quality.name(),
+            r.elements,
+            r.shots,
+            r.gathered_texels,
+            100.0 * relative_rms(&baked, &truth),
+        );
+    }
+}
+
 fn main() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
-    let scene = bevy_radiosity::gltf_import::load(&path).expect("the bundled Cornell box");
+    let scene = bevy_radiosity::io::gltf_import::load(&path).expect("the bundled Cornell box");
+    if std::env::args().nth(1).as_deref() == Some("presets") {
+        presets(&scene);
+        return;
+    }
     let mut reference = BakeSettings::default();
     reference.solver.dome.frequency = 64;
     reference.solver.shooting_points = 16;

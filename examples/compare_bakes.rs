@@ -1,5 +1,5 @@
 //! How far one bake's lightmaps are from another's (a reference) of the same scene and unwrap:
-//! `cargo run --release --no-default-features --features baker --example compare_bakes -- REFERENCE_DIR DIR`.
+//! `cargo run --release --no-default-features --features baker,scenes --example compare_bakes -- REFERENCE_DIR DIR`.
 //!
 //! Both directories are `radiosity bake --out` folders. Texels are compared where the reference
 //! has light (channels summed, E/π as stored); prints one JSON object with the RMS and the mean
@@ -34,8 +34,8 @@ fn main() -> Result<(), String> {
     let (mut squares, mut absolute, mut sum, mut count) = (0.0, 0.0, 0.0, 0usize);
     let mut per_file = Vec::new();
     for file in &files_a {
-        let la = bevy_radiosity::output::read_exr(&Path::new(reference).join(file))?;
-        let lb = bevy_radiosity::output::read_exr(&Path::new(candidate).join(file))?;
+        let la = bevy_radiosity::io::output::read_exr(&Path::new(reference).join(file))?;
+        let lb = bevy_radiosity::io::output::read_exr(&Path::new(candidate).join(file))?;
         if (la.width, la.height) != (lb.width, lb.height) {
             return Err(format!("{file}: sizes differ"));
         }

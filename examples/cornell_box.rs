@@ -6,7 +6,7 @@
 //! frame after the bake without a window and exits. The lightmaps, manifest and glb go to
 //! `assets/baked/cornell_box/`.
 
-use bevy_radiosity::demo::{DemoOptions, demo_app};
+use bevy_radiosity::bevy::demo::{DemoOptions, demo_app};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

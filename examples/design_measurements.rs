@@ -4,17 +4,17 @@
 //! receiver smaller than a cell; single-shot error per frequency; the effect of shooting points,
 //! jitter and the near-field correction on a closed uniform box (B = E/(1−ρ) exactly).
 
-use bevy_radiosity::dome::{DeltaRule, Dome};
-use bevy_radiosity::formfactor::closed_form::{
+use bevy_radiosity::core::dome::{DeltaRule, Dome};
+use bevy_radiosity::core::formfactor::closed_form::{
     differential_to_coaxial_disk, differential_to_parallel_rectangle_corner,
 };
-use bevy_radiosity::formfactor::{
+use bevy_radiosity::core::formfactor::{
     DomeProjector, DomeRotation, DomeSettings, HemicubeProjector, HemicubeSettings, Method,
     Projector, Receiver, ReceiverSet, Shooter,
 };
-use bevy_radiosity::geometry::{Frame, point_to_polygon_form_factor};
-use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
-use bevy_radiosity::solver::{Solver, SolverSettings};
+use bevy_radiosity::core::geometry::{Frame, point_to_polygon_form_factor};
+use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::core::solver::{Solver, SolverSettings};
 use glam::{DQuat, DVec3};
 use std::f64::consts::PI;
 use std::ops::ControlFlow;
@@ -160,7 +160,7 @@ fn main() {
     println!(
         "| method | shooting points | jitter | near-field points | worst relative error | seconds |\n|---|---|---|---|---|---|"
     );
-    let scene = bevy_radiosity::room::closed_box(1.0, DVec3::splat(0.5), DVec3::ONE);
+    let scene = bevy_radiosity::scenes::room::closed_box(1.0, DVec3::splat(0.5), DVec3::ONE);
     let truth = PI / 0.5;
     let subdivision = SubdivisionSettings {
         patch_size: 0.34,

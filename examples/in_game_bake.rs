@@ -11,8 +11,8 @@ use bevy::camera::{Exposure, RenderTarget};
 use bevy::prelude::*;
 use bevy::render::render_resource::TextureFormat;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
-use bevy_radiosity::demo::add_default_plugins;
-use bevy_radiosity::plugin::{
+use bevy_radiosity::bevy::demo::add_default_plugins;
+use bevy_radiosity::bevy::plugin::{
     BakeLightmap, BakeLightmaps, BakeStatus, RadiosityPlugin, RadiositySettings,
 };
 

@@ -2,11 +2,11 @@
 //! `cargo run --release --example profile_shot -- dome|dome-project|dome-trace|hemicube [setting] [shots]
 //! [patch_size]` (`dome` chooses its visibility by itself, see `DomeVisibility::Auto`).
 
-use bevy_radiosity::formfactor::{
+use bevy_radiosity::core::formfactor::{
     DomeProjector, DomeSettings, DomeVisibility, HemicubeProjector, HemicubeSettings, Projector,
     ReceiverSet, Shooter,
 };
-use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -14,7 +14,7 @@ fn main() {
     let setting: u32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(32);
     let shots: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(2000);
     let patch_size: f64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(0.25);
-    let scene = bevy_radiosity::cornell::cornell_box();
+    let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let d = Discretization::uniform(
         &scene,
         &SubdivisionSettings {
@@ -48,7 +48,7 @@ fn main() {
     let mut f = vec![0.0; receivers.id_count()];
     for seed in 0..shots {
         let shooter = Shooter {
-            origin: bevy_radiosity::geometry::centroid(&light.vertices),
+            origin: bevy_radiosity::core::geometry::centroid(&light.vertices),
             normal: light.normal,
             surface: Some(light.surface),
             seed,

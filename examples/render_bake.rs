@@ -3,12 +3,12 @@
 //! lightmap (bilinear at TEXCOORD_1) + emission, Reinhard-tonemapped, sRGB. It reads only the
 //! files a game ships, so the picture checks them, not the baker's memory.
 //!
-//! `cargo run --release --no-default-features --features baker --example render_bake -- OUT_DIR IMAGE.png
+//! `cargo run --release --no-default-features --features baker,scenes --example render_bake -- OUT_DIR IMAGE.png
 //!  [eye_x eye_y eye_z target_x target_y target_z vertical_fov_degrees]`
 //! (default: Cornell's published camera, in metres).
 
-use bevy_radiosity::formfactor::{Receiver, ReceiverSet};
-use bevy_radiosity::output::{Manifest, read_exr};
+use bevy_radiosity::core::formfactor::{Receiver, ReceiverSet};
+use bevy_radiosity::io::output::{Manifest, read_exr};
 use glam::{DVec2, DVec3};
 
 fn main() {
@@ -33,7 +33,7 @@ fn main() {
     };
     let manifest: Manifest =
         serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
-    let scene = bevy_radiosity::gltf_import::load(&dir.join(&manifest.scene)).unwrap();
+    let scene = bevy_radiosity::io::gltf_import::load(&dir.join(&manifest.scene)).unwrap();
     let lightmaps: Vec<_> = manifest
         .lightmaps
         .iter()
@@ -89,20 +89,20 @@ fn main() {
             };
             let (world, uv, map, material) = &shading[index];
             let p = eye + direction * t;
-            let b = bevy_radiosity::gltf_import::barycentric(p, world[0], world[1], world[2]);
+            let b = bevy_radiosity::io::gltf_import::barycentric(p, world[0], world[1], world[2]);
             let at = uv[0] * b.x + uv[1] * b.y + uv[2] * b.z;
             let albedo = material.base_colour * (1.0 - material.metallic as f64);
             radiance[y * width + x] = albedo * lightmaps[*map].sample(at) + material.emission;
         }
     }
-    let image = bevy_radiosity::lightmap::Lightmap {
+    let image = bevy_radiosity::bake::lightmap::Lightmap {
         width: width as u32,
         height: height as u32,
         covered: vec![true; radiance.len()],
         texels: radiance,
     };
-    let exposure = bevy_radiosity::output::preview_exposure([&image]);
-    let png = bevy_radiosity::output::preview_png_bytes(&image, exposure).unwrap();
+    let exposure = bevy_radiosity::io::output::preview_exposure([&image]);
+    let png = bevy_radiosity::io::output::preview_png_bytes(&image, exposure).unwrap();
     std::fs::write(&args[1], png).unwrap();
     println!("wrote {}", args[1]);
 }

@@ -2,12 +2,12 @@
 //! `cargo run --example write_assets`. Each scene is written as radiosity JSON (for
 //! `radiosity solve`) and as glTF binary (for `radiosity bake` and Bevy).
 
-use bevy_radiosity::gltf_export::{ExportLight, from_scene, glb_bytes};
+use bevy_radiosity::io::gltf_export::{ExportLight, from_scene, glb_bytes};
 use glam::DVec3;
 
 fn main() -> std::io::Result<()> {
     std::fs::create_dir_all("assets")?;
-    let scene = bevy_radiosity::cornell::cornell_box();
+    let scene = bevy_radiosity::scenes::cornell::cornell_box();
     scene.validate().expect("the Cornell box is valid");
     let json = serde_json::to_string_pretty(&scene).expect("a scene serializes");
     std::fs::write("assets/cornell_box.json", json + "\n")?;
@@ -18,7 +18,10 @@ fn main() -> std::io::Result<()> {
         scene.surfaces.len()
     );
 
-    let room = bevy_radiosity::room::furnished_room(60, Some(bevy_radiosity::room::ROUND_DETAIL));
+    let room = bevy_radiosity::scenes::room::furnished_room(
+        60,
+        Some(bevy_radiosity::scenes::room::ROUND_DETAIL),
+    );
     room.validate().expect("the furnished room is valid");
     let json = serde_json::to_string(&room).expect("a scene serializes");
     std::fs::write("assets/furnished_room.json", json + "\n")?;

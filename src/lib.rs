@@ -4,75 +4,33 @@
 //! and a 2D tree (the method of the paper in `docs/design.md`), the hemicube as the baseline, and
 //! Monte Carlo ray casting as the reference.
 //!
-//! Data flows one way:
-//! [`scene`] (validated polygons) → [`patches`] (patches shoot, elements receive; [`refine`]
-//! splits elements where light changes) →
-//! [`formfactor`] (dome / hemicube / ray casting, per shooting point) → [`solver`] (progressive
-//! refinement) → per-element radiosity → texels ([`reconstruct`]: exact direct light plus the
-//! elements' interpolated field, or with a final gather [`gather`]ed per texel).
+//! The crate is four wings, and data flows one way through them:
+//! - [`io`]: glTF scenes in ([`io::gltf_import`]), lightmaps and the lightmapped glTF out
+//!   ([`io::output`], [`io::gltf_export`]), and the [`io::manifest`] a game loads;
+//! - [`core`]: the engine-independent radiosity method — validated polygons ([`core::scene`]),
+//!   patches that shoot and elements that receive ([`core::patches`], split where light changes by
+//!   [`core::refine`]), the dome and its 2D tree ([`core::dome`], [`core::kdtree`]), form factors
+//!   ([`core::formfactor`]), the progressive-refinement [`core::solver`], and the element field
+//!   ([`core::field`]) that makes the solution continuous;
+//! - [`bake`]: the lightmap bake as named phases over the core (unwrap → subdivide → direct →
+//!   solve → gather → texels), shared by the CLI and the Bevy plugin;
+//! - `bevy`: the Bevy layer, a thin adapter — the runtime plugin a game ships, the in-app bake,
+//!   its remote methods and a demo.
 //!
-//! Features (all on by default): `baker` — the engine-independent core and the `radiosity` CLI,
-//! plain Rust with `glam` (the same 0.32 as Bevy 0.19), no Bevy; `bevy` — the runtime plugin
-//! (`runtime`) a game ships, which with `baker` off compiles none of the baking code (only
-//! [`manifest`]); `bake` — baking inside a Bevy app (`plugin`, `bevy_adapter`, `demo`); `remote` —
-//! Bevy Remote Protocol methods for it (`remote`).
+//! Features: `baker` (default) — `core`, `bake`, `io` and the `radiosity` CLI, plain Rust with
+//! `glam` (the same 0.32 as Bevy 0.19), no Bevy; `bevy` (default) — the runtime plugin
+//! (`bevy::runtime`) a game ships, which with `baker` off compiles none of the baking code (only
+//! [`io::manifest`]); `bake` (default) — baking inside a Bevy app (`bevy::plugin`, `bevy::demo`);
+//! `remote` (default) — Bevy Remote Protocol methods for it (`bevy::remote`); `scenes` — the
+//! generated test scenes ([`scenes`]) that tests, benchmarks and studies measure, and the CLI's
+//! `bench` command.
 
 #[cfg(feature = "baker")]
 pub mod bake;
-#[cfg(feature = "baker")]
-pub mod benchmark;
-#[cfg(feature = "bake")]
-pub mod bevy_adapter;
-#[cfg(feature = "baker")]
-pub mod contact;
-#[cfg(feature = "baker")]
-pub mod cornell;
-#[cfg(feature = "bake")]
-pub mod demo;
-#[cfg(feature = "baker")]
-pub mod dome;
-#[cfg(feature = "baker")]
-pub mod formfactor;
-#[cfg(feature = "baker")]
-pub mod gather;
-#[cfg(feature = "baker")]
-pub mod geometry;
-#[cfg(feature = "baker")]
-pub mod gltf_export;
-#[cfg(feature = "baker")]
-pub mod gltf_import;
-#[cfg(feature = "baker")]
-pub mod irradiance_cache;
-#[cfg(feature = "baker")]
-pub mod kdtree;
-#[cfg(feature = "baker")]
-pub mod lightmap;
-#[cfg(feature = "baker")]
-pub mod lights;
-pub mod manifest;
-#[cfg(feature = "baker")]
-pub mod output;
-#[cfg(feature = "baker")]
-pub mod pair;
-#[cfg(feature = "baker")]
-pub mod patches;
-#[cfg(feature = "bake")]
-pub mod plugin;
-#[cfg(feature = "baker")]
-pub mod reconstruct;
-#[cfg(feature = "baker")]
-pub mod refine;
-#[cfg(feature = "remote")]
-pub mod remote;
-#[cfg(feature = "baker")]
-pub mod room;
 #[cfg(feature = "bevy")]
-pub mod runtime;
+pub mod bevy;
 #[cfg(feature = "baker")]
-pub mod scene;
-#[cfg(feature = "baker")]
-pub mod sealing;
-#[cfg(feature = "baker")]
-pub mod solver;
-#[cfg(feature = "baker")]
-pub mod xatlas;
+pub mod core;
+pub mod io;
+#[cfg(any(feature = "scenes", all(test, feature = "baker")))]
+pub mod scenes;

@@ -3,13 +3,13 @@
 
 mod common;
 
+use bevy_radiosity::bake::lightmap::texel_touches_triangle;
 use bevy_radiosity::bake::{
     BakeReport, BakeSettings, Baked, DirectLighting, GatherScope, Probe, bake,
 };
-use bevy_radiosity::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
-use bevy_radiosity::gltf_import::{ImportedScene, load};
-use bevy_radiosity::lightmap::texel_touches_triangle;
-use bevy_radiosity::scene::{Scene, Surface};
+use bevy_radiosity::core::scene::{Scene, Surface};
+use bevy_radiosity::io::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
+use bevy_radiosity::io::gltf_import::{ImportedScene, load};
 use common::snapshot;
 use glam::{DVec2, DVec3};
 use std::ops::ControlFlow;
@@ -249,7 +249,7 @@ fn a_plates_penumbra_matches_its_closed_form_per_texel_and_from_refined_elements
     assert!(fine.1 < 0.01, "{fine:?}");
     let mut adaptive = settings;
     adaptive.subdivision.elements_per_patch_edge = 1;
-    adaptive.refinement.mode = bevy_radiosity::refine::SubdivisionMode::Adaptive;
+    adaptive.refinement.mode = bevy_radiosity::core::refine::SubdivisionMode::Adaptive;
     adaptive.refinement.max_elements = coarse.0;
     let baked = run(&imported, &adaptive, &[]);
     let refined = (
@@ -339,7 +339,8 @@ fn a_point_light_bakes_bevys_inverse_square_law() {
 fn every_texel_of_a_closed_box_holds_the_closed_form() {
     // Uniform emission L and albedo ρ: H = πL / (1 − ρ) everywhere, so every texel is L/(1 − ρ).
     let (radiance, albedo) = (1.0, 0.5);
-    let scene = bevy_radiosity::room::closed_box(1.0, DVec3::splat(albedo), DVec3::splat(radiance));
+    let scene =
+        bevy_radiosity::scenes::room::closed_box(1.0, DVec3::splat(albedo), DVec3::splat(radiance));
     let imported = import("box", &scene, &[]);
     let mut settings = quick_settings();
     settings.texels_per_unit = 16.0;
@@ -455,7 +456,7 @@ fn a_final_gather_of_contacts_gathers_near_them_and_reads_the_field_elsewhere() 
 
 #[test]
 fn a_final_gather_with_direct_light_from_the_elements_is_refused() {
-    let scene = bevy_radiosity::room::closed_box(1.0, DVec3::splat(0.5), DVec3::splat(1.0));
+    let scene = bevy_radiosity::scenes::room::closed_box(1.0, DVec3::splat(0.5), DVec3::splat(1.0));
     let imported = import("box", &scene, &[]);
     let settings = BakeSettings {
         final_gather_rays: 16,
@@ -555,14 +556,14 @@ fn cube_plane_and_cornell_box_unwrap_without_overlap_and_cover_every_touched_tex
         light.clone(),
     ]);
     check_atlas("plane", &plane);
-    let mut cube = bevy_radiosity::room::closed_box(1.0, DVec3::splat(0.5), DVec3::ZERO);
+    let mut cube = bevy_radiosity::scenes::room::closed_box(1.0, DVec3::splat(0.5), DVec3::ZERO);
     for s in &mut cube.surfaces {
         s.name = format!("cube_{}", s.name);
         s.vertices.reverse(); // outward-facing
     }
     cube.surfaces.push(light);
     check_atlas("cube", &cube);
-    check_atlas("cornell", &bevy_radiosity::cornell::cornell_box());
+    check_atlas("cornell", &bevy_radiosity::scenes::cornell::cornell_box());
 }
 
 #[test]
@@ -789,11 +790,11 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     assert_eq!(listings[0], listings[1]);
     // The manifest names every lightmap, and the glb carries TEXCOORD_1.
     let out = dir.join("uniform-0-everywhere-1");
-    let manifest: bevy_radiosity::output::Manifest =
+    let manifest: bevy_radiosity::io::output::Manifest =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.lightmaps.len(), 8);
     for entry in &manifest.lightmaps {
-        let map = bevy_radiosity::output::read_exr(&out.join(&entry.file)).unwrap();
+        let map = bevy_radiosity::io::output::read_exr(&out.join(&entry.file)).unwrap();
         assert_eq!((map.width, map.height), (entry.width, entry.height));
         assert!(out.join(&entry.preview).exists());
     }
@@ -817,8 +818,9 @@ fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical(
     let mut settings = quick_settings();
     settings.solver.convergence = 1e-2;
     let first = run(&imported, &settings, &[]);
-    let files = bevy_radiosity::output::render_bake_files(&imported, &first, &settings).unwrap();
-    bevy_radiosity::output::write_bake_files(&dir, &files).unwrap();
+    let files =
+        bevy_radiosity::io::output::render_bake_files(&imported, &first, &settings).unwrap();
+    bevy_radiosity::io::output::write_bake_files(&dir, &files).unwrap();
     let before = snapshot(&dir);
     let mut shots = 0;
     settings.texels_per_unit = 32.0; // a different bake, so a write would show
@@ -1058,14 +1060,14 @@ fn room_with_seams() -> (Scene, ExportLight) {
 fn adaptive_lightmaps_are_continuous_across_every_smooth_seam() {
     let (scene, bulb) = room_with_seams();
     // The pillar's facets really are 30° apart, within the smoothing angle.
-    const { assert!(bevy_radiosity::reconstruct::SMOOTHING_ANGLE_DEGREES >= 30.0) };
+    const { assert!(bevy_radiosity::core::field::SMOOTHING_ANGLE_DEGREES >= 30.0) };
     let imported = import("seams", &scene, &[bulb]);
     let mut settings = quick_settings();
     settings.texels_per_unit = 48.0;
     // Indirect mode: the bulb's direct light is left to the renderer, so the lightmap is the
     // element field alone (it is flat-shaded per facet in direct light, by design).
     settings.mode = bevy_radiosity::bake::BakeMode::Indirect;
-    settings.refinement.mode = bevy_radiosity::refine::SubdivisionMode::Adaptive;
+    settings.refinement.mode = bevy_radiosity::core::refine::SubdivisionMode::Adaptive;
     settings.subdivision.elements_per_patch_edge = 1;
     // Probes on both sides of every crease of the pillar, a hair inside each facet.
     let mut probes = Vec::new();
@@ -1146,7 +1148,7 @@ fn adaptive_lightmaps_are_continuous_across_every_smooth_seam() {
                 continue;
             };
             let seam = (a1 - a2).length() > 1e-6 || (b1 - b2).length() > 1e-6;
-            let smooth = bevy_radiosity::reconstruct::SMOOTHING_ANGLE_DEGREES
+            let smooth = bevy_radiosity::core::field::SMOOTHING_ANGLE_DEGREES
                 .to_radians()
                 .cos();
             if !seam || n1.dot(n2) < smooth {
@@ -1274,7 +1276,7 @@ fn an_adaptive_bake_that_stops_refining_early_converges_to_the_final_tolerance()
     let scene =
         load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
     let mut settings = BakeSettings::default();
-    settings.refinement.mode = bevy_radiosity::refine::SubdivisionMode::Adaptive;
+    settings.refinement.mode = bevy_radiosity::core::refine::SubdivisionMode::Adaptive;
     settings.refinement.passes = 4;
     settings.refinement.gradient_threshold = 0.5;
     let baked = run(&scene, &settings, &[]);
@@ -1327,9 +1329,10 @@ fn an_occluder_only_mesh_blocks_light_but_gets_no_lightmap() {
         assert_eq!(lightmap.lightmap.texels, twin.lightmap.texels);
     }
     // And the shipped glb keeps the pillar, flagged, without TEXCOORD_1.
-    let files = bevy_radiosity::output::render_bake_files(&flagged, &without, &settings).unwrap();
+    let files =
+        bevy_radiosity::io::output::render_bake_files(&flagged, &without, &settings).unwrap();
     let dir = temp_dir("occluder-out");
-    bevy_radiosity::output::write_bake_files(&dir, &files).unwrap();
+    bevy_radiosity::io::output::write_bake_files(&dir, &files).unwrap();
     let shipped = load(&dir.join("lightmapped.glb")).unwrap();
     let kept = shipped
         .instances
@@ -1345,7 +1348,7 @@ fn the_radiosity_scene_a_bake_reports_cuts_into_that_bakes_own_mesh() {
     // areas) cut `radiosity_scene` themselves: it must be the scene the bake cut.
     let scene = import(
         "radiosity-scene",
-        &bevy_radiosity::cornell::cornell_box(),
+        &bevy_radiosity::scenes::cornell::cornell_box(),
         &[],
     );
     for per_edge in [1, 3] {
@@ -1353,9 +1356,11 @@ fn the_radiosity_scene_a_bake_reports_cuts_into_that_bakes_own_mesh() {
         settings.subdivision.elements_per_patch_edge = per_edge;
         let baked = run(&scene, &settings, &[]);
         let surfaces = bevy_radiosity::bake::radiosity_scene(&scene, &settings);
-        let mesh =
-            bevy_radiosity::patches::Discretization::uniform(&surfaces, &settings.subdivision)
-                .unwrap();
+        let mesh = bevy_radiosity::core::patches::Discretization::uniform(
+            &surfaces,
+            &settings.subdivision,
+        )
+        .unwrap();
         assert_eq!(surfaces.surfaces.len(), baked.report.surfaces);
         assert_eq!(mesh.patches.len(), baked.report.patches);
         assert_eq!(mesh.elements.len(), baked.report.elements);

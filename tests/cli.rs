@@ -29,7 +29,7 @@ const C11: &str =
 #[test]
 fn every_method_prints_one_json_object_with_the_c11_value() {
     let path = write("c11.json", C11);
-    let truth = bevy_radiosity::formfactor::closed_form::parallel_rectangles(1.0, 1.0, 1.0);
+    let truth = bevy_radiosity::core::formfactor::closed_form::parallel_rectangles(1.0, 1.0, 1.0);
     for method in ["dome", "hemicube", "raycast", "analytic"] {
         let (code, stdout, stderr) = radiosity(&["form-factor", &path, "--method", method]);
         assert_eq!(code, 0, "{method}: {stderr}");

@@ -1,9 +1,9 @@
 //! The 2D tree selects exactly what a brute-force test selects, and that selection is exactly the
 //! set of cell directions whose ray from the centre hits the receiver above the horizon.
 
-use bevy_radiosity::dome::{DeltaRule, Dome, SphericalRegion};
-use bevy_radiosity::formfactor::Receiver;
-use bevy_radiosity::geometry::SmallPolygon;
+use bevy_radiosity::core::dome::{DeltaRule, Dome, SphericalRegion};
+use bevy_radiosity::core::formfactor::Receiver;
+use bevy_radiosity::core::geometry::SmallPolygon;
 use glam::{DQuat, DVec3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -21,7 +21,7 @@ fn random_polygon(rng: &mut Pcg64) -> Vec<DVec3> {
         rng.random_range(-1.0..1.0),
     )
     .normalize_or(DVec3::Z);
-    let frame = bevy_radiosity::geometry::Frame::from_normal(normal);
+    let frame = bevy_radiosity::core::geometry::Frame::from_normal(normal);
     let size = rng.random_range(0.01..1.5);
     let sides = if rng.random_bool(0.5) { 3 } else { 4 };
     let phase = rng.random_range(0.0..1.0);
@@ -95,7 +95,10 @@ fn the_tree_matches_brute_force_on_random_polygons_crossing_the_horizon() {
     let mut rng = Pcg64::seed_from_u64(2024);
     for (frequency, orientation) in [
         (7, DQuat::IDENTITY),
-        (16, bevy_radiosity::dome::uniform_rotation(0.1, 0.5, 0.8)),
+        (
+            16,
+            bevy_radiosity::core::dome::uniform_rotation(0.1, 0.5, 0.8),
+        ),
     ] {
         let dome = Dome::hemisphere(frequency, orientation, DeltaRule::Exact);
         let (tested, crossing) = check_dome(&dome, &mut rng, 1000);

@@ -3,13 +3,15 @@
 
 mod common;
 
-use bevy_radiosity::formfactor::analytic::{
+use bevy_radiosity::core::formfactor::analytic::{
     area_to_polygon_form_factor, point_to_polygon_form_factor,
 };
-use bevy_radiosity::formfactor::area::area_form_factors;
-use bevy_radiosity::formfactor::closed_form::*;
-use bevy_radiosity::formfactor::{DomeProjector, DomeSettings, RayCastProjector, RayCastSettings};
-use bevy_radiosity::pair::{PairMethod, PairSettings};
+use bevy_radiosity::core::formfactor::area::area_form_factors;
+use bevy_radiosity::core::formfactor::closed_form::*;
+use bevy_radiosity::core::formfactor::{
+    DomeProjector, DomeSettings, RayCastProjector, RayCastSettings,
+};
+use bevy_radiosity::core::pair::{PairMethod, PairSettings};
 use common::*;
 use glam::DVec3;
 
@@ -17,8 +19,8 @@ const TOLERANCE: f64 = 0.01;
 
 /// Mean of the point form factor from the origin (facing +z) to receiver 0 over `seeds` shots.
 fn mean_over_seeds(
-    projector: &dyn bevy_radiosity::formfactor::Projector,
-    set: &bevy_radiosity::formfactor::ReceiverSet,
+    projector: &dyn bevy_radiosity::core::formfactor::Projector,
+    set: &bevy_radiosity::core::formfactor::ReceiverSet,
     seeds: u64,
 ) -> f64 {
     (0..seeds)
@@ -27,7 +29,7 @@ fn mean_over_seeds(
         / seeds as f64
 }
 
-fn evaluate(pair: &bevy_radiosity::pair::Pair, method: PairMethod) -> f64 {
+fn evaluate(pair: &bevy_radiosity::core::pair::Pair, method: PairMethod) -> f64 {
     let result = pair
         .evaluate(&PairSettings {
             method,
@@ -74,7 +76,11 @@ fn perpendicular_unit_squares_sharing_an_edge_c14() {
 /// Point estimates vary from shot to shot with the dome's random rotation (that is what makes
 /// them unbiased): over 16 seeded shots — the number of shooting points a patch uses by default —
 /// the mean must be within 1%, and a single shot within 1% RMS.
-fn check_point_estimates(set: &bevy_radiosity::formfactor::ReceiverSet, truth: f64, label: &str) {
+fn check_point_estimates(
+    set: &bevy_radiosity::core::formfactor::ReceiverSet,
+    truth: f64,
+    label: &str,
+) {
     for projector in default_projectors() {
         let errors: Vec<f64> = (0..16)
             .map(|seed| {
@@ -264,13 +270,13 @@ fn a_receiver_much_smaller_than_a_cell_is_unbiased_over_rotations() {
     let cell = 2.0 * std::f64::consts::PI / dome.cells_per_shot() as f64;
     let centre = DVec3::new(3.0, 1.5, 4.0);
     let towards = -centre.normalize();
-    let frame = bevy_radiosity::geometry::Frame::from_normal(towards);
+    let frame = bevy_radiosity::core::geometry::Frame::from_normal(towards);
     let half = 0.5 * (1e-3f64).sqrt() * centre.length();
     let receiver: Vec<DVec3> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
         .iter()
         .map(|(a, b)| centre + frame.tangent * (a * half) + frame.bitangent * (b * half))
         .collect();
-    let omega = bevy_radiosity::geometry::polygon_solid_angle(&receiver);
+    let omega = bevy_radiosity::core::geometry::polygon_solid_angle(&receiver);
     assert!(omega < 0.15 * cell, "receiver {omega} sr vs cell {cell} sr");
     let truth = point_to_polygon_form_factor(DVec3::ZERO, DVec3::Z, &receiver);
     let set = receivers(&[receiver]);
@@ -324,7 +330,7 @@ fn from_the_centre_of_a_closed_cube_face_the_form_factors_sum_to_one() {
 
 /// The six inward faces of [0,1]³: bottom, four sides, top.
 fn closed_unit_cube() -> Vec<Vec<DVec3>> {
-    bevy_radiosity::room::closed_box(1.0, DVec3::ZERO, DVec3::ZERO)
+    bevy_radiosity::scenes::room::closed_box(1.0, DVec3::ZERO, DVec3::ZERO)
         .surfaces
         .into_iter()
         .map(|s| s.vertices)
@@ -341,12 +347,12 @@ fn closed_cube_faces_sum_to_one_as_areas_too() {
             &cube[0],
             None,
             &set,
-            &bevy_radiosity::formfactor::area::AreaSampling {
+            &bevy_radiosity::core::formfactor::area::AreaSampling {
                 points: 16,
                 near_field_points: 0,
                 reciprocal_near_field: false,
             },
-            bevy_radiosity::geometry::Placement::Centroid,
+            bevy_radiosity::core::geometry::Placement::Centroid,
             None,
             9,
         );
@@ -397,9 +403,9 @@ fn centre_only_shooting_shows_the_proximity_error() {
 /// lying exactly on an edge shared by two elements could go either way; allow one cell's delta.
 #[test]
 fn traced_and_projected_dome_item_buffers_agree() {
-    use bevy_radiosity::formfactor::{DomeVisibility, Projector, ReceiverSet, Shooter};
-    use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
-    let scene = bevy_radiosity::cornell::cornell_box();
+    use bevy_radiosity::core::formfactor::{DomeVisibility, Projector, ReceiverSet, Shooter};
+    use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
+    let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let d = Discretization::uniform(&scene, &SubdivisionSettings::default()).unwrap();
     let set = ReceiverSet::from_elements(&d.elements);
     let dome = |visibility| {
@@ -411,7 +417,7 @@ fn traced_and_projected_dome_item_buffers_agree() {
     };
     let (project, trace) = (dome(DomeVisibility::Project), dome(DomeVisibility::Trace));
     let largest_delta = 4.0 / project.cells_per_shot() as f64;
-    let shooters: Vec<&bevy_radiosity::patches::Patch> = ["light", "floor", "short_block"]
+    let shooters: Vec<&bevy_radiosity::core::patches::Patch> = ["light", "floor", "short_block"]
         .iter()
         .map(|name| {
             d.patches
@@ -423,7 +429,7 @@ fn traced_and_projected_dome_item_buffers_agree() {
     for patch in shooters {
         for seed in 0..4 {
             let shooter = Shooter {
-                origin: bevy_radiosity::geometry::centroid(&patch.vertices),
+                origin: bevy_radiosity::core::geometry::centroid(&patch.vertices),
                 normal: patch.normal,
                 surface: Some(patch.surface),
                 seed,
@@ -463,12 +469,12 @@ fn a_shooter_lit_on_one_half_shoots_as_that_half() {
                 &points(&floor),
                 None,
                 &set,
-                &bevy_radiosity::formfactor::area::AreaSampling {
+                &bevy_radiosity::core::formfactor::area::AreaSampling {
                     points: 4,
                     near_field_points: 512,
                     reciprocal_near_field: false,
                 },
-                bevy_radiosity::geometry::Placement::Centroid,
+                bevy_radiosity::core::geometry::Placement::Centroid,
                 density,
                 3,
             )
@@ -510,12 +516,12 @@ fn a_receiver_smaller_than_a_near_field_stratum_takes_its_value_by_reciprocity()
                 &points(&floor),
                 None,
                 &set,
-                &bevy_radiosity::formfactor::area::AreaSampling {
+                &bevy_radiosity::core::formfactor::area::AreaSampling {
                     points: 4,
                     near_field_points: 64,
                     reciprocal_near_field,
                 },
-                bevy_radiosity::geometry::Placement::Centroid,
+                bevy_radiosity::core::geometry::Placement::Centroid,
                 None,
                 3,
             )

@@ -1,11 +1,11 @@
 //! glTF input read as Bevy 0.19's loader reads it: light units and colours, emissive strength,
 //! base colour textures (sRGB-decoded), node transforms (mirroring included), bad files.
 
-use bevy_radiosity::gltf_export::{
+use bevy_radiosity::core::lights::LightKind;
+use bevy_radiosity::io::gltf_export::{
     ExportLight, ExportMaterial, ExportMesh, ExportPrimitive, ExportScene, glb_bytes,
 };
-use bevy_radiosity::gltf_import::load;
-use bevy_radiosity::lights::LightKind;
+use bevy_radiosity::io::gltf_import::load;
 use glam::{DMat4, DVec2, DVec3};
 
 fn write(name: &str, scene: &ExportScene) -> std::path::PathBuf {

@@ -6,12 +6,12 @@ mod common;
 
 use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::prelude::*;
-use bevy_radiosity::demo::{CaptureFrame, Captured, DemoOptions, demo_app};
-use bevy_radiosity::gltf_export::{ExportLight, from_scene, glb_bytes};
-use bevy_radiosity::plugin::{
+use bevy_radiosity::bevy::demo::{CaptureFrame, Captured, DemoOptions, demo_app};
+use bevy_radiosity::bevy::plugin::{
     BakeLightmap, BakeLightmaps, BakeStatus, CancelBake, RadiositySettings,
 };
-use bevy_radiosity::scene::{Scene, Surface};
+use bevy_radiosity::core::scene::{Scene, Surface};
+use bevy_radiosity::io::gltf_export::{ExportLight, from_scene, glb_bytes};
 use common::snapshot;
 use glam::DVec3;
 use std::time::{Duration, Instant};
@@ -115,7 +115,7 @@ fn the_baked_cornell_box_renders_with_colour_bleeding_and_shadows() {
     let image = capture(&mut app);
     assert!(dir.join("manifest.json").exists());
 
-    let cornell = bevy_radiosity::cornell::cornell_box();
+    let cornell = bevy_radiosity::scenes::cornell::cornell_box();
     let mean_x = |prefix: &str| {
         let s: Vec<f64> = cornell
             .surfaces
@@ -146,13 +146,13 @@ fn the_baked_cornell_box_renders_with_colour_bleeding_and_shadows() {
     );
     // Floor points the light cannot see (behind the blocks) against points it sees whole,
     // found with the core's own shadow rays, each seen unoccluded by the camera.
-    let receivers = bevy_radiosity::formfactor::ReceiverSet::new(
+    let receivers = bevy_radiosity::core::formfactor::ReceiverSet::new(
         cornell
             .surfaces
             .iter()
             .enumerate()
             .map(|(i, s)| {
-                bevy_radiosity::formfactor::Receiver::new(&s.vertices, i as u32, i as u32)
+                bevy_radiosity::core::formfactor::Receiver::new(&s.vertices, i as u32, i as u32)
             })
             .collect(),
     );
@@ -162,10 +162,10 @@ fn the_baked_cornell_box_renders_with_colour_bleeding_and_shadows() {
         .position(|s| s.name.starts_with("floor"))
         .unwrap() as u32;
     let light = cornell.surfaces.iter().find(|s| s.name == "light").unwrap();
-    let light_points: Vec<DVec3> = bevy_radiosity::geometry::stratified_points(
+    let light_points: Vec<DVec3> = bevy_radiosity::core::geometry::stratified_points(
         &light.vertices,
         9,
-        bevy_radiosity::geometry::Placement::Centroid,
+        bevy_radiosity::core::geometry::Placement::Centroid,
     )
     .into_iter()
     .map(|w| w.position)
@@ -290,15 +290,15 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
     let folder = format!("baked/test_runtime_{}", std::process::id());
     let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
     let out = assets.join(&folder);
-    let scene = bevy_radiosity::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
+    let scene = bevy_radiosity::io::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
     let mut settings = bevy_radiosity::bake::BakeSettings::default();
     settings.solver.convergence = 1e-2;
     let baked = bevy_radiosity::bake::bake(&scene, &settings, &[], |_| {
         std::ops::ControlFlow::Continue(())
     })
     .unwrap();
-    let files = bevy_radiosity::output::render_bake_files(&scene, &baked, &settings).unwrap();
-    bevy_radiosity::output::write_bake_files(&out, &files).unwrap();
+    let files = bevy_radiosity::io::output::render_bake_files(&scene, &baked, &settings).unwrap();
+    bevy_radiosity::io::output::write_bake_files(&out, &files).unwrap();
 
     let mut options = DemoOptions::cornell_box();
     options.scene = format!("{folder}/lightmapped.glb");
@@ -309,7 +309,7 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
     let mut app = start(options.clone());
     let mut applied = app
         .world_mut()
-        .query::<&bevy_radiosity::runtime::AppliedBakedLightmaps>();
+        .query::<&bevy_radiosity::bevy::runtime::AppliedBakedLightmaps>();
     run_until(&mut app, Duration::from_secs(120), "the manifest", |w| {
         applied.iter(w).count() > 0
     });
@@ -326,20 +326,20 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
     assert!(a.max_element() > 0.02, "floor pixel {a}");
 
     // Rewrite the floor's lightmap at half brightness (atomically, as a bake does).
-    let manifest: bevy_radiosity::output::Manifest =
+    let manifest: bevy_radiosity::io::output::Manifest =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     let entry = manifest
         .lightmaps
         .iter()
         .find(|e| e.node == "floor")
         .unwrap();
-    let mut map = bevy_radiosity::output::read_exr(&out.join(&entry.file)).unwrap();
+    let mut map = bevy_radiosity::io::output::read_exr(&out.join(&entry.file)).unwrap();
     for t in &mut map.texels {
         *t *= 0.5;
     }
-    bevy_radiosity::output::write_atomic(
+    bevy_radiosity::io::output::write_atomic(
         &out.join(&entry.file),
-        &bevy_radiosity::output::exr_bytes(&map).unwrap(),
+        &bevy_radiosity::io::output::exr_bytes(&map).unwrap(),
     )
     .unwrap();
     let start_time = Instant::now();
@@ -490,7 +490,7 @@ fn remote_call(
 #[cfg(feature = "remote")]
 #[test]
 fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
-    use bevy_radiosity::remote::{BAKE_METHOD, CANCEL_METHOD, STATUS_METHOD};
+    use bevy_radiosity::bevy::remote::{BAKE_METHOD, CANCEL_METHOD, STATUS_METHOD};
     let dir = temp_dir("remote");
     let mut options = DemoOptions::cornell_box();
     options.headless = true;
@@ -500,7 +500,7 @@ fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
     let mut app = demo_app(options);
     app.add_plugins((
         bevy_remote::RemotePlugin::default(),
-        bevy_radiosity::remote::RadiosityRemotePlugin,
+        bevy_radiosity::bevy::remote::RadiosityRemotePlugin,
     ));
     app.finish();
     app.cleanup();
@@ -540,7 +540,7 @@ fn bakes_start_report_and_cancel_over_the_bevy_remote_protocol() {
     );
     assert_eq!(
         app.world().resource::<RadiositySettings>().subdivision,
-        bevy_radiosity::plugin::ElementSubdivision::Adaptive
+        bevy_radiosity::core::refine::SubdivisionMode::Adaptive
     );
     let running = remote_call(&mut app, STATUS_METHOD, None).unwrap();
     assert_eq!(running["running"], true, "{running}");

@@ -1,10 +1,10 @@
 //! Progressive refinement against closed forms and conservation laws.
 
-use bevy_radiosity::formfactor::Method;
-use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
-use bevy_radiosity::room::closed_box;
-use bevy_radiosity::scene::{Scene, Surface};
-use bevy_radiosity::solver::{Solver, SolverSettings, StopReason};
+use bevy_radiosity::core::formfactor::Method;
+use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::core::scene::{Scene, Surface};
+use bevy_radiosity::core::solver::{Solver, SolverSettings, StopReason};
+use bevy_radiosity::scenes::room::closed_box;
 use glam::DVec3;
 use std::f64::consts::PI;
 use std::ops::ControlFlow;
@@ -13,7 +13,7 @@ fn solve(
     scene: &Scene,
     subdivision: SubdivisionSettings,
     settings: SolverSettings,
-) -> bevy_radiosity::solver::Solution {
+) -> bevy_radiosity::core::solver::Solution {
     let discretization = Discretization::uniform(scene, &subdivision).unwrap();
     Solver::new(scene, discretization, settings).solve(|_| ControlFlow::Continue(()))
 }
@@ -154,7 +154,7 @@ fn in_an_open_scene_absorbed_plus_escaped_is_emitted() {
     }
     assert!(e.relative_error() < 1e-12);
     // First bounce agrees with C-11: the floor receives F·emitted from the light.
-    let f = bevy_radiosity::formfactor::closed_form::parallel_rectangles(1.0, 1.0, 1.0);
+    let f = bevy_radiosity::core::formfactor::closed_form::parallel_rectangles(1.0, 1.0, 1.0);
     let floor_irradiance: f64 = solution
         .irradiance
         .iter()
@@ -189,7 +189,7 @@ fn one_and_two_threads_give_byte_identical_solutions() {
         let mut settings = SolverSettings {
             method,
             max_shots: 60,
-            raycast: bevy_radiosity::formfactor::RayCastSettings { rays: 256 },
+            raycast: bevy_radiosity::core::formfactor::RayCastSettings { rays: 256 },
             reciprocal_near_field: small_receivers,
             ..Default::default()
         };
@@ -206,7 +206,7 @@ fn one_and_two_threads_give_byte_identical_solutions() {
         let (one, two) = (run(1), run(2));
         assert_eq!(one.shots, 60);
         assert_eq!(one.stop, StopReason::ShotCap);
-        let bits = |s: &bevy_radiosity::solver::Solution| {
+        let bits = |s: &bevy_radiosity::core::solver::Solution| {
             s.radiosity
                 .iter()
                 .flat_map(|b| b.to_array())
@@ -271,7 +271,7 @@ fn a_dark_scene_converges_at_once_and_a_bright_one_stops_at_the_cap() {
 
 #[test]
 fn the_cornell_box_converges_with_colour_bleeding_and_shadows() {
-    let scene = bevy_radiosity::cornell::cornell_box();
+    let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let discretization = Discretization::uniform(&scene, &SubdivisionSettings::default()).unwrap();
     let mut solver = Solver::new(&scene, discretization, SolverSettings::default());
     let solution = solver.solve(|_| ControlFlow::Continue(()));
@@ -323,7 +323,7 @@ fn no_power_is_shot_from_where_a_patch_is_sealed() {
     // only the backs of the surfaces that seal them. Nothing else in the box shows a back face
     // to an open point, so nearly no power may end on one: rays grazing an edge leave 4e-6
     // (shooting from the sealed points, a bake at these patches lost 1.3% of the emitted power).
-    let scene = bevy_radiosity::cornell::cornell_box();
+    let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let subdivision = SubdivisionSettings {
         patch_size: 0.25,
         elements_per_patch_edge: 3,

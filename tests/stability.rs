@@ -1,10 +1,10 @@
 //! Numerical stability on hard input: no panic, no NaN out, the outcome reported.
 
-use bevy_radiosity::formfactor::closed_form::parallel_rectangles;
-use bevy_radiosity::pair::{Pair, PairMethod, PairSettings};
-use bevy_radiosity::patches::{Discretization, SubdivisionSettings};
-use bevy_radiosity::scene::{Problem, Scene, Surface};
-use bevy_radiosity::solver::{Solution, Solver, SolverSettings, StopReason};
+use bevy_radiosity::core::formfactor::closed_form::parallel_rectangles;
+use bevy_radiosity::core::pair::{Pair, PairMethod, PairSettings};
+use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
+use bevy_radiosity::core::scene::{Problem, Scene, Surface};
+use bevy_radiosity::core::solver::{Solution, Solver, SolverSettings, StopReason};
 use glam::DVec3;
 use std::ops::ControlFlow;
 
@@ -131,9 +131,10 @@ fn solve(scene: &Scene, settings: SolverSettings, subdivision: SubdivisionSettin
     solution
 }
 
-/// The closed box of `bevy_radiosity::room::closed_box` lit by its top face alone.
+/// The closed box of `bevy_radiosity::scenes::room::closed_box` lit by its top face alone.
 fn closed_box(size: f64, albedo: f64, emission: f64) -> Scene {
-    let mut scene = bevy_radiosity::room::closed_box(size, DVec3::splat(albedo), DVec3::ZERO);
+    let mut scene =
+        bevy_radiosity::scenes::room::closed_box(size, DVec3::splat(albedo), DVec3::ZERO);
     scene.surfaces[5].emission = DVec3::splat(emission);
     scene
 }
@@ -192,7 +193,7 @@ fn results_scale_linearly_with_emission_from_1e_minus_6_to_1e6() {
 
 #[test]
 fn scenes_a_millimetre_and_ten_kilometres_across_give_the_same_radiosity() {
-    let reference = bevy_radiosity::cornell::cornell_box();
+    let reference = bevy_radiosity::scenes::cornell::cornell_box();
     let run = |scale: f64| {
         let mut scene = reference.clone();
         for s in &mut scene.surfaces {

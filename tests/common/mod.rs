@@ -1,11 +1,11 @@
 //! Shared test scenes: the closed-form configurations, written once.
 #![allow(dead_code)]
 
-use bevy_radiosity::formfactor::{
+use bevy_radiosity::core::formfactor::{
     DomeProjector, DomeSettings, DomeVisibility, HemicubeProjector, HemicubeSettings, Projector,
     Receiver, ReceiverSet, Shooter,
 };
-use bevy_radiosity::pair::Pair;
+use bevy_radiosity::core::pair::Pair;
 use glam::DVec3;
 
 /// Axis-aligned rectangle in the plane z = `z`, x ∈ [x0, x1], y ∈ [y0, y1], facing `up` or down.
@@ -84,7 +84,7 @@ pub fn point_form_factors(
     normal: DVec3,
     set: &ReceiverSet,
     seed: u64,
-) -> (Vec<f64>, bevy_radiosity::formfactor::ShotLoss) {
+) -> (Vec<f64>, bevy_radiosity::core::formfactor::ShotLoss) {
     let mut f = vec![0.0; set.id_count()];
     let loss = projector.shoot(
         &Shooter {

@@ -1,0 +1,222 @@
+//! The lightmap bake: a glTF scene in, one lightmap per mesh instance out, as a pipeline of
+//! named phases over the core ([`Phase`]), shared by the CLI and the Bevy plugin.
+//!
+//! Data flow, one phase after another, each a function with its own inputs and outputs:
+//! 1. **validate** — settings the phases cannot honour are refused before any work;
+//! 2. **unwrap** ([`unwrap`]) — each mesh instance's primitives go into one xatlas atlas in world
+//!    space at `texels_per_unit` (or keep their TEXCOORD_1 with `keep_uv1`), shrunk if the atlas
+//!    would exceed `max_atlas_size`;
+//! 3. **subdivide** ([`surfaces`], [`subdivide`]) — triangles become radiosity surfaces, cut
+//!    into patches and elements ([`crate::core::patches`]); with `refinement.mode` adaptive,
+//!    contact outlines are split before any solve;
+//! 4. **direct** ([`direct`], [`texels`]) — exact direct light at every texel (Lambert × shadow
+//!    rays for emitting patches, Bevy's falloffs for punctual lights), planned once;
+//! 5. **solve** ([`solve`]) — the elements' direct light, then progressive refinement of the
+//!    reflected light to convergence; adaptive bakes repeat solve → mark → split
+//!    ([`crate::core::refine`]) and the last solve, finished to the final tolerance, is the result;
+//! 6. **gather** ([`final_gather`], optional) — reflected light gathered per texel over its
+//!    hemisphere instead of read from the element field;
+//! 7. **texels** ([`texels`], [`probes`]) — every covered texel gets E / π at the surface point
+//!    it stands for (exact direct + interpolated or gathered indirect, none where the point is
+//!    sealed), the padding and sealed texels are filled by dilation, and probes are read the
+//!    same way. Writing files is [`crate::io::output`]'s.
+//!
+//! Modes: `full` bakes all light; `indirect` leaves out the direct light of punctual lights,
+//! which Bevy's realtime lights draw at runtime (emissive surfaces have no realtime counterpart:
+//! their direct light stays baked). Probes follow the same mode.
+//!
+//! Determinism: every phase is a pure function of the scene and the settings; parallel loops
+//! (rayon) write by index and every reduction runs in a fixed order.
+
+pub mod direct;
+pub mod final_gather;
+pub mod gather;
+pub mod irradiance_cache;
+pub mod lightmap;
+pub mod probes;
+pub mod report;
+pub mod settings;
+pub mod solve;
+pub mod subdivide;
+pub mod surfaces;
+pub mod texels;
+pub mod unwrap;
+pub mod xatlas;
+
+use glam::DVec3;
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+use crate::io::gltf_import::{ImportedScene, MeshInstance};
+use direct::DirectLight;
+use lightmap::Lightmap;
+
+pub use crate::io::manifest::BakeMode;
+pub use probes::{Probe, ProbeResult};
+pub use report::{BakeError, BakeProgress, BakeReport, Phase, PhaseSeconds, RefinementPass};
+pub use settings::{BakeSettings, DirectLighting, GatherScope, Quality};
+pub use subdivide::radiosity_scene;
+pub use unwrap::UnwrappedPrimitive;
+
+/// One mesh instance's lightmap and the UVs that address it.
+#[derive(Clone, Debug)]
+pub struct InstanceLightmap {
+    /// Index into [`ImportedScene::instances`].
+    pub instance: usize,
+    pub lightmap: Lightmap,
+    /// Per primitive: the unwrapped vertices (each refers to an input vertex) and triangles.
+    pub primitives: Vec<UnwrappedPrimitive>,
+    /// blake3 of the instance's local-space triangle corners (see [`geometry_hash`]).
+    pub geometry_hash: String,
+}
+
+/// The bake's result, in memory.
+pub struct Baked {
+    pub lightmaps: Vec<InstanceLightmap>,
+    pub probes: Vec<ProbeResult>,
+    pub report: BakeReport,
+}
+
+/// blake3 over an instance's triangles' corner positions (local space, f32 little-endian, in
+/// triangle order), hex: unchanged by re-indexing or seam splitting, changed by any edit of
+/// the geometry.
+pub fn geometry_hash(instance: &MeshInstance) -> String {
+    let mut hasher = blake3::Hasher::new();
+    for primitive in &instance.primitives {
+        for &i in &primitive.indices {
+            for c in primitive.positions[i as usize] {
+                hasher.update(&c.to_le_bytes());
+            }
+        }
+    }
+    hasher.finalize().to_hex().to_string()
+}
+
+/// What every phase after subdivision reads: the bake's inputs, the radiosity scene cut from
+/// them, and the exact direct light.
+pub(crate) struct BakeContext<'a> {
+    pub scene: &'a ImportedScene,
+    pub settings: &'a BakeSettings,
+    pub surfaces: &'a subdivide::Surfaces,
+    pub direct: &'a DirectLight<'a>,
+}
+
+impl BakeContext<'_> {
+    /// The direct light the mode bakes at a point: punctual lights' only in full mode.
+    pub fn direct_in_mode(&self, point: DVec3, normal: DVec3, surface: u32) -> DVec3 {
+        let d = self.direct.at(point, normal, surface);
+        match self.settings.mode {
+            BakeMode::Full => d.emitters + d.lights,
+            BakeMode::Indirect => d.emitters,
+        }
+    }
+
+    /// Whether another surface lies against the point or encloses it (it then gets no
+    /// reflected light, [`crate::core::sealing::point_is_sealed`]).
+    pub fn is_sealed(&self, point: DVec3, normal: DVec3, surface: u32) -> bool {
+        let s = self.surfaces;
+        crate::core::sealing::point_is_sealed(point, normal, surface, &s.geometry, s.gap)
+    }
+}
+
+/// Refuses settings the phases cannot honour together.
+fn validate(settings: &BakeSettings) -> Result<(), BakeError> {
+    if settings.final_gather_rays > 0 && settings.direct_light == DirectLighting::Elements {
+        return Err(BakeError::Settings(
+            "the final gather needs direct light per texel (direct_light: texels): it adds the \
+             exact direct light at every hit, which elements carrying direct light would count twice"
+                .into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Bakes `scene`; `on_progress` may cancel during the solve and the gather by returning
+/// `Break`.
+pub fn bake(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+    probes: &[Probe],
+    mut on_progress: impl FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<Baked, BakeError> {
+    let mut report = BakeReport {
+        meshes: scene.instances.len(),
+        triangles: scene.triangle_count(),
+        lights: scene.lights.len(),
+        ..Default::default()
+    };
+    validate(settings)?;
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Unwrap));
+    let clock = Instant::now();
+    let atlases = unwrap::unwrap_scene(scene, settings)?;
+    report.seconds.unwrap = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Subdivide));
+    let clock = Instant::now();
+    let (surfaces, initial) = subdivide::Surfaces::build(scene, settings, &mut report)?;
+    let mesh = subdivide::ElementMesh::new(scene, settings, &surfaces, initial, &mut report);
+    report.seconds.subdivide = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Direct));
+    let clock = Instant::now();
+    // Only the patches are read, and refinement leaves them as they are.
+    let direct = DirectLight::new(
+        &surfaces.scene,
+        mesh.discretization(),
+        &scene.lights,
+        &surfaces.geometry,
+        settings.visibility_points,
+    );
+    let ctx = BakeContext {
+        scene,
+        settings,
+        surfaces: &surfaces,
+        direct: &direct,
+    };
+    let texels = texels::TexelPlans::new(&ctx, atlases);
+    report.seconds.direct = clock.elapsed().as_secs_f64();
+
+    let mut solved = solve::solve(&ctx, mesh, &texels, &mut on_progress, &mut report)?;
+
+    // The texels' phase: the field, then (after the final gather, timed apart) the lightmaps.
+    let field_clock = Instant::now();
+    let field = solved.field(&ctx);
+    let field_seconds = field_clock.elapsed().as_secs_f64();
+
+    let clock = Instant::now();
+    let mut gather = final_gather::FinalGather::new(&ctx, &solved, &field);
+    let gathered = gather.gather_texels(&texels, &mut on_progress, &mut report)?;
+    report.seconds.gather = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Texels));
+    let clock = Instant::now();
+    let lightmaps = match &gathered {
+        // Every plan that has a lightmap was gathered.
+        Some(gathered) => texels.lightmaps(
+            &|instance, texel, _| {
+                gathered[instance]
+                    .as_ref()
+                    .map_or(DVec3::ZERO, |g| g[texel])
+            },
+            settings.padding,
+        ),
+        None => texels.lightmaps(
+            &|_, _, t| field.sample(t.surface as usize, t.point),
+            settings.padding,
+        ),
+    };
+    for lightmap in &lightmaps {
+        report.covered_texels += lightmap.lightmap.covered.iter().filter(|c| **c).count();
+        report.texels += lightmap.lightmap.texels.len();
+    }
+    drop(gathered);
+    drop(texels);
+    let probes = probes::evaluate_all(&ctx, &solved, &field, &gather, probes);
+    report.seconds.texels = field_seconds + clock.elapsed().as_secs_f64();
+    Ok(Baked {
+        lightmaps,
+        probes,
+        report,
+    })
+}

@@ -1,0 +1,412 @@
+//! The solve phase: per-element direct light, then progressive refinement of the reflected
+//! light ([`crate::core::solver`]), with previews; adaptive bakes solve, mark and split
+//! ([`crate::core::refine`]) until nothing is marked or the budget or the passes run out.
+//!
+//! Data flow: an [`ElementMesh`] → per element its direct light (the mean over its stratified
+//! points, exact per point) → [`Solver`] → a [`SolvedPass`]: the solver with its final mesh and
+//! albedos, the solution, and what the texels' field needs from it ([`SolvedPass::field`]).
+//!
+//! A pass that will be refined again only needs the solution well enough to see where light
+//! changes: it converges to ten times the final tolerance, at the configured weak-shot floor;
+//! only the final mesh's solve takes the floor its finest elements ask for
+//! ([`BakeSettings::solver_for`]): raising it in every pass solved the furnished room's adaptive
+//! bakes twice as long for no accuracy on the whole (docs/adaptive.md).
+
+use glam::DVec3;
+use rayon::prelude::*;
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+use super::direct::element_direct_mean;
+use super::subdivide::ElementMesh;
+use super::surfaces::element_albedo;
+use super::texels::{PlannedTexel, TexelPlans};
+use super::{
+    BakeContext, BakeError, BakeMode, BakeProgress, BakeReport, BakeSettings, DirectLighting,
+    Phase, RefinementPass,
+};
+use crate::core::field::ElementField;
+use crate::core::geometry::{Placement, stratified_points};
+use crate::core::patches::Discretization;
+use crate::core::refine::{AdaptiveMesh, DirectCheck, Reason};
+use crate::core::sealing::{point_is_sealed, sealed_fractions};
+use crate::core::solver::{Solution, Solver, SolverSettings, StopReason};
+
+/// The progress callback, as the phases share it.
+pub(crate) type OnProgress<'p> = dyn FnMut(BakeProgress) -> ControlFlow<()> + 'p;
+
+/// What a solve starts from: a new element mesh, or a solve to finish at another tolerance.
+enum PassStart {
+    Mesh(Discretization),
+    Resume(Box<SolvedPass>),
+}
+
+/// One solve's outcome: the solver, its solution, the elements' sealed fractions when a
+/// preview or element-borne direct light needed them, and each element's direct irradiance
+/// from punctual lights.
+pub(crate) struct SolvedPass {
+    pub solver: Solver,
+    pub solution: Solution,
+    pub sealed: Option<Vec<f64>>,
+    pub from_lights: Vec<DVec3>,
+}
+
+/// Per element, what the texels interpolate: the reflected light when direct light is exact
+/// per texel; with [`DirectLighting::Elements`] all of it, less the punctual lights' direct
+/// light in [`BakeMode::Indirect`] (Bevy draws that at runtime).
+pub(crate) fn field_values(
+    solution: &Solution,
+    from_lights: &[DVec3],
+    settings: &BakeSettings,
+) -> Vec<DVec3> {
+    match (settings.direct_light, settings.mode) {
+        (DirectLighting::Texels, _) => indirect_part(solution),
+        (DirectLighting::Elements, BakeMode::Full) => solution.irradiance.clone(),
+        (DirectLighting::Elements, BakeMode::Indirect) => solution
+            .irradiance
+            .iter()
+            .zip(from_lights)
+            .map(|(h, l)| (*h - *l).max(DVec3::ZERO))
+            .collect(),
+    }
+}
+
+/// Per element, the irradiance that did not come straight from a light: what the field
+/// interpolates when direct light is exact per texel.
+pub(crate) fn indirect_part(solution: &Solution) -> Vec<DVec3> {
+    solution
+        .irradiance
+        .iter()
+        .zip(&solution.direct_irradiance)
+        .map(|(h, d)| (*h - *d).max(DVec3::ZERO))
+        .collect()
+}
+
+impl SolvedPass {
+    /// The elements' sealed fractions, computed now where no preview or element-borne direct
+    /// light needed them during the solve.
+    pub fn sealed(&mut self, ctx: &BakeContext) -> &[f64] {
+        let s = ctx.surfaces;
+        let elements = &self.solver.discretization().elements;
+        self.sealed
+            .get_or_insert_with(|| sealed_fractions(elements, &s.geometry, s.gap))
+    }
+
+    /// The field the texels read: the elements' [`field_values`] made continuous over each
+    /// surface, with the elements' sealed fractions.
+    pub fn field(&mut self, ctx: &BakeContext) -> ElementField {
+        self.sealed(ctx);
+        let sealed = self.sealed.as_deref().expect("just computed");
+        ElementField::new(
+            self.solver.discretization(),
+            ctx.surfaces.scene.surfaces.len(),
+            &field_values(&self.solution, &self.from_lights, ctx.settings),
+            sealed,
+            ctx.settings.field_rule(),
+        )
+    }
+}
+
+/// Solves `mesh` to the final tolerance (refining it first where it is adaptive); the books
+/// and the seconds go to `report`.
+pub(crate) fn solve(
+    ctx: &BakeContext,
+    mesh: ElementMesh,
+    texels: &TexelPlans,
+    on_progress: &mut OnProgress,
+    report: &mut BakeReport,
+) -> Result<SolvedPass, BakeError> {
+    let settings = ctx.settings;
+    let mut passes = Passes {
+        ctx,
+        texels,
+        on_progress,
+        direct_seconds: 0.0,
+        solve_seconds: 0.0,
+    };
+    let (solved, mesh) = match mesh {
+        ElementMesh::Uniform(discretization) => {
+            let solver_settings = settings.solver_for(&discretization);
+            let solved = passes.pass(PassStart::Mesh(discretization), solver_settings)?;
+            (solved, None)
+        }
+        ElementMesh::Adaptive(mut mesh) => {
+            let solved = refine(&mut passes, &mut mesh, report)?;
+            (solved, Some(mesh))
+        }
+    };
+    let solution = &solved.solution;
+    report.elements = solution.radiosity.len();
+    report.uniform_equivalent_elements = mesh.as_ref().map(AdaptiveMesh::uniform_equivalent);
+    if let Some(mesh) = &mesh {
+        report.skipped = mesh.skipped;
+    }
+    report.seconds.direct += passes.direct_seconds;
+    report.seconds.solve = passes.solve_seconds;
+    report.shots = solution.shots;
+    report.shots_by_resolution = solved.solver.shots_by_level().to_vec();
+    report.weak_shot_resolution = solved.solver.settings().weak_shot_resolution;
+    report.stop = Some(solution.stop);
+    report.energy = solution.energy;
+    report.energy_relative_error = solution.energy.relative_error();
+    let emitted = solution.energy.emitted.element_sum();
+    report.unshot_fraction = if emitted > 0.0 {
+        solution.energy.unshot.element_sum() / emitted
+    } else {
+        0.0
+    };
+    Ok(solved)
+}
+
+/// Adaptive: solve, mark, split, until nothing is marked or the budget or the passes run out.
+fn refine(
+    passes: &mut Passes,
+    mesh: &mut AdaptiveMesh,
+    report: &mut BakeReport,
+) -> Result<SolvedPass, BakeError> {
+    let (ctx, settings) = (passes.ctx, passes.ctx.settings);
+    let surface_count = ctx.surfaces.scene.surfaces.len();
+    let nodal_rule = settings.field_rule();
+    let exact =
+        |point: DVec3, normal: DVec3, surface: u32| ctx.direct_in_mode(point, normal, surface);
+    let mut done = 0;
+    loop {
+        let refining = done < settings.refinement.passes;
+        let discretization = mesh.discretization.clone();
+        if !refining {
+            let solver_settings = settings.solver_for(&discretization);
+            return passes.pass(PassStart::Mesh(discretization), solver_settings);
+        }
+        let solver_settings = SolverSettings {
+            convergence: (settings.solver.convergence * 10.0).min(0.05),
+            ..settings.solver
+        };
+        let pass = passes.pass(PassStart::Mesh(discretization), solver_settings)?;
+        let solution = &pass.solution;
+        // Refinement follows what the texels will interpolate; with exact per-texel direct
+        // light an emitter's own light is no visibility source either.
+        let direct_field = (settings.direct_light == DirectLighting::Elements).then(|| {
+            let direct_part: Vec<DVec3> = solution
+                .direct_irradiance
+                .iter()
+                .zip(&pass.from_lights)
+                .map(|(d, l)| match settings.mode {
+                    BakeMode::Full => *d,
+                    BakeMode::Indirect => (*d - *l).max(DVec3::ZERO),
+                })
+                .collect();
+            ElementField::new(
+                pass.solver.discretization(),
+                surface_count,
+                &direct_part,
+                &[],
+                nodal_rule,
+            )
+        });
+        let marks = mesh.mark(
+            &ctx.surfaces.scene,
+            &field_values(solution, &pass.from_lights, settings),
+            &solution.radiosity,
+            direct_field.as_ref().map(|field| DirectCheck {
+                field,
+                exact: &exact,
+            }),
+        );
+        // Spread what is left of the budget over the passes left, so refinement can go
+        // deep where it matters instead of one level everywhere.
+        let left = settings.refinement.passes - done;
+        let pass_limit = settings
+            .refinement
+            .max_elements
+            .saturating_sub(mesh.element_count())
+            .div_ceil(left as usize);
+        let split = mesh.split(&marks, pass_limit);
+        report.refinement.push(RefinementPass {
+            elements: solution.radiosity.len(),
+            shots: solution.shots,
+            gradient: marks.count(Reason::Gradient),
+            visibility: marks.count(Reason::Visibility),
+            direct: marks.count(Reason::Direct),
+            split,
+            ..Default::default()
+        });
+        done += 1;
+        if split > 0 {
+            continue;
+        }
+        // Nothing left to split: this mesh is the result, but its solve stopped at the
+        // looser tolerance of a pass meant to be refined (ending there left early-stopping
+        // adaptive bakes about 1% too dark), and at the configured weak-shot floor. It
+        // resumes to the final tolerance, or solves again where its elements raise the
+        // floor: the weak shots already shot would keep their noise.
+        let final_settings = settings.solver_for(pass.solver.discretization());
+        if final_settings.weak_shot_resolution == pass.solver.settings().weak_shot_resolution {
+            return passes.pass(PassStart::Resume(Box::new(pass)), final_settings);
+        }
+        let discretization = pass.solver.discretization().clone();
+        return passes.pass(PassStart::Mesh(discretization), final_settings);
+    }
+}
+
+/// The solves of one bake, and their seconds.
+struct Passes<'a, 'p> {
+    ctx: &'a BakeContext<'a>,
+    texels: &'a TexelPlans,
+    on_progress: &'a mut OnProgress<'p>,
+    direct_seconds: f64,
+    solve_seconds: f64,
+}
+
+impl Passes<'_, '_> {
+    /// One solve on one element mesh: per-element direct light, then progressive refinement
+    /// with previews.
+    fn pass(
+        &mut self,
+        start: PassStart,
+        solver_settings: SolverSettings,
+    ) -> Result<SolvedPass, BakeError> {
+        let (mut solver, sealed, from_lights) = match start {
+            PassStart::Mesh(discretization) => {
+                let clock = Instant::now();
+                let solved = self.start(discretization, solver_settings);
+                self.direct_seconds += clock.elapsed().as_secs_f64();
+                solved
+            }
+            PassStart::Resume(pass) => {
+                let SolvedPass {
+                    mut solver,
+                    sealed,
+                    from_lights,
+                    ..
+                } = *pass;
+                solver.set_convergence(solver_settings.convergence);
+                (solver, sealed, from_lights)
+            }
+        };
+        let _ = (self.on_progress)(BakeProgress::Phase(Phase::Solve));
+        let clock = Instant::now();
+        let solution = self.shoot(&mut solver, sealed.as_deref(), &from_lights)?;
+        self.solve_seconds += clock.elapsed().as_secs_f64();
+        Ok(SolvedPass {
+            solver,
+            solution,
+            sealed,
+            from_lights,
+        })
+    }
+
+    /// A solver on `discretization` with the elements' albedos and direct light: its sealed
+    /// fractions where previews or element-borne direct light need them, and each element's
+    /// direct light from punctual lights.
+    fn start(
+        &self,
+        discretization: Discretization,
+        solver_settings: SolverSettings,
+    ) -> (Solver, Option<Vec<f64>>, Vec<DVec3>) {
+        let (ctx, settings) = (self.ctx, self.ctx.settings);
+        let s = ctx.surfaces;
+        let element_albedo =
+            element_albedo(ctx.scene, &s.scene, &s.sources, &discretization, settings);
+        let mut solver = Solver::new(&s.scene, discretization, solver_settings);
+        solver.set_element_albedo(element_albedo);
+        let points = settings.solver.shooting_points.max(4);
+        // Sealed fractions first where the elements carry direct light: the field shows an
+        // element's value / (1 − sealed fraction), so its direct light must be the mean over
+        // the same open part (kept for the previews' and the result's fields).
+        let sealed = (settings.preview_every_shots > 0
+            || settings.direct_light == DirectLighting::Elements)
+            .then(|| sealed_fractions(&solver.discretization().elements, &s.geometry, s.gap));
+        let (from_emitters, from_lights): (Vec<DVec3>, Vec<DVec3>) = solver
+            .discretization()
+            .elements
+            .par_iter()
+            .enumerate()
+            .map(|(j, e)| {
+                let at = |point: DVec3| {
+                    let d = ctx.direct.at(point, e.normal, e.surface);
+                    (d.emitters, d.lights)
+                };
+                match (&sealed, settings.direct_light) {
+                    (Some(sealed), DirectLighting::Elements) => {
+                        element_direct_mean(e.vertices(), points, sealed[j], &at, &|point| {
+                            point_is_sealed(point, e.normal, e.surface, &s.geometry, s.gap)
+                        })
+                    }
+                    // Per-texel direct light: the elements' own only feeds the light they
+                    // reflect, where the coarse quadrature's error is second order.
+                    _ => stratified_points(e.vertices(), points, Placement::Centroid)
+                        .iter()
+                        .fold((DVec3::ZERO, DVec3::ZERO), |sum, w| {
+                            let (emitters, lights) = at(w.position);
+                            (sum.0 + emitters * w.weight, sum.1 + lights * w.weight)
+                        }),
+                }
+            })
+            .unzip();
+        solver.replace_emission_with(&from_emitters);
+        solver.add_direct_irradiance(&from_lights);
+        (solver, sealed, from_lights)
+    }
+
+    /// Progressive refinement to the solver's tolerance, a preview every
+    /// `preview_every_shots` shots.
+    fn shoot(
+        &mut self,
+        solver: &mut Solver,
+        sealed: Option<&[f64]>,
+        from_lights: &[DVec3],
+    ) -> Result<Solution, BakeError> {
+        let settings = self.ctx.settings;
+        loop {
+            let (mut cancelled, mut preview_due, mut shots_since) = (false, false, 0usize);
+            let on_progress = &mut *self.on_progress;
+            let solution = solver.solve(|progress| {
+                if on_progress(BakeProgress::Shot(progress)).is_break() {
+                    cancelled = true;
+                    return ControlFlow::Break(());
+                }
+                shots_since += 1;
+                if settings.preview_every_shots > 0 && shots_since >= settings.preview_every_shots {
+                    preview_due = true;
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue(())
+            });
+            if cancelled {
+                return Err(BakeError::Cancelled);
+            }
+            if !preview_due || solution.stop != StopReason::Cancelled {
+                return Ok(solution);
+            }
+            self.preview(solver, &solution, sealed, from_lights);
+        }
+    }
+
+    /// A preview: the indirect light so far plus the ambient term (what is still unshot,
+    /// spread evenly), so the picture starts about as bright as it ends. Reading the state
+    /// changes nothing: the solve resumes where it stopped, with the same shots.
+    fn preview(
+        &mut self,
+        solver: &Solver,
+        solution: &Solution,
+        sealed: Option<&[f64]>,
+        from_lights: &[DVec3],
+    ) {
+        let settings = self.ctx.settings;
+        let ambient = solver.ambient_irradiance();
+        let values: Vec<DVec3> = field_values(solution, from_lights, settings)
+            .into_iter()
+            .map(|h| h + ambient)
+            .collect();
+        let field = ElementField::new(
+            solver.discretization(),
+            self.ctx.surfaces.scene.surfaces.len(),
+            &values,
+            sealed.unwrap_or_default(),
+            settings.field_rule(),
+        );
+        let from_field = |_, _, t: &PlannedTexel| field.sample(t.surface as usize, t.point);
+        let lightmaps = self.texels.lightmaps(&from_field, settings.padding);
+        let _ = (self.on_progress)(BakeProgress::Preview(&lightmaps));
+    }
+}

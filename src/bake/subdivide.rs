@@ -1,0 +1,161 @@
+//! The subdivide phase: the radiosity scene cut into patches (shooters) and elements
+//! (receivers), uniformly or as the start of adaptive refinement.
+//!
+//! Data flow: [`ImportedScene`] → [`Surfaces`] (the radiosity scene, where each surface came
+//! from, the surfaces' normals, one BVH over them for every ray outside the solver, and the
+//! sealing gap) and the initial [`Discretization`] → [`ElementMesh`]: the uniform mesh the solve
+//! takes as it is, or an [`AdaptiveMesh`] whose sealed outlines are already split (certain jumps
+//! need no solve to be found).
+//!
+//! Limits: refinement never makes elements smaller than a texel (an element smaller holds less
+//! than one texel's worth), and the contact passes spend at most half of the element budget.
+
+use glam::DVec3;
+
+use super::surfaces::{SurfaceSource, TriangleSurfaces, build_surfaces};
+use super::{BakeError, BakeReport, BakeSettings, RefinementPass};
+use crate::core::formfactor::ReceiverSet;
+use crate::core::patches::Discretization;
+use crate::core::refine::{AdaptiveMesh, Reason, RefinementSettings, SubdivisionMode};
+use crate::core::scene::{Scene, Surface};
+use crate::core::sealing::sealing_gap;
+use crate::io::gltf_import::ImportedScene;
+
+/// The scene as the core sees it, and what every later phase reads from it.
+pub struct Surfaces {
+    /// The radiosity scene.
+    pub scene: Scene,
+    /// Per surface, the triangles it came from.
+    pub(crate) sources: Vec<SurfaceSource>,
+    /// Per instance, primitive and triangle, the surface it became (none if degenerate).
+    pub(crate) triangle_surface: TriangleSurfaces,
+    /// Per surface, its unit normal (once per surface, not per texel).
+    pub normals: Vec<DVec3>,
+    /// One BVH over the initial elements for every ray outside the solver (direct light at
+    /// texels, elements and probes; refinement's tests): refinement changes elements, not
+    /// surfaces.
+    pub geometry: ReceiverSet,
+    /// The distance within which surfaces touch ([`sealing_gap`]).
+    pub gap: f64,
+}
+
+/// The radiosity scene a bake of `scene` cuts its patches and elements from: its triangles as
+/// surfaces, each merged with the next one of its primitive where the two form a planar convex
+/// quad, albedos capped at `settings.max_albedo` (for tools that measure a bake's mesh).
+pub fn radiosity_scene(scene: &ImportedScene, settings: &BakeSettings) -> Scene {
+    build_surfaces(scene, settings).0
+}
+
+impl Surfaces {
+    /// The radiosity scene of `scene` and its initial, uniform element mesh; counts go to
+    /// `report`. A scene with no light at all is an error: there would be nothing to bake.
+    pub(crate) fn build(
+        scene: &ImportedScene,
+        settings: &BakeSettings,
+        report: &mut BakeReport,
+    ) -> Result<(Self, Discretization), BakeError> {
+        let (radiosity_scene, sources, triangle_surface, stats) = build_surfaces(scene, settings);
+        report.degenerate_triangles = stats.degenerate;
+        report.albedo_capped_surfaces = stats.capped;
+        report.surfaces = radiosity_scene.surfaces.len();
+        if radiosity_scene.emitted_power() == DVec3::ZERO && scene.lights.is_empty() {
+            return Err(BakeError::NoLight);
+        }
+        let initial = Discretization::uniform(&radiosity_scene, &settings.subdivision)?;
+        report.patches = initial.patches.len();
+        report.subdivision = settings.refinement.mode;
+        report.initial_elements = initial.elements.len();
+        let geometry = ReceiverSet::from_elements(&initial.elements);
+        let gap = sealing_gap(&radiosity_scene);
+        let normals = radiosity_scene
+            .surfaces
+            .iter()
+            .map(Surface::normal)
+            .collect();
+        let surfaces = Self {
+            scene: radiosity_scene,
+            sources,
+            triangle_surface,
+            normals,
+            geometry,
+            gap,
+        };
+        Ok((surfaces, initial))
+    }
+}
+
+/// The element mesh the solve phase takes.
+pub enum ElementMesh<'a> {
+    /// Solved once, as cut.
+    Uniform(Discretization),
+    /// Solved, marked and split until nothing is marked ([`crate::core::refine`]).
+    Adaptive(AdaptiveMesh<'a>),
+}
+
+impl<'a> ElementMesh<'a> {
+    /// The mesh `settings.refinement.mode` asks for, from the initial one; an adaptive mesh has
+    /// its sealed regions' outlines split down to the minimum size before any solve, with at
+    /// most half of the budget (each contact pass goes to `report`).
+    pub(crate) fn new(
+        scene: &ImportedScene,
+        settings: &BakeSettings,
+        surfaces: &'a Surfaces,
+        initial: Discretization,
+        report: &mut BakeReport,
+    ) -> Self {
+        if settings.refinement.mode != SubdivisionMode::Adaptive {
+            return ElementMesh::Uniform(initial);
+        }
+        let occluder_only: Vec<bool> = surfaces
+            .sources
+            .iter()
+            .map(|s| scene.instances[s.instance as usize].occluder_only)
+            .collect();
+        // Never finer than a texel: an element smaller holds less than one texel's worth.
+        let refinement = RefinementSettings {
+            min_element_size: settings
+                .refinement
+                .min_element_size
+                .max(1.0 / settings.texels_per_unit.max(1e-6) as f64),
+            ..settings.refinement
+        };
+        let mut mesh = AdaptiveMesh::new(
+            &surfaces.scene,
+            initial,
+            &occluder_only,
+            &scene.lights,
+            &surfaces.geometry,
+            refinement,
+        );
+        let budget = settings
+            .refinement
+            .max_elements
+            .saturating_sub(mesh.element_count())
+            / 2;
+        let limit = mesh.element_count() + budget;
+        loop {
+            let elements = mesh.element_count();
+            let marks = mesh.mark_contacts();
+            let split = mesh.split(&marks, limit.saturating_sub(elements));
+            report.refinement.push(RefinementPass {
+                elements,
+                shots: 0,
+                contact: marks.count(Reason::Contact),
+                split,
+                ..Default::default()
+            });
+            if split == 0 {
+                break;
+            }
+        }
+        ElementMesh::Adaptive(mesh)
+    }
+
+    /// The current mesh (its patches never change).
+    pub fn discretization(&self) -> &Discretization {
+        match self {
+            ElementMesh::Uniform(d) => d,
+            ElementMesh::Adaptive(mesh) => &mesh.discretization,
+        }
+    }
+}

@@ -1,0 +1,163 @@
+//! The unwrap phase: each mesh instance's primitives become one lightmap atlas, unwrapped by
+//! xatlas in world space at `texels_per_unit` ([`super::xatlas`]), or kept from the mesh's own
+//! TEXCOORD_1 with `keep_uv1`.
+//!
+//! Limits: an atlas larger than `max_atlas_size` is re-packed at a lower density (at most eight
+//! tries); occluder-only instances get no atlas.
+
+use glam::DVec2;
+
+use super::xatlas::{MeshInput, UnwrapSettings, unwrap};
+use super::{BakeError, BakeSettings};
+use crate::io::gltf_import::{ImportedScene, MeshInstance};
+
+/// Every instance's atlas, in the scene's order; `None` for occluder-only instances, which block
+/// and reflect light but get no lightmap.
+pub(crate) fn unwrap_scene(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+) -> Result<Vec<Option<Atlas>>, BakeError> {
+    scene
+        .instances
+        .iter()
+        .map(|instance| {
+            (!instance.occluder_only)
+                .then(|| unwrap_instance(instance, settings))
+                .transpose()
+        })
+        .collect()
+}
+
+/// A primitive after unwrapping: xatlas splits vertices along chart seams.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnwrappedPrimitive {
+    /// Input vertex of each output vertex.
+    pub xref: Vec<u32>,
+    /// TEXCOORD_1, normalized to [0, 1] (v down, as glTF).
+    pub uv1: Vec<[f32; 2]>,
+    pub indices: Vec<u32>,
+}
+
+pub(crate) struct Atlas {
+    pub width: u32,
+    pub height: u32,
+    /// The world size of one texel: 1 / `texels_per_unit`, or more where the atlas was shrunk
+    /// to fit `max_atlas_size` (or, kept from TEXCOORD_1, its UV area's share of the world's).
+    pub texel: f64,
+    pub primitives: Vec<UnwrappedPrimitive>,
+}
+
+fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<Atlas, BakeError> {
+    let fail = |error: String| BakeError::Unwrap {
+        instance: instance.node_name.clone(),
+        error,
+    };
+    if settings.keep_uv1
+        && instance.primitives.iter().all(|p| {
+            p.uv1.as_ref().is_some_and(|uv| {
+                uv.iter()
+                    .flatten()
+                    .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
+            })
+        })
+    {
+        // Size the existing atlas for the density: side = √(world area / UV area) × density.
+        let (mut world_area, mut uv_area) = (0.0, 0.0);
+        for p in &instance.primitives {
+            let uv = p.uv1.as_ref().expect("checked above");
+            for t in p.indices.chunks_exact(3) {
+                let w = |k: usize| instance.world_position(p.positions[t[k] as usize]);
+                world_area += 0.5 * (w(1) - w(0)).cross(w(2) - w(0)).length();
+                let u = |k: usize| DVec2::from(uv[t[k] as usize].map(f64::from));
+                uv_area += 0.5 * (u(1) - u(0)).perp_dot(u(2) - u(0)).abs();
+            }
+        }
+        let side = if uv_area > 0.0 {
+            ((world_area / uv_area).sqrt() * settings.texels_per_unit as f64).ceil() as u32
+        } else {
+            1
+        };
+        let side = side.clamp(1, settings.max_atlas_size);
+        // A texel covers 1 / side² of UV space: (world area / UV area) / side² of the world.
+        let texel = if uv_area > 0.0 {
+            (world_area / uv_area).sqrt() / side as f64
+        } else {
+            1.0 / settings.texels_per_unit.max(1e-6) as f64
+        };
+        return Ok(Atlas {
+            width: side,
+            height: side,
+            texel,
+            primitives: instance
+                .primitives
+                .iter()
+                .map(|p| UnwrappedPrimitive {
+                    xref: (0..p.positions.len() as u32).collect(),
+                    uv1: p.uv1.clone().expect("checked above"),
+                    indices: p.indices.clone(),
+                })
+                .collect(),
+        });
+    }
+    let world: Vec<Vec<[f32; 3]>> = instance
+        .primitives
+        .iter()
+        .map(|p| {
+            p.positions
+                .iter()
+                .map(|v| instance.world_position(*v).as_vec3().to_array())
+                .collect()
+        })
+        .collect();
+    let inputs: Vec<MeshInput> = world
+        .iter()
+        .zip(&instance.primitives)
+        .map(|(positions, p)| MeshInput {
+            positions,
+            indices: &p.indices,
+        })
+        .collect();
+    let mut density = settings.texels_per_unit;
+    for _ in 0..8 {
+        let atlas = unwrap(
+            &inputs,
+            &UnwrapSettings {
+                texels_per_unit: density,
+                padding: settings.padding,
+                max_chart_size: settings
+                    .max_atlas_size
+                    .saturating_sub(2 * settings.padding)
+                    .max(1),
+            },
+        )
+        .map_err(|e| fail(e.to_string()))?;
+        let side = atlas.width.max(atlas.height);
+        if side > settings.max_atlas_size {
+            density *= settings.max_atlas_size as f32 / side as f32 * 0.95;
+            continue;
+        }
+        let (w, h) = (atlas.width.max(1) as f32, atlas.height.max(1) as f32);
+        return Ok(Atlas {
+            width: atlas.width.max(1),
+            height: atlas.height.max(1),
+            texel: 1.0 / density.max(1e-6) as f64,
+            primitives: atlas
+                .meshes
+                .into_iter()
+                .map(|m| UnwrappedPrimitive {
+                    xref: m.vertices.iter().map(|v| v.xref).collect(),
+                    uv1: m
+                        .vertices
+                        .iter()
+                        .map(|v| [v.uv[0] / w, v.uv[1] / h])
+                        .collect(),
+                    indices: m.indices,
+                })
+                .collect(),
+        });
+    }
+    Err(fail(format!(
+        "no packing fits in {0}×{0} texels",
+        settings.max_atlas_size
+    )))
+}

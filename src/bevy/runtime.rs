@@ -1,0 +1,291 @@
+//! Shipping baked lightmaps: [`BakedLightmapsPlugin`] applies a bake's `manifest.json` to a
+//! spawned glTF scene at runtime, with no baking in the loop.
+//!
+//! Data flow: a scene root entity carries [`ApplyBakedLightmaps`] (the bake's folder, as an asset
+//! path) and a `WorldAssetRoot` of the bake's `lightmapped.glb` (which has TEXCOORD_1) → when the
+//! scene instance is ready, every manifest entry is matched to the scene's entity of the same
+//! `Name` (Bevy names glTF node entities after their nodes), and each mesh entity at or under it
+//! gets a `Lightmap` whose image is the entry's EXR, loaded through the `AssetServer` (so with
+//! `file_watcher` a rewritten EXR reloads in place) → lights stop lighting lightmapped diffuse
+//! when the manifest's mode baked direct light.
+//!
+//! Checks: an entry whose node is missing, or whose geometry hash differs from the mesh the app
+//! loaded (the bake is stale), is reported with a warning; the lightmap is still applied.
+//!
+//! Hot reload: with `file_watcher`, a rewritten EXR reloads into the same image. Of the same size,
+//! Bevy updates the GPU texture in place and the lightmap shows it. Of a new size it would not:
+//! the lightmap slab keeps the texture view it took when the entity was first extracted
+//! (extraction skips entities already extracted, bevy#20299). So a reload that changes the size
+//! takes the entity's `Lightmap` off for a frame (the entity hidden: drawn without it, Bevy 0.19
+//! pairs a stale lightmapped pipeline with the plain bind group, a validation error), puts it back
+//! (the renderer allocates it afresh, possibly in another slot), and a frame later re-inserts the
+//! `Mesh3d` so the mesh's instance data picks up that slot (without it the mesh sampled another
+//! mesh's lightmap — seen in the hot-reload render test).
+//!
+//! Limits: the manifest is read from the file system under `assets/` (the default asset root).
+
+use bevy::light::{DirectionalLight, PointLight, SpotLight};
+use bevy::math::Rect;
+use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
+use bevy::pbr::Lightmap;
+use bevy::prelude::*;
+use bevy::world_serialization::WorldInstanceReady;
+
+use crate::io::manifest::{BakeMode, Manifest};
+
+/// Applies bakes' manifests to scenes; see the module docs.
+pub struct BakedLightmapsPlugin;
+
+/// On a scene root: apply the bake in this folder (asset path, e.g. `baked/cornell_box`).
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Component)]
+pub struct ApplyBakedLightmaps {
+    pub folder: String,
+}
+
+/// What applying a manifest found.
+#[derive(Component, Reflect, Clone, Debug, Default, PartialEq)]
+#[reflect(Component)]
+pub struct AppliedBakedLightmaps {
+    pub applied: usize,
+    pub missing_nodes: Vec<String>,
+    pub stale: Vec<String>,
+}
+
+/// On an entity whose `Lightmap` came from a manifest: the image's size when last seen, to tell a
+/// reload that resized it (see the module docs).
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct BakedLightmapSize(pub Option<UVec2>);
+
+/// An entity's `Lightmap` being replaced so the renderer takes the new one (bevy#20299; the
+/// baking plugin's re-bakes of a new size use it too). Frame 0: the `Lightmap` comes off and the
+/// entity is hidden — drawn without it, Bevy 0.19 pairs the lightmapped pipeline it specialized
+/// before with the plain mesh bind group, a wgpu validation error that ends the app. Frame 1:
+/// `lightmap` goes on (`None`: none), which the renderer allocates afresh, possibly in another
+/// slot. Frame 2: the `Mesh3d` is re-inserted, so the mesh's instance data takes that slot (without
+/// it the mesh sampled another mesh's lightmap), and `visibility` comes back.
+#[derive(Component)]
+pub(crate) struct LightmapSwap {
+    lightmap: Option<Lightmap>,
+    pub(crate) visibility: Visibility,
+    lightmap_inserted: bool,
+}
+
+/// Runs the later frames of every [`LightmapSwap`]; the systems that start swaps run after it.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct LightmapSwaps;
+
+/// Registers [`LightmapSwaps`] once, whichever of the two plugins comes first.
+pub(crate) struct LightmapSwapPlugin;
+
+impl Plugin for LightmapSwapPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Update, advance_lightmap_swaps.in_set(LightmapSwaps));
+    }
+}
+
+/// Starts replacing the entity's lightmap with `lightmap` (see [`LightmapSwap`]); `visibility` is
+/// what the entity shows once done.
+pub(crate) fn swap_lightmap(
+    entity: &mut EntityCommands,
+    lightmap: Option<Lightmap>,
+    visibility: Visibility,
+) {
+    entity.remove::<Lightmap>().insert((
+        LightmapSwap {
+            lightmap,
+            visibility,
+            lightmap_inserted: false,
+        },
+        Visibility::Hidden,
+    ));
+}
+
+fn advance_lightmap_swaps(
+    mut commands: Commands,
+    mut swaps: Query<(Entity, &mut LightmapSwap, Option<&Mesh3d>)>,
+) {
+    for (entity, mut swap, mesh) in &mut swaps {
+        let mut e = commands.entity(entity);
+        if !swap.lightmap_inserted {
+            if let Some(lightmap) = &swap.lightmap {
+                e.insert(lightmap.clone());
+            }
+            swap.lightmap_inserted = true;
+        } else {
+            if let Some(mesh) = mesh {
+                e.insert(mesh.clone());
+            }
+            e.remove::<LightmapSwap>().insert(swap.visibility);
+        }
+    }
+}
+
+impl Plugin for BakedLightmapsPlugin {
+    fn build(&self, app: &mut App) {
+        if !app.is_plugin_added::<LightmapSwapPlugin>() {
+            app.add_plugins(LightmapSwapPlugin);
+        }
+        app.register_type::<ApplyBakedLightmaps>()
+            .register_type::<AppliedBakedLightmaps>()
+            .add_observer(apply_on_ready)
+            .add_systems(Update, follow_resizes.after(LightmapSwaps));
+    }
+}
+
+/// The blake3 geometry hash of meshes, as the baker's `bake::geometry_hash` computes it for a glTF
+/// mesh instance: the local-space corner positions of every triangle, primitives in order.
+pub fn mesh_geometry_hash<'a>(meshes: impl IntoIterator<Item = &'a Mesh>) -> Option<String> {
+    let mut hasher = blake3::Hasher::new();
+    for mesh in meshes {
+        let Some(VertexAttributeValues::Float32x3(positions)) =
+            mesh.attribute(Mesh::ATTRIBUTE_POSITION)
+        else {
+            return None;
+        };
+        let corners: Vec<usize> = match mesh.indices() {
+            Some(indices) => indices.iter().collect(),
+            None => (0..positions.len()).collect(),
+        };
+        for i in corners {
+            for c in positions.get(i)? {
+                hasher.update(&c.to_le_bytes());
+            }
+        }
+    }
+    Some(hasher.finalize().to_hex().to_string())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn apply_on_ready(
+    ready: On<WorldInstanceReady>,
+    mut commands: Commands,
+    roots: Query<&ApplyBakedLightmaps>,
+    children: Query<&Children>,
+    names: Query<(Entity, &Name)>,
+    mesh_entities: Query<&Mesh3d>,
+    meshes: Res<Assets<Mesh>>,
+    asset_server: Res<AssetServer>,
+    mut points: Query<&mut PointLight>,
+    mut spots: Query<&mut SpotLight>,
+    mut suns: Query<&mut DirectionalLight>,
+) {
+    let Ok(apply) = roots.get(ready.entity) else {
+        return;
+    };
+    let path = std::path::Path::new("assets")
+        .join(&apply.folder)
+        .join("manifest.json");
+    let manifest: Manifest = match std::fs::read(&path)
+        .map_err(|e| e.to_string())
+        .and_then(|bytes| serde_json::from_slice(&bytes).map_err(|e| e.to_string()))
+    {
+        Ok(m) => m,
+        Err(e) => {
+            error!("baked lightmaps: {}: {e}", path.display());
+            return;
+        }
+    };
+    let descendants: Vec<Entity> = children.iter_descendants(ready.entity).collect();
+    let mut report = AppliedBakedLightmaps::default();
+    for entry in &manifest.lightmaps {
+        let Some(node) = descendants
+            .iter()
+            .copied()
+            .find(|e| names.get(*e).is_ok_and(|(_, n)| n.as_str() == entry.node))
+        else {
+            warn!(
+                "baked lightmaps: no node named {:?} in the scene",
+                entry.node
+            );
+            report.missing_nodes.push(entry.node.clone());
+            continue;
+        };
+        let targets: Vec<Entity> = std::iter::once(node)
+            .chain(children.iter_descendants(node))
+            .filter(|e| mesh_entities.contains(*e))
+            .collect();
+        let hash = mesh_geometry_hash(
+            targets
+                .iter()
+                .filter_map(|e| meshes.get(&mesh_entities.get(*e).ok()?.0)),
+        );
+        if hash.as_deref() != Some(entry.geometry_hash.as_str()) {
+            warn!(
+                "baked lightmaps: {:?} changed since it was baked (geometry hash differs): the bake is stale",
+                entry.node
+            );
+            report.stale.push(entry.node.clone());
+        }
+        let image = asset_server.load(format!("{}/{}", apply.folder, entry.file));
+        let [x0, y0, x1, y1] = entry.uv_rect;
+        for target in targets {
+            commands.entity(target).insert((
+                Lightmap {
+                    image: image.clone(),
+                    uv_rect: Rect::new(x0, y0, x1, y1),
+                    bicubic_sampling: false,
+                },
+                BakedLightmapSize::default(),
+            ));
+            report.applied += 1;
+        }
+    }
+    let realtime_diffuse = manifest.mode == BakeMode::Indirect;
+    for mut l in &mut points {
+        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+    }
+    for mut l in &mut spots {
+        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+    }
+    for mut l in &mut suns {
+        l.affects_lightmapped_mesh_diffuse = realtime_diffuse;
+    }
+    info!(
+        "baked lightmaps: {} applied from {}",
+        report.applied,
+        path.display()
+    );
+    commands.entity(ready.entity).insert(report);
+}
+
+/// A reloaded lightmap image of a new size: take the `Lightmap` off for this frame.
+fn follow_resizes(
+    mut commands: Commands,
+    mut events: MessageReader<AssetEvent<Image>>,
+    images: Res<Assets<Image>>,
+    mut lightmaps: Query<(
+        Entity,
+        &Lightmap,
+        &mut BakedLightmapSize,
+        Option<&Visibility>,
+    )>,
+) {
+    let changed: Vec<AssetId<Image>> = events
+        .read()
+        .filter_map(|event| match event {
+            AssetEvent::Modified { id } | AssetEvent::LoadedWithDependencies { id } => Some(*id),
+            _ => None,
+        })
+        .collect();
+    if changed.is_empty() {
+        return;
+    }
+    for (entity, lightmap, mut size, visibility) in &mut lightmaps {
+        if !changed.contains(&lightmap.image.id()) {
+            continue;
+        }
+        let Some(image) = images.get(&lightmap.image) else {
+            continue;
+        };
+        let now = image.size();
+        if size.0.is_some_and(|before| before != now) {
+            swap_lightmap(
+                &mut commands.entity(entity),
+                Some(lightmap.clone()),
+                visibility.copied().unwrap_or_default(),
+            );
+        }
+        size.0 = Some(now);
+    }
+}

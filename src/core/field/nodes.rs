@@ -1,0 +1,248 @@
+//! The element field's nodes: one value per vertex and smooth group, by a [`NodalRule`].
+
+use glam::DVec3;
+use std::collections::HashMap;
+
+use super::*;
+
+/// Nodal values: one node per vertex position and smooth group (elements meeting there whose
+/// normals lie within [`SMOOTHING_ANGLE_DEGREES`] of the group's first), valued at the
+/// area-weighted mean of its elements, then made conforming at T-junctions.
+pub(super) struct Nodes {
+    /// Per element, per vertex: its node.
+    pub of_vertex: Vec<[u32; 4]>,
+    pub value: Vec<DVec3>,
+}
+
+impl Nodes {
+    pub fn new(
+        elements: &[crate::core::patches::Element],
+        per_element: &[DVec3],
+        sealed: &[f64],
+        quantum: f64,
+        rule: NodalRule,
+    ) -> Self {
+        let key = |p: DVec3| {
+            let q = (p / quantum).round();
+            [q.x as i64, q.y as i64, q.z as i64]
+        };
+        let smooth = SMOOTHING_ANGLE_DEGREES.to_radians().cos() - 1e-9;
+        // Per position: its groups as (first normal, node).
+        let mut at: HashMap<[i64; 3], Vec<(DVec3, u32)>> = HashMap::new();
+        let mut node_count = 0u32;
+        let mut of_vertex = vec![[0u32; 4]; elements.len()];
+        for (j, e) in elements.iter().enumerate() {
+            for (k, v) in e.vertices().iter().enumerate() {
+                let groups = at.entry(key(*v)).or_default();
+                let node = match groups.iter().find(|(n, _)| n.dot(e.normal) >= smooth) {
+                    Some(&(_, node)) => node,
+                    None => {
+                        groups.push((e.normal, node_count));
+                        node_count += 1;
+                        node_count - 1
+                    }
+                };
+                of_vertex[j][k] = node;
+            }
+        }
+        let wholly_sealed = |j: usize| sealed.get(j).is_some_and(|f| *f >= 1.0 - 1e-9);
+        let gradients: Vec<[DVec3; 3]> = match rule {
+            NodalRule::Mean => vec![[DVec3::ZERO; 3]; elements.len()],
+            NodalRule::Gradient | NodalRule::Conserving => gradients(
+                elements,
+                per_element,
+                &of_vertex,
+                node_count,
+                &wholly_sealed,
+            ),
+        };
+        // (open sum, open weight, sealed sum, sealed weight): a node takes its open elements'
+        // estimates, or its sealed ones' where it has no open element. Each element's estimate
+        // at vertex v is its value carried along its gradient, E_j + ∇E_j · (v − c_j): exact
+        // for light that varies linearly, on meshes of any grading, and not one-sided along a
+        // surface's outline, where a plain mean of the elements there would stop half an
+        // element short of the light's change. Weights 1 / |v − c_j|: the nearer centroid is
+        // the better witness of the vertex.
+        let mut sums = vec![(DVec3::ZERO, 0.0, DVec3::ZERO, 0.0); node_count as usize];
+        // Per node: the range of its open elements' values and the angle they fill around it.
+        let mut range = vec![(DVec3::INFINITY, DVec3::NEG_INFINITY, 0.0f64); node_count as usize];
+        for (j, (e, value)) in elements.iter().zip(per_element).enumerate() {
+            let g = gradients[j];
+            let vertices = e.vertices();
+            for (k, v) in vertices.iter().enumerate() {
+                // Only the gradient rule extrapolates; a mean stays in its range anyway.
+                if rule != NodalRule::Mean && !wholly_sealed(j) {
+                    let n = vertices.len();
+                    let (a, b) = (vertices[(k + 1) % n] - *v, vertices[(k + n - 1) % n] - *v);
+                    let r = &mut range[of_vertex[j][k] as usize];
+                    r.0 = r.0.min(*value);
+                    r.1 = r.1.max(*value);
+                    r.2 += a.angle_between(b);
+                }
+                let d = *v - e.centroid;
+                let estimate = *value + DVec3::new(g[0].dot(d), g[1].dot(d), g[2].dot(d));
+                let weight = 1.0 / d.length().max(1e-12);
+                let sum = &mut sums[of_vertex[j][k] as usize];
+                if wholly_sealed(j) {
+                    sum.2 += estimate * weight;
+                    sum.3 += weight;
+                } else {
+                    sum.0 += estimate * weight;
+                    sum.1 += weight;
+                }
+            }
+        }
+        let full_turn = 2.0 * std::f64::consts::PI - 1e-6;
+        let mut value: Vec<DVec3> = sums
+            .iter()
+            .zip(&range)
+            .map(|(&(open, w, closed, v), &(lo, hi, turn))| {
+                if w > 0.0 {
+                    let estimate = open / w;
+                    // Inside a surface — elements all around the node — a linear function's
+                    // value there lies between its elements' values: keeping it there stops
+                    // the gradients overshooting across a penumbra's steep edge. On the outline
+                    // the extrapolation is the point, and only negative light is ruled out.
+                    if turn >= full_turn {
+                        estimate.clamp(lo, hi)
+                    } else {
+                        estimate.max(DVec3::ZERO)
+                    }
+                } else if v > 0.0 {
+                    (closed / v).max(DVec3::ZERO)
+                } else {
+                    DVec3::ZERO
+                }
+            })
+            .collect();
+
+        if rule == NodalRule::Conserving {
+            conserve_means(elements, per_element, sealed, &of_vertex, &mut value);
+        }
+
+        // T-junctions: a node in the middle of a coarser element's edge (where refinement
+        // stopped on one side) takes the mean of that edge's ends, and so on down the halves,
+        // so the finer side interpolates along the edge exactly as the coarser one does: the
+        // field is continuous. Longer edges first, so an end that is itself such a node is
+        // settled before it is used.
+        let mut edges: Vec<(f64, usize, usize)> = Vec::new();
+        for (j, e) in elements.iter().enumerate() {
+            let n = e.vertices().len();
+            for k in 0..n {
+                let (a, b) = (e.vertices[k], e.vertices[(k + 1) % n]);
+                edges.push(((b - a).length(), j, k));
+            }
+        }
+        edges.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        let node_at = |p: DVec3, normal: DVec3| {
+            at.get(&key(p))?
+                .iter()
+                .find(|(n, _)| n.dot(normal) >= smooth)
+                .map(|&(_, node)| node)
+        };
+        for &(_, j, k) in &edges {
+            let e = &elements[j];
+            let n = e.vertices().len();
+            let mut stack = vec![(
+                e.vertices[k],
+                e.vertices[(k + 1) % n],
+                of_vertex[j][k],
+                of_vertex[j][(k + 1) % n],
+                0u32,
+            )];
+            while let Some((a, b, na, nb, depth)) = stack.pop() {
+                let m = (a + b) * 0.5;
+                let Some(nm) = node_at(m, e.normal) else {
+                    continue;
+                };
+                if nm == na || nm == nb {
+                    continue;
+                }
+                value[nm as usize] = (value[na as usize] + value[nb as usize]) * 0.5;
+                if depth < 16 {
+                    stack.push((a, m, na, nm, depth + 1));
+                    stack.push((m, b, nm, nb, depth + 1));
+                }
+            }
+        }
+        Self { of_vertex, value }
+    }
+}
+
+/// [`NodalRule::Conserving`]'s relaxation: [`CONSERVING_SWEEPS`] Jacobi sweeps, each moving
+/// every node by Σ_j A_j (E_j − Ē_j) / Σ_j A_j over the open elements j that share it (Ē_j the
+/// mean of j's nodal values, its interpolant's mean), never below zero. Partly sealed elements
+/// take no part: their value belongs to their open part, not to their whole interpolant.
+fn conserve_means(
+    elements: &[crate::core::patches::Element],
+    per_element: &[DVec3],
+    sealed: &[f64],
+    of_vertex: &[[u32; 4]],
+    value: &mut [DVec3],
+) {
+    let open = |j: usize| sealed.get(j).is_none_or(|f| *f <= 0.0);
+    for _ in 0..CONSERVING_SWEEPS {
+        let mut shift = vec![(DVec3::ZERO, 0.0f64); value.len()];
+        for (j, e) in elements.iter().enumerate() {
+            if !open(j) {
+                continue;
+            }
+            let nodes = &of_vertex[j][..e.vertices().len()];
+            let mean = nodes.iter().map(|&n| value[n as usize]).sum::<DVec3>() / nodes.len() as f64;
+            let residual = per_element[j] - mean;
+            for &n in nodes {
+                let s = &mut shift[n as usize];
+                s.0 += residual * e.area;
+                s.1 += e.area;
+            }
+        }
+        for (v, (sum, area)) in value.iter_mut().zip(shift) {
+            if area > 0.0 {
+                *v = (*v + sum / area).max(DVec3::ZERO);
+            }
+        }
+    }
+}
+
+/// Per element, its least-squares gradient from the open (or, for a wholly sealed element, the
+/// sealed) elements sharing one of its nodes — the sealed ones' values are not an open
+/// element's light — shrunk where the neighbours cannot tell it from noise
+/// ([`least_squares_gradient`]).
+fn gradients(
+    elements: &[crate::core::patches::Element],
+    per_element: &[DVec3],
+    of_vertex: &[[u32; 4]],
+    node_count: u32,
+    wholly_sealed: &dyn Fn(usize) -> bool,
+) -> Vec<[DVec3; 3]> {
+    let mut at_node: Vec<Vec<u32>> = vec![Vec::new(); node_count as usize];
+    for (j, e) in elements.iter().enumerate() {
+        for k in 0..e.vertices().len() {
+            at_node[of_vertex[j][k] as usize].push(j as u32);
+        }
+    }
+    elements
+        .iter()
+        .enumerate()
+        .map(|(j, e)| {
+            let sealed_j = wholly_sealed(j);
+            let mut neighbours: Vec<u32> = (0..e.vertices().len())
+                .flat_map(|k| at_node[of_vertex[j][k] as usize].iter().copied())
+                .filter(|&k| k as usize != j && wholly_sealed(k as usize) == sealed_j)
+                .collect();
+            neighbours.sort_unstable();
+            neighbours.dedup();
+            let offsets: Vec<(DVec3, DVec3)> = neighbours
+                .iter()
+                .map(|&k| {
+                    let k = k as usize;
+                    (
+                        elements[k].centroid - e.centroid,
+                        per_element[k] - per_element[j],
+                    )
+                })
+                .collect();
+            least_squares_gradient(e.normal, &offsets, GradientFit::Smoothed)
+        })
+        .collect()
+}

@@ -1,0 +1,512 @@
+//! Cutting surfaces into patches (shooters) and elements (receivers): the two-level
+//! substructuring of Cohen, Greenberg, Immel & Brock (1986).
+//!
+//! Light is shot from a patch, sampled at a few stratified points over it, and received by every
+//! element; a patch's radiosity is the area-weighted mean of its elements'. Shooting from coarse
+//! patches keeps the number of shots low; receiving at fine elements keeps shadows and gradients.
+//!
+//! Data flow: [`Scene`] → [`Discretization::uniform`] → patches and elements, each element
+//! remembering its surface and patch → [`crate::core::formfactor::ReceiverSet`] and the solver.
+//!
+//! Adaptive refinement ([`crate::core::refine`]) starts from these elements and splits them where the
+//! light changes; patches stay as cut here.
+//!
+//! Limits: this is uniform subdivision (a world-space patch size and element size). A patch is cut
+//! into `elements_per_patch_edge` element edges per edge, or fewer when it is smaller than the
+//! patch size (a facet of a finely tessellated curved mesh): elements keep the target size
+//! patch_size / elements_per_patch_edge, and a facet smaller than that is one element. A
+//! parallelogram becomes a grid; any other convex polygon becomes its fan of triangles, each cut
+//! into congruent sub-triangles, so no element is thinner than its surface. Facets smaller than a
+//! patch that curve gently are clustered into one shooting patch (see [`Discretization::uniform`]).
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::core::geometry::{centroid, newell};
+use crate::core::scene::{Scene, SceneError};
+
+/// Sizes for uniform subdivision.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SubdivisionSettings {
+    /// Target patch edge length in world units; a surface edge of length ℓ gets ⌈ℓ / size⌉ patches.
+    pub patch_size: f64,
+    /// Each patch edge is cut into this many element edges (elements per patch = this², ≥ 1);
+    /// a patch smaller than `patch_size` gets only as many as keep elements
+    /// `patch_size / elements_per_patch_edge` long.
+    pub elements_per_patch_edge: usize,
+    /// Surfaces smaller than a patch (the facets of a tessellated curved mesh) that share a
+    /// vertex, emit nothing and whose normals lie within this angle (degrees) of a cluster's
+    /// first member are shot together as one patch (see [`Discretization::uniform`]); 0 shoots
+    /// every surface on its own.
+    #[serde(default = "default_cluster_angle")]
+    pub cluster_angle_degrees: f64,
+}
+
+fn default_cluster_angle() -> f64 {
+    25.0
+}
+
+impl Default for SubdivisionSettings {
+    fn default() -> Self {
+        Self {
+            patch_size: 0.25,
+            elements_per_patch_edge: 2,
+            cluster_angle_degrees: default_cluster_angle(),
+        }
+    }
+}
+
+/// A receiving element: a convex triangle or quad.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Element {
+    pub vertices: [DVec3; 4],
+    /// 3 or 4.
+    pub vertex_count: u8,
+    pub normal: DVec3,
+    pub area: f64,
+    pub centroid: DVec3,
+    pub surface: u32,
+    pub patch: u32,
+    /// How many times adaptive refinement split this element's ancestors (0: as cut).
+    pub level: u8,
+}
+
+impl Element {
+    pub fn vertices(&self) -> &[DVec3] {
+        &self.vertices[..self.vertex_count as usize]
+    }
+
+    fn new(vertices: &[DVec3], surface: u32, patch: u32) -> Self {
+        let mut stored = [DVec3::ZERO; 4];
+        stored[..vertices.len()].copy_from_slice(vertices);
+        let area_vector = newell(vertices);
+        Self {
+            vertices: stored,
+            vertex_count: vertices.len() as u8,
+            normal: area_vector.normalize_or_zero(),
+            area: 0.5 * area_vector.length(),
+            centroid: centroid(vertices),
+            surface,
+            patch,
+            level: 0,
+        }
+    }
+
+    /// A piece of `parent` (adaptive refinement, [`crate::core::refine`]): its surface and patch,
+    /// one level deeper.
+    pub(crate) fn child_of(parent: &Element, vertices: &[DVec3]) -> Self {
+        Self {
+            level: parent.level + 1,
+            ..Self::new(vertices, parent.surface, parent.patch)
+        }
+    }
+}
+
+/// A shooting patch: a convex triangle or quad made of a contiguous range of elements.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Patch {
+    pub vertices: Vec<DVec3>,
+    pub normal: DVec3,
+    pub area: f64,
+    pub surface: u32,
+    /// `elements[first_element .. first_element + element_count]`.
+    pub first_element: u32,
+    pub element_count: u32,
+}
+
+/// The scene cut into patches and elements.
+#[derive(Clone, Debug, Default)]
+pub struct Discretization {
+    pub patches: Vec<Patch>,
+    pub elements: Vec<Element>,
+}
+
+impl Discretization {
+    /// Validates the scene, then subdivides every surface uniformly.
+    ///
+    /// Clusters: a curved mesh tessellated finely has thousands of facets each smaller than a
+    /// patch, and progressive refinement needs a few shots per patch, so shooting every facet
+    /// on its own would cost far more shots than its light is worth. Facets that share vertices,
+    /// emit nothing, have normals within `cluster_angle_degrees` of the cluster's first facet and
+    /// lie within half a patch of it are grown (breadth first, in index order: deterministic)
+    /// into one patch whose elements are the facets. The cluster shoots from the facet whose
+    /// normal is nearest the cluster's area-weighted mean normal, with that facet's normal: a
+    /// true tangent plane of the mesh there, so on a convex mesh no ray leaves into the mesh
+    /// itself. The error is that of treating the cluster as planar, at most the angle bound.
+    pub fn uniform(scene: &Scene, settings: &SubdivisionSettings) -> Result<Self, SceneError> {
+        scene.validate()?;
+        let patch_size = if settings.patch_size.is_finite() && settings.patch_size > 0.0 {
+            settings.patch_size
+        } else {
+            f64::INFINITY
+        };
+        let per_edge = settings.elements_per_patch_edge.max(1);
+        let element_size = patch_size / per_edge as f64;
+        let clusters = clusters(scene, patch_size, settings.cluster_angle_degrees);
+        let mut out = Self::default();
+        // Elements of one piece, cut to the element size (a piece smaller than a patch keeps the
+        // element size, not the count).
+        let push_elements = |out: &mut Self, piece: &[DVec3], surface: u32, patch: u32| {
+            let longest = (0..piece.len())
+                .map(|k| (piece[(k + 1) % piece.len()] - piece[k]).length())
+                .fold(0.0, f64::max);
+            let cuts = divisions(longest * (1.0 - 1e-9), element_size).min(per_edge);
+            for element_vertices in split_into_grid(piece, cuts) {
+                out.elements
+                    .push(Element::new(&element_vertices, surface, patch));
+            }
+        };
+        for cluster in &clusters {
+            if let [surface_index] = cluster[..] {
+                let surface = &scene.surfaces[surface_index as usize];
+                for patch_vertices in split_polygon(&surface.vertices, patch_size) {
+                    let first_element = out.elements.len() as u32;
+                    let patch_index = out.patches.len() as u32;
+                    push_elements(&mut out, &patch_vertices, surface_index, patch_index);
+                    let area_vector = newell(&patch_vertices);
+                    out.patches.push(Patch {
+                        normal: area_vector.normalize_or_zero(),
+                        area: 0.5 * area_vector.length(),
+                        vertices: patch_vertices,
+                        surface: surface_index,
+                        first_element,
+                        element_count: out.elements.len() as u32 - first_element,
+                    });
+                }
+                continue;
+            }
+            let first_element = out.elements.len() as u32;
+            let patch_index = out.patches.len() as u32;
+            let mut area_vector = DVec3::ZERO;
+            for &member in cluster {
+                let vertices = &scene.surfaces[member as usize].vertices;
+                area_vector += newell(vertices);
+                push_elements(&mut out, vertices, member, patch_index);
+            }
+            let mean = area_vector.normalize_or_zero();
+            let shooter = *cluster
+                .iter()
+                .max_by(|a, b| {
+                    let along = |s: u32| scene.surfaces[s as usize].normal().dot(mean);
+                    along(**a).total_cmp(&along(**b)).then(b.cmp(a))
+                })
+                .expect("a cluster has members");
+            let shooter_surface = &scene.surfaces[shooter as usize];
+            out.patches.push(Patch {
+                normal: shooter_surface.normal(),
+                area: out.elements[first_element as usize..]
+                    .iter()
+                    .map(|e| e.area)
+                    .sum(),
+                vertices: shooter_surface.vertices.clone(),
+                surface: shooter,
+                first_element,
+                element_count: out.elements.len() as u32 - first_element,
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// The surfaces in shooting groups, in order of their first member: one surface alone, or a
+/// cluster of small facets (see [`Discretization::uniform`]).
+fn clusters(scene: &Scene, patch_size: f64, angle_degrees: f64) -> Vec<Vec<u32>> {
+    let surfaces = &scene.surfaces;
+    let longest = |v: &[DVec3]| {
+        (0..v.len())
+            .map(|k| (v[(k + 1) % v.len()] - v[k]).length())
+            .fold(0.0, f64::max)
+    };
+    let clusterable: Vec<bool> = surfaces
+        .iter()
+        .map(|s| {
+            angle_degrees > 0.0
+                && s.vertices.len() <= 4
+                && s.emission == DVec3::ZERO
+                && longest(&s.vertices) <= patch_size
+        })
+        .collect();
+    if !clusterable.iter().any(|c| *c) {
+        return (0..surfaces.len() as u32).map(|s| vec![s]).collect();
+    }
+    // Surfaces by shared (quantized) vertex.
+    let extent = surfaces
+        .iter()
+        .flat_map(|s| &s.vertices)
+        .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
+        .max(1e-9);
+    let quantum = extent * 1e-7;
+    let key = |p: DVec3| {
+        let q = (p / quantum).round();
+        [q.x as i64, q.y as i64, q.z as i64]
+    };
+    let mut by_vertex: std::collections::HashMap<[i64; 3], Vec<u32>> = Default::default();
+    for (index, surface) in surfaces.iter().enumerate() {
+        if clusterable[index] {
+            for v in &surface.vertices {
+                by_vertex.entry(key(*v)).or_default().push(index as u32);
+            }
+        }
+    }
+    let min_cos = angle_degrees.to_radians().cos();
+    let radius = 0.5 * patch_size;
+    let mut assigned = vec![false; surfaces.len()];
+    let mut out = Vec::new();
+    for seed in 0..surfaces.len() {
+        if assigned[seed] {
+            continue;
+        }
+        assigned[seed] = true;
+        if !clusterable[seed] {
+            out.push(vec![seed as u32]);
+            continue;
+        }
+        let (seed_normal, seed_centre) =
+            (surfaces[seed].normal(), centroid(&surfaces[seed].vertices));
+        let mut members = vec![seed as u32];
+        let mut next = 0;
+        while next < members.len() {
+            let current = members[next] as usize;
+            next += 1;
+            let mut neighbours: Vec<u32> = surfaces[current]
+                .vertices
+                .iter()
+                .flat_map(|v| by_vertex.get(&key(*v)).into_iter().flatten().copied())
+                .collect();
+            neighbours.sort_unstable();
+            neighbours.dedup();
+            for n in neighbours {
+                let candidate = &surfaces[n as usize];
+                if assigned[n as usize]
+                    || candidate.normal().dot(seed_normal) < min_cos
+                    || (centroid(&candidate.vertices) - seed_centre).length() > radius
+                {
+                    continue;
+                }
+                assigned[n as usize] = true;
+                members.push(n);
+            }
+        }
+        out.push(members);
+    }
+    out
+}
+
+/// Cuts a convex polygon into pieces whose edges are at most about `size` long.
+fn split_polygon(vertices: &[DVec3], size: f64) -> Vec<Vec<DVec3>> {
+    // Already small enough (a facet of a tessellated curved mesh, say): one patch, whatever its
+    // shape, instead of its fan's triangles.
+    let n = vertices.len();
+    let longest = (0..n)
+        .map(|k| (vertices[(k + 1) % n] - vertices[k]).length())
+        .fold(0.0, f64::max);
+    if n <= 4 && longest <= size {
+        return vec![vertices.to_vec()];
+    }
+    if vertices.len() == 4 && is_parallelogram(vertices) {
+        let (u, v) = (vertices[1] - vertices[0], vertices[3] - vertices[0]);
+        let nu = divisions(u.length(), size);
+        let nv = divisions(v.length(), size);
+        return grid(vertices[0], u, v, nu, nv);
+    }
+    let mut pieces = Vec::new();
+    for i in 1..vertices.len() - 1 {
+        let triangle = [vertices[0], vertices[i], vertices[i + 1]];
+        let longest = (0..3)
+            .map(|k| (triangle[(k + 1) % 3] - triangle[k]).length())
+            .fold(0.0, f64::max);
+        pieces.extend(triangle_grid(triangle, divisions(longest, size)));
+    }
+    pieces
+}
+
+/// Cuts a triangle or parallelogram into `n` × `n` similar pieces, any other convex quad into
+/// its two triangles' pieces; `n` = 1 keeps the polygon whole.
+fn split_into_grid(vertices: &[DVec3], n: usize) -> Vec<Vec<DVec3>> {
+    if n <= 1 {
+        return vec![vertices.to_vec()];
+    }
+    if vertices.len() == 4 && is_parallelogram(vertices) {
+        let (u, v) = (vertices[1] - vertices[0], vertices[3] - vertices[0]);
+        return grid(vertices[0], u, v, n, n);
+    }
+    (1..vertices.len() - 1)
+        .flat_map(|i| triangle_grid([vertices[0], vertices[i], vertices[i + 1]], n))
+        .collect()
+}
+
+fn divisions(length: f64, size: f64) -> usize {
+    ((length / size).ceil() as usize).clamp(1, 1 << 16)
+}
+
+pub(crate) fn is_parallelogram(v: &[DVec3]) -> bool {
+    let scale = (v[1] - v[0]).length().max((v[3] - v[0]).length());
+    ((v[0] + v[2]) - (v[1] + v[3])).length() <= 1e-9 * scale
+}
+
+/// Parallelogram origin + s·u + t·v cut into nu × nv cells, counter-clockwise like the input.
+fn grid(origin: DVec3, u: DVec3, v: DVec3, nu: usize, nv: usize) -> Vec<Vec<DVec3>> {
+    let point =
+        |i: usize, j: usize| origin + u * (i as f64 / nu as f64) + v * (j as f64 / nv as f64);
+    let mut cells = Vec::with_capacity(nu * nv);
+    for j in 0..nv {
+        for i in 0..nu {
+            cells.push(vec![
+                point(i, j),
+                point(i + 1, j),
+                point(i + 1, j + 1),
+                point(i, j + 1),
+            ]);
+        }
+    }
+    cells
+}
+
+/// A triangle cut into n² congruent triangles (n(n+1)/2 upward, n(n−1)/2 downward).
+fn triangle_grid([a, b, c]: [DVec3; 3], n: usize) -> Vec<Vec<DVec3>> {
+    let point =
+        |i: usize, j: usize| a + (b - a) * (i as f64 / n as f64) + (c - a) * (j as f64 / n as f64);
+    let mut cells = Vec::with_capacity(n * n);
+    for j in 0..n {
+        for i in 0..n - j {
+            cells.push(vec![point(i, j), point(i + 1, j), point(i, j + 1)]);
+            if i + j + 1 < n {
+                cells.push(vec![point(i + 1, j), point(i + 1, j + 1), point(i, j + 1)]);
+            }
+        }
+    }
+    cells
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::scene::Surface;
+
+    #[test]
+    fn subdivision_preserves_area_normal_and_winding() {
+        let scene = Scene::new(vec![
+            Surface::new(
+                "quad",
+                vec![
+                    DVec3::ZERO,
+                    DVec3::X * 2.0,
+                    DVec3::new(2.0, 1.0, 0.0),
+                    DVec3::Y,
+                ],
+                DVec3::splat(0.5),
+                DVec3::ZERO,
+            ),
+            Surface::new(
+                "pentagon",
+                (0..5)
+                    .map(|k| {
+                        let a = k as f64 * std::f64::consts::TAU / 5.0;
+                        DVec3::new(a.cos(), 0.0, -a.sin())
+                    })
+                    .collect(),
+                DVec3::splat(0.5),
+                DVec3::ZERO,
+            ),
+        ]);
+        let settings = SubdivisionSettings {
+            patch_size: 0.5,
+            elements_per_patch_edge: 3,
+            ..Default::default()
+        };
+        let d = Discretization::uniform(&scene, &settings).unwrap();
+        for (s, surface) in scene.surfaces.iter().enumerate() {
+            let elements: Vec<&Element> = d
+                .elements
+                .iter()
+                .filter(|e| e.surface == s as u32)
+                .collect();
+            let area: f64 = elements.iter().map(|e| e.area).sum();
+            assert!((area - surface.area()).abs() < 1e-12 * surface.area());
+            for e in elements {
+                assert!((e.normal - surface.normal()).length() < 1e-12);
+            }
+        }
+        assert_eq!(d.patches.iter().filter(|p| p.surface == 0).count(), 8);
+        for (p, patch) in d.patches.iter().enumerate() {
+            let range =
+                patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
+            assert_eq!(patch.element_count, 9);
+            let area: f64 = d.elements[range.clone()].iter().map(|e| e.area).sum();
+            assert!((area - patch.area).abs() < 1e-12);
+            assert!(d.elements[range].iter().all(|e| e.patch == p as u32));
+        }
+    }
+
+    #[test]
+    fn facets_of_a_curved_mesh_cluster_into_patches_within_the_angle() {
+        let mut surfaces = Vec::new();
+        crate::scenes::room::lathe(
+            "ball",
+            DVec3::ZERO,
+            &(0..=16)
+                .map(|k| {
+                    let polar = std::f64::consts::PI * k as f64 / 16.0;
+                    let r = if k == 0 || k == 16 {
+                        0.0
+                    } else {
+                        0.3 * polar.sin()
+                    };
+                    (r, 0.3 * (1.0 - polar.cos()))
+                })
+                .collect::<Vec<_>>(),
+            32,
+            DVec3::splat(0.5),
+            &mut surfaces,
+        );
+        let scene = Scene::new(surfaces);
+        let settings = SubdivisionSettings::default();
+        let d = Discretization::uniform(&scene, &settings).unwrap();
+        // Every facet is one element (all are smaller than an element), each in one patch.
+        assert_eq!(d.elements.len(), scene.surfaces.len());
+        let mut seen = vec![0; scene.surfaces.len()];
+        for e in &d.elements {
+            seen[e.surface as usize] += 1;
+        }
+        assert!(seen.iter().all(|n| *n == 1));
+        assert!(
+            d.patches.len() * 8 < scene.surfaces.len(),
+            "{} patches",
+            d.patches.len()
+        );
+        let min_cos = (2.0 * settings.cluster_angle_degrees).to_radians().cos();
+        for (p, patch) in d.patches.iter().enumerate() {
+            let range =
+                patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
+            let members = &d.elements[range];
+            assert!(members.iter().all(|e| e.patch == p as u32));
+            let area: f64 = members.iter().map(|e| e.area).sum();
+            assert!((area - patch.area).abs() < 1e-12 * area.max(1e-12));
+            // The shooter is a member, with its own plane; members turn at most twice the angle
+            // from each other (each at most the angle from the first).
+            assert!(members.iter().any(|e| e.surface == patch.surface));
+            assert_eq!(
+                patch.normal,
+                scene.surfaces[patch.surface as usize].normal()
+            );
+            for a in members {
+                for b in members {
+                    assert!(a.normal.dot(b.normal) >= min_cos - 1e-12);
+                }
+            }
+        }
+        // Off, every facet shoots on its own.
+        let single = Discretization::uniform(
+            &scene,
+            &SubdivisionSettings {
+                cluster_angle_degrees: 0.0,
+                ..settings
+            },
+        )
+        .unwrap();
+        assert_eq!(single.patches.len(), scene.surfaces.len());
+        // Deterministic.
+        let again = Discretization::uniform(&scene, &settings).unwrap();
+        assert_eq!(again.patches, d.patches);
+    }
+}

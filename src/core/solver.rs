@@ -1,0 +1,692 @@
+//! Progressive refinement radiosity (Cohen, Chen, Wallace & Greenberg 1988, "A Progressive
+//! Refinement Approach to Fast Radiosity Image Generation").
+//!
+//! Each shot takes the patch i with the largest unshot power ΔB_i A_i, computes its form factors to
+//! every element j (patch-to-element, averaged over stratified shooting points), and distributes:
+//!   ΔB_j += ρ_j ΔB_i F_ij A_i / A_j          (reciprocity: F_ji = F_ij A_i / A_j)
+//! Each element's gain joins its patch's unshot radiosity; then ΔB_i = 0. Per channel, RGB.
+//! Each element also keeps its own share ΔB_j of that unshot radiosity, and a patch shoots its
+//! power spread as its elements' shares are (its shooting and near-field points weighted by the
+//! element under them): F_ij above is then (1/Φ_i) ∫_{A_i} ΔB(x) F(dA_x → A_j) dA_x, which for a
+//! patch lit unevenly — the top of a wall under a ceiling is darker than the wall's mean — is
+//! what a receiver near its dark part sees (`SolverSettings::shoot_element_distribution`).
+//! A patch never shoots from where it is sealed ([`crate::core::sealing`]: under a light panel, inside
+//! a bottomless box): the density is zero there, and a patch whose shooting points all lie there
+//! shoots from its open part instead (`formfactor::area`); otherwise those rays end on the backs
+//! of the sealing surfaces and the patch's open part loses its power.
+//!
+//! Stopping: when the unshot power Σ ΔB_i A_i falls to `convergence` × the emitted power (default
+//! 1e-3), at `max_shots`, or when the per-shot callback asks; [`StopReason`] says which.
+//!
+//! Energy is booked exactly: the power of every shot is split into what elements absorb
+//! ((1 − ρ_j) of what they receive), what they reflect (it becomes unshot), what escapes the scene
+//! and what lands on back faces, so emitted = absorbed + escaped + back-face + unshot at every step.
+//!
+//! Direct light computed elsewhere (the baker's exact Lambert and punctual-light irradiance) enters
+//! through [`Solver::add_direct_irradiance`] and [`Solver::replace_emission_with`]; the solver
+//! keeps each element's directly received part apart ([`Solution::direct_irradiance`]) so that a
+//! reconstruction can recompute it exactly and interpolate only the smooth indirect rest.
+//!
+//! Resolution by power: a shot's form-factor noise reaches the solution scaled by its power P_s,
+//! so the solution's variance is Σ_s P_s² σ²(C_s) with σ² ∝ 1/C_s for C_s dome cells (hemicube
+//! pixels, rays). Minimizing Σ P_s²/C_s at a fixed total cost Σ C_s gives C_s ∝ P_s (Lagrange):
+//! cells in proportion to the power shot. With `weak_shot_resolution` = m < 1 a shot uses the
+//! configured resolution scaled by s = clamp(√(P_s / P_first), m, 1) on each side (so cells scale
+//! by s²), quantized to steps of 1/√2; P_first is the first shot's power, the largest there is in
+//! progressive refinement. Each shot stays unbiased (the dome's random rotation); weak shots are
+//! only noisier, in proportion to how little they carry.
+//!
+//! Fine receivers raise the floor ([`SolverSettings::for_receivers`]). The cells a shot lands on
+//! an element of edge h number about C_s h², so the shot's noise on it has a relative spread
+//! ∝ 1/√(C_s h²) ∝ 1/(s h): halving the elements doubles it. For the noise to fall as fast as
+//! the elements' own error, which is first order in h where light bends (a penumbra, a
+//! contact), s must grow as 1/h². So the floor m holds for the default subdivision's elements
+//! (two to a patch edge), and elements n to a patch edge get min(1, m (n/2)²). Measured on the
+//! Cornell box (docs/adaptive.md): with m held at 0.125 the probe error rose from 2.01% at 2 per
+//! patch edge to 2.67% at 6, the weak shots' noise outgrowing what the finer mesh resolves.
+//!
+//! The ambient term (ibid. §4) is for intermediate display only; the solution never includes it:
+//!   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg),  ρ_avg = Σ ρ_i A_i / Σ A_i.
+//!
+//! Determinism: the patch choice is a pure function of the state (ties to the lower index), the
+//! projectors are deterministic per seed, and every sum runs in a fixed order, so the result is
+//! byte-identical whatever rayon's thread count.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
+
+use crate::core::formfactor::area::{AreaSampling, area_form_factors};
+use crate::core::formfactor::{
+    DomeProjector, DomeSettings, HemicubeProjector, HemicubeSettings, Method, Projector,
+    RayCastProjector, RayCastSettings, ReceiverSet, mix_seed,
+};
+use crate::core::geometry::Placement;
+use crate::core::patches::{Discretization, SubdivisionSettings};
+use crate::core::scene::Scene;
+use crate::core::sealing::{point_is_sealed, sealing_gap};
+
+/// Everything that decides a solution.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverSettings {
+    pub method: Method,
+    pub dome: DomeSettings,
+    pub hemicube: HemicubeSettings,
+    pub raycast: RayCastSettings,
+    /// Stratified shooting points per patch and shot.
+    pub shooting_points: usize,
+    /// Lambert quadrature points of the near-field correction for receivers within a patch
+    /// diameter of the shooter (see [`crate::core::formfactor::area`]); 0 turns it off.
+    pub near_field_points: usize,
+    /// Near-field receivers smaller than one of the correction's strata get the strata's error
+    /// removed from its fine value by reciprocity, from points on the receiver (see
+    /// [`crate::core::formfactor::area`]): at a contact the strata miss where the light comes from.
+    #[serde(default)]
+    pub reciprocal_near_field: bool,
+    /// Jitter the shooting points within their strata on every shot (see [`Placement`]) instead
+    /// of using the strata's centroids. Unbiased, but near contacts its noise is far larger than
+    /// the midpoint rule's bias (measured in docs/design.md), so it is off by default.
+    pub jitter: bool,
+    /// The smallest fraction of the configured resolution (dome frequency, hemicube side; rays
+    /// scale by its square) a weak shot uses — see the module docs. 1 shoots everything at the
+    /// configured resolution.
+    #[serde(default = "full_resolution")]
+    pub weak_shot_resolution: f64,
+    /// A patch shoots its power spread over its area as its elements' unshot radiosity is
+    /// (each shooting and near-field point weighted by the element under it), instead of
+    /// uniformly: near a shooter, what a receiver sees depends on which part of it is bright —
+    /// the top of a wall under a ceiling is darker than the wall's mean.
+    #[serde(default = "yes")]
+    pub shoot_element_distribution: bool,
+    /// Stop when unshot power ≤ this × emitted power.
+    pub convergence: f64,
+    /// Stop after this many shots whatever the unshot power.
+    pub max_shots: usize,
+    pub seed: u64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            method: Method::Dome,
+            dome: DomeSettings::default(),
+            hemicube: HemicubeSettings::default(),
+            raycast: RayCastSettings::default(),
+            shooting_points: 4,
+            near_field_points: 64,
+            reciprocal_near_field: false,
+            jitter: false,
+            weak_shot_resolution: 1.0,
+            shoot_element_distribution: true,
+            convergence: 1e-3,
+            max_shots: 100_000,
+            seed: 0x5ad1_0517,
+        }
+    }
+}
+
+fn full_resolution() -> f64 {
+    1.0
+}
+
+/// `true`, for serde defaults.
+pub(crate) fn yes() -> bool {
+    true
+}
+
+impl SolverSettings {
+    /// The projector these settings name.
+    pub fn projector(&self) -> Box<dyn Projector> {
+        self.projector_at_level(0)
+    }
+
+    /// The projector at resolution level `level`: each side scaled by 2^(−level/2).
+    fn projector_at_level(&self, level: u32) -> Box<dyn Projector> {
+        let side = 0.5f64.powf(level as f64 / 2.0);
+        let scale = |n: u32, least: u32| ((n as f64 * side).round() as u32).max(least);
+        match self.method {
+            Method::Dome => Box::new(DomeProjector::new(DomeSettings {
+                frequency: scale(self.dome.frequency, 1),
+                ..self.dome
+            })),
+            Method::Hemicube => Box::new(HemicubeProjector::new(HemicubeSettings {
+                // The side faces are half as tall as the top face is wide: keep it even.
+                resolution: scale(self.hemicube.resolution / 2, 1) * 2,
+                ..self.hemicube
+            })),
+            Method::Raycast => Box::new(RayCastProjector::new(RayCastSettings {
+                rays: ((self.raycast.rays as f64 * side * side).round() as u32).max(1),
+            })),
+        }
+    }
+
+    /// The near-field correction's points at `level`, scaled like a side of the resolution: the
+    /// correction removes the shooting points' quadrature bias near the shooter, which matters in
+    /// proportion to the shot's power too.
+    fn near_field_points_at_level(&self, level: u32) -> usize {
+        let n = self.near_field_points;
+        if level == 0 || n <= self.shooting_points {
+            return n;
+        }
+        let side = 0.5f64.powf(level as f64 / 2.0);
+        ((n as f64 * side).round() as usize).max(self.shooting_points + 1)
+    }
+
+    /// These settings for receivers `per_patch_edge` elements to a patch edge (the finest
+    /// there are): a weak-shot floor m < 1, meant for the default subdivision's two, becomes
+    /// min(1, m (n/2)²) for n = `per_patch_edge` above two (the module docs); m ≥ 1 and coarser
+    /// receivers keep m.
+    pub fn for_receivers(mut self, per_patch_edge: f64) -> Self {
+        let m = self.weak_shot_resolution;
+        let default = SubdivisionSettings::default().elements_per_patch_edge as f64;
+        if m > 0.0 && m < 1.0 && per_patch_edge > default {
+            self.weak_shot_resolution = (m * (per_patch_edge / default).powi(2)).min(1.0);
+        }
+        self
+    }
+
+    /// The coarsest level `weak_shot_resolution` allows.
+    fn coarsest_level(&self) -> u32 {
+        let m = self.weak_shot_resolution;
+        if !(m > 0.0 && m < 1.0) {
+            return 0;
+        }
+        (-2.0 * m.log2()).floor() as u32
+    }
+
+    /// The level of a shot of power `power` when the first shot carried `first`.
+    fn level_for(&self, power: f64, first: f64) -> u32 {
+        let coarsest = self.coarsest_level();
+        if coarsest == 0 || !(power > 0.0 && first > 0.0) {
+            return 0;
+        }
+        // s = √(P / P_first) = 2^(−level/2)  ⇒  level = −log2(P / P_first).
+        let level = (-(power / first).log2()).floor();
+        if level.is_nan() || level <= 0.0 {
+            0
+        } else {
+            (level as u32).min(coarsest)
+        }
+    }
+}
+
+/// Why the solver stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// Unshot power fell to the convergence threshold.
+    Converged,
+    /// The shot cap was reached first.
+    ShotCap,
+    /// The callback asked to stop.
+    Cancelled,
+}
+
+/// The power ledger, per channel; emitted = absorbed + escaped + back_face + unshot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyBalance {
+    pub emitted: DVec3,
+    pub absorbed: DVec3,
+    pub escaped: DVec3,
+    pub back_face: DVec3,
+    pub unshot: DVec3,
+}
+
+impl EnergyBalance {
+    /// |emitted − (absorbed + escaped + back_face + unshot)| / emitted, summed over channels.
+    pub fn relative_error(&self) -> f64 {
+        let accounted = self.absorbed + self.escaped + self.back_face + self.unshot;
+        let emitted = self.emitted.element_sum();
+        if emitted > 0.0 {
+            (self.emitted - accounted).abs().element_sum() / emitted
+        } else {
+            0.0
+        }
+    }
+}
+
+/// What the callback sees after each shot.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    pub shots: usize,
+    /// The patch just shot.
+    pub patch: usize,
+    /// Unshot power over emitted power (channels summed).
+    pub unshot_fraction: f64,
+    pub energy: EnergyBalance,
+}
+
+/// The solver's state; [`Solver::solve`] runs it, and it can be inspected or resumed between runs.
+pub struct Solver {
+    discretization: Discretization,
+    receivers: ReceiverSet,
+    /// Projectors by resolution level (0: the configured one), built when first needed.
+    projectors: Vec<Option<Box<dyn Projector>>>,
+    /// The first shot's power (channels summed), the reference of resolution by power.
+    first_shot_power: Option<f64>,
+    /// Shots per resolution level.
+    shots_by_level: Vec<usize>,
+    settings: SolverSettings,
+    element_albedo: Vec<DVec3>,
+    /// Element radiosity B_j (emitted + reflected), W/m² per channel.
+    radiosity: Vec<DVec3>,
+    /// Element irradiance H_j (incident power per area), W/m² per channel.
+    irradiance: Vec<DVec3>,
+    /// The part of H_j that came straight from emitters (their emitted, not reflected, power).
+    direct_irradiance: Vec<DVec3>,
+    patch_unshot: Vec<DVec3>,
+    /// Per element, its share of its patch's unshot radiosity: patch_unshot_p = Σ_{j∈p} ΔB_j
+    /// A_j / A_p. A shot spreads the patch's power over its area as these are spread.
+    element_unshot: Vec<DVec3>,
+    /// The part of each patch's unshot radiosity that is its own emission, not yet shot.
+    patch_unshot_emitted: Vec<DVec3>,
+    energy: EnergyBalance,
+    shots: usize,
+    /// The scene's sealing tolerance ([`sealing_gap`]).
+    sealing_gap: f64,
+}
+
+/// The converged (or stopped) solution.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Solution {
+    /// Per element, B_j = π L_emitted + ρ_j H_j.
+    pub radiosity: Vec<DVec3>,
+    /// Per element, incident irradiance H_j (direct + indirect).
+    pub irradiance: Vec<DVec3>,
+    /// Per element, the part of H_j received straight from emitting surfaces' emission, and
+    /// from light added with [`Solver::add_direct_irradiance`].
+    pub direct_irradiance: Vec<DVec3>,
+    /// Per element, the ambient correction ρ_j · ambient for display of an unconverged state.
+    pub ambient: Vec<DVec3>,
+    pub shots: usize,
+    pub stop: StopReason,
+    pub energy: EnergyBalance,
+}
+
+impl Solver {
+    /// Builds the receivers and the projector for an already discretized scene.
+    pub fn new(scene: &Scene, discretization: Discretization, settings: SolverSettings) -> Self {
+        let receivers = ReceiverSet::from_elements(&discretization.elements);
+        let element_albedo: Vec<DVec3> = discretization
+            .elements
+            .iter()
+            .map(|e| scene.surfaces[e.surface as usize].albedo)
+            .collect();
+        let pi = std::f64::consts::PI;
+        // Emitters are Lambertian: radiosity B = π L.
+        let radiosity: Vec<DVec3> = discretization
+            .elements
+            .iter()
+            .map(|e| scene.surfaces[e.surface as usize].emission * pi)
+            .collect();
+        let patch_unshot: Vec<DVec3> = discretization
+            .patches
+            .iter()
+            .map(|p| scene.surfaces[p.surface as usize].emission * pi)
+            .collect();
+        let emitted: DVec3 = discretization
+            .patches
+            .iter()
+            .zip(&patch_unshot)
+            .map(|(p, b)| *b * p.area)
+            .sum();
+        let element_count = discretization.elements.len();
+        Self {
+            projectors: (0..=settings.coarsest_level()).map(|_| None).collect(),
+            first_shot_power: None,
+            shots_by_level: vec![0; settings.coarsest_level() as usize + 1],
+            receivers,
+            settings,
+            element_albedo,
+            radiosity,
+            irradiance: vec![DVec3::ZERO; element_count],
+            direct_irradiance: vec![DVec3::ZERO; element_count],
+            element_unshot: discretization
+                .elements
+                .iter()
+                .map(|e| patch_unshot[e.patch as usize])
+                .collect(),
+            patch_unshot_emitted: patch_unshot.clone(),
+            patch_unshot,
+            energy: EnergyBalance {
+                emitted,
+                unshot: emitted,
+                ..Default::default()
+            },
+            shots: 0,
+            sealing_gap: sealing_gap(scene),
+            discretization,
+        }
+    }
+
+    /// Per element, its albedo.
+    pub fn element_albedo(&self) -> &[DVec3] {
+        &self.element_albedo
+    }
+
+    /// Replaces the per-surface albedo with one per element (e.g. a texture averaged over each
+    /// element's footprint). Only before the first shot: what was shot already used the old one.
+    pub fn set_element_albedo(&mut self, albedo: Vec<DVec3>) {
+        assert_eq!(
+            albedo.len(),
+            self.element_albedo.len(),
+            "one albedo per element"
+        );
+        assert_eq!(self.shots, 0, "albedo must be set before shooting");
+        self.element_albedo = albedo;
+    }
+
+    /// Adds irradiance that arrives from outside the patch model (punctual lights), per element:
+    /// it is received (H_j += E_j), reflected (ΔB_j += ρ_j E_j, into the element's patch's unshot
+    /// radiosity) and booked as emitted power Σ E_j A_j, so the ledger and the convergence test
+    /// include it. Counted as direct light.
+    pub fn add_direct_irradiance(&mut self, per_element: &[DVec3]) {
+        assert_eq!(
+            per_element.len(),
+            self.irradiance.len(),
+            "one value per element"
+        );
+        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
+        for (j, e) in per_element.iter().enumerate() {
+            if *e == DVec3::ZERO {
+                continue;
+            }
+            let element = &elements[j];
+            let rho = self.element_albedo[j];
+            let incident = *e * element.area;
+            self.irradiance[j] += *e;
+            self.direct_irradiance[j] += *e;
+            self.radiosity[j] += rho * *e;
+            self.element_unshot[j] += rho * *e;
+            let p = element.patch as usize;
+            self.patch_unshot[p] += rho * *e * (element.area / patches[p].area);
+            self.energy.emitted += incident;
+            self.energy.unshot += rho * incident;
+            self.energy.absorbed += (DVec3::ONE - rho) * incident;
+        }
+    }
+
+    /// Replaces the first shots of the emitters by irradiance computed elsewhere (exactly, by the
+    /// baker: Lambert's formula with shadow rays), per element: every emitting patch's own
+    /// emission is taken out of the unshot radiosity, `per_element` is received as in
+    /// [`Solver::add_direct_irradiance`], and the emitted power that lands nowhere is booked as
+    /// escaped, so the ledger stays exact. Only before the first shot.
+    pub fn replace_emission_with(&mut self, per_element: &[DVec3]) {
+        assert_eq!(
+            self.shots, 0,
+            "emission can be replaced only before shooting"
+        );
+        let mut emitted = DVec3::ZERO;
+        for (i, patch) in self.discretization.patches.iter().enumerate() {
+            let own = self.patch_unshot_emitted[i];
+            emitted += own * patch.area;
+            self.patch_unshot[i] -= own;
+            self.patch_unshot_emitted[i] = DVec3::ZERO;
+            let first = patch.first_element as usize;
+            for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
+                *unshot -= own;
+            }
+        }
+        self.energy.unshot -= emitted;
+        let landed: DVec3 = per_element
+            .iter()
+            .zip(&self.discretization.elements)
+            .map(|(e, element)| *e * element.area)
+            .sum();
+        let before = self.energy.emitted;
+        self.add_direct_irradiance(per_element);
+        // add_direct_irradiance booked the landed power as new emission: it is not.
+        self.energy.emitted = before;
+        self.energy.escaped += emitted - landed;
+    }
+
+    pub fn discretization(&self) -> &Discretization {
+        &self.discretization
+    }
+
+    /// The elements as ray-traceable receivers (shadow rays for texels and probes).
+    pub fn receivers(&self) -> &ReceiverSet {
+        &self.receivers
+    }
+
+    pub fn settings(&self) -> &SolverSettings {
+        &self.settings
+    }
+
+    /// Changes the convergence tolerance, e.g. to finish at a tighter one a solve that was run
+    /// to a looser one: [`Solver::solve`] then resumes with the same state and shots.
+    pub fn set_convergence(&mut self, convergence: f64) {
+        self.settings.convergence = convergence;
+    }
+
+    /// Shots so far at each resolution level: level k scales each side of the configured
+    /// resolution by 2^(−k/2) (see the module docs).
+    pub fn shots_by_level(&self) -> &[usize] {
+        &self.shots_by_level
+    }
+
+    /// Shoots until converged, capped or cancelled; `on_shot` runs after every shot and may stop
+    /// the run by returning `ControlFlow::Break(())` (the state stays valid and can be resumed).
+    pub fn solve(&mut self, mut on_shot: impl FnMut(&Progress) -> ControlFlow<()>) -> Solution {
+        let emitted = self.energy.emitted.element_sum();
+        let stop = loop {
+            let unshot = self.energy.unshot.element_sum();
+            if unshot <= self.settings.convergence * emitted {
+                break StopReason::Converged;
+            }
+            if self.shots >= self.settings.max_shots {
+                break StopReason::ShotCap;
+            }
+            let patch = self.brightest_patch();
+            self.shoot(patch);
+            let progress = Progress {
+                shots: self.shots,
+                patch,
+                unshot_fraction: self.energy.unshot.element_sum() / emitted,
+                energy: self.energy,
+            };
+            if on_shot(&progress).is_break() {
+                break StopReason::Cancelled;
+            }
+        };
+        self.solution(stop)
+    }
+
+    /// The current state as a solution (with the ambient term for display).
+    pub fn solution(&self, stop: StopReason) -> Solution {
+        Solution {
+            radiosity: self.radiosity.clone(),
+            irradiance: self.irradiance.clone(),
+            direct_irradiance: self.direct_irradiance.clone(),
+            ambient: self.ambient(),
+            shots: self.shots,
+            stop,
+            energy: self.energy,
+        }
+    }
+
+    /// Per element ρ_j · ambient (Cohen et al. 1988 §4), zero once converged.
+    pub fn ambient(&self) -> Vec<DVec3> {
+        let ambient = self.ambient_irradiance();
+        self.element_albedo
+            .iter()
+            .map(|rho| *rho * ambient)
+            .collect()
+    }
+
+    /// The ambient term as irradiance, the same on every element (Cohen et al. 1988 §4): the
+    /// unshot power spread over all the area and reflected on and on at the mean albedo,
+    ///   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg).
+    pub fn ambient_irradiance(&self) -> DVec3 {
+        let elements = &self.discretization.elements;
+        let total_area: f64 = elements.iter().map(|e| e.area).sum();
+        let rho_avg: DVec3 = elements
+            .iter()
+            .zip(&self.element_albedo)
+            .map(|(e, rho)| *rho * e.area)
+            .sum::<DVec3>()
+            / total_area;
+        let interreflection = (DVec3::ONE - rho_avg).recip();
+        interreflection * self.energy.unshot / total_area
+    }
+
+    fn brightest_patch(&self) -> usize {
+        let mut best = (f64::NEG_INFINITY, 0);
+        for (i, (patch, unshot)) in self
+            .discretization
+            .patches
+            .iter()
+            .zip(&self.patch_unshot)
+            .enumerate()
+        {
+            let power = unshot.element_sum() * patch.area;
+            if power > best.0 {
+                best = (power, i);
+            }
+        }
+        best.1
+    }
+
+    fn shoot(&mut self, patch_index: usize) {
+        let patch = &self.discretization.patches[patch_index];
+        let shot_radiosity = self.patch_unshot[patch_index];
+        let shot_power = shot_radiosity * patch.area;
+        let seed = mix_seed(self.settings.seed, self.shots as u64);
+        let power = shot_power.element_sum();
+        let first = *self.first_shot_power.get_or_insert(power);
+        let level = self.settings.level_for(power, first);
+        self.shots_by_level[level as usize] += 1;
+        let settings = self.settings;
+        let projector = self.projectors[level as usize]
+            .get_or_insert_with(|| settings.projector_at_level(level));
+        // The patch shoots its power spread as its elements' unshot radiosity is (each shooting
+        // and near-field point weighs the density of the element under it), and never from
+        // where it is sealed (`crate::core::sealing`): rays from under a light panel or inside a
+        // bottomless box all end on the backs of the surfaces that seal the point, and with
+        // them the power. (Cornell box, 0.25 m patches: 1.3% of the emitted power was lost so.)
+        let members =
+            patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
+        let elements = &self.discretization.elements[members.clone()];
+        let unshot = &self.element_unshot[members.clone()];
+        let by_element = settings.shoot_element_distribution && elements.len() > 1;
+        let (normal, surface, receivers, gap) = (
+            patch.normal,
+            patch.surface,
+            &self.receivers,
+            self.sealing_gap,
+        );
+        let density = |x: DVec3| -> f64 {
+            if point_is_sealed(x, normal, surface, receivers, gap) {
+                0.0
+            } else if by_element {
+                unshot[element_under(elements, x)].element_sum().max(0.0)
+            } else {
+                1.0
+            }
+        };
+        // A cluster of facets shoots from one of them standing in for all (see
+        // `Discretization::uniform`): its elements do not lie on the shooting polygon, so it
+        // shoots uniformly.
+        let one_plane = elements.iter().all(|e| e.surface == patch.surface);
+        let density: Option<&(dyn Fn(DVec3) -> f64 + Sync)> = one_plane.then_some(&density);
+        let (form_factors, loss) = area_form_factors(
+            projector.as_ref(),
+            &patch.vertices,
+            Some(patch.surface),
+            &self.receivers,
+            &AreaSampling {
+                points: self.settings.shooting_points,
+                near_field_points: self.settings.near_field_points_at_level(level),
+                reciprocal_near_field: self.settings.reciprocal_near_field,
+            },
+            if self.settings.jitter {
+                Placement::Jittered(mix_seed(seed, 0x717))
+            } else {
+                Placement::Centroid
+            },
+            density,
+            seed,
+        );
+        for unshot in &mut self.element_unshot[members] {
+            *unshot = DVec3::ZERO;
+        }
+        // Per channel, the share of this shot that is emission rather than reflected light.
+        let emitted_share = (self.patch_unshot_emitted[patch_index] / shot_radiosity).map(|x| {
+            if x.is_finite() {
+                x.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        });
+        self.patch_unshot[patch_index] = DVec3::ZERO;
+        self.patch_unshot_emitted[patch_index] = DVec3::ZERO;
+        self.energy.unshot -= shot_power;
+        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
+        for (j, &f) in form_factors.iter().enumerate() {
+            if f == 0.0 {
+                continue;
+            }
+            let element = &elements[j];
+            let rho = self.element_albedo[j];
+            // Incident power on j: ΔB_i A_i F_ij; per unit area of j: ΔB_i F_ij A_i / A_j.
+            let incident = shot_power * f;
+            let gained_irradiance = incident / element.area;
+            let gained_radiosity = rho * gained_irradiance;
+            self.irradiance[j] += gained_irradiance;
+            self.direct_irradiance[j] += gained_irradiance * emitted_share;
+            self.radiosity[j] += gained_radiosity;
+            self.element_unshot[j] += gained_radiosity;
+            let receiving_patch = element.patch as usize;
+            self.patch_unshot[receiving_patch] +=
+                gained_radiosity * (element.area / patches[receiving_patch].area);
+            self.energy.unshot += rho * incident;
+            self.energy.absorbed += (DVec3::ONE - rho) * incident;
+        }
+        self.energy.escaped += shot_power * loss.escaped;
+        self.energy.back_face += shot_power * loss.back_face;
+        self.shots += 1;
+    }
+}
+
+/// The element of a patch's `elements` that holds `x` (a point of the patch's plane): the one
+/// it lies least outside of, so points on shared edges and rounding go to a neighbour.
+fn element_under(elements: &[crate::core::patches::Element], x: DVec3) -> usize {
+    let mut best = (f64::INFINITY, 0);
+    for (k, e) in elements.iter().enumerate() {
+        let v = e.vertices();
+        let outside = (0..v.len())
+            .map(|i| {
+                let (a, b) = (v[i], v[(i + 1) % v.len()]);
+                // Signed distance outside edge a→b (counter-clockwise about the normal).
+                let edge = b - a;
+                -(edge.cross(x - a).dot(e.normal)) / edge.length()
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        if outside <= 0.0 {
+            return k;
+        }
+        if outside < best.0 {
+            best = (outside, k);
+        }
+    }
+    best.1
+}
+
+/// Area-weighted mean of a per-element quantity over each surface (zero for a surface with no
+/// elements).
+pub fn surface_means(
+    discretization: &Discretization,
+    surfaces: usize,
+    per_element: &[DVec3],
+) -> Vec<DVec3> {
+    let mut sums = vec![DVec3::ZERO; surfaces];
+    let mut areas = vec![0.0; surfaces];
+    for (element, value) in discretization.elements.iter().zip(per_element) {
+        sums[element.surface as usize] += *value * element.area;
+        areas[element.surface as usize] += element.area;
+    }
+    sums.iter()
+        .zip(&areas)
+        .map(|(s, a)| if *a > 0.0 { *s / *a } else { DVec3::ZERO })
+        .collect()
+}

@@ -1,0 +1,56 @@
+//! The manifest a bake writes beside its lightmaps, and what reads it back.
+//!
+//! This is the one part of the crate a shipped game needs besides the runtime plugin
+//! (`runtime::BakedLightmapsPlugin`), so it compiles without the baker (feature `baker` off):
+//! plain serde types, no solver, no image codecs.
+//!
+//! Data flow: the baker fills a [`Manifest`] (`output::render_bake_files`) → `manifest.json` →
+//! the runtime plugin applies each [`ManifestEntry`] to the entity with its node's name.
+
+use serde::{Deserialize, Serialize};
+
+/// What goes into the lightmaps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "baker", derive(clap::ValueEnum))]
+#[cfg_attr(feature = "bevy", derive(bevy::reflect::Reflect))]
+#[serde(rename_all = "snake_case")]
+pub enum BakeMode {
+    /// Direct and indirect light.
+    #[default]
+    Full,
+    /// Everything but punctual lights' direct light (Bevy's realtime lights add that).
+    Indirect,
+}
+
+/// One entry of the manifest: which lightmap belongs to which mesh instance.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ManifestEntry {
+    /// glTF node name (Bevy names the node's entity so) and index.
+    pub node: String,
+    pub node_index: usize,
+    pub mesh: String,
+    pub mesh_index: usize,
+    /// EXR, relative to the manifest.
+    pub file: String,
+    pub preview: String,
+    /// Bevy's `Lightmap::uv_rect`: the part of the image this mesh's TEXCOORD_1 spans.
+    pub uv_rect: [f32; 4],
+    pub width: u32,
+    pub height: u32,
+    /// blake3 over the instance's local-space triangle corners, in triangle order (the
+    /// baker's `bake::geometry_hash`, the runtime's `runtime::mesh_geometry_hash`).
+    pub geometry_hash: String,
+}
+
+/// The manifest a bake writes beside its lightmaps.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Manifest {
+    pub generator: String,
+    /// "irradiance / pi": what Bevy's `Lightmap` multiplies by the diffuse colour.
+    pub convention: String,
+    pub mode: BakeMode,
+    pub texels_per_unit: f32,
+    /// The unwrapped scene with TEXCOORD_1, relative to the manifest.
+    pub scene: String,
+    pub lightmaps: Vec<ManifestEntry>,
+}

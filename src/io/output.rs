@@ -1,0 +1,430 @@
+//! Files a bake writes: half-float EXR lightmaps (`exr`), tonemapped PNG previews (`image`), and
+//! the atomic write every output goes through.
+//!
+//! Atomicity: each file is written whole to a hidden temporary in the destination folder, flushed,
+//! then renamed over the destination (a rename within one file system replaces the file in one
+//! step), so a reader — or a bake that fails half-way — sees the old file or the new one, never a
+//! torn one. The baker renders every file in memory before it renames any, so a failed bake
+//! leaves every previous output as it was.
+
+use glam::DVec3;
+use std::io::{Cursor, Write};
+use std::path::{Path, PathBuf};
+
+use crate::bake::lightmap::Lightmap;
+
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let temporary = temporary_path(path);
+    let result = (|| {
+        let mut file = std::fs::File::create(&temporary)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&temporary, path)?;
+        // Bevy's file watcher reports a rename within its folder as a renamed asset, not a
+        // changed one, so a loaded lightmap would not reload; a metadata change on the final
+        // path (and closing it after opening it for writing) is reported as a modification.
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)?
+            .set_modified(std::time::SystemTime::now())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&temporary);
+    }
+    result
+}
+
+/// `DIR/.NAME.tmp`: hidden, and with an extension no asset loader claims.
+pub fn temporary_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
+/// The largest finite half float; lightmap values are clamped to [0, this].
+const HALF_MAX: f64 = 65504.0;
+
+/// A lightmap as an RGB half-float EXR, in memory. NaN or negative values (which the baker never
+/// produces) become 0; values above the half range are clamped to it.
+pub fn exr_bytes(lightmap: &Lightmap) -> Result<Vec<u8>, String> {
+    use exr::prelude::*;
+    let width = lightmap.width as usize;
+    let to_half = |v: f64| {
+        let v = if v.is_finite() {
+            v.clamp(0.0, HALF_MAX)
+        } else {
+            0.0
+        };
+        half::f16::from_f64(v)
+    };
+    let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
+        let t = lightmap.texels[y * width + x];
+        (to_half(t.x), to_half(t.y), to_half(t.z))
+    });
+    let image = Image::from_channels((width, lightmap.height as usize), channels);
+    let mut bytes = Vec::new();
+    image
+        .write()
+        .non_parallel()
+        .to_buffered(Cursor::new(&mut bytes))
+        .map_err(|e| e.to_string())?;
+    Ok(bytes)
+}
+
+/// Reads an RGB(A) EXR back (tests, and the shipping loader's checks).
+pub fn read_exr(path: &Path) -> Result<Lightmap, String> {
+    use exr::prelude::*;
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| {
+            (
+                resolution.width(),
+                vec![DVec3::ZERO; resolution.width() * resolution.height()],
+            )
+        },
+        |(width, texels), position, (r, g, b, _a): (f32, f32, f32, f32)| {
+            texels[position.y() * *width + position.x()] = DVec3::new(r as f64, g as f64, b as f64);
+        },
+    )
+    .map_err(|e| format!("{}: {e}", path.display()))?;
+    let size = image.layer_data.size;
+    let (_, texels) = image.layer_data.channel_data.pixels;
+    Ok(Lightmap {
+        width: size.width() as u32,
+        height: size.height() as u32,
+        covered: vec![true; texels.len()],
+        texels,
+    })
+}
+
+/// A PNG preview: `exposure` × value, Reinhard-tonemapped per channel (x / (1 + x)), sRGB-encoded.
+pub fn preview_png_bytes(lightmap: &Lightmap, exposure: f64) -> Result<Vec<u8>, String> {
+    let encode = |v: f64| {
+        let v = (v * exposure).max(0.0);
+        let v = if v.is_finite() { v / (1.0 + v) } else { 0.0 };
+        let s = if v <= 0.003_130_8 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        };
+        (s * 255.0).round().clamp(0.0, 255.0) as u8
+    };
+    let mut pixels = Vec::with_capacity(lightmap.texels.len() * 3);
+    for t in &lightmap.texels {
+        pixels.extend([encode(t.x), encode(t.y), encode(t.z)]);
+    }
+    let image = image::RgbImage::from_raw(lightmap.width, lightmap.height, pixels)
+        .ok_or("preview size mismatch")?;
+    let mut bytes = Vec::new();
+    image
+        .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|e| e.to_string())?;
+    Ok(bytes)
+}
+
+/// The exposure that maps the 99th percentile of covered texels' luminance to 1 (x/(1+x) = ½):
+/// one value for every preview of a bake, so previews compare.
+pub fn preview_exposure<'a>(lightmaps: impl IntoIterator<Item = &'a Lightmap>) -> f64 {
+    let mut luminance: Vec<f64> = lightmaps
+        .into_iter()
+        .flat_map(|m| {
+            m.texels
+                .iter()
+                .zip(&m.covered)
+                .filter(|(_, c)| **c)
+                .map(|(t, _)| t.dot(DVec3::new(0.2126, 0.7152, 0.0722)))
+        })
+        .filter(|l| l.is_finite() && *l > 0.0)
+        .collect();
+    if luminance.is_empty() {
+        return 1.0;
+    }
+    luminance.sort_by(f64::total_cmp);
+    let p99 = luminance[(luminance.len() - 1) * 99 / 100];
+    1.0 / p99
+}
+
+/// The files of one bake, rendered in memory: relative path → bytes, in writing order (the
+/// manifest last, so a reader that finds a manifest finds the files it names).
+pub struct BakeFiles {
+    pub files: Vec<(PathBuf, Vec<u8>)>,
+}
+
+pub use crate::io::manifest::{Manifest, ManifestEntry};
+
+/// File-name-safe: letters, digits, `-` and `_`; anything else becomes `_`.
+pub fn safe_name(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .take(48)
+        .collect();
+    if s.is_empty() { "mesh".into() } else { s }
+}
+
+/// Everything a bake writes: per instance an EXR and a PNG under `lightmaps/`, the unwrapped
+/// scene `lightmapped.glb`, and `manifest.json`.
+pub fn render_bake_files(
+    scene: &crate::io::gltf_import::ImportedScene,
+    baked: &crate::bake::Baked,
+    settings: &crate::bake::BakeSettings,
+) -> Result<BakeFiles, String> {
+    let exposure = preview_exposure(baked.lightmaps.iter().map(|l| &l.lightmap));
+    let mut files = Vec::new();
+    let mut entries = Vec::new();
+    for (k, lm) in baked.lightmaps.iter().enumerate() {
+        let instance = &scene.instances[lm.instance];
+        let stem = format!("{k:03}_{}", safe_name(&instance.node_name));
+        let file = format!("lightmaps/{stem}.exr");
+        let preview = format!("lightmaps/{stem}.png");
+        files.push((PathBuf::from(&file), exr_bytes(&lm.lightmap)?));
+        files.push((
+            PathBuf::from(&preview),
+            preview_png_bytes(&lm.lightmap, exposure)?,
+        ));
+        entries.push(ManifestEntry {
+            node: instance.node_name.clone(),
+            node_index: instance.node_index,
+            mesh: instance.mesh_name.clone(),
+            mesh_index: instance.mesh_index,
+            file,
+            preview,
+            uv_rect: [0.0, 0.0, 1.0, 1.0],
+            width: lm.lightmap.width,
+            height: lm.lightmap.height,
+            geometry_hash: lm.geometry_hash.clone(),
+        });
+    }
+    let glb = crate::io::gltf_export::glb_bytes(&export_scene(scene, baked)?);
+    files.push((PathBuf::from("lightmapped.glb"), glb));
+    let manifest = Manifest {
+        generator: concat!("bevy_radiosity ", env!("CARGO_PKG_VERSION")).into(),
+        convention: "irradiance / pi (Bevy's Lightmap: lightmap × diffuse colour × exposure)"
+            .into(),
+        mode: settings.mode,
+        texels_per_unit: settings.texels_per_unit,
+        scene: "lightmapped.glb".into(),
+        lightmaps: entries,
+    };
+    let mut json = serde_json::to_vec_pretty(&manifest).map_err(|e| e.to_string())?;
+    json.push(b'\n');
+    files.push((PathBuf::from("manifest.json"), json));
+    Ok(BakeFiles { files })
+}
+
+/// Writes the rendered files under `dir`, each atomically.
+pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for (relative, bytes) in &files.files {
+        let path = dir.join(relative);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)?;
+        }
+        write_atomic(&path, bytes)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// The imported scene with each instance's unwrapped vertices and TEXCOORD_1, as a glb model.
+pub fn export_scene(
+    scene: &crate::io::gltf_import::ImportedScene,
+    baked: &crate::bake::Baked,
+) -> Result<crate::io::gltf_export::ExportScene, String> {
+    use crate::io::gltf_export::*;
+    let images = scene
+        .textures
+        .iter()
+        .map(|t| {
+            let map = Lightmap {
+                width: t.width,
+                height: t.height,
+                texels: t.texels.clone(),
+                covered: vec![true; t.texels.len()],
+            };
+            srgb_png_bytes(&map)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let materials = scene
+        .materials
+        .iter()
+        .map(|m| ExportMaterial {
+            name: m.name.clone(),
+            base_colour_factor: m.base_colour_factor,
+            base_colour_texture: m.base_colour_texture,
+            emissive_factor: m.emissive_factor,
+            emissive_strength: m.emissive_strength,
+            metallic: m.metallic,
+            roughness: m.roughness,
+        })
+        .collect();
+    let meshes = scene
+        .instances
+        .iter()
+        .enumerate()
+        .map(|(index, instance)| {
+            // An occluder-only instance has no lightmap: its primitives go out as they came.
+            let Some(lm) = baked.lightmaps.iter().find(|lm| lm.instance == index) else {
+                return ExportMesh {
+                    node_name: instance.node_name.clone(),
+                    mesh_name: instance.mesh_name.clone(),
+                    world_from_local: instance.world_from_local,
+                    primitives: instance.primitives.clone(),
+                    occluder_only: true,
+                };
+            };
+            let primitives = instance
+                .primitives
+                .iter()
+                .zip(&lm.primitives)
+                .map(|(source, unwrapped)| {
+                    let pick2 =
+                        |v: &Vec<[f32; 2]>| unwrapped.xref.iter().map(|&i| v[i as usize]).collect();
+                    let pick3 =
+                        |v: &Vec<[f32; 3]>| unwrapped.xref.iter().map(|&i| v[i as usize]).collect();
+                    ExportPrimitive {
+                        positions: pick3(&source.positions),
+                        normals: source.normals.as_ref().map(pick3),
+                        // Bevy 0.19's PBR shader needs UV_0 wherever UV_1 is (see
+                        // plugin::mesh_with_uv1): without one, TEXCOORD_0 repeats TEXCOORD_1.
+                        uv0: Some(
+                            source
+                                .uv0
+                                .as_ref()
+                                .map_or_else(|| unwrapped.uv1.clone(), pick2),
+                        ),
+                        uv1: Some(unwrapped.uv1.clone()),
+                        indices: unwrapped.indices.clone(),
+                        material: source.material,
+                    }
+                })
+                .collect();
+            ExportMesh {
+                node_name: instance.node_name.clone(),
+                mesh_name: instance.mesh_name.clone(),
+                world_from_local: instance.world_from_local,
+                primitives,
+                occluder_only: instance.occluder_only,
+            }
+        })
+        .collect();
+    let lights = scene.lights.iter().map(export_light).collect();
+    Ok(ExportScene {
+        meshes,
+        materials,
+        images,
+        lights,
+    })
+}
+
+/// A light back in glTF terms: colour (sRGB) × intensity, the colour's largest channel 1.
+pub fn export_light(
+    light: &crate::core::lights::PunctualLight,
+) -> crate::io::gltf_export::ExportLight {
+    use crate::core::lights::LightKind;
+    let peak = light.intensity.max_element();
+    let linear = if peak > 0.0 {
+        light.intensity / peak
+    } else {
+        DVec3::ONE
+    };
+    let colour = linear.to_array().map(|c| linear_to_srgb(c) as f32);
+    let (kind, range, cone, position, direction) = match light.kind {
+        LightKind::Point { position, range } => {
+            ("point", Some(range as f32), None, position, DVec3::NEG_Z)
+        }
+        LightKind::Spot {
+            position,
+            direction,
+            range,
+            inner_angle,
+            outer_angle,
+        } => (
+            "spot",
+            Some(range as f32),
+            Some((inner_angle as f32, outer_angle as f32)),
+            position,
+            direction,
+        ),
+        LightKind::Directional { direction } => ("directional", None, None, DVec3::ZERO, direction),
+    };
+    crate::io::gltf_export::ExportLight {
+        name: light.name.clone(),
+        kind,
+        colour,
+        intensity: peak as f32,
+        range,
+        cone,
+        position,
+        direction,
+    }
+}
+
+/// sRGB transfer function, encoded (IEC 61966-2-1).
+pub fn linear_to_srgb(v: f64) -> f64 {
+    if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// A linear image as an 8-bit sRGB PNG (values clamped to [0, 1]), for base colour textures.
+pub fn srgb_png_bytes(map: &Lightmap) -> Result<Vec<u8>, String> {
+    let mut pixels = Vec::with_capacity(map.texels.len() * 3);
+    for t in &map.texels {
+        for c in t.to_array() {
+            pixels.push((linear_to_srgb(c.clamp(0.0, 1.0)) * 255.0).round() as u8);
+        }
+    }
+    let image =
+        image::RgbImage::from_raw(map.width, map.height, pixels).ok_or("image size mismatch")?;
+    let mut bytes = Vec::new();
+    image
+        .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|e| e.to_string())?;
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trips_at_half_precision_and_clamps_what_half_cannot_hold() {
+        let dir = std::env::temp_dir().join(format!("radiosity-exr-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let map = Lightmap {
+            width: 3,
+            height: 2,
+            texels: vec![
+                DVec3::new(0.5, 1.0, 2.0),
+                DVec3::new(1e6, 0.0, 0.25),
+                DVec3::new(f64::NAN, -1.0, 3.0),
+                DVec3::splat(0.1),
+                DVec3::ZERO,
+                DVec3::ONE,
+            ],
+            covered: vec![true; 6],
+        };
+        let path = dir.join("map.exr");
+        write_atomic(&path, &exr_bytes(&map).unwrap()).unwrap();
+        assert!(!temporary_path(&path).exists());
+        let back = read_exr(&path).unwrap();
+        assert_eq!((back.width, back.height), (3, 2));
+        assert_eq!(back.texels[0], DVec3::new(0.5, 1.0, 2.0));
+        assert_eq!(back.texels[1].x, HALF_MAX);
+        assert_eq!(back.texels[2], DVec3::new(0.0, 0.0, 3.0));
+        assert!((back.texels[3].x - 0.1).abs() < 1e-4);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
