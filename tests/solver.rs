@@ -53,7 +53,7 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
                 );
             }
         }
-        // What a near-field correction takes away is booked as escaped (src/formfactor/area.rs);
+        // What a near-field correction takes away is booked as escaped (src/core/formfactor/area.rs);
         // with patches shooting their elements' slightly unequal shares it nets about 1e-8 of
         // the power here, where uniform shooting netted none.
         let leak = solution.energy.escaped.max_element() / solution.energy.emitted.max_element();

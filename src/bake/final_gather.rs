@@ -28,7 +28,7 @@ use crate::core::patches::Discretization;
 
 /// Texels the final gather computes between two looks at the progress callback (a cancel waits
 /// for at most one batch: about 4 s at 1,024 rays on two cores, from the Cornell box's 34 s for
-/// 8,599 texels, docs/adaptive.md).
+/// 8,599 texels, docs/studies/adaptive.md).
 pub const GATHER_BATCH: usize = 1024;
 
 /// A seed decided by a point alone (and the solver's seed): gathers at a point answer the same

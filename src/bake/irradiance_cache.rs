@@ -31,7 +31,7 @@
 //! blotches rather than per-texel grain at low ray counts). On a scene as small as the Cornell
 //! box, where light changes within a few centimetres almost everywhere, half the texels still
 //! gather and the error rises (0.65% → 0.80% at 1,024 rays); on the furnished room 15% gather
-//! (docs/adaptive.md).
+//! (docs/studies/adaptive.md).
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -43,12 +43,12 @@ use crate::core::field::{GradientFit, least_squares_gradient};
 pub const CACHE_SPACING: u32 = 4;
 
 /// Ward's a: how far, in units of a record's harmonic mean distance, it may be read from.
-/// Measured on the Cornell box in docs/adaptive.md (`-- cornell-cache`).
+/// Measured on the Cornell box in docs/studies/adaptive.md (`-- cornell-cache`).
 pub const CACHE_TOLERANCE: f64 = 0.2;
 
 /// A record is read beyond its own point only where each lattice neighbour lies within this
 /// many standard errors (of the two gathers' difference) of the record's fitted plane. Measured
-/// on the Cornell box in docs/adaptive.md (`-- cornell-cache`).
+/// on the Cornell box in docs/studies/adaptive.md (`-- cornell-cache`).
 pub const CACHE_AGREEMENT: f64 = 2.0;
 
 /// A record is read at most this many texels from its point (Ward's maximum record spacing), so

@@ -114,7 +114,7 @@ impl BakeSettings {
     /// where it varies), and the gradient rule's nodes, pulled toward an umbra's lit side, lose
     /// those means. Reflected light alone is smooth, and with the default solver its elements'
     /// form-factor noise, which conserving their means sharpens, outweighs the gain on meshes
-    /// finer than the default (both measured in docs/adaptive.md).
+    /// finer than the default (both measured in docs/studies/adaptive.md).
     pub fn field_rule(&self) -> NodalRule {
         self.nodal_rule.unwrap_or(match self.direct_light {
             DirectLighting::Texels => NodalRule::Gradient,

@@ -10,7 +10,7 @@
 //! changes: it converges to ten times the final tolerance, at the configured weak-shot floor;
 //! only the final mesh's solve takes the floor its finest elements ask for
 //! ([`BakeSettings::solver_for`]): raising it in every pass solved the furnished room's adaptive
-//! bakes twice as long for no accuracy on the whole (docs/adaptive.md).
+//! bakes twice as long for no accuracy on the whole (docs/studies/adaptive.md).
 
 use glam::DVec3;
 use rayon::prelude::*;

@@ -38,6 +38,40 @@ pub struct UnwrappedPrimitive {
     pub indices: Vec<u32>,
 }
 
+/// The share of an atlas's area xatlas fills with charts at best; below it an atlas of the
+/// instance's area cannot fit.
+const BEST_PACKING: f64 = 0.8;
+
+/// `texels_per_unit`, lowered where the instance's charts could not fit a `max_atlas_size`
+/// atlas even if packed without waste (an atlas holds at most BEST_PACKING × side² texels of
+/// chart, and the charts need world area × density²). Checked before xatlas sees the sizes: a
+/// density far too high for the scene's units (a millimetre scene at texels per metre) would
+/// otherwise ask xatlas for charts of tens of thousands of texels a side.
+fn fitting_density(instance: &MeshInstance, settings: &BakeSettings) -> f32 {
+    let world_area: f64 = instance
+        .primitives
+        .iter()
+        .flat_map(|p| {
+            p.indices.chunks_exact(3).map(|t| {
+                let w = |k: usize| instance.world_position(p.positions[t[k] as usize]);
+                0.5 * (w(1) - w(0)).cross(w(2) - w(0)).length()
+            })
+        })
+        .filter(|a| a.is_finite())
+        .sum();
+    let side = settings
+        .max_atlas_size
+        .saturating_sub(2 * settings.padding)
+        .max(1) as f64;
+    let most = (BEST_PACKING * side * side / world_area.max(f64::MIN_POSITIVE)).sqrt();
+    let density = settings.texels_per_unit as f64;
+    if density.is_finite() && density > 0.0 {
+        density.min(most) as f32
+    } else {
+        most.min(f32::MAX as f64) as f32
+    }
+}
+
 pub(crate) struct Atlas {
     pub width: u32,
     pub height: u32,
@@ -117,7 +151,10 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
             indices: &p.indices,
         })
         .collect();
-    let mut density = settings.texels_per_unit;
+    if world.iter().flatten().flatten().any(|c| !c.is_finite()) {
+        return Err(fail("a vertex is not finite in world space".into()));
+    }
+    let mut density = fitting_density(instance, settings);
     for _ in 0..8 {
         let atlas = unwrap(
             &inputs,

@@ -239,9 +239,12 @@ mod tests {
         );
         assert_eq!(apply_params(&base, None).unwrap(), base);
         // A preset sets its knobs, and the params beside it refine them.
-        let high = apply_params(&base, Some(&json!({"quality": "high", "dome_frequency": 16})))
-            .unwrap()
-            .bake_settings();
+        let high = apply_params(
+            &base,
+            Some(&json!({"quality": "high", "dome_frequency": 16})),
+        )
+        .unwrap()
+        .bake_settings();
         assert_eq!(high.solver.dome.frequency, 16);
         assert_eq!(
             high.final_gather_rays,

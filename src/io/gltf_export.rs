@@ -126,6 +126,9 @@ impl Binary {
 }
 
 /// The scene as `.glb` bytes (deterministic: same scene, same bytes).
+///
+/// One function, long: it writes the document in glTF's order (buffers, views, accessors,
+/// meshes, materials, images, nodes), each section's indices depending on the ones before.
 pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
     let mut bin = Binary {
         data: Vec::new(),

@@ -175,6 +175,9 @@ impl ImportedScene {
 }
 
 /// Reads a `.gltf` (with its buffers and images) or `.glb` file.
+///
+/// One function, long: it validates as it reads, in glTF's order (materials, textures, lights,
+/// then nodes and their meshes), so each error names the part it was reading.
 pub fn load(path: &Path) -> Result<ImportedScene, ImportError> {
     let name = path.display().to_string();
     let (document, buffers, images) = gltf::import(path).map_err(|source| ImportError::Gltf {

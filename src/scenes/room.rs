@@ -227,6 +227,9 @@ pub fn closed_box(size: f64, albedo: DVec3, emission: DVec3) -> Scene {
 
 /// The furnished room; `books_per_shelf` (≥ 0) scales the polygon count by six faces a book,
 /// `round` the tessellation of the round pieces (`None` leaves them out: boxes only).
+///
+/// Long because it is data: each piece of furniture is a few lines of boxes, in the order a
+/// reader walks the room.
 pub fn furnished_room(books_per_shelf: usize, round: Option<RoundDetail>) -> Scene {
     let v = DVec3::new;
     let mut s = Vec::new();
@@ -407,6 +410,8 @@ pub fn furnished_room(books_per_shelf: usize, round: Option<RoundDetail>) -> Sce
 }
 
 /// The room's surfaces of revolution: pillows, vase, fruit, lamp, plant and rug.
+///
+/// Long because it is data: one lathe profile per piece.
 fn round_pieces(detail: RoundDetail, s: &mut Vec<Surface>) {
     let v = DVec3::new;
     let RoundDetail { rings, segments } = detail;

@@ -22,7 +22,7 @@
 //! gradient, so the field is exact for linearly varying light out to a surface's outline and on
 //! graded meshes. On the Cornell box (accurate solver, 3 elements per 0.25 m patch edge) it
 //! lowers the probe error against gathered probes from 1.86% ([`NodalRule::Mean`]) to 1.10%
-//! (docs/adaptive.md). Where the elements carry direct light it uses [`NodalRule::Conserving`],
+//! (docs/studies/adaptive.md). Where the elements carry direct light it uses [`NodalRule::Conserving`],
 //! the same nodes relaxed until each element's interpolated mean is its value (with the
 //! accurate solver, 2 elements per patch edge: 5.05% → 3.87%).
 //!
@@ -156,8 +156,8 @@ pub enum NodalRule {
 }
 
 /// Jacobi sweeps of [`NodalRule::Conserving`]. Each sweep removes most of the residual an
-/// element's own nodes can remove. Two, because a prototype of this rule on the Cornell box
-/// (a scratch run, not in the repo's examples) measured two and eight sweeps alike.
+/// element's own nodes can remove; what is left alternates from element to element, a mode
+/// further sweeps relax only slowly (see the module's limits), so two are kept.
 pub const CONSERVING_SWEEPS: usize = 2;
 
 /// Elements whose normals differ by less than this share nodal values: the facets of a curved

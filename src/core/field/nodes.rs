@@ -15,6 +15,11 @@ pub(super) struct Nodes {
 }
 
 impl Nodes {
+    /// Nodes for `per_element`'s values by `rule`.
+    ///
+    /// One function, long: grouping vertices into nodes, valuing them and making T-junctions
+    /// conform are three passes over the same position-keyed maps, which would otherwise have
+    /// to be handed between functions.
     pub fn new(
         elements: &[crate::core::patches::Element],
         per_element: &[DVec3],

@@ -76,7 +76,7 @@ pub fn run(out: &Path, quick: bool) -> Result<String, String> {
     if let Some(parent) = out.parent() {
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
     }
-    write_atomically(&out, markdown.as_bytes()).map_err(|e| format!("{}: {e}", out.display()))?;
+    write_atomically(out, markdown.as_bytes()).map_err(|e| format!("{}: {e}", out.display()))?;
     let plot = out.with_extension("png");
     if let Err(message) = result.plot(&plot) {
         eprintln!("warning: no plot written: {message}");

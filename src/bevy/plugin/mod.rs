@@ -1,0 +1,424 @@
+//! `RadiosityPlugin`: bake lightmaps from inside a running Bevy app and show them.
+//!
+//! Data flow: entities with [`BakeLightmap`], a `Mesh3d` and a `MeshMaterial3d<StandardMaterial>`,
+//! and Bevy's point, spot and directional lights, are read from the `World` into the core's
+//! [`ImportedScene`] (meshes under their `GlobalTransform`; albedo = base colour × (1 − metallic);
+//! emitted radiance = `emissive`, in Bevy's units, nits; lights converted back to glTF's units:
+//! candela = lumens / 4π, lux as is, colours linear) → [`crate::bake::bake`] runs on a thread of
+//! its own (its inner loops on rayon's pool), so frames keep rendering → the files are written
+//! atomically under
+//! [`RadiositySettings::output_dir`] → each entity gets a mesh with `ATTRIBUTE_UV_1` and a
+//! [`Lightmap`] whose image holds irradiance / π, and lights stop lighting baked diffuse twice
+//! (`affects_lightmapped_mesh_diffuse`) when the lightmaps hold their direct light.
+//!
+//! Start a bake with `commands.trigger(BakeLightmaps)` or the hotkey ([`RadiositySettings::hotkey`],
+//! default F9); cancel with `commands.trigger(CancelBake)`. A request while a bake runs is refused
+//! with a warning. [`BakeStatus`] has the phase, shots and unshot fraction.
+//!
+//! Live preview: every [`RadiositySettings::preview_every_shots`] shots the core hands over the
+//! lightmaps of the solution so far, with the ambient term for the light still unshot (Cohen et
+//! al. 1988 §4), and the app shows them at once: the meshes get their UV_1 and `Lightmap` at the
+//! first preview, and later previews (and the result, which has the same size) are written into
+//! those images in place, so the light spreads through the scene as it is shot. What the app
+//! showed before the bake is kept aside; a bake that fails or is cancelled puts it back (meshes,
+//! lightmaps, lights), so only a finished bake replaces the last good lightmaps, on screen and on
+//! disk.
+//!
+//! Limits: base colour textures are not sampled here (the glTF path of `radiosity bake` does
+//! that); a re-bake whose lightmap changes size
+//! re-inserts the `Lightmap` a frame later (bevy#20299: extraction skips entities already
+//! extracted), one of the same size is written into the existing image in place.
+
+use bevy::asset::RenderAssetUsages;
+use bevy::image::Image;
+use bevy::light::{DirectionalLight, PointLight, SpotLight};
+use bevy::math::Rect;
+use bevy::mesh::{Indices, Mesh, Mesh3d, VertexAttributeValues};
+use bevy::pbr::{Lightmap, MeshMaterial3d, StandardMaterial};
+use bevy::prelude::*;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use glam::{DMat4, DVec3};
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use crate::bake::{
+    BakeMode, BakeProgress, BakeSettings, Baked, GatherScope, InstanceLightmap, Quality, bake,
+};
+use crate::bevy::runtime::{LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap_lightmap};
+use crate::core::formfactor::Method;
+use crate::core::lights::{LightKind, PunctualLight};
+use crate::core::refine::SubdivisionMode;
+use crate::io::gltf_import::{ImportedScene, Material, MeshInstance, Primitive};
+
+mod apply;
+mod scene;
+
+use apply::{Shows, poll_bake};
+pub use apply::{lightmap_image, mesh_with_uv1};
+use scene::{lights_from_world, world_matrix};
+pub use scene::{material_from_standard, primitive_from_mesh};
+
+/// Bakes and applies lightmaps; see the module docs.
+pub struct RadiosityPlugin;
+
+/// Marks a static mesh entity for baking.
+#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Component)]
+pub struct BakeLightmap {
+    /// Multiplies [`RadiositySettings::texels_per_unit`] for this mesh.
+    pub texel_density_scale: f32,
+}
+
+impl Default for BakeLightmap {
+    fn default() -> Self {
+        Self {
+            texel_density_scale: 1.0,
+        }
+    }
+}
+
+/// How bakes run: a [`Quality`] preset, and the knobs an app most often sets over it.
+///
+/// [`RadiositySettings::from_quality`] fills the knobs from a preset; [`Default`] is the
+/// `Default` preset. The core's own setting types (form-factor method, mode, subdivision,
+/// gather scope) are used as they are: they derive `Reflect` with the `bevy` feature.
+#[derive(Resource, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Resource)]
+pub struct RadiositySettings {
+    /// The preset the other knobs start from ([`RadiositySettings::bake_settings`]).
+    pub quality: Quality,
+    pub method: Method,
+    pub dome_frequency: u32,
+    /// Stop when unshot power ≤ this × emitted power.
+    pub convergence: f64,
+    pub texels_per_unit: f32,
+    /// Full: direct and indirect light (realtime lights then skip lightmapped diffuse);
+    /// indirect: everything but punctual lights' direct light, which Bevy keeps drawing.
+    pub mode: BakeMode,
+    /// Where the files go (EXR, PNG previews, manifest, glb), e.g. `assets/lightmaps`; `None`
+    /// keeps the bake in memory only.
+    pub output_dir: Option<PathBuf>,
+    /// Key that starts a bake; `None` turns the hotkey off.
+    pub hotkey: Option<KeyCode>,
+    /// Show the solution so far every this many shots (live preview); 0 turns previews off.
+    pub preview_every_shots: usize,
+    /// Uniform elements, or adaptive refinement within `max_elements` (see
+    /// [`crate::core::refine`]).
+    pub subdivision: SubdivisionMode,
+    /// The element budget of adaptive refinement.
+    pub max_elements: usize,
+    /// Final gather: each texel gathers its reflected light over its hemisphere with this many
+    /// rays instead of reading the element field (`BakeSettings::final_gather_rays`); 0 is off.
+    /// Far slower, more accurate on any mesh; the status shows its progress.
+    pub final_gather_rays: usize,
+    /// Which texels the final gather gathers.
+    pub final_gather_scope: GatherScope,
+}
+
+impl Default for RadiositySettings {
+    fn default() -> Self {
+        Self::from_quality(Quality::Default)
+    }
+}
+
+impl RadiositySettings {
+    /// The knobs of `quality`'s preset, with the app's defaults for output, hotkey and previews.
+    pub fn from_quality(quality: Quality) -> Self {
+        let core = quality.settings();
+        Self {
+            quality,
+            method: core.solver.method,
+            dome_frequency: core.solver.dome.frequency,
+            convergence: core.solver.convergence,
+            texels_per_unit: core.texels_per_unit,
+            mode: core.mode,
+            output_dir: Some(PathBuf::from("assets/lightmaps")),
+            hotkey: Some(KeyCode::F9),
+            preview_every_shots: 25,
+            subdivision: core.refinement.mode,
+            max_elements: core.refinement.max_elements,
+            final_gather_rays: core.final_gather_rays,
+            final_gather_scope: core.final_gather_scope,
+        }
+    }
+
+    /// The core's settings: the preset's, with these knobs over it.
+    pub fn bake_settings(&self) -> BakeSettings {
+        let mut settings = BakeSettings {
+            texels_per_unit: self.texels_per_unit,
+            mode: self.mode,
+            preview_every_shots: self.preview_every_shots,
+            final_gather_rays: self.final_gather_rays,
+            final_gather_scope: self.final_gather_scope,
+            ..self.quality.settings()
+        };
+        settings.solver.method = self.method;
+        settings.solver.dome.frequency = self.dome_frequency;
+        settings.solver.convergence = self.convergence;
+        settings.refinement.mode = self.subdivision;
+        settings.refinement.max_elements = self.max_elements;
+        settings
+    }
+}
+
+/// Starts a bake of every [`BakeLightmap`] entity (refused while one runs).
+#[derive(Event, Clone, Copy, Debug, Default)]
+pub struct BakeLightmaps;
+
+/// Cancels the running bake; the previous lightmaps and files stay as they were.
+#[derive(Event, Clone, Copy, Debug, Default)]
+pub struct CancelBake;
+
+/// Where the bake stands.
+#[derive(Resource, Reflect, Clone, Debug, Default, PartialEq)]
+#[reflect(Resource)]
+pub struct BakeStatus {
+    pub running: bool,
+    /// "unwrap", "subdivide", "direct", "solve", "gather 0%" … "gather 100%" (the final
+    /// gather, when the settings ask for one), "texels", "write", or "" when idle.
+    pub phase: String,
+    pub shots: usize,
+    pub unshot_fraction: f64,
+    /// Previews shown during the running (or last) bake.
+    pub previews: u32,
+    /// Bakes finished and applied since the app started.
+    pub completed: u32,
+    /// The last bake's outcome, for a UI or a log.
+    pub message: String,
+}
+
+#[derive(Resource)]
+struct RunningBake {
+    /// The bake runs on its own thread, not a task of Bevy's `AsyncComputeTaskPool`: a bake
+    /// holds its thread for seconds to minutes, and that pool (one thread on a two-core
+    /// machine) also compiles Bevy's render pipelines and reads screenshots back, which would
+    /// wait for the whole bake (seen in the preview render test).
+    task: Option<std::thread::JoinHandle<Result<(ImportedScene, Baked), String>>>,
+    entities: Vec<Entity>,
+    progress: Arc<Mutex<(String, usize, f64)>>,
+    /// The latest preview not yet shown (older ones are dropped: only the newest matters).
+    preview: Arc<Mutex<Option<Vec<InstanceLightmap>>>>,
+    cancel: Arc<AtomicBool>,
+    mode: BakeMode,
+    /// What the app showed before the first preview changed it, to put back on failure.
+    before: Option<Shown>,
+}
+
+/// The meshes, lightmaps (with their images' contents) and light flags the app showed.
+struct Shown {
+    meshes: Vec<ShownMesh>,
+    lights: Vec<(Entity, bool)>,
+}
+
+/// One entity's mesh and lightmap, with a copy of the lightmap's image.
+struct ShownMesh {
+    entity: Entity,
+    mesh: Handle<Mesh>,
+    lightmap: Option<(Lightmap, Option<Image>)>,
+}
+
+impl Plugin for RadiosityPlugin {
+    fn build(&self, app: &mut App) {
+        if !app.is_plugin_added::<LightmapSwapPlugin>() {
+            app.add_plugins(LightmapSwapPlugin);
+        }
+        app.register_type::<BakeLightmap>()
+            .register_type::<RadiositySettings>()
+            .register_type::<BakeStatus>()
+            .init_resource::<RadiositySettings>()
+            .init_resource::<BakeStatus>()
+            .add_observer(start_bake)
+            .add_observer(cancel_bake)
+            .add_systems(
+                Update,
+                (bake_hotkey, poll_bake).chain().after(LightmapSwaps),
+            );
+    }
+}
+
+fn bake_hotkey(
+    keys: Option<Res<ButtonInput<KeyCode>>>,
+    settings: Res<RadiositySettings>,
+    mut commands: Commands,
+) {
+    if let (Some(keys), Some(key)) = (keys, settings.hotkey)
+        && keys.just_pressed(key)
+    {
+        commands.trigger(BakeLightmaps);
+    }
+}
+
+fn cancel_bake(_: On<CancelBake>, running: Option<Res<RunningBake>>) {
+    if let Some(running) = running {
+        running.cancel.store(true, Ordering::Relaxed);
+    }
+}
+
+/// What a [`BakeLightmap`] entity contributes.
+type BakeTarget = (
+    Entity,
+    &'static Mesh3d,
+    &'static MeshMaterial3d<StandardMaterial>,
+    &'static GlobalTransform,
+    &'static BakeLightmap,
+    Option<&'static Name>,
+);
+
+#[allow(clippy::too_many_arguments)]
+fn start_bake(
+    _: On<BakeLightmaps>,
+    mut commands: Commands,
+    running: Option<Res<RunningBake>>,
+    mut status: ResMut<BakeStatus>,
+    settings: Res<RadiositySettings>,
+    targets: Query<BakeTarget>,
+    meshes: Res<Assets<Mesh>>,
+    materials: Res<Assets<StandardMaterial>>,
+    points: Query<(&PointLight, &GlobalTransform, Option<&Name>)>,
+    spots: Query<(&SpotLight, &GlobalTransform, Option<&Name>)>,
+    suns: Query<(&DirectionalLight, &GlobalTransform, Option<&Name>)>,
+) {
+    if running.is_some() {
+        warn!("radiosity: a bake is already running; request refused");
+        status.message = "refused: a bake is already running".into();
+        return;
+    }
+    let mut scene = ImportedScene::default();
+    let mut entities = Vec::new();
+    let mut densities = Vec::new();
+    // A fixed order (by entity) so the same scene bakes the same files.
+    let mut targets: Vec<_> = targets.iter().collect();
+    targets.sort_by_key(|t| t.0);
+    for (entity, mesh, material, transform, marker, name) in targets {
+        let name = name.map_or_else(|| format!("entity{}", entity.index()), |n| n.to_string());
+        let Some(mesh) = meshes.get(&mesh.0) else {
+            warn!("radiosity: {name}: mesh not loaded, skipped");
+            continue;
+        };
+        let mut primitive = match primitive_from_mesh(&name, mesh) {
+            Ok(p) => p,
+            Err(e) => {
+                warn!("radiosity: {e}; skipped");
+                continue;
+            }
+        };
+        let material = materials
+            .get(&material.0)
+            .map(|m| material_from_standard(&name, m))
+            .unwrap_or_default();
+        primitive.material = Some(scene.materials.len());
+        scene.materials.push(material);
+        scene.instances.push(MeshInstance {
+            node_index: scene.instances.len(),
+            node_name: name.clone(),
+            mesh_index: scene.instances.len(),
+            mesh_name: name,
+            world_from_local: world_matrix(transform),
+            primitives: vec![primitive],
+            occluder_only: false,
+        });
+        entities.push(entity);
+        densities.push(marker.texel_density_scale);
+    }
+    scene.lights = lights_from_world(&points, &spots, &suns);
+    if scene.instances.is_empty() {
+        warn!("radiosity: nothing to bake (no BakeLightmap entity with a loaded mesh)");
+        status.message = "nothing to bake".into();
+        return;
+    }
+    let mut bake_settings = settings.bake_settings();
+    // One density for the bake: the largest scale asked for (per-mesh densities would need one
+    // atlas setting per instance, which the core takes per bake).
+    let scale = densities.iter().cloned().fold(0.0f32, f32::max).max(1e-3);
+    bake_settings.texels_per_unit *= scale;
+    let progress = Arc::new(Mutex::new(("unwrap".to_string(), 0usize, 1.0f64)));
+    let preview = Arc::new(Mutex::new(None));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let spawned = spawn_bake(
+        scene,
+        bake_settings,
+        settings.output_dir.clone(),
+        (progress.clone(), preview.clone(), cancel.clone()),
+    );
+    let task = match spawned {
+        Ok(handle) => handle,
+        Err(error) => {
+            warn!("radiosity: could not start the bake thread: {error}");
+            status.message = format!("could not start the bake thread: {error}");
+            return;
+        }
+    };
+    info!(
+        "radiosity: baking {} meshes, {} lights",
+        entities.len(),
+        points.iter().count() + spots.iter().count() + suns.iter().count()
+    );
+    *status = BakeStatus {
+        running: true,
+        phase: "unwrap".into(),
+        completed: status.completed,
+        ..Default::default()
+    };
+    commands.insert_resource(RunningBake {
+        task: Some(task),
+        entities,
+        progress,
+        preview,
+        cancel,
+        mode: settings.mode,
+        before: None,
+    });
+}
+
+/// What the bake thread shares with the app: its phase, shots and unshot fraction; the latest
+/// preview; the cancel flag.
+type Shared = (
+    Arc<Mutex<(String, usize, f64)>>,
+    Arc<Mutex<Option<Vec<InstanceLightmap>>>>,
+    Arc<AtomicBool>,
+);
+
+/// Bakes `scene` on a thread of its own and writes its files under `output_dir` (atomically,
+/// so a failed or cancelled bake leaves the last good ones).
+fn spawn_bake(
+    scene: ImportedScene,
+    bake_settings: BakeSettings,
+    output_dir: Option<PathBuf>,
+    (task_progress, task_preview, task_cancel): Shared,
+) -> std::io::Result<std::thread::JoinHandle<Result<(ImportedScene, Baked), String>>> {
+    std::thread::Builder::new()
+        .name("radiosity bake".into())
+        .spawn(move || {
+            let baked = bake(&scene, &bake_settings, &[], |p| {
+                let mut shared = task_progress.lock().expect("progress lock");
+                match p {
+                    BakeProgress::Phase(phase) => shared.0 = phase.name().into(),
+                    BakeProgress::Shot(s) => {
+                        shared.1 = s.shots;
+                        shared.2 = s.unshot_fraction;
+                    }
+                    BakeProgress::Preview(lightmaps) => {
+                        *task_preview.lock().expect("preview lock") = Some(lightmaps.to_vec());
+                    }
+                    BakeProgress::Gather { done, total } => {
+                        shared.0 = format!("gather {}%", 100 * done / total.max(1));
+                    }
+                }
+                if task_cancel.load(Ordering::Relaxed) {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            })
+            .map_err(|e| e.to_string())?;
+            if let Some(dir) = output_dir {
+                task_progress.lock().expect("progress lock").0 = "write".into();
+                let files = crate::io::output::render_bake_files(&scene, &baked, &bake_settings)?;
+                crate::io::output::write_bake_files(&dir, &files)
+                    .map_err(|e| format!("{}: {e}", dir.display()))?;
+            }
+            Ok((scene, baked))
+        })
+}
