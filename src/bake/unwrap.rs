@@ -198,3 +198,65 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
         settings.max_atlas_size
     )))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::gltf_import::Primitive;
+    use glam::DMat4;
+
+    /// One square of side `size` in the z = 0 plane, as an instance.
+    fn square(size: f32) -> MeshInstance {
+        MeshInstance {
+            node_index: 0,
+            node_name: "square".into(),
+            mesh_index: 0,
+            mesh_name: "square".into(),
+            world_from_local: DMat4::IDENTITY,
+            primitives: vec![Primitive {
+                positions: vec![
+                    [0.0, 0.0, 0.0],
+                    [size, 0.0, 0.0],
+                    [size, size, 0.0],
+                    [0.0, size, 0.0],
+                ],
+                normals: None,
+                uv0: None,
+                uv1: None,
+                indices: vec![0, 1, 2, 0, 2, 3],
+                material: None,
+            }],
+            occluder_only: false,
+        }
+    }
+
+    #[test]
+    fn a_density_too_high_for_the_atlas_is_lowered_before_xatlas_sees_it() {
+        let settings = BakeSettings {
+            texels_per_unit: 64.0,
+            max_atlas_size: 1024,
+            ..BakeSettings::default()
+        };
+        // A metre square keeps its density: 64 texels a side fit easily.
+        assert_eq!(fitting_density(&square(1.0), &settings), 64.0);
+        // A kilometre square at 64 texels a metre would be a 64,000-texel chart: its density
+        // falls to what a 1,020-texel side can hold packed at best.
+        let lowered = fitting_density(&square(1000.0), &settings);
+        let most = (BEST_PACKING * 1020.0f64 * 1020.0 / 1e6).sqrt() as f32;
+        assert!((lowered - most).abs() < 1e-6 * most, "{lowered} vs {most}");
+        // So the unwrap fits the atlas at its first try.
+        let atlas = unwrap_instance(&square(1000.0), &settings).unwrap();
+        assert!(atlas.width <= 1024 && atlas.height <= 1024);
+        assert!(atlas.texel >= 1.0 / most as f64 - 1e-9);
+    }
+
+    #[test]
+    fn a_vertex_that_is_not_finite_is_an_error_not_a_crash() {
+        let mut instance = square(1.0);
+        instance.primitives[0].positions[2] = [f32::NAN, 0.0, 0.0];
+        let error = unwrap_instance(&instance, &BakeSettings::default())
+            .map(|_| ())
+            .unwrap_err();
+        assert!(error.to_string().contains("not finite"), "{error}");
+    }
+}

@@ -55,7 +55,7 @@ use crate::io::gltf_import::{ImportedScene, Material, MeshInstance, Primitive};
 mod apply;
 mod scene;
 
-use apply::{Shows, poll_bake};
+use apply::poll_bake;
 pub use apply::{lightmap_image, mesh_with_uv1};
 use scene::{lights_from_world, world_matrix};
 pub use scene::{material_from_standard, primitive_from_mesh};
