@@ -33,6 +33,7 @@ pub mod final_gather;
 pub mod gather;
 pub mod irradiance_cache;
 pub mod lightmap;
+pub mod memory;
 pub mod probes;
 pub mod report;
 pub mod settings;
@@ -147,16 +148,41 @@ pub fn bake(
     };
     validate(settings)?;
 
+    // The radiosity scene first (cheap): its element count and the atlases' area tell the
+    // memory the bake needs before either is allocated.
+    let clock = Instant::now();
+    let built = subdivide::Built::new(scene, settings, &mut report)?;
+    let limit = memory::limit(settings);
+    let elements = built.element_estimate(settings);
+    memory::Estimate {
+        elements,
+        texels: unwrap::texel_estimate(scene, settings),
+    }
+    .check(limit)?;
+    let built_seconds = clock.elapsed().as_secs_f64();
+
     let _ = on_progress(BakeProgress::Phase(Phase::Unwrap));
     let clock = Instant::now();
     let atlases = unwrap::unwrap_scene(scene, settings)?;
+    report
+        .warnings
+        .extend(unwrap::lowered_densities(scene, settings, &atlases));
+    let texels: u64 = atlases
+        .iter()
+        .flatten()
+        .map(|a| a.width as u64 * a.height as u64)
+        .sum();
+    let estimate = memory::Estimate { elements, texels };
+    report.memory_estimate_bytes = estimate.bytes();
+    report.memory_limit_bytes = limit;
+    estimate.check(limit)?;
     report.seconds.unwrap = clock.elapsed().as_secs_f64();
 
     let _ = on_progress(BakeProgress::Phase(Phase::Subdivide));
     let clock = Instant::now();
-    let (surfaces, initial) = subdivide::Surfaces::build(scene, settings, &mut report)?;
+    let (surfaces, initial) = subdivide::Surfaces::cut(built, settings, &mut report)?;
     let mesh = subdivide::ElementMesh::new(scene, settings, &surfaces, initial, &mut report);
-    report.seconds.subdivide = clock.elapsed().as_secs_f64();
+    report.seconds.subdivide = built_seconds + clock.elapsed().as_secs_f64();
 
     let _ = on_progress(BakeProgress::Phase(Phase::Direct));
     let clock = Instant::now();

@@ -99,6 +99,16 @@ pub struct BakeReport {
     /// Adaptive: what refinement skipped.
     #[serde(default)]
     pub skipped: Skipped,
+    /// The peak memory estimated from the counts before the big allocations, bytes
+    /// ([`super::memory`]), and the limit it was checked against.
+    #[serde(default)]
+    pub memory_estimate_bytes: u64,
+    #[serde(default)]
+    pub memory_limit_bytes: u64,
+    /// What the bake changed on its own to stay within its limits (a density lowered to fit
+    /// `max_atlas_size`, say).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// Seconds per phase.
     pub seconds: PhaseSeconds,
 }
@@ -147,4 +157,16 @@ pub enum BakeError {
     Cancelled,
     #[error("invalid bake settings: {0}")]
     Settings(String),
+    #[error(
+        "the bake would need about {estimate} ({elements} elements, {texels} texels), over its \
+         memory limit of {limit}: fewer elements with a larger --patch-size or a smaller \
+         --elements-per-patch (or --max-elements when adaptive), fewer texels with a smaller \
+         --texels-per-unit or --max-atlas-size, or a larger --memory-limit; nothing was written"
+    )]
+    Memory {
+        elements: u64,
+        texels: u64,
+        estimate: String,
+        limit: String,
+    },
 }

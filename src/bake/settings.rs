@@ -71,6 +71,11 @@ pub struct BakeSettings {
     /// solve keeps `solver.weak_shot_resolution`, faster and noisier on fine meshes.
     #[serde(default = "crate::core::solver::yes")]
     pub weak_shots_follow_elements: bool,
+    /// The most memory the bake may need, bytes, checked against an estimate from its counts
+    /// before the big allocations ([`super::memory`]); `None` (the default): three quarters of
+    /// the machine's memory.
+    #[serde(default)]
+    pub memory_limit: Option<u64>,
 }
 
 /// Which texels a final gather ([`BakeSettings::final_gather_rays`]) gathers.
@@ -172,6 +177,7 @@ impl Default for BakeSettings {
             final_gather_rays: 0,
             final_gather_scope: GatherScope::Everywhere,
             weak_shots_follow_elements: true,
+            memory_limit: None,
         }
     }
 }

@@ -13,7 +13,7 @@
 use glam::DVec3;
 
 use super::surfaces::{SurfaceSource, TriangleSurfaces, build_surfaces};
-use super::{BakeError, BakeReport, BakeSettings, RefinementPass};
+use super::{BakeError, BakeReport, BakeSettings, RefinementPass, memory};
 use crate::core::formfactor::ReceiverSet;
 use crate::core::patches::Discretization;
 use crate::core::refine::{AdaptiveMesh, Reason, RefinementSettings, SubdivisionMode};
@@ -46,14 +46,22 @@ pub fn radiosity_scene(scene: &ImportedScene, settings: &BakeSettings) -> Scene 
     build_surfaces(scene, settings).0
 }
 
-impl Surfaces {
-    /// The radiosity scene of `scene` and its initial, uniform element mesh; counts go to
-    /// `report`. A scene with no light at all is an error: there would be nothing to bake.
-    pub(crate) fn build(
+/// The radiosity scene before it is cut: what the memory check reads, and what
+/// [`Surfaces::cut`] cuts.
+pub(crate) struct Built {
+    scene: Scene,
+    sources: Vec<SurfaceSource>,
+    triangle_surface: TriangleSurfaces,
+}
+
+impl Built {
+    /// The radiosity scene of `scene`, validated; counts go to `report`. A scene with no light
+    /// at all is an error: there would be nothing to bake.
+    pub fn new(
         scene: &ImportedScene,
         settings: &BakeSettings,
         report: &mut BakeReport,
-    ) -> Result<(Self, Discretization), BakeError> {
+    ) -> Result<Self, BakeError> {
         let (radiosity_scene, sources, triangle_surface, stats) = build_surfaces(scene, settings);
         report.degenerate_triangles = stats.degenerate;
         report.albedo_capped_surfaces = stats.capped;
@@ -61,6 +69,37 @@ impl Surfaces {
         if radiosity_scene.emitted_power() == DVec3::ZERO && scene.lights.is_empty() {
             return Err(BakeError::NoLight);
         }
+        radiosity_scene.validate()?;
+        Ok(Self {
+            scene: radiosity_scene,
+            sources,
+            triangle_surface,
+        })
+    }
+
+    /// The most elements the bake will hold: the uniform cut's, or an adaptive bake's budget
+    /// where that is more.
+    pub fn element_estimate(&self, settings: &BakeSettings) -> u64 {
+        let elements = memory::element_count(&self.scene, &settings.subdivision);
+        match settings.refinement.mode {
+            SubdivisionMode::Adaptive => elements.max(settings.refinement.max_elements as u64),
+            SubdivisionMode::Uniform => elements,
+        }
+    }
+}
+
+impl Surfaces {
+    /// The surfaces of `built` and their initial, uniform element mesh; counts go to `report`.
+    pub(crate) fn cut(
+        built: Built,
+        settings: &BakeSettings,
+        report: &mut BakeReport,
+    ) -> Result<(Self, Discretization), BakeError> {
+        let Built {
+            scene: radiosity_scene,
+            sources,
+            triangle_surface,
+        } = built;
         let initial = Discretization::uniform(&radiosity_scene, &settings.subdivision)?;
         report.patches = initial.patches.len();
         report.subdivision = settings.refinement.mode;

@@ -38,6 +38,62 @@ pub struct UnwrappedPrimitive {
     pub indices: Vec<u32>,
 }
 
+/// The texels the atlases will hold, estimated from the instances' areas before unwrapping:
+/// charts of area × density² (the density [`fitting_density`] leaves), packed at best
+/// [`BEST_PACKING`], no atlas above `max_atlas_size` a side.
+pub(crate) fn texel_estimate(scene: &ImportedScene, settings: &BakeSettings) -> u64 {
+    let side = settings.max_atlas_size.max(1) as f64;
+    scene
+        .instances
+        .iter()
+        .filter(|instance| !instance.occluder_only)
+        .map(|instance| {
+            let density = fitting_density(instance, settings) as f64;
+            let charts = world_area(instance) * density * density / BEST_PACKING;
+            charts.min(side * side).max(1.0) as u64
+        })
+        .sum()
+}
+
+/// An instance's surface area in world units (its non-finite triangles left out).
+fn world_area(instance: &MeshInstance) -> f64 {
+    instance
+        .primitives
+        .iter()
+        .flat_map(|p| {
+            p.indices.chunks_exact(3).map(|t| {
+                let w = |k: usize| instance.world_position(p.positions[t[k] as usize]);
+                0.5 * (w(1) - w(0)).cross(w(2) - w(0)).length()
+            })
+        })
+        .filter(|a| a.is_finite())
+        .sum()
+}
+
+/// One line per instance whose density the unwrap lowered below `texels_per_unit` to fit
+/// `max_atlas_size`, for the report.
+pub(crate) fn lowered_densities(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+    atlases: &[Option<Atlas>],
+) -> Vec<String> {
+    let asked = settings.texels_per_unit as f64;
+    scene
+        .instances
+        .iter()
+        .zip(atlases)
+        .filter_map(|(instance, atlas)| {
+            let got = 1.0 / atlas.as_ref()?.texel;
+            (!settings.keep_uv1 && got < asked * (1.0 - 1e-6)).then(|| {
+                format!(
+                    "{}: {got:.4} texels per unit instead of {asked} to fit --max-atlas-size {}",
+                    instance.node_name, settings.max_atlas_size
+                )
+            })
+        })
+        .collect()
+}
+
 /// The share of an atlas's area xatlas fills with charts at best; below it an atlas of the
 /// instance's area cannot fit.
 const BEST_PACKING: f64 = 0.8;
@@ -48,17 +104,7 @@ const BEST_PACKING: f64 = 0.8;
 /// density far too high for the scene's units (a millimetre scene at texels per metre) would
 /// otherwise ask xatlas for charts of tens of thousands of texels a side.
 fn fitting_density(instance: &MeshInstance, settings: &BakeSettings) -> f32 {
-    let world_area: f64 = instance
-        .primitives
-        .iter()
-        .flat_map(|p| {
-            p.indices.chunks_exact(3).map(|t| {
-                let w = |k: usize| instance.world_position(p.positions[t[k] as usize]);
-                0.5 * (w(1) - w(0)).cross(w(2) - w(0)).length()
-            })
-        })
-        .filter(|a| a.is_finite())
-        .sum();
+    let world_area = world_area(instance);
     let side = settings
         .max_atlas_size
         .saturating_sub(2 * settings.padding)

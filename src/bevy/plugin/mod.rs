@@ -115,6 +115,10 @@ pub struct RadiositySettings {
     pub final_gather_rays: usize,
     /// Which texels the final gather gathers.
     pub final_gather_scope: GatherScope,
+    /// The most memory a bake may need, bytes (`BakeSettings::memory_limit`): over it the bake
+    /// fails before allocating, and the last good lightmaps stay; `None`: three quarters of the
+    /// machine's memory.
+    pub memory_limit: Option<u64>,
 }
 
 impl Default for RadiositySettings {
@@ -141,6 +145,7 @@ impl RadiositySettings {
             max_elements: core.refinement.max_elements,
             final_gather_rays: core.final_gather_rays,
             final_gather_scope: core.final_gather_scope,
+            memory_limit: core.memory_limit,
         }
     }
 
@@ -152,6 +157,7 @@ impl RadiositySettings {
             preview_every_shots: self.preview_every_shots,
             final_gather_rays: self.final_gather_rays,
             final_gather_scope: self.final_gather_scope,
+            memory_limit: self.memory_limit,
             ..self.quality.settings()
         };
         settings.solver.method = self.method;

@@ -109,6 +109,10 @@ pub struct BakeArgs {
     /// Where the probes' irradiance goes.
     #[arg(long, requires = "probes")]
     pub probes_out: Option<PathBuf>,
+    /// The most memory the bake may need, e.g. 512MiB or 4GiB: it stops with an error before
+    /// allocating more, and writes nothing [default: three quarters of the machine's memory].
+    #[arg(long, value_parser = bevy_radiosity::bake::memory::parse_size)]
+    pub memory_limit: Option<u64>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -328,6 +332,7 @@ impl BakeArgs {
             final_gather_rays: k.final_gather.unwrap_or(base.final_gather_rays),
             final_gather_scope: k.final_gather_scope.unwrap_or(base.final_gather_scope),
             weak_shots_follow_elements: !k.fixed_weak_shots && base.weak_shots_follow_elements,
+            memory_limit: self.memory_limit.or(base.memory_limit),
             ..base
         }
     }
