@@ -21,3 +21,5 @@ mod limits;
 mod meshes;
 #[path = "bake/progress.rs"]
 mod progress;
+#[path = "bake/robustness.rs"]
+mod robustness;
