@@ -78,7 +78,7 @@ fn kernels(c: &mut Criterion) {
     let discretization = Discretization::uniform(
         &scene,
         &SubdivisionSettings {
-            patch_size: 0.1,
+            patch_size: Some(0.1),
             elements_per_patch_edge: 2,
             ..Default::default()
         },

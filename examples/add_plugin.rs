@@ -10,7 +10,7 @@ fn main() {
     App::new()
         .add_plugins((DefaultPlugins, RadiosityPlugin))
         .insert_resource(RadiositySettings {
-            texels_per_unit: 64.0,
+            texels_per_unit: Some(64.0),
             ..default()
         })
         .add_systems(

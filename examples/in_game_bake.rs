@@ -37,7 +37,7 @@ fn main() {
     app.add_plugins(RadiosityPlugin)
         .insert_resource(RadiositySettings {
             output_dir: Some("assets/baked/in_game_bake".into()),
-            texels_per_unit: 16.0,
+            texels_per_unit: Some(16.0),
             ..default()
         })
         .insert_resource(GlobalAmbientLight {

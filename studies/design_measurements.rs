@@ -163,7 +163,7 @@ fn main() {
     let scene = bevy_radiosity::scenes::room::closed_box(1.0, DVec3::splat(0.5), DVec3::ONE);
     let truth = PI / 0.5;
     let subdivision = SubdivisionSettings {
-        patch_size: 0.34,
+        patch_size: Some(0.34),
         elements_per_patch_edge: 2,
         ..Default::default()
     };

@@ -18,7 +18,7 @@ fn main() {
     let d = Discretization::uniform(
         &scene,
         &SubdivisionSettings {
-            patch_size,
+            patch_size: Some(patch_size),
             ..Default::default()
         },
     )

@@ -250,7 +250,7 @@ fn a_baked_point_light_renders_like_bevys_realtime_point_light() {
     options.ev100 = 0.0;
     options.tonemapping = Some(Tonemapping::None);
     options.settings.output_dir = Some(dir);
-    options.settings.texels_per_unit = 32.0;
+    options.settings.texels_per_unit = Some(32.0);
     let mut app = start(options.clone());
     let mut marked = app.world_mut().query::<&BakeLightmap>();
     run_until(&mut app, Duration::from_secs(120), "the scene", |w| {
@@ -597,7 +597,7 @@ fn a_rebake_whose_lightmaps_change_size_renders_the_new_ones() {
     // rendered floor must stay as bright.
     app.world_mut()
         .resource_mut::<RadiositySettings>()
-        .texels_per_unit = 32.0;
+        .texels_per_unit = Some(32.0);
     app.world_mut().trigger(BakeLightmaps);
     run_until(&mut app, Duration::from_secs(600), "the second bake", |w| {
         w.resource::<BakeStatus>().completed > 1

@@ -25,7 +25,7 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
     // Radiosity B = π L_e / (1 − ρ) for Lambertian emission of radiance L_e.
     let truth = PI * emission / (1.0 - rho);
     let subdivision = SubdivisionSettings {
-        patch_size: 0.34,
+        patch_size: Some(0.34),
         elements_per_patch_edge: 2,
         ..Default::default()
     };
@@ -72,7 +72,7 @@ fn exact_small_receivers_bring_the_closed_box_nearer_its_closed_form_and_keep_it
     let scene = closed_box(1.0, DVec3::splat(rho), DVec3::splat(emission));
     let truth = PI * emission / (1.0 - rho);
     let subdivision = SubdivisionSettings {
-        patch_size: 0.5,
+        patch_size: Some(0.5),
         elements_per_patch_edge: 8,
         ..Default::default()
     };
@@ -139,7 +139,7 @@ fn in_an_open_scene_absorbed_plus_escaped_is_emitted() {
     let solution = solve(
         &scene,
         SubdivisionSettings {
-            patch_size: 0.25,
+            patch_size: Some(0.25),
             elements_per_patch_edge: 2,
             ..Default::default()
         },
@@ -175,7 +175,7 @@ fn one_and_two_threads_give_byte_identical_solutions() {
     let mut scene = scene;
     scene.surfaces[5].emission = DVec3::new(5.0, 4.0, 3.0);
     let subdivision = SubdivisionSettings {
-        patch_size: 0.5,
+        patch_size: Some(0.5),
         elements_per_patch_edge: 4,
         ..Default::default()
     };
@@ -259,7 +259,7 @@ fn a_dark_scene_converges_at_once_and_a_bright_one_stops_at_the_cap() {
     let solution = solve(
         &bright,
         SubdivisionSettings {
-            patch_size: 0.5,
+            patch_size: Some(0.5),
             elements_per_patch_edge: 1,
             ..Default::default()
         },
@@ -325,7 +325,7 @@ fn no_power_is_shot_from_where_a_patch_is_sealed() {
     // (shooting from the sealed points, a bake at these patches lost 1.3% of the emitted power).
     let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let subdivision = SubdivisionSettings {
-        patch_size: 0.25,
+        patch_size: Some(0.25),
         elements_per_patch_edge: 3,
         ..Default::default()
     };

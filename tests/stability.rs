@@ -142,7 +142,7 @@ fn closed_box(size: f64, albedo: f64, emission: f64) -> Scene {
 #[test]
 fn albedo_zero_is_one_bounce_and_albedo_0999_ends_at_the_cap() {
     let coarse = SubdivisionSettings {
-        patch_size: 0.5,
+        patch_size: Some(0.5),
         elements_per_patch_edge: 1,
         ..Default::default()
     };
@@ -166,7 +166,7 @@ fn albedo_zero_is_one_bounce_and_albedo_0999_ends_at_the_cap() {
 #[test]
 fn results_scale_linearly_with_emission_from_1e_minus_6_to_1e6() {
     let coarse = SubdivisionSettings {
-        patch_size: 0.5,
+        patch_size: Some(0.5),
         elements_per_patch_edge: 2,
         ..Default::default()
     };
@@ -200,7 +200,7 @@ fn scenes_a_millimetre_and_ten_kilometres_across_give_the_same_radiosity() {
             s.vertices.iter_mut().for_each(|v| *v *= scale);
         }
         let subdivision = SubdivisionSettings {
-            patch_size: 0.25 * scale,
+            patch_size: Some(0.25 * scale),
             elements_per_patch_edge: 2,
             ..Default::default()
         };
@@ -296,7 +296,7 @@ fn degenerate_triangles_mixed_in_are_dropped_and_counted_and_nan_is_an_error() {
         &scene,
         SolverSettings::default(),
         SubdivisionSettings {
-            patch_size: 0.5,
+            patch_size: Some(0.5),
             elements_per_patch_edge: 2,
             ..Default::default()
         },

@@ -468,7 +468,7 @@ mod tests {
         let d = Discretization::uniform(
             &scene,
             &SubdivisionSettings {
-                patch_size,
+                patch_size: Some(patch_size),
                 elements_per_patch_edge: 1,
                 ..SubdivisionSettings::default()
             },
@@ -580,7 +580,7 @@ mod tests {
         let d = Discretization::uniform(
             &scene,
             &SubdivisionSettings {
-                patch_size: 2.0,
+                patch_size: Some(2.0),
                 elements_per_patch_edge: 1,
                 ..SubdivisionSettings::default()
             },

@@ -166,7 +166,7 @@ mod tests {
         let d = Discretization::uniform(
             &scene,
             &SubdivisionSettings {
-                patch_size: 0.5,
+                patch_size: Some(0.5),
                 elements_per_patch_edge: 2,
                 ..SubdivisionSettings::default()
             },

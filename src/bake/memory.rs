@@ -83,8 +83,9 @@ pub fn machine_memory() -> Option<u64> {
 /// patch, but only their counts (clusters of small facets keep each member's elements, so they
 /// count as the members do).
 pub fn element_count(scene: &Scene, subdivision: &SubdivisionSettings) -> u64 {
-    let patch = if subdivision.patch_size.is_finite() && subdivision.patch_size > 0.0 {
-        subdivision.patch_size
+    let patch = subdivision.patch_size_for(scene);
+    let patch = if patch.is_finite() && patch > 0.0 {
+        patch
     } else {
         f64::INFINITY
     };
@@ -259,7 +260,7 @@ mod tests {
         for per_edge in [1, 2, 3, 4] {
             for patch_size in [0.25, 0.13, 10.0] {
                 let settings = SubdivisionSettings {
-                    patch_size,
+                    patch_size: Some(patch_size),
                     elements_per_patch_edge: per_edge,
                     ..SubdivisionSettings::default()
                 };

@@ -152,6 +152,11 @@ pub fn bake(
     // memory the bake needs before either is allocated.
     let clock = Instant::now();
     let built = subdivide::Built::new(scene, settings, &mut report)?;
+    // Sizes the user left to the scene follow its units from here on.
+    let settings = &settings.for_scene(built.scene());
+    report.unit_scale = built.scene().unit_scale();
+    report.texels_per_unit = settings.texel_density();
+    report.patch_size = settings.subdivision.patch_size_for(built.scene());
     let limit = memory::limit(settings);
     let elements = built.element_estimate(settings);
     memory::Estimate {

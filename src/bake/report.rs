@@ -99,6 +99,15 @@ pub struct BakeReport {
     /// Adaptive: what refinement skipped.
     #[serde(default)]
     pub skipped: Skipped,
+    /// What a metre of the defaults is in the scene's units (a power of ten,
+    /// [`crate::core::scene::Scene::unit_scale`]), and the texel density and patch size the bake
+    /// used: given, or the defaults' metre values in those units.
+    #[serde(default)]
+    pub unit_scale: f64,
+    #[serde(default)]
+    pub texels_per_unit: f32,
+    #[serde(default)]
+    pub patch_size: f64,
     /// The peak memory estimated from the counts before the big allocations, bytes
     /// ([`super::memory`]), and the limit it was checked against.
     #[serde(default)]

@@ -10,14 +10,17 @@ use serde::{Deserialize, Serialize};
 use crate::core::field::NodalRule;
 use crate::core::patches::{Discretization, SubdivisionSettings};
 use crate::core::refine::RefinementSettings;
+use crate::core::scene::Scene;
 use crate::core::solver::SolverSettings;
 use crate::io::manifest::BakeMode;
 
 /// Everything that decides a bake.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BakeSettings {
-    /// Lightmap texels per world unit (metres in glTF).
-    pub texels_per_unit: f32,
+    /// Lightmap texels per world unit; `None` (the default): [`DEFAULT_TEXELS_PER_METRE`] per
+    /// metre in the scene's units ([`Scene::unit_scale`], resolved by [`BakeSettings::for_scene`]).
+    #[serde(default)]
+    pub texels_per_unit: Option<f32>,
     /// Texels of padding around each chart, filled by dilation.
     pub padding: u32,
     /// Largest lightmap side; a bigger atlas is re-packed at a lower density.
@@ -97,7 +100,30 @@ pub enum GatherScope {
     Cache,
 }
 
+/// The lightmaps' texel density of the defaults, per metre ([`BakeSettings::for_scene`]).
+pub const DEFAULT_TEXELS_PER_METRE: f32 = 64.0;
+
 impl BakeSettings {
+    /// These settings with the sizes left to the scene made concrete: `texels_per_unit` and
+    /// the patch size, where not given, become the defaults' metre values in `scene`'s units
+    /// ([`Scene::unit_scale`]: a power of ten read off its typical surface). Given sizes stay as
+    /// they are.
+    pub fn for_scene(&self, scene: &Scene) -> BakeSettings {
+        let unit = scene.unit_scale();
+        let mut settings = *self;
+        settings.texels_per_unit = Some(
+            self.texels_per_unit
+                .unwrap_or((DEFAULT_TEXELS_PER_METRE as f64 / unit) as f32),
+        );
+        settings.subdivision.patch_size = Some(self.subdivision.patch_size_for(scene));
+        settings
+    }
+
+    /// The texel density: `texels_per_unit`, or the metre default where not resolved yet.
+    pub fn texel_density(&self) -> f32 {
+        self.texels_per_unit.unwrap_or(DEFAULT_TEXELS_PER_METRE)
+    }
+
     /// The solver settings for a solve on `discretization`: `solver`, with its weak-shot floor
     /// raised for the finest elements where [`BakeSettings::weak_shots_follow_elements`] (an
     /// element split k times is 2^k times finer than its initial one).
@@ -146,7 +172,7 @@ pub enum DirectLighting {
 impl Default for BakeSettings {
     fn default() -> Self {
         Self {
-            texels_per_unit: 64.0,
+            texels_per_unit: None,
             padding: 2,
             max_atlas_size: 4096,
             keep_uv1: false,

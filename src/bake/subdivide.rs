@@ -77,6 +77,11 @@ impl Built {
         })
     }
 
+    /// The radiosity scene.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
     /// The most elements the bake will hold: the uniform cut's, or an adaptive bake's budget
     /// where that is more.
     pub fn element_estimate(&self, settings: &BakeSettings) -> u64 {
@@ -155,7 +160,7 @@ impl<'a> ElementMesh<'a> {
             min_element_size: settings
                 .refinement
                 .min_element_size
-                .max(1.0 / settings.texels_per_unit.max(1e-6) as f64),
+                .max(1.0 / settings.texel_density().max(1e-6) as f64),
             ..settings.refinement
         };
         let mut mesh = AdaptiveMesh::new(

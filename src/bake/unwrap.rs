@@ -5,7 +5,7 @@
 //! Limits: an atlas larger than `max_atlas_size` is re-packed at a lower density (at most eight
 //! tries); occluder-only instances get no atlas.
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 
 use super::xatlas::{MeshInput, UnwrapSettings, unwrap};
 use super::{BakeError, BakeSettings};
@@ -77,7 +77,7 @@ pub(crate) fn lowered_densities(
     settings: &BakeSettings,
     atlases: &[Option<Atlas>],
 ) -> Vec<String> {
-    let asked = settings.texels_per_unit as f64;
+    let asked = settings.texel_density() as f64;
     scene
         .instances
         .iter()
@@ -110,7 +110,7 @@ fn fitting_density(instance: &MeshInstance, settings: &BakeSettings) -> f32 {
         .saturating_sub(2 * settings.padding)
         .max(1) as f64;
     let most = (BEST_PACKING * side * side / world_area.max(f64::MIN_POSITIVE)).sqrt();
-    let density = settings.texels_per_unit as f64;
+    let density = settings.texel_density() as f64;
     if density.is_finite() && density > 0.0 {
         density.min(most) as f32
     } else {
@@ -153,7 +153,7 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
             }
         }
         let side = if uv_area > 0.0 {
-            ((world_area / uv_area).sqrt() * settings.texels_per_unit as f64).ceil() as u32
+            ((world_area / uv_area).sqrt() * settings.texel_density() as f64).ceil() as u32
         } else {
             1
         };
@@ -162,7 +162,7 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
         let texel = if uv_area > 0.0 {
             (world_area / uv_area).sqrt() / side as f64
         } else {
-            1.0 / settings.texels_per_unit.max(1e-6) as f64
+            1.0 / settings.texel_density().max(1e-6) as f64
         };
         return Ok(Atlas {
             width: side,
@@ -179,33 +179,49 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
                 .collect(),
         });
     }
-    let world: Vec<Vec<[f32; 3]>> = instance
+    let world: Vec<Vec<DVec3>> = instance
         .primitives
         .iter()
         .map(|p| {
             p.positions
                 .iter()
-                .map(|v| instance.world_position(*v).as_vec3().to_array())
+                .map(|v| instance.world_position(*v))
                 .collect()
         })
         .collect();
-    let inputs: Vec<MeshInput> = world
-        .iter()
-        .zip(&instance.primitives)
-        .map(|(positions, p)| MeshInput {
-            positions,
-            indices: &p.indices,
-        })
-        .collect();
-    if world.iter().flatten().flatten().any(|c| !c.is_finite()) {
+    if world.iter().flatten().any(|c| !c.is_finite()) {
         return Err(fail("a vertex is not finite in world space".into()));
     }
+    // xatlas sees positions in texels from the instance's lowest corner, at one texel a unit:
+    // its own tolerances are absolute, so in world units a millimetre-sized scene and one far
+    // from the origin would be unwrapped differently from the same scene in metres at it.
+    let corner = world
+        .iter()
+        .flatten()
+        .fold(DVec3::splat(f64::INFINITY), |m, v| m.min(*v));
     let mut density = fitting_density(instance, settings);
     for _ in 0..8 {
+        let scale = density as f64;
+        let texel_space: Vec<Vec<[f32; 3]>> = world
+            .iter()
+            .map(|p| {
+                p.iter()
+                    .map(|v| ((*v - corner) * scale).as_vec3().to_array())
+                    .collect()
+            })
+            .collect();
+        let inputs: Vec<MeshInput> = texel_space
+            .iter()
+            .zip(&instance.primitives)
+            .map(|(positions, p)| MeshInput {
+                positions,
+                indices: &p.indices,
+            })
+            .collect();
         let atlas = unwrap(
             &inputs,
             &UnwrapSettings {
-                texels_per_unit: density,
+                texels_per_unit: 1.0,
                 padding: settings.padding,
                 max_chart_size: settings
                     .max_atlas_size
@@ -279,7 +295,7 @@ mod tests {
     #[test]
     fn a_density_too_high_for_the_atlas_is_lowered_before_xatlas_sees_it() {
         let settings = BakeSettings {
-            texels_per_unit: 64.0,
+            texels_per_unit: Some(64.0),
             max_atlas_size: 1024,
             ..BakeSettings::default()
         };

@@ -115,11 +115,13 @@ fn apply_params(
                     as u32
             }
             "texels_per_unit" => {
-                out.texels_per_unit = value
-                    .as_f64()
-                    .filter(|t| t.is_finite() && *t > 0.0)
-                    .ok_or_else(|| invalid("texels_per_unit must be a positive number"))?
-                    as f32
+                out.texels_per_unit = Some(
+                    value
+                        .as_f64()
+                        .filter(|t| t.is_finite() && *t > 0.0)
+                        .ok_or_else(|| invalid("texels_per_unit must be a positive number"))?
+                        as f32,
+                )
             }
             "preview_every_shots" => {
                 out.preview_every_shots = value
@@ -226,7 +228,7 @@ mod tests {
         assert_eq!(applied.dome_frequency, 16);
         assert_eq!(applied.mode, BakeMode::Indirect);
         assert_eq!(applied.preview_every_shots, 0);
-        assert_eq!(applied.texels_per_unit, 32.0);
+        assert_eq!(applied.texels_per_unit, Some(32.0));
         assert_eq!(applied.subdivision, SubdivisionMode::Adaptive);
         assert_eq!(applied.max_elements, 5000);
         let core = applied.bake_settings().refinement;

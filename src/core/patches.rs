@@ -25,11 +25,17 @@ use serde::{Deserialize, Serialize};
 use crate::core::geometry::{centroid, newell};
 use crate::core::scene::{Scene, SceneError};
 
+/// The patch edge length of the defaults, in metres ([`SubdivisionSettings::patch_size_for`]).
+pub const DEFAULT_PATCH_SIZE: f64 = 0.25;
+
 /// Sizes for uniform subdivision.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SubdivisionSettings {
-    /// Target patch edge length in world units; a surface edge of length ℓ gets ⌈ℓ / size⌉ patches.
-    pub patch_size: f64,
+    /// Target patch edge length in world units; a surface edge of length ℓ gets ⌈ℓ / size⌉
+    /// patches. `None` (the default): [`DEFAULT_PATCH_SIZE`] metres in the scene's units
+    /// ([`Scene::unit_scale`]).
+    #[serde(default)]
+    pub patch_size: Option<f64>,
     /// Each patch edge is cut into this many element edges (elements per patch = this², ≥ 1);
     /// a patch smaller than `patch_size` gets only as many as keep elements
     /// `patch_size / elements_per_patch_edge` long.
@@ -49,10 +55,18 @@ fn default_cluster_angle() -> f64 {
 impl Default for SubdivisionSettings {
     fn default() -> Self {
         Self {
-            patch_size: 0.25,
+            patch_size: None,
             elements_per_patch_edge: 2,
             cluster_angle_degrees: default_cluster_angle(),
         }
+    }
+}
+
+impl SubdivisionSettings {
+    /// The patch size on `scene`: `patch_size`, or [`DEFAULT_PATCH_SIZE`] metres in its units.
+    pub fn patch_size_for(&self, scene: &Scene) -> f64 {
+        self.patch_size
+            .unwrap_or_else(|| DEFAULT_PATCH_SIZE * scene.unit_scale())
     }
 }
 
@@ -135,8 +149,9 @@ impl Discretization {
     /// itself. The error is that of treating the cluster as planar, at most the angle bound.
     pub fn uniform(scene: &Scene, settings: &SubdivisionSettings) -> Result<Self, SceneError> {
         scene.validate()?;
-        let patch_size = if settings.patch_size.is_finite() && settings.patch_size > 0.0 {
-            settings.patch_size
+        let patch_size = settings.patch_size_for(scene);
+        let patch_size = if patch_size.is_finite() && patch_size > 0.0 {
+            patch_size
         } else {
             f64::INFINITY
         };
@@ -410,7 +425,7 @@ mod tests {
             ),
         ]);
         let settings = SubdivisionSettings {
-            patch_size: 0.5,
+            patch_size: Some(0.5),
             elements_per_patch_edge: 3,
             ..Default::default()
         };
@@ -460,7 +475,12 @@ mod tests {
             &mut surfaces,
         );
         let scene = Scene::new(surfaces);
-        let settings = SubdivisionSettings::default();
+        // A ball of 0.3 m in a room of 0.25 m patches (alone, its facets would set the scene's
+        // unit to decimetres: `Scene::unit_scale`).
+        let settings = SubdivisionSettings {
+            patch_size: Some(0.25),
+            ..SubdivisionSettings::default()
+        };
         let d = Discretization::uniform(&scene, &settings).unwrap();
         // Every facet is one element (all are smaller than an element), each in one patch.
         assert_eq!(d.elements.len(), scene.surfaces.len());

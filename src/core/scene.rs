@@ -162,6 +162,45 @@ impl Scene {
         before - self.surfaces.len()
     }
 
+    /// The length of a typical surface: the area-weighted median of the surfaces' longest edges
+    /// (half the scene's area lies on surfaces no longer than it). What the defaults measure the
+    /// scene by: unlike its extent it ignores one huge ground plane or one far-off light, and
+    /// unlike a plain median it is not set by the many facets of a tessellated curve.
+    pub fn typical_length(&self) -> f64 {
+        let mut sized: Vec<(f64, f64)> = self
+            .surfaces
+            .iter()
+            .map(|s| {
+                let v = &s.vertices;
+                let longest = (0..v.len())
+                    .map(|k| (v[(k + 1) % v.len()] - v[k]).length())
+                    .fold(0.0, f64::max);
+                (longest, s.area())
+            })
+            .filter(|(l, a)| l.is_finite() && a.is_finite() && *l > 0.0 && *a > 0.0)
+            .collect();
+        sized.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let half = 0.5 * sized.iter().map(|(_, a)| a).sum::<f64>();
+        let mut covered = 0.0;
+        for (length, area) in &sized {
+            covered += area;
+            if covered >= half {
+                return *length;
+            }
+        }
+        1.0
+    }
+
+    /// What a metre of the defaults is in this scene's units: the power of ten nearest to its
+    /// [`Scene::typical_length`] (a typical surface between 0.32 and 3.2 units long reads as
+    /// metres, 316 to 3,162 as millimetres, 0.00032 to 0.0032 as kilometres). A power of ten, so
+    /// a scene rescaled by one bakes exactly as before, and one whose typical surface is a metre
+    /// or so keeps the defaults as they are.
+    pub fn unit_scale(&self) -> f64 {
+        let typical = self.typical_length();
+        10f64.powi(typical.log10().round().clamp(-300.0, 300.0) as i32)
+    }
+
     /// Total emitted power Σ π L A per channel (Lambertian emitters: B = π L).
     pub fn emitted_power(&self) -> DVec3 {
         self.surfaces

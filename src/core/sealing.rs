@@ -139,7 +139,7 @@ mod tests {
         let d = Discretization::uniform(
             &scene,
             &SubdivisionSettings {
-                patch_size: 1.0,
+                patch_size: Some(1.0),
                 elements_per_patch_edge: 1,
                 ..SubdivisionSettings::default()
             },

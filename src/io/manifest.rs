@@ -49,7 +49,14 @@ pub struct Manifest {
     /// "irradiance / pi": what Bevy's `Lightmap` multiplies by the diffuse colour.
     pub convention: String,
     pub mode: BakeMode,
+    /// The texel density the bake used, per scene unit (given, or the defaults' metre value in
+    /// the scene's units).
     pub texels_per_unit: f32,
+    /// What a metre of the defaults was in the scene's units, and the patch size used.
+    #[serde(default)]
+    pub unit_scale: f64,
+    #[serde(default)]
+    pub patch_size: f64,
     /// The unwrapped scene with TEXCOORD_1, relative to the manifest.
     pub scene: String,
     pub lightmaps: Vec<ManifestEntry>,

@@ -211,7 +211,9 @@ pub fn render_bake_files(
         convention: "irradiance / pi (Bevy's Lightmap: lightmap × diffuse colour × exposure)"
             .into(),
         mode: settings.mode,
-        texels_per_unit: settings.texels_per_unit,
+        texels_per_unit: baked.report.texels_per_unit,
+        unit_scale: baked.report.unit_scale,
+        patch_size: baked.report.patch_size,
         scene: "lightmapped.glb".into(),
         lightmaps: entries,
     };

@@ -322,7 +322,7 @@ fn cell_of(instance: usize, p: DVec3, size: f64) -> (usize, [i64; 3]) {
 /// Whether an element of `area` covers a texel of the bake's default density, the least a
 /// refinement split may leave (`RefinementSettings::min_element_size`, raised to a texel).
 fn covers_a_texel(area: f64) -> bool {
-    area >= (1.0 / BakeSettings::default().texels_per_unit as f64).powi(2) * (1.0 - 1e-9)
+    area >= (1.0 / BakeSettings::default().texel_density() as f64).powi(2) * (1.0 - 1e-9)
 }
 
 /// Per probe, the area of the element it lies on in the uniform mesh of `per_edge` elements per

@@ -155,7 +155,7 @@ fn main() {
             adaptive_runs: 7,
             adaptive_starts: &[2],
             refine: Some((5, 0.01)),
-            adjust: |s| s.texels_per_unit = 256.0,
+            adjust: |s| s.texels_per_unit = Some(256.0),
             ..Study::CORNELL_ACCURATE
         };
         study(&Study {
@@ -168,7 +168,7 @@ fn main() {
             per_edge: &[2, 3, 4, 6, 8],
             adaptive_runs: 5,
             adjust: |s| {
-                s.texels_per_unit = 256.0;
+                s.texels_per_unit = Some(256.0);
                 s.solver.dome.frequency = 64;
             },
             ..deep
@@ -219,7 +219,7 @@ fn main() {
             error_breakdown: true,
             adjust: |s| {
                 small_receivers_exact(s);
-                s.texels_per_unit = 256.0;
+                s.texels_per_unit = Some(256.0);
             },
             ..Study::CORNELL_ACCURATE
         });

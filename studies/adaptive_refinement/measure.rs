@@ -234,7 +234,7 @@ pub(crate) fn reference_settings(
     reference_gather_rays: usize,
 ) -> BakeSettings {
     let mut reference = BakeSettings::default();
-    reference.subdivision.patch_size = reference_patch_size;
+    reference.subdivision.patch_size = Some(reference_patch_size);
     reference.subdivision.elements_per_patch_edge = reference_per_edge;
     if hq_reference {
         reference = accurate(reference);

@@ -78,7 +78,7 @@ pub(crate) fn study(study: &Study) {
                 direct_light,
                 ..Default::default()
             });
-            settings.subdivision.patch_size = patch;
+            settings.subdivision.patch_size = Some(patch);
             settings.subdivision.elements_per_patch_edge = n;
             let (baked, _) = run(&scene, &settings, &probes);
             let error = relative_rms(&irradiance(&baked), &truth_values);
@@ -105,7 +105,7 @@ pub(crate) fn study(study: &Study) {
             settings = accurate(settings);
         }
         if let Some((patch_size, patch_splits)) = shooters {
-            settings.subdivision.patch_size = patch_size;
+            settings.subdivision.patch_size = Some(patch_size);
             settings.refinement.patch_splits = patch_splits;
         }
         adjust(&mut settings);

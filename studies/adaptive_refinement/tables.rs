@@ -38,7 +38,7 @@ pub(crate) fn small_receivers_cost_table() {
             let mut settings =
                 CORNELL.runs(run_settings(DirectLighting::Texels, true, per_edge, budget));
             if budget.is_some() {
-                settings.texels_per_unit = 256.0;
+                settings.texels_per_unit = Some(256.0);
                 settings.refinement.passes = 5;
                 settings.refinement.gradient_threshold = 0.01;
             }

@@ -13,7 +13,7 @@ fn adaptive_lightmaps_are_continuous_across_every_smooth_seam() {
     const { assert!(bevy_radiosity::core::field::SMOOTHING_ANGLE_DEGREES >= 30.0) };
     let imported = import("seams", &scene, &[bulb]);
     let mut settings = quick_settings();
-    settings.texels_per_unit = 48.0;
+    settings.texels_per_unit = Some(48.0);
     // Indirect mode: the bulb's direct light is left to the renderer, so the lightmap is the
     // element field alone (it is flat-shaded per facet in direct light, by design).
     settings.mode = bevy_radiosity::bake::BakeMode::Indirect;

@@ -28,7 +28,7 @@ fn a_plane_under_one_emitter_matches_lamberts_direct_irradiance() {
     ]);
     let imported = import("plane", &scene, &[]);
     let mut settings = quick_settings();
-    settings.texels_per_unit = 16.0;
+    settings.texels_per_unit = Some(16.0);
     let baked = run(&imported, &settings, &[]);
     let floor = baked
         .lightmaps
@@ -120,7 +120,7 @@ fn a_plates_penumbra_matches_its_closed_form_per_texel_and_from_refined_elements
     let (scene, truth) = penumbra_scene();
     let imported = import("penumbra", &scene, &[]);
     let mut settings = quick_settings();
-    settings.texels_per_unit = 32.0;
+    settings.texels_per_unit = Some(32.0);
     // Per texel, the direct light matches the closed form however coarse the elements, as
     // finely as its shadow rays sample the lamp.
     let per_texel = |targets: usize| {
@@ -189,7 +189,7 @@ fn a_point_light_bakes_bevys_inverse_square_law() {
     let imported = import("point", &scene, &[light]);
     assert_eq!(imported.lights.len(), 1);
     let mut settings = quick_settings();
-    settings.texels_per_unit = 8.0;
+    settings.texels_per_unit = Some(8.0);
     let probes = [Probe {
         p: DVec3::new(0.3, 0.0, -0.4),
         n: DVec3::Y,
@@ -245,7 +245,7 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
         bevy_radiosity::scenes::room::closed_box(1.0, DVec3::splat(albedo), DVec3::splat(radiance));
     let imported = import("box", &scene, &[]);
     let mut settings = quick_settings();
-    settings.texels_per_unit = 16.0;
+    settings.texels_per_unit = Some(16.0);
     let truth = radiance / (1.0 - albedo);
     // The worst texel's relative error, after checking the ledger; and the report.
     let worst_texel = |settings: &BakeSettings| -> (f64, BakeReport) {

@@ -28,7 +28,7 @@ pub(crate) fn import(name: &str, scene: &Scene, lights: &[ExportLight]) -> Impor
 
 pub(crate) fn quick_settings() -> BakeSettings {
     let mut settings = BakeSettings::default();
-    settings.subdivision.patch_size = 0.5;
+    settings.subdivision.patch_size = Some(0.5);
     settings
 }
 

@@ -1,9 +1,9 @@
 //! Sizes checked before they are allocated: the memory limit, a scene in the wrong units, the
 //! atlas size.
 
-use bevy_radiosity::bake::{BakeError, BakeSettings, bake};
+use bevy_radiosity::bake::{BakeError, BakeSettings, Probe, bake};
 use bevy_radiosity::io::gltf_import::load;
-use glam::DMat4;
+use glam::{DMat4, DVec3};
 use std::ops::ControlFlow;
 
 use crate::helpers::*;
@@ -51,19 +51,26 @@ fn a_memory_limit_far_below_the_bakes_need_fails_fast_naming_the_counts_and_writ
     assert!(stderr.contains("512MiB"), "{stderr}");
 }
 
-#[test]
-fn a_scene_in_the_wrong_units_is_refused_by_its_estimate_not_by_the_kernel() {
-    // The bundled box under one node scaled ×1000 (a millimetre scene): at the defaults' 0.25
-    // unit patches its walls would be cut into some 10^8 elements.
+/// The bundled box with every instance under a node scaled by `scale`.
+fn scaled_cornell_box(scale: f64) -> bevy_radiosity::io::gltf_import::ImportedScene {
     let mut scene = cornell_box();
     for instance in &mut scene.instances {
         instance.world_from_local =
-            DMat4::from_scale(glam::DVec3::splat(1000.0)) * instance.world_from_local;
+            DMat4::from_scale(DVec3::splat(scale)) * instance.world_from_local;
     }
-    let settings = BakeSettings {
+    scene
+}
+
+#[test]
+fn a_patch_size_given_in_the_wrong_units_is_refused_by_its_estimate_not_by_the_kernel() {
+    // The bundled box ×1000 (a millimetre scene) with a patch size given in metres: its walls
+    // would be cut into some 10^8 elements.
+    let scene = scaled_cornell_box(1000.0);
+    let mut settings = BakeSettings {
         memory_limit: Some(16 << 30),
         ..BakeSettings::default()
     };
+    settings.subdivision.patch_size = Some(0.25);
     match bake(&scene, &settings, &[], |_| ControlFlow::Continue(())) {
         Err(BakeError::Memory { elements, .. }) => assert!(elements > 10_000_000, "{elements}"),
         Err(other) => panic!("{other}"),
@@ -72,18 +79,72 @@ fn a_scene_in_the_wrong_units_is_refused_by_its_estimate_not_by_the_kernel() {
 }
 
 #[test]
-fn every_atlas_stays_within_the_largest_size_and_the_report_says_where_density_fell() {
-    let mut scene = cornell_box();
-    for instance in &mut scene.instances {
-        instance.world_from_local =
-            DMat4::from_scale(glam::DVec3::splat(10.0)) * instance.world_from_local;
+fn the_box_in_millimetres_or_kilometres_bakes_by_default_as_it_does_in_metres() {
+    // Probes on the floor, the ceiling and the side walls, in metres.
+    let mut probes = Vec::new();
+    for i in 1..6 {
+        for j in 1..6 {
+            let (u, w) = (0.09 * i as f64, 0.09 * j as f64);
+            probes.push((DVec3::new(u, 0.0, w), DVec3::Y));
+            probes.push((DVec3::new(u, 0.5488, w), -DVec3::Y));
+            probes.push((DVec3::new(0.0, u, w), DVec3::X));
+        }
     }
-    let mut settings = BakeSettings {
+    let bake_at = |scale: f64| {
+        let points: Vec<Probe> = probes
+            .iter()
+            .map(|&(p, n)| Probe { p: p * scale, n })
+            .collect();
+        run(
+            &scaled_cornell_box(scale),
+            &BakeSettings::default(),
+            &points,
+        )
+    };
+    let metres = bake_at(1.0);
+    let values: Vec<f64> = metres
+        .probes
+        .iter()
+        .map(|p| p.irradiance.map_or(0.0, |e| e.element_sum()))
+        .collect();
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    assert!(mean > 0.0);
+    for scale in [1e3, 1e-3] {
+        let scaled = bake_at(scale);
+        let (a, b) = (&scaled.report, &metres.report);
+        assert_eq!(a.unit_scale, scale);
+        assert!((a.texels_per_unit as f64 * scale / b.texels_per_unit as f64 - 1.0).abs() < 1e-6);
+        assert_eq!((a.texels, a.elements), (b.texels, b.elements), "{scale}");
+        // The same bake up to rounding; what rounding can still change is the default solver's
+        // noise (a weak shot one resolution level up or down), about 1–2% at a probe: the probes'
+        // RMS difference stays within 1% and the largest within 3%.
+        let (mut square, mut largest) = (0.0f64, 0.0f64);
+        for ((p, q), v) in scaled.probes.iter().zip(&metres.probes).zip(&values) {
+            assert_eq!(p.surface, q.surface, "{scale}: {:?}", q.p);
+            // Irradiance is per unit area of the scene's units: the same radiance over a
+            // millimetre's area is the same irradiance.
+            let e = p.irradiance.map_or(0.0, |e| e.element_sum());
+            let difference = (e - v).abs() / v.max(mean);
+            square += difference * difference;
+            largest = largest.max(difference);
+        }
+        let rms = (square / values.len() as f64).sqrt();
+        assert!(
+            rms <= 0.01 && largest <= 0.03,
+            "{scale}: RMS {rms:.4}, largest {largest:.4}"
+        );
+    }
+}
+
+#[test]
+fn every_atlas_stays_within_the_largest_size_and_the_report_says_where_density_fell() {
+    // Ten times the box at 64 texels a unit: more texels than 128² a side hold.
+    let scene = scaled_cornell_box(10.0);
+    let settings = BakeSettings {
+        texels_per_unit: Some(64.0),
         max_atlas_size: 128,
         ..BakeSettings::default()
     };
-    // Patches to match the scale, so that only the texels are too many.
-    settings.subdivision.patch_size = 2.5;
     let baked = run(&scene, &settings, &[]);
     for lightmap in &baked.lightmaps {
         assert!(lightmap.lightmap.width <= 128 && lightmap.lightmap.height <= 128);

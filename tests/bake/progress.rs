@@ -22,7 +22,7 @@ fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical(
     bevy_radiosity::io::output::write_bake_files(&dir, &files).unwrap();
     let before = snapshot(&dir);
     let mut shots = 0;
-    settings.texels_per_unit = 32.0; // a different bake, so a write would show
+    settings.texels_per_unit = Some(32.0); // a different bake, so a write would show
     let result = bake(&imported, &settings, &[], |p| {
         if let bevy_radiosity::bake::BakeProgress::Shot(_) = p {
             shots += 1;

@@ -52,7 +52,7 @@ fn mutated_scenes_and_sizes_end_in_an_error_or_finite_lightmaps() {
                 DMat4::from_scale(DVec3::splat(scale)) * instance.world_from_local;
         }
         let mut settings = BakeSettings {
-            texels_per_unit: 10f32.powf(rng.random_range(-2.0..4.0)),
+            texels_per_unit: Some(10f32.powf(rng.random_range(-2.0..4.0))),
             max_atlas_size: [1, 16, 64, 256][rng.random_range(0..4)],
             // Small enough that no case takes long: the large ones are refused by their estimate.
             memory_limit: Some(64 << 20),
@@ -61,7 +61,8 @@ fn mutated_scenes_and_sizes_end_in_an_error_or_finite_lightmaps() {
         settings.solver.max_shots = 40;
         let what = format!(
             "case {case}: {flips} flips, scale {scale:.3e}, {} texels per unit, atlas {}",
-            settings.texels_per_unit, settings.max_atlas_size
+            settings.texel_density(),
+            settings.max_atlas_size
         );
         let clock = std::time::Instant::now();
         let result = std::panic::catch_unwind(AssertUnwindSafe(|| {

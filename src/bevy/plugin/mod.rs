@@ -93,7 +93,9 @@ pub struct RadiositySettings {
     pub dome_frequency: u32,
     /// Stop when unshot power ≤ this × emitted power.
     pub convergence: f64,
-    pub texels_per_unit: f32,
+    /// Lightmap texels per world unit; `None`: the core's default, 64 per metre in the scene's
+    /// units (`BakeSettings::for_scene`).
+    pub texels_per_unit: Option<f32>,
     /// Full: direct and indirect light (realtime lights then skip lightmapped diffuse);
     /// indirect: everything but punctual lights' direct light, which Bevy keeps drawing.
     pub mode: BakeMode,
@@ -338,7 +340,11 @@ fn start_bake(
     // One density for the bake: the largest scale asked for (per-mesh densities would need one
     // atlas setting per instance, which the core takes per bake).
     let scale = densities.iter().cloned().fold(0.0f32, f32::max).max(1e-3);
-    bake_settings.texels_per_unit *= scale;
+    if scale != 1.0 {
+        let resolved =
+            bake_settings.for_scene(&crate::bake::radiosity_scene(&scene, &bake_settings));
+        bake_settings.texels_per_unit = Some(resolved.texel_density() * scale);
+    }
     let progress = Arc::new(Mutex::new(("unwrap".to_string(), 0usize, 1.0f64)));
     let preview = Arc::new(Mutex::new(None));
     let cancel = Arc::new(AtomicBool::new(false));

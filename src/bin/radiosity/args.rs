@@ -268,7 +268,7 @@ impl SolverArgs {
     /// These arguments over `base`.
     pub fn subdivision_over(&self, base: SubdivisionSettings) -> SubdivisionSettings {
         SubdivisionSettings {
-            patch_size: self.patch_size.unwrap_or(base.patch_size),
+            patch_size: self.patch_size.or(base.patch_size),
             elements_per_patch_edge: self
                 .elements_per_patch
                 .unwrap_or(base.elements_per_patch_edge),
@@ -311,7 +311,7 @@ impl BakeArgs {
         let (l, k) = (&self.lightmap, &self.bake);
         let r = base.refinement;
         BakeSettings {
-            texels_per_unit: l.texels_per_unit.unwrap_or(base.texels_per_unit),
+            texels_per_unit: l.texels_per_unit.or(base.texels_per_unit),
             padding: l.padding.unwrap_or(base.padding),
             max_atlas_size: l.max_atlas_size.unwrap_or(base.max_atlas_size),
             keep_uv1: l.keep_uv1 || base.keep_uv1,

@@ -18,7 +18,7 @@ fn unit_wall(per_edge: usize) -> Discretization {
         DVec3::ZERO,
     )]);
     let settings = SubdivisionSettings {
-        patch_size: 1.0,
+        patch_size: Some(1.0),
         elements_per_patch_edge: per_edge,
         ..SubdivisionSettings::default()
     };
@@ -86,7 +86,7 @@ fn a_ring_of_facets_round_a_tapered_mesh_keeps_its_rims_within_its_light() {
     );
     let scene = Scene::new(surfaces);
     let settings = SubdivisionSettings {
-        patch_size: 0.5,
+        patch_size: Some(0.5),
         elements_per_patch_edge: 1,
         ..SubdivisionSettings::default()
     };
@@ -285,7 +285,7 @@ fn the_field_is_continuous_across_refinement_t_junctions_and_smooth_creases() {
         ),
     ]);
     let settings = SubdivisionSettings {
-        patch_size: 10.0,
+        patch_size: Some(10.0),
         elements_per_patch_edge: 1,
         ..SubdivisionSettings::default()
     };

@@ -40,7 +40,7 @@ fn children_tile_their_parent_and_keep_its_angles() {
         ),
     ]);
     let settings = SubdivisionSettings {
-        patch_size: 10.0,
+        patch_size: Some(10.0),
         elements_per_patch_edge: 1,
         ..SubdivisionSettings::default()
     };
@@ -111,7 +111,7 @@ fn open_box_with_block(offset: f64) -> Scene {
 
 fn coarse(scene: &Scene) -> Discretization {
     let settings = SubdivisionSettings {
-        patch_size: 0.5,
+        patch_size: Some(0.5),
         elements_per_patch_edge: 1,
         ..SubdivisionSettings::default()
     };
@@ -238,7 +238,7 @@ fn an_element_without_neighbours_to_fit_is_scored_by_the_light_across_it() {
     // differently (its sides: the bottom sees half of it, the top far less) are marked.
     let scene = open_box_with_block(1.1);
     let settings = SubdivisionSettings {
-        patch_size: 1.0,
+        patch_size: Some(1.0),
         elements_per_patch_edge: 1,
         ..SubdivisionSettings::default()
     };

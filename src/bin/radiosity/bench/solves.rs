@@ -122,7 +122,7 @@ pub fn room_scaling(elements_per_patch_edge: &[usize], shots: usize) -> (Vec<Sca
             let d = Discretization::uniform(
                 &scene,
                 &SubdivisionSettings {
-                    patch_size: 0.5,
+                    patch_size: Some(0.5),
                     elements_per_patch_edge: per_edge,
                     ..Default::default()
                 },

@@ -262,7 +262,7 @@ struct Workload {
 impl Workload {
     fn cornell(scene: &bevy_radiosity::core::scene::Scene, patch_size: f64) -> Self {
         let subdivision = SubdivisionSettings {
-            patch_size,
+            patch_size: Some(patch_size),
             ..Default::default()
         };
         let discretization =
