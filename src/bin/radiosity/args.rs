@@ -128,7 +128,8 @@ pub struct BakeArgs {
 #[derive(Args, Clone, Debug)]
 #[command(next_help_heading = "Advanced: lightmaps")]
 pub struct LightmapArgs {
-    /// Lightmap texels per world unit [default: 64].
+    /// Lightmap texels per world unit [default: 64 per metre, in the scene's units read off its
+    /// typical surface].
     #[arg(long)]
     pub texels_per_unit: Option<f32>,
     /// Texels of padding around each chart [default: 2].
@@ -231,7 +232,8 @@ pub struct SolverArgs {
     /// Rays per shooting point (raycast) [default: 1024].
     #[arg(long)]
     pub rays: Option<u32>,
-    /// Target patch edge length, scene units [default: 0.25].
+    /// Target patch edge length, scene units [default: 0.25 m, in the scene's units read off its
+    /// typical surface].
     #[arg(long)]
     pub patch_size: Option<f64>,
     /// Element edges per patch edge [default: 2].
