@@ -8,7 +8,7 @@
 //! `... --example bake_accuracy -- presets` bakes the box at every `--quality` preset instead and
 //! compares each with a reference that hardly depends on any preset's element mesh or solver: 8
 //! elements per patch edge, the accurate solver at dome f = 64 converged to 1e-5, and a
-//! 4,096-ray final gather at every texel (about 4 minutes on 2 cores; the table in
+//! 4,096-ray final gather at every texel (about 2 minutes on 2 cores; the table in
 //! docs/accuracy.md).
 
 use bevy_radiosity::bake::{BakeSettings, Baked, GatherScope, Quality, bake};

@@ -127,57 +127,67 @@ pub(crate) struct Atlas {
     pub primitives: Vec<UnwrappedPrimitive>,
 }
 
-fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<Atlas, BakeError> {
-    let fail = |error: String| BakeError::Unwrap {
-        instance: instance.node_name.clone(),
-        error,
-    };
-    if settings.keep_uv1
+/// The atlas of the instance's own TEXCOORD_1, where `keep_uv1` asks for it and every
+/// primitive has one in [0, 1]: sized for the density, side = √(world area / UV area) ×
+/// density.
+fn kept_uv1_atlas(instance: &MeshInstance, settings: &BakeSettings) -> Option<Atlas> {
+    let usable = settings.keep_uv1
         && instance.primitives.iter().all(|p| {
             p.uv1.as_ref().is_some_and(|uv| {
                 uv.iter()
                     .flatten()
                     .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
             })
-        })
-    {
-        // Size the existing atlas for the density: side = √(world area / UV area) × density.
-        let (mut world_area, mut uv_area) = (0.0, 0.0);
-        for p in &instance.primitives {
-            let uv = p.uv1.as_ref().expect("checked above");
-            for t in p.indices.chunks_exact(3) {
-                let w = |k: usize| instance.world_position(p.positions[t[k] as usize]);
-                world_area += 0.5 * (w(1) - w(0)).cross(w(2) - w(0)).length();
-                let u = |k: usize| DVec2::from(uv[t[k] as usize].map(f64::from));
-                uv_area += 0.5 * (u(1) - u(0)).perp_dot(u(2) - u(0)).abs();
-            }
-        }
-        let side = if uv_area > 0.0 {
-            ((world_area / uv_area).sqrt() * settings.texel_density() as f64).ceil() as u32
-        } else {
-            1
-        };
-        let side = side.clamp(1, settings.max_atlas_size);
-        // A texel covers 1 / side² of UV space: (world area / UV area) / side² of the world.
-        let texel = if uv_area > 0.0 {
-            (world_area / uv_area).sqrt() / side as f64
-        } else {
-            1.0 / settings.texel_density().max(1e-6) as f64
-        };
-        return Ok(Atlas {
-            width: side,
-            height: side,
-            texel,
-            primitives: instance
-                .primitives
-                .iter()
-                .map(|p| UnwrappedPrimitive {
-                    xref: (0..p.positions.len() as u32).collect(),
-                    uv1: p.uv1.clone().expect("checked above"),
-                    indices: p.indices.clone(),
-                })
-                .collect(),
         });
+    if !usable {
+        return None;
+    }
+    // Size the existing atlas for the density: side = √(world area / UV area) × density.
+    let (mut world_area, mut uv_area) = (0.0, 0.0);
+    for p in &instance.primitives {
+        let uv = p.uv1.as_ref().expect("checked above");
+        for t in p.indices.chunks_exact(3) {
+            let w = |k: usize| instance.world_position(p.positions[t[k] as usize]);
+            world_area += 0.5 * (w(1) - w(0)).cross(w(2) - w(0)).length();
+            let u = |k: usize| DVec2::from(uv[t[k] as usize].map(f64::from));
+            uv_area += 0.5 * (u(1) - u(0)).perp_dot(u(2) - u(0)).abs();
+        }
+    }
+    let side = if uv_area > 0.0 {
+        ((world_area / uv_area).sqrt() * settings.texel_density() as f64).ceil() as u32
+    } else {
+        1
+    };
+    let side = side.clamp(1, settings.max_atlas_size);
+    // A texel covers 1 / side² of UV space: (world area / UV area) / side² of the world.
+    let texel = if uv_area > 0.0 {
+        (world_area / uv_area).sqrt() / side as f64
+    } else {
+        1.0 / settings.texel_density().max(1e-6) as f64
+    };
+    Some(Atlas {
+        width: side,
+        height: side,
+        texel,
+        primitives: instance
+            .primitives
+            .iter()
+            .map(|p| UnwrappedPrimitive {
+                xref: (0..p.positions.len() as u32).collect(),
+                uv1: p.uv1.clone().expect("checked above"),
+                indices: p.indices.clone(),
+            })
+            .collect(),
+    })
+}
+
+fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<Atlas, BakeError> {
+    let fail = |error: String| BakeError::Unwrap {
+        instance: instance.node_name.clone(),
+        error,
+    };
+    if let Some(atlas) = kept_uv1_atlas(instance, settings) {
+        return Ok(atlas);
     }
     let world: Vec<Vec<DVec3>> = instance
         .primitives
