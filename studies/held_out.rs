@@ -1,0 +1,287 @@
+//! The defaults judged on a scene they were not chosen on: the held-out box
+//! (`bevy_radiosity::scenes::held_out`), baked through glTF at every `--quality` preset, its
+//! probes against a Monte Carlo reference that shares nothing with the radiosity solver but the
+//! scene's polygons and the ray-casting BVH: path tracing with next-event estimation of the
+//! light, cosine-sampled bounces and Russian roulette, every probe seeded by its index.
+//!
+//! `cargo run --release --no-default-features --features baker,scenes --example held_out`
+//! (about two minutes on 2 cores) prints the table in docs/accuracy.md. Nothing is tuned on it:
+//! the presets' settings come from the bundled scenes.
+
+use std::f64::consts::PI;
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+use bevy_radiosity::bake::{BakeSettings, Probe, Quality, bake};
+use bevy_radiosity::core::formfactor::{Receiver, ReceiverSet};
+use bevy_radiosity::core::geometry::Frame;
+use bevy_radiosity::core::scene::Scene;
+use bevy_radiosity::io::gltf_export::{from_scene, glb_bytes};
+use bevy_radiosity::scenes::held_out::{self, BLOCKS, DEPTH, HEIGHT, WIDTH};
+use glam::{DQuat, DVec3};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+
+/// Paths per probe: a standard error of about half a percent at worst.
+const PATHS: usize = 262_144;
+
+/// Bounces before Russian roulette starts.
+const SURE_BOUNCES: usize = 3;
+
+/// The reference: path-traced irradiance over the scene's polygons.
+struct PathTracer<'a> {
+    scene: &'a Scene,
+    geometry: ReceiverSet,
+    /// The emitting surface: index, corner, edges (a parallelogram), normal, area, radiance.
+    light: (u32, DVec3, DVec3, DVec3, DVec3, f64, DVec3),
+}
+
+impl<'a> PathTracer<'a> {
+    fn new(scene: &'a Scene) -> Self {
+        let receivers = scene
+            .surfaces
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Receiver::new(&s.vertices, i as u32, i as u32))
+            .collect();
+        let (index, light) = scene
+            .surfaces
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.emission != DVec3::ZERO)
+            .expect("one light");
+        let v = &light.vertices;
+        let light = (
+            index as u32,
+            v[0],
+            v[1] - v[0],
+            v[3] - v[0],
+            light.normal(),
+            light.area(),
+            light.emission,
+        );
+        Self {
+            scene,
+            geometry: ReceiverSet::new(receivers),
+            light,
+        }
+    }
+
+    /// One sample of the light's direct irradiance at `p` on `surface` facing `n`.
+    fn direct(&self, p: DVec3, n: DVec3, surface: u32, rng: &mut impl Rng) -> DVec3 {
+        let (light, corner, u, v, normal, area, radiance) = self.light;
+        if surface == light {
+            return DVec3::ZERO;
+        }
+        let q = corner + u * rng.random::<f64>() + v * rng.random::<f64>();
+        let to = q - p;
+        let r2 = to.length_squared();
+        let (cos_p, cos_q) = (n.dot(to), normal.dot(-to));
+        if cos_p <= 0.0 || cos_q <= 0.0 {
+            return DVec3::ZERO;
+        }
+        if self
+            .geometry
+            .occluded(p, to, 1.0, [Some(surface), Some(light)])
+        {
+            return DVec3::ZERO;
+        }
+        radiance * (cos_p * cos_q / (r2 * r2) * area)
+    }
+
+    /// One path's estimate of the irradiance at `p` on `surface` facing `n`.
+    fn irradiance(&self, p: DVec3, n: DVec3, surface: u32, rng: &mut impl Rng) -> DVec3 {
+        let mut total = DVec3::ZERO;
+        let mut throughput = DVec3::ONE;
+        let (mut p, mut n, mut surface) = (p, n, surface);
+        for bounce in 0.. {
+            total += throughput * self.direct(p, n, surface, rng);
+            // Cosine-weighted direction: the irradiance estimate is π × the radiance seen.
+            let (r, phi) = (rng.random::<f64>().sqrt(), 2.0 * PI * rng.random::<f64>());
+            let local = DVec3::new(r * phi.cos(), r * phi.sin(), (1.0 - r * r).max(0.0).sqrt());
+            let direction = Frame::from_normal(n).to_world(local);
+            let Some((index, t)) = self.geometry.nearest_hit(p, direction, Some(surface)) else {
+                break;
+            };
+            let receiver = &self.geometry.receivers()[index];
+            if receiver.normal.dot(direction) >= 0.0 {
+                break;
+            }
+            let hit = receiver.surface;
+            // The reflected radiance ρ/π × E there, so π × it is ρ × E(hit).
+            throughput *= self.scene.surfaces[hit as usize].albedo;
+            if bounce >= SURE_BOUNCES {
+                let survive = throughput.max_element().min(0.95);
+                if rng.random::<f64>() >= survive {
+                    break;
+                }
+                throughput /= survive;
+            }
+            (p, n, surface) = (p + direction * t, receiver.normal, hit);
+        }
+        total
+    }
+
+    /// The mean of `PATHS` paths and its standard error, per channel summed.
+    fn reference(&self, p: DVec3, n: DVec3, surface: u32, seed: u64) -> (DVec3, f64) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let (mut sum, mut square) = (DVec3::ZERO, 0.0);
+        for _ in 0..PATHS {
+            let e = self.irradiance(p, n, surface, &mut rng);
+            sum += e;
+            square += e.element_sum().powi(2);
+        }
+        let mean = sum / PATHS as f64;
+        let variance = (square / PATHS as f64 - mean.element_sum().powi(2)).max(0.0);
+        (mean, (variance / PATHS as f64).sqrt())
+    }
+}
+
+/// Probes on every wall, the floor before and beside the blocks (contacts among them), the
+/// ceiling away from the light and the blocks' tops and fronts, each with its surface.
+fn probes(scene: &Scene) -> Vec<(String, DVec3, DVec3)> {
+    let mut out = Vec::new();
+    let mut add = |name: String, p: DVec3, n: DVec3| out.push((name, p, n));
+    for (i, x) in [0.1, 0.4, 0.7].into_iter().enumerate() {
+        for (j, y) in [0.08, 0.3, 0.52].into_iter().enumerate() {
+            add(format!("back {i}{j}"), DVec3::new(x, y, 0.0), DVec3::Z);
+        }
+    }
+    for (i, y) in [0.08, 0.3, 0.52].into_iter().enumerate() {
+        for (j, z) in [0.12, 0.4, 0.66].into_iter().enumerate() {
+            add(format!("blue {i}{j}"), DVec3::new(0.0, y, z), DVec3::X);
+            add(format!("orange {i}{j}"), DVec3::new(WIDTH, y, z), -DVec3::X);
+        }
+    }
+    for (i, x) in [0.08, 0.72].into_iter().enumerate() {
+        for (j, z) in [0.08, 0.62].into_iter().enumerate() {
+            add(
+                format!("ceiling {i}{j}"),
+                DVec3::new(x, HEIGHT, z),
+                -DVec3::Y,
+            );
+        }
+    }
+    for (i, x) in [0.06, 0.4, 0.74].into_iter().enumerate() {
+        add(
+            format!("floor front {i}"),
+            DVec3::new(x, 0.0, DEPTH - 0.03),
+            DVec3::Y,
+        );
+    }
+    add("floor corner".into(), DVec3::new(0.03, 0.0, 0.03), DVec3::Y);
+    for block in &BLOCKS {
+        let turn = DQuat::from_rotation_y(block.turn);
+        let [bx, bz] = block.centre;
+        let [sx, sy, sz] = block.size;
+        let foot = DVec3::new(bx, 0.0, bz);
+        let at = |dx: f64, dy: f64, dz: f64| foot + turn * DVec3::new(dx * sx, dy * sy, dz * sz);
+        let front = turn * DVec3::Z;
+        add(format!("{} top", block.name), at(0.0, 1.0, 0.0), DVec3::Y);
+        add(format!("{} front", block.name), at(0.0, 0.5, 0.5), front);
+        // On the floor 1.5 cm and 6 cm in front of the block: its contact umbra and beyond.
+        for gap in [0.015, 0.06] {
+            add(
+                format!("{} foot +{gap}", block.name),
+                at(0.0, 0.0, 0.5) + front * gap,
+                DVec3::Y,
+            );
+        }
+    }
+    // Each on a surface: the nearest one facing the probe's way within a millimetre.
+    out.retain(|(_, p, n)| {
+        scene
+            .surfaces
+            .iter()
+            .any(|s| s.normal().dot(*n) > 0.99 && s.normal().dot(*p - s.vertices[0]).abs() < 1e-3)
+    });
+    out
+}
+
+/// The surface a probe lies on (as the bake finds it): facing its way, holding the point.
+fn surface_of(scene: &Scene, p: DVec3, n: DVec3) -> u32 {
+    scene
+        .surfaces
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.normal().dot(n) > 0.99 && s.normal().dot(p - s.vertices[0]).abs() < 1e-3)
+        .find(|(_, s)| {
+            let v = &s.vertices;
+            (0..v.len()).all(|k| {
+                let (a, b) = (v[k], v[(k + 1) % v.len()]);
+                (b - a).cross(p - a).dot(s.normal()) >= -1e-9
+            })
+        })
+        .map(|(i, _)| i as u32)
+        .expect("every probe lies on a surface")
+}
+
+fn main() {
+    let scene = held_out::held_out_box();
+    scene.validate().expect("a valid scene");
+    let probes = probes(&scene);
+    let tracer = PathTracer::new(&scene);
+    let clock = Instant::now();
+    let reference: Vec<(DVec3, f64)> = probes
+        .par_iter()
+        .enumerate()
+        .map(|(k, (_, p, n))| tracer.reference(*p, *n, surface_of(&scene, *p, *n), k as u64))
+        .collect();
+    let worst_se = reference
+        .iter()
+        .map(|(e, se)| se / e.element_sum().max(1e-12))
+        .fold(0.0, f64::max);
+    eprintln!(
+        "reference: {} probes, {PATHS} paths each, {:.1} s, largest standard error {:.2}%",
+        probes.len(),
+        clock.elapsed().as_secs_f64(),
+        100.0 * worst_se
+    );
+
+    let dir = std::env::temp_dir().join(format!("radiosity-held-out-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a temporary folder");
+    let path = dir.join("held_out.glb");
+    std::fs::write(&path, glb_bytes(&from_scene(&scene, &[]))).expect("the glb written");
+    let imported = bevy_radiosity::io::gltf_import::load(&path).expect("the glb read back");
+    let points: Vec<Probe> = probes
+        .iter()
+        .map(|(_, p, n)| Probe { p: *p, n: *n })
+        .collect();
+
+    println!(
+        "| preset | elements | bake s (total) | probe RMS error | away from contacts | largest | at |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for quality in Quality::ALL {
+        let settings: BakeSettings = quality.settings();
+        let clock = Instant::now();
+        let baked = bake(&imported, &settings, &points, |_| ControlFlow::Continue(()))
+            .expect("the held-out box bakes");
+        let seconds = clock.elapsed().as_secs_f64();
+        let (mut square, mut largest, mut at) = (0.0, 0.0f64, String::new());
+        let (mut open_square, mut open_count) = (0.0, 0usize);
+        for ((result, (e, _)), (name, _, _)) in baked.probes.iter().zip(&reference).zip(&probes) {
+            let truth = e.element_sum();
+            let got = result.irradiance.map_or(0.0, |e| e.element_sum());
+            let error = (got - truth) / truth;
+            square += error * error;
+            // Contacts: the floor before a block's foot and the corner.
+            if !(name.contains("foot") || name.contains("corner")) {
+                open_square += error * error;
+                open_count += 1;
+            }
+            if error.abs() > largest.abs() {
+                (largest, at) = (error, name.clone());
+            }
+        }
+        println!(
+            "| {} | {} | {seconds:.2} | {:.2}% | {:.2}% | {:+.1}% | {at} |",
+            quality.name(),
+            baked.report.elements,
+            100.0 * (square / probes.len() as f64).sqrt(),
+            100.0 * (open_square / open_count.max(1) as f64).sqrt(),
+            100.0 * largest,
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
