@@ -5,7 +5,8 @@
 //! light, cosine-sampled bounces and Russian roulette, every probe seeded by its index.
 //!
 //! `cargo run --release --no-default-features --features baker,scenes --example held_out`
-//! (about two minutes on 2 cores) prints the table in docs/accuracy.md. Nothing is tuned on it:
+//! (about two minutes on 2 cores) prints the two tables in docs/accuracy.md: every preset, and
+//! uniform elements against adaptive refinement at the same budgets. Nothing is tuned on it:
 //! the presets' settings come from the bundled scenes.
 
 use std::f64::consts::PI;
@@ -15,6 +16,7 @@ use std::time::Instant;
 use bevy_radiosity::bake::{BakeSettings, Probe, Quality, bake};
 use bevy_radiosity::core::formfactor::{Receiver, ReceiverSet};
 use bevy_radiosity::core::geometry::Frame;
+use bevy_radiosity::core::refine::SubdivisionMode;
 use bevy_radiosity::core::scene::Scene;
 use bevy_radiosity::io::gltf_export::{from_scene, glb_bytes};
 use bevy_radiosity::scenes::held_out::{self, BLOCKS, DEPTH, HEIGHT, WIDTH};
@@ -248,14 +250,11 @@ fn main() {
         .map(|(_, p, n)| Probe { p: *p, n: *n })
         .collect();
 
-    println!(
-        "| preset | elements | bake s (total) | probe RMS error | away from contacts | largest | at |"
-    );
-    println!("|---|---|---|---|---|---|---|");
-    for quality in Quality::ALL {
-        let settings: BakeSettings = quality.settings();
+    // One bake's row: its elements, seconds, probe RMS error, the same away from contacts (the
+    // floor before a block's foot and the corner), and its largest error and where.
+    let measure = |settings: &BakeSettings| -> (usize, f64, f64, f64, f64, String) {
         let clock = Instant::now();
-        let baked = bake(&imported, &settings, &points, |_| ControlFlow::Continue(()))
+        let baked = bake(&imported, settings, &points, |_| ControlFlow::Continue(()))
             .expect("the held-out box bakes");
         let seconds = clock.elapsed().as_secs_f64();
         let (mut square, mut largest, mut at) = (0.0, 0.0f64, String::new());
@@ -265,7 +264,6 @@ fn main() {
             let got = result.irradiance.map_or(0.0, |e| e.element_sum());
             let error = (got - truth) / truth;
             square += error * error;
-            // Contacts: the floor before a block's foot and the corner.
             if !(name.contains("foot") || name.contains("corner")) {
                 open_square += error * error;
                 open_count += 1;
@@ -274,13 +272,52 @@ fn main() {
                 (largest, at) = (error, name.clone());
             }
         }
-        println!(
-            "| {} | {} | {seconds:.2} | {:.2}% | {:.2}% | {:+.1}% | {at} |",
-            quality.name(),
+        (
             baked.report.elements,
+            seconds,
             100.0 * (square / probes.len() as f64).sqrt(),
             100.0 * (open_square / open_count.max(1) as f64).sqrt(),
             100.0 * largest,
+            at,
+        )
+    };
+    println!(
+        "| preset | elements | bake s (total) | probe RMS error | away from contacts | largest | at |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for quality in Quality::ALL {
+        let (elements, seconds, rms, open, largest, at) = measure(&quality.settings());
+        println!(
+            "| {} | {elements} | {seconds:.2} | {rms:.2}% | {open:.2}% | {largest:+.1}% | {at} |",
+            quality.name()
+        );
+    }
+
+    // Uniform elements against adaptive refinement from the default two per patch edge, with the
+    // budget of each uniform mesh: does refinement earn its place at equal count?
+    println!();
+    println!(
+        "| mesh | elements | bake s (total) | probe RMS error | away from contacts | largest | at |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for per_edge in [2, 3, 4, 6] {
+        let mut uniform = BakeSettings::default();
+        uniform.subdivision.elements_per_patch_edge = per_edge;
+        let row = measure(&uniform);
+        let budget = row.0;
+        let (elements, seconds, rms, open, largest, at) = row;
+        println!(
+            "| uniform {per_edge} per patch edge | {elements} | {seconds:.2} | {rms:.2}% | {open:.2}% | {largest:+.1}% | {at} |"
+        );
+        if per_edge == 2 {
+            continue;
+        }
+        let mut adaptive = BakeSettings::default();
+        adaptive.refinement.mode = SubdivisionMode::Adaptive;
+        adaptive.refinement.max_elements = budget;
+        let (elements, seconds, rms, open, largest, at) = measure(&adaptive);
+        println!(
+            "| adaptive, budget {budget} | {elements} | {seconds:.2} | {rms:.2}% | {open:.2}% | {largest:+.1}% | {at} |"
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
