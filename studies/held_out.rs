@@ -190,18 +190,14 @@ fn probes(scene: &Scene) -> Vec<(String, DVec3, DVec3)> {
             );
         }
     }
-    // Each on a surface: the nearest one facing the probe's way within a millimetre.
-    out.retain(|(_, p, n)| {
-        scene
-            .surfaces
-            .iter()
-            .any(|s| s.normal().dot(*n) > 0.99 && s.normal().dot(*p - s.vertices[0]).abs() < 1e-3)
-    });
+    // Each on a surface, as the bake finds it.
+    out.retain(|(_, p, n)| surface_of(scene, *p, *n).is_some());
     out
 }
 
-/// The surface a probe lies on (as the bake finds it): facing its way, holding the point.
-fn surface_of(scene: &Scene, p: DVec3, n: DVec3) -> u32 {
+/// The surface a probe lies on (as the bake finds it): facing its way within a millimetre of
+/// its plane, holding the point.
+fn surface_of(scene: &Scene, p: DVec3, n: DVec3) -> Option<u32> {
     scene
         .surfaces
         .iter()
@@ -215,7 +211,6 @@ fn surface_of(scene: &Scene, p: DVec3, n: DVec3) -> u32 {
             })
         })
         .map(|(i, _)| i as u32)
-        .expect("every probe lies on a surface")
 }
 
 fn main() {
@@ -227,7 +222,10 @@ fn main() {
     let reference: Vec<(DVec3, f64)> = probes
         .par_iter()
         .enumerate()
-        .map(|(k, (_, p, n))| tracer.reference(*p, *n, surface_of(&scene, *p, *n), k as u64))
+        .map(|(k, (_, p, n))| {
+            let surface = surface_of(&scene, *p, *n).expect("kept probes lie on a surface");
+            tracer.reference(*p, *n, surface, k as u64)
+        })
         .collect();
     let worst_se = reference
         .iter()

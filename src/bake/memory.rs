@@ -2,8 +2,8 @@
 //! the limit it must stay under ([`BakeSettings::memory_limit`]).
 //!
 //! Data flow: after the unwrap, the atlases' texel count; after the surfaces are built and
-//! before they are cut, the element count ([`element_count`], counted without cutting
-//! anything) → [`Estimate`] → [`Estimate::check`]: over the limit, the bake stops within
+//! before they are cut, the element count ([`crate::core::patches::element_count`], counted
+//! without cutting anything) → [`Estimate`] → [`Estimate::check`]: over the limit, the bake stops within
 //! seconds with an error naming the counts, the estimate and the flags that lower them, before
 //! any of those allocations and before any file is written.
 //!
@@ -17,9 +17,6 @@
 //!
 //! Limits: an estimate, not an accounting: xatlas's own working memory, bounded by
 //! `max_atlas_size` per instance, is not counted, nor is a final gather's per-thread state.
-
-use crate::core::patches::{SubdivisionSettings, is_parallelogram};
-use crate::core::scene::Scene;
 
 use super::{BakeError, BakeSettings};
 
@@ -78,64 +75,6 @@ pub fn machine_memory() -> Option<u64> {
     Some(kib.saturating_mul(1024))
 }
 
-/// How many elements [`crate::core::patches::Discretization::uniform`] cuts `scene` into,
-/// counted without cutting: the same patch grid per surface and the same element cuts per
-/// patch, but only their counts (clusters of small facets keep each member's elements, so they
-/// count as the members do).
-pub fn element_count(scene: &Scene, subdivision: &SubdivisionSettings) -> u64 {
-    let patch = subdivision.patch_size_for(scene);
-    let patch = if patch.is_finite() && patch > 0.0 {
-        patch
-    } else {
-        f64::INFINITY
-    };
-    let per_edge = subdivision.elements_per_patch_edge.max(1) as u64;
-    let element = patch / per_edge as f64;
-    // As the cut's `divisions`: ⌈length / size⌉, at least one, at most 2^16.
-    let divisions = |length: f64, size: f64| ((length / size).ceil()).clamp(1.0, 65_536.0) as u64;
-    // A piece with this longest edge and this many triangles (0: a parallelogram) is one
-    // element, or cut into cuts × cuts elements per parallelogram or per triangle of its fan.
-    let elements_of_piece = |longest: f64, triangles: u64| {
-        let cuts = divisions(longest * (1.0 - 1e-9), element).min(per_edge);
-        if cuts == 1 {
-            1
-        } else {
-            triangles.max(1) * cuts * cuts
-        }
-    };
-    scene
-        .surfaces
-        .iter()
-        .map(|surface| {
-            let v = &surface.vertices;
-            let n = v.len();
-            let edge = |k: usize| (v[(k + 1) % n] - v[k]).length();
-            let longest = (0..n).map(edge).fold(0.0, f64::max);
-            let parallelogram = n == 4 && is_parallelogram(v);
-            let fan = if parallelogram { 0 } else { n as u64 - 2 };
-            if n <= 4 && longest <= patch {
-                return elements_of_piece(longest, fan);
-            }
-            if parallelogram {
-                let (u, w) = ((v[1] - v[0]).length(), (v[3] - v[0]).length());
-                let (nu, nw) = (divisions(u, patch), divisions(w, patch));
-                let piece = (u / nu as f64).max(w / nw as f64);
-                return (nu * nw).saturating_mul(elements_of_piece(piece, 0));
-            }
-            (1..n - 1)
-                .map(|i| {
-                    let t = [v[0], v[i], v[i + 1]];
-                    let longest = (0..3)
-                        .map(|k| (t[(k + 1) % 3] - t[k]).length())
-                        .fold(0.0, f64::max);
-                    let m = divisions(longest, patch);
-                    (m * m).saturating_mul(elements_of_piece(longest / m as f64, 1))
-                })
-                .fold(0u64, u64::saturating_add)
-        })
-        .fold(0u64, u64::saturating_add)
-}
-
 /// `bytes` as people read sizes: "512 MiB", "23.4 GiB".
 pub fn size_text(bytes: u64) -> String {
     const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
@@ -189,9 +128,6 @@ pub fn parse_size(text: &str) -> Result<u64, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::core::patches::Discretization;
-    use crate::core::scene::Surface;
-    use glam::DVec3;
 
     #[test]
     fn sizes_parse_in_both_kinds_of_unit_and_print_back() {
@@ -204,95 +140,6 @@ mod tests {
         }
         assert_eq!(size_text(512 << 20), "512 MiB");
         assert_eq!(size_text((234 << 30) / 10), "23.4 GiB");
-    }
-
-    #[test]
-    fn the_element_count_is_the_cuts_own_without_cutting() {
-        let grey = DVec3::splat(0.5);
-        let surface = |name: &str, v: Vec<DVec3>| Surface::new(name, v, grey, DVec3::ZERO);
-        let scene = Scene::new(vec![
-            // A 1 × 0.5 m wall, a thin 1 × 0.1 m strip (pieces longer than they are wide), a
-            // triangle with a 0.76 m edge, a trapezoid (two triangles) and a small facet.
-            surface(
-                "wall",
-                vec![
-                    DVec3::ZERO,
-                    DVec3::X,
-                    DVec3::new(1.0, 0.5, 0.0),
-                    DVec3::new(0.0, 0.5, 0.0),
-                ],
-            ),
-            surface(
-                "strip",
-                vec![
-                    DVec3::new(0.0, 0.0, 2.0),
-                    DVec3::new(1.0, 0.0, 2.0),
-                    DVec3::new(1.0, 0.1, 2.0),
-                    DVec3::new(0.0, 0.1, 2.0),
-                ],
-            ),
-            surface(
-                "triangle",
-                vec![
-                    DVec3::new(0.0, 0.0, 1.0),
-                    DVec3::new(0.7, 0.0, 1.0),
-                    DVec3::new(0.0, 0.3, 1.0),
-                ],
-            ),
-            surface(
-                "trapezoid",
-                vec![
-                    DVec3::new(0.0, 0.0, 3.0),
-                    DVec3::new(0.9, 0.0, 3.0),
-                    DVec3::new(0.6, 0.4, 3.0),
-                    DVec3::new(0.2, 0.4, 3.0),
-                ],
-            ),
-            surface(
-                "facet",
-                vec![
-                    DVec3::new(0.0, 0.0, 4.0),
-                    DVec3::new(0.1, 0.0, 4.0),
-                    DVec3::new(0.0, 0.1, 4.0),
-                ],
-            ),
-        ]);
-        for per_edge in [1, 2, 3, 4] {
-            for patch_size in [0.25, 0.13, 10.0] {
-                let settings = SubdivisionSettings {
-                    patch_size: Some(patch_size),
-                    elements_per_patch_edge: per_edge,
-                    ..SubdivisionSettings::default()
-                };
-                let cut = Discretization::uniform(&scene, &settings)
-                    .unwrap()
-                    .elements
-                    .len();
-                assert_eq!(
-                    element_count(&scene, &settings),
-                    cut as u64,
-                    "{per_edge}, {patch_size}"
-                );
-            }
-        }
-    }
-
-    #[test]
-    fn the_element_count_is_exact_on_the_bundled_scenes() {
-        let room = crate::scenes::room::furnished_room(60, Some(crate::scenes::room::ROUND_DETAIL));
-        for scene in [crate::scenes::cornell::cornell_box(), room] {
-            for per_edge in [1, 2, 4] {
-                let settings = SubdivisionSettings {
-                    elements_per_patch_edge: per_edge,
-                    ..SubdivisionSettings::default()
-                };
-                let cut = Discretization::uniform(&scene, &settings)
-                    .unwrap()
-                    .elements
-                    .len();
-                assert_eq!(element_count(&scene, &settings), cut as u64, "{per_edge}");
-            }
-        }
     }
 
     #[test]

@@ -153,10 +153,11 @@ pub fn bake(
     let clock = Instant::now();
     let built = subdivide::Built::new(scene, settings, &mut report)?;
     // Sizes the user left to the scene follow its units from here on.
-    let settings = &settings.for_scene(built.scene());
-    report.unit_scale = built.scene().unit_scale();
+    let unit_scale = built.scene().unit_scale();
+    let settings = &settings.for_unit(unit_scale);
+    report.unit_scale = unit_scale;
     report.texels_per_unit = settings.texel_density();
-    report.patch_size = settings.subdivision.patch_size_for(built.scene());
+    report.patch_size = settings.subdivision.patch_size_in(unit_scale);
     let limit = memory::limit(settings);
     let elements = built.element_estimate(settings);
     memory::Estimate {

@@ -109,13 +109,17 @@ impl BakeSettings {
     /// ([`Scene::unit_scale`]: a power of ten read off its typical surface). Given sizes stay as
     /// they are.
     pub fn for_scene(&self, scene: &Scene) -> BakeSettings {
-        let unit = scene.unit_scale();
+        self.for_unit(scene.unit_scale())
+    }
+
+    /// [`BakeSettings::for_scene`] for a scene whose metre is `unit_scale` units.
+    pub fn for_unit(&self, unit_scale: f64) -> BakeSettings {
         let mut settings = *self;
         settings.texels_per_unit = Some(
             self.texels_per_unit
-                .unwrap_or((DEFAULT_TEXELS_PER_METRE as f64 / unit) as f32),
+                .unwrap_or((DEFAULT_TEXELS_PER_METRE as f64 / unit_scale) as f32),
         );
-        settings.subdivision.patch_size = Some(self.subdivision.patch_size_for(scene));
+        settings.subdivision.patch_size = Some(self.subdivision.patch_size_in(unit_scale));
         settings
     }
 

@@ -83,20 +83,15 @@ pub(crate) fn indirect_part(solution: &Solution) -> Vec<DVec3> {
 }
 
 impl SolvedPass {
-    /// The elements' sealed fractions, computed now where no preview or element-borne direct
-    /// light needed them during the solve.
-    pub fn sealed(&mut self, ctx: &BakeContext) -> &[f64] {
+    /// The field the texels read: the elements' [`field_values`] made continuous over each
+    /// surface, with the elements' sealed fractions (computed now, and kept for the probes,
+    /// where no preview or element-borne direct light needed them during the solve).
+    pub fn field(&mut self, ctx: &BakeContext) -> ElementField {
         let s = ctx.surfaces;
         let elements = &self.solver.discretization().elements;
-        self.sealed
-            .get_or_insert_with(|| sealed_fractions(elements, &s.geometry, s.gap))
-    }
-
-    /// The field the texels read: the elements' [`field_values`] made continuous over each
-    /// surface, with the elements' sealed fractions.
-    pub fn field(&mut self, ctx: &BakeContext) -> ElementField {
-        self.sealed(ctx);
-        let sealed = self.sealed.as_deref().expect("just computed");
+        let sealed = self
+            .sealed
+            .get_or_insert_with(|| sealed_fractions(elements, &s.geometry, s.gap));
         ElementField::new(
             self.solver.discretization(),
             ctx.surfaces.scene.surfaces.len(),

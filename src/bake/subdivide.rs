@@ -13,9 +13,9 @@
 use glam::DVec3;
 
 use super::surfaces::{SurfaceSource, TriangleSurfaces, build_surfaces};
-use super::{BakeError, BakeReport, BakeSettings, RefinementPass, memory};
+use super::{BakeError, BakeReport, BakeSettings, RefinementPass};
 use crate::core::formfactor::ReceiverSet;
-use crate::core::patches::Discretization;
+use crate::core::patches::{Discretization, element_count};
 use crate::core::refine::{AdaptiveMesh, Reason, RefinementSettings, SubdivisionMode};
 use crate::core::scene::{Scene, Surface};
 use crate::core::sealing::sealing_gap;
@@ -85,7 +85,7 @@ impl Built {
     /// The most elements the bake will hold: the uniform cut's, or an adaptive bake's budget
     /// where that is more.
     pub fn element_estimate(&self, settings: &BakeSettings) -> u64 {
-        let elements = memory::element_count(&self.scene, &settings.subdivision);
+        let elements = element_count(&self.scene, &settings.subdivision);
         match settings.refinement.mode {
             SubdivisionMode::Adaptive => elements.max(settings.refinement.max_elements as u64),
             SubdivisionMode::Uniform => elements,

@@ -48,8 +48,9 @@ pub(crate) fn texel_estimate(scene: &ImportedScene, settings: &BakeSettings) -> 
         .iter()
         .filter(|instance| !instance.occluder_only)
         .map(|instance| {
-            let density = fitting_density(instance, settings) as f64;
-            let charts = world_area(instance) * density * density / BEST_PACKING;
+            let area = world_area(instance);
+            let density = fitting_density(area, settings) as f64;
+            let charts = area * density * density / BEST_PACKING;
             charts.min(side * side).max(1.0) as u64
         })
         .sum()
@@ -98,13 +99,12 @@ pub(crate) fn lowered_densities(
 /// instance's area cannot fit.
 const BEST_PACKING: f64 = 0.8;
 
-/// `texels_per_unit`, lowered where the instance's charts could not fit a `max_atlas_size`
+/// `texels_per_unit`, lowered where charts of `world_area` could not fit a `max_atlas_size`
 /// atlas even if packed without waste (an atlas holds at most BEST_PACKING × side² texels of
 /// chart, and the charts need world area × density²). Checked before xatlas sees the sizes: a
 /// density far too high for the scene's units (a millimetre scene at texels per metre) would
 /// otherwise ask xatlas for charts of tens of thousands of texels a side.
-fn fitting_density(instance: &MeshInstance, settings: &BakeSettings) -> f32 {
-    let world_area = world_area(instance);
+fn fitting_density(world_area: f64, settings: &BakeSettings) -> f32 {
     let side = settings
         .max_atlas_size
         .saturating_sub(2 * settings.padding)
@@ -209,7 +209,7 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
         .iter()
         .flatten()
         .fold(DVec3::splat(f64::INFINITY), |m, v| m.min(*v));
-    let mut density = fitting_density(instance, settings);
+    let mut density = fitting_density(world_area(instance), settings);
     for _ in 0..8 {
         let scale = density as f64;
         let texel_space: Vec<Vec<[f32; 3]>> = world
@@ -310,10 +310,10 @@ mod tests {
             ..BakeSettings::default()
         };
         // A metre square keeps its density: 64 texels a side fit easily.
-        assert_eq!(fitting_density(&square(1.0), &settings), 64.0);
+        assert_eq!(fitting_density(world_area(&square(1.0)), &settings), 64.0);
         // A kilometre square at 64 texels a metre would be a 64,000-texel chart: its density
         // falls to what a 1,020-texel side can hold packed at best.
-        let lowered = fitting_density(&square(1000.0), &settings);
+        let lowered = fitting_density(world_area(&square(1000.0)), &settings);
         let most = (BEST_PACKING * 1020.0f64 * 1020.0 / 1e6).sqrt() as f32;
         assert!((lowered - most).abs() < 1e-6 * most, "{lowered} vs {most}");
         // So the unwrap fits the atlas at its first try.
