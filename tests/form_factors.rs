@@ -356,7 +356,7 @@ fn closed_cube_faces_sum_to_one_as_areas_too() {
             None,
             9,
         );
-        let sum: f64 = f.iter().sum();
+        let sum = f.sum();
         assert!(
             (sum - 1.0).abs() < 1e-3,
             "{}: Σ F = {sum}",
@@ -478,7 +478,8 @@ fn a_shooter_lit_on_one_half_shoots_as_that_half() {
                 density,
                 3,
             )
-            .0[0]
+            .0
+            .get(0)
         };
         let (lit, uniform) = (shoot(Some(&near_half)), shoot(None));
         assert!(
@@ -525,7 +526,8 @@ fn a_receiver_smaller_than_a_near_field_stratum_takes_its_value_by_reciprocity()
                 None,
                 3,
             )
-            .0[0]
+            .0
+            .get(0)
         };
         let (strata, reciprocal) = (shoot(false), shoot(true));
         println!(

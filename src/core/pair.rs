@@ -195,7 +195,7 @@ impl Pair {
                 None,
                 settings.seed,
             );
-            (form_factors[0], Some(loss.escaped), resolution)
+            (form_factors.get(0), Some(loss.escaped), resolution)
         };
         Ok(PairResult {
             method: settings.method,

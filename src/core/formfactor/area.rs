@@ -28,7 +28,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Projector, Receiver, ReceiverSet, Shooter, ShotLoss, mix_seed};
+use super::{Projector, Receiver, ReceiverSet, Shooter, ShotLoss, SparseFormFactors, mix_seed};
 use crate::core::geometry::{
     Placement, WeightedPoint, centroid, newell, point_to_polygon_form_factor, stratified_points,
 };
@@ -57,7 +57,7 @@ impl Default for AreaSampling {
     }
 }
 
-/// F(from → every receiver id), averaged over the shooting points of `sampling` placed by
+/// F(from → each receiver id it reaches; 0 for the rest), averaged over the shooting points of `sampling` placed by
 /// `placement` — weighted by `density` (the shooter's unshot radiosity at a point, any scale;
 /// zero where the shooter cannot shoot from, see `shooting_samples`) when given, uniformly by
 /// area when `None` — with the losses averaged the same way.
@@ -72,10 +72,10 @@ pub fn area_form_factors(
     placement: Placement,
     density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
     seed: u64,
-) -> (Vec<f64>, ShotLoss) {
+) -> (SparseFormFactors, ShotLoss) {
     let normal = newell(from).normalize();
     let samples = shooting_samples(from, sampling, placement, density);
-    let per_point: Vec<(Vec<f64>, ShotLoss)> = samples
+    let per_point: Vec<(SparseFormFactors, ShotLoss)> = samples
         .par_iter()
         .enumerate()
         .map(|(k, p)| {
@@ -85,20 +85,22 @@ pub fn area_form_factors(
                 surface: from_surface,
                 seed: mix_seed(seed, k as u64),
             };
-            let mut form_factors = vec![0.0; receivers.id_count()];
-            let loss = projector.shoot(&shooter, receivers, &mut form_factors);
-            (form_factors, loss)
+            let mut hits = Vec::new();
+            let loss = projector.shoot_hits(&shooter, receivers, &mut hits);
+            (SparseFormFactors::from_hits(hits), loss)
         })
         .collect();
-    let mut total = vec![0.0; receivers.id_count()];
     let mut loss = ShotLoss::default();
-    for ((form_factors, shot_loss), p) in per_point.iter().zip(&samples) {
-        for (t, f) in total.iter_mut().zip(form_factors) {
-            *t += p.weight * f;
-        }
+    for ((_, shot_loss), p) in per_point.iter().zip(&samples) {
         loss.escaped += p.weight * shot_loss.escaped;
         loss.back_face += p.weight * shot_loss.back_face;
     }
+    let weighted: Vec<(f64, SparseFormFactors)> = per_point
+        .into_iter()
+        .zip(&samples)
+        .map(|((form_factors, _), p)| (p.weight, form_factors))
+        .collect();
+    let mut total = SparseFormFactors::weighted_sum(&weighted);
     if sampling.near_field_points > sampling.points {
         correct_near_field(
             from,
@@ -202,7 +204,7 @@ fn correct_near_field(
     fine_points: usize,
     reciprocal: bool,
     density: Option<&(dyn Fn(DVec3) -> f64 + Sync)>,
-    total: &mut [f64],
+    total: &mut SparseFormFactors,
     loss: &mut ShotLoss,
 ) {
     let centre = centroid(from);
@@ -293,7 +295,7 @@ fn correct_near_field(
     }
     let mut added = 0.0;
     for (id, fine, coarse) in by_id {
-        let estimate = total[id as usize];
+        let estimate = total.get(id);
         let visible = if coarse > 0.0 {
             (estimate / coarse).clamp(0.0, 1.0)
         } else {
@@ -301,15 +303,15 @@ fn correct_near_field(
         };
         let corrected = (estimate + visible * (fine - coarse)).max(0.0);
         added += corrected - estimate;
-        total[id as usize] = corrected;
+        total.set(id, corrected);
     }
     // Keep the books exact: what the correction adds comes out of what escaped; should that not
     // suffice (a closed scene), scale the form factors so that everything still sums to one.
     loss.escaped -= added;
     if loss.escaped < 0.0 {
-        let received: f64 = total.iter().sum();
+        let received = total.sum();
         let scale = (1.0 - loss.back_face).max(0.0) / received;
-        total.iter_mut().for_each(|f| *f *= scale);
+        total.scale(scale);
         loss.escaped = 0.0;
     }
 }

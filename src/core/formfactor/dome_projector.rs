@@ -38,7 +38,10 @@ use serde::{Deserialize, Serialize};
 
 use super::item_buffer::{shoot_with_item_buffer, shoot_with_rays};
 use super::small_receivers::replace_small_receivers;
-use super::{Projector, Receiver, ReceiverSet, Shooter, ShotLoss, mix_seed, unit_interval};
+use super::{
+    Hit, Projector, Receiver, ReceiverSet, Shooter, ShotLoss, SparseFormFactors, mix_seed,
+    unit_interval,
+};
 use crate::core::dome::{DeltaRule, Dome, SphericalRegion, uniform_rotation};
 use crate::core::geometry::{Frame, SmallPolygon};
 
@@ -153,12 +156,12 @@ impl DomeProjector {
         &self,
         shooter: &Shooter,
         receivers: &ReceiverSet,
-        form_factors: &mut [f64],
+        hits: &mut Vec<Hit>,
     ) -> ShotLoss {
         let dome = &self.dome;
         let frame = shooter.frame(self.settings.rotation == DomeRotation::Azimuth);
         if self.traces(receivers) {
-            return shoot_with_rays(&dome.deltas, shooter, receivers, form_factors, |cell| {
+            return shoot_with_rays(&dome.deltas, shooter, receivers, hits, |cell| {
                 frame.to_world(dome.directions[cell])
             });
         }
@@ -167,7 +170,7 @@ impl DomeProjector {
             &dome.deltas,
             shooter,
             receivers,
-            form_factors,
+            hits,
             |receiver, index, buffer| {
                 let Some((local, height, normal)) =
                     to_local_above_horizon(receiver, shooter.origin, &frame)
@@ -189,7 +192,7 @@ impl DomeProjector {
         &self,
         shooter: &Shooter,
         receivers: &ReceiverSet,
-        form_factors: &mut [f64],
+        hits: &mut Vec<Hit>,
     ) -> ShotLoss {
         let dome = &self.dome;
         let u = |k: u64| unit_interval(mix_seed(shooter.seed, k));
@@ -212,7 +215,7 @@ impl DomeProjector {
         let sum: f64 = deltas.iter().sum();
         deltas.iter_mut().for_each(|d| *d /= sum);
         if self.traces(receivers) {
-            return shoot_with_rays(&deltas, shooter, receivers, form_factors, |cell| {
+            return shoot_with_rays(&deltas, shooter, receivers, hits, |cell| {
                 frame.to_world(dome.directions[cell])
             });
         }
@@ -222,7 +225,7 @@ impl DomeProjector {
             &deltas,
             shooter,
             receivers,
-            form_factors,
+            hits,
             |receiver, index, buffer| {
                 let Some((local, height, normal)) =
                     to_local_clipped(receiver, shooter.origin, &frame, horizon)
@@ -253,26 +256,30 @@ impl DomeProjector {
 }
 
 impl Projector for DomeProjector {
-    fn shoot(
+    fn shoot_hits(
         &self,
         shooter: &Shooter,
         receivers: &ReceiverSet,
-        form_factors: &mut [f64],
+        hits: &mut Vec<Hit>,
     ) -> ShotLoss {
-        let cells = |form_factors: &mut [f64]| match self.settings.rotation {
-            DomeRotation::Full => self.shoot_sphere(shooter, receivers, form_factors),
-            _ => self.shoot_hemisphere(shooter, receivers, form_factors),
+        let cells = |hits: &mut Vec<Hit>| match self.settings.rotation {
+            DomeRotation::Full => self.shoot_sphere(shooter, receivers, hits),
+            _ => self.shoot_hemisphere(shooter, receivers, hits),
         };
         let small = self.settings.small_receiver_cells;
         if small.is_nan() || small <= 0.0 {
-            return cells(form_factors);
+            return cells(hits);
         }
-        let mut shot = vec![0.0; form_factors.len()];
-        let loss = cells(&mut shot);
+        // The replacement weighs every receiver of the shot (O(receivers) already), so it works
+        // on the dense vector.
+        let mut shot_hits = Vec::new();
+        let loss = cells(&mut shot_hits);
+        let mut shot = vec![0.0; receivers.id_count()];
+        for (id, f) in shot_hits {
+            shot[id as usize] += f;
+        }
         replace_small_receivers(shooter, receivers, self.cells_per_shot(), small, &mut shot);
-        for (f, s) in form_factors.iter_mut().zip(&shot) {
-            *f += s;
-        }
+        hits.extend(SparseFormFactors::from_dense(&shot).iter());
         loss
     }
 

@@ -17,7 +17,7 @@ use std::f64::consts::PI;
 
 use super::dome_projector::to_local_above_horizon;
 use super::item_buffer::shoot_with_item_buffer;
-use super::{Projector, ReceiverSet, Shooter, ShotLoss};
+use super::{Hit, Projector, ReceiverSet, Shooter, ShotLoss};
 use crate::core::dome::DeltaRule;
 use crate::core::geometry::{SmallPolygon, projected_solid_angle};
 
@@ -140,11 +140,11 @@ impl HemicubeProjector {
 }
 
 impl Projector for HemicubeProjector {
-    fn shoot(
+    fn shoot_hits(
         &self,
         shooter: &Shooter,
         receivers: &ReceiverSet,
-        form_factors: &mut [f64],
+        hits: &mut Vec<Hit>,
     ) -> ShotLoss {
         let frame = shooter.frame(self.settings.rotate);
         let n = self.resolution;
@@ -154,7 +154,7 @@ impl Projector for HemicubeProjector {
             &self.deltas,
             shooter,
             receivers,
-            form_factors,
+            hits,
             |receiver, index, buffer| {
                 let Some((local, height, normal)) =
                     to_local_above_horizon(receiver, shooter.origin, &frame)

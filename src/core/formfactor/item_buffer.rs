@@ -1,14 +1,15 @@
 //! The item buffer shared by the dome and the hemicube: per cell (or pixel), the nearest receiver
 //! along the cell's direction and its distance, then the sum of delta form factors per receiver.
 //!
-//! Parallel and deterministic: receivers are rasterized in fixed-size chunks, each into its own
-//! buffer, and buffers merge by keeping, per cell, the smaller (depth, receiver index) pair. That
-//! is a total order, so the merge is associative and commutative and the final buffer — hence
-//! every form factor, summed afterwards in cell order — does not depend on how rayon splits work.
+//! Parallel and deterministic: receivers are rasterized in fixed-size chunks, the chunks a worker
+//! takes into that worker's buffer, and buffers merge by keeping, per cell, the smaller (depth,
+//! receiver index) pair. That is a total order, so the merge is associative and commutative and
+//! the final buffer — hence every hit, listed afterwards in cell order — does not depend on how
+//! rayon splits work.
 
 use rayon::prelude::*;
 
-use super::{Receiver, ReceiverSet, Shooter, ShotLoss};
+use super::{Hit, Receiver, ReceiverSet, Shooter, ShotLoss};
 
 const NONE: u32 = u32::MAX;
 /// Receivers per parallel task; below two chunks everything runs on the calling thread.
@@ -46,13 +47,13 @@ impl ItemBuffer {
 }
 
 /// Rasterizes every receiver with `raster(receiver, index, buffer)` into a buffer of `cells`
-/// cells, then adds `deltas[cell]` to the form factor of the receiver each cell sees.
+/// cells, then lists (receiver id, `deltas[cell]`) for the receiver each cell sees.
 pub(crate) fn shoot_with_item_buffer<R>(
     cells: usize,
     deltas: &[f64],
     shooter: &Shooter,
     receivers: &ReceiverSet,
-    form_factors: &mut [f64],
+    hits: &mut Vec<Hit>,
     raster: R,
 ) -> ShotLoss
 where
@@ -71,18 +72,21 @@ where
         render_chunk(0, list, &mut buffer);
         buffer
     } else {
+        // One buffer per worker, not per chunk: a buffer is as large as the dome.
         list.par_chunks(CHUNK)
             .enumerate()
-            .map(|(c, chunk)| {
-                let mut buffer = ItemBuffer::new(cells);
-                render_chunk(c * CHUNK, chunk, &mut buffer);
-                buffer
-            })
+            .fold(
+                || ItemBuffer::new(cells),
+                |mut buffer, (c, chunk)| {
+                    render_chunk(c * CHUNK, chunk, &mut buffer);
+                    buffer
+                },
+            )
             .reduce_with(ItemBuffer::merge)
             .unwrap_or_else(|| ItemBuffer::new(cells))
     };
 
-    accumulate(&buffer.item, deltas, shooter, list, form_factors)
+    accumulate(&buffer.item, deltas, shooter, list, hits)
 }
 
 /// Cells per parallel task when tracing.
@@ -98,7 +102,7 @@ pub(crate) fn shoot_with_rays<D>(
     deltas: &[f64],
     shooter: &Shooter,
     receivers: &ReceiverSet,
-    form_factors: &mut [f64],
+    hits: &mut Vec<Hit>,
     direction: D,
 ) -> ShotLoss
 where
@@ -121,17 +125,17 @@ where
             .map(trace)
             .collect()
     };
-    accumulate(&items, deltas, shooter, receivers.receivers(), form_factors)
+    accumulate(&items, deltas, shooter, receivers.receivers(), hits)
 }
 
-/// Adds each cell's delta to the receiver it sees; what sees nothing escaped, what sees a back
-/// face is lost there.
+/// Lists each cell's delta as a hit on the receiver it sees, in cell order; what sees nothing
+/// escaped, what sees a back face is lost there.
 fn accumulate(
     items: &[u32],
     deltas: &[f64],
     shooter: &Shooter,
     list: &[Receiver],
-    form_factors: &mut [f64],
+    hits: &mut Vec<Hit>,
 ) -> ShotLoss {
     let mut loss = ShotLoss::default();
     for (cell, &index) in items.iter().enumerate() {
@@ -145,7 +149,7 @@ fn accumulate(
         }
         let receiver = &list[index as usize];
         if receiver.height_of(shooter.origin) > 0.0 {
-            form_factors[receiver.id as usize] += delta;
+            hits.push((receiver.id, delta));
         } else {
             loss.back_face += delta;
         }

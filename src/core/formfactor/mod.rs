@@ -13,8 +13,9 @@
 //! shooting polygon at stratified points to get area-to-area form factors; [`small_receivers`]
 //! replaces the dome's estimate for receivers smaller than its cells (opt-in).
 //!
-//! Data flow: elements → [`ReceiverSet`] (polygons, planes, BVH) → `Projector::shoot` for each
-//! shooting point → per-element form factors and the fractions that escaped or hit a back face.
+//! Data flow: elements → [`ReceiverSet`] (polygons, planes, BVH) → `Projector::shoot_hits` for
+//! each shooting point → the elements it reached with their form factors ([`sparse`]) and the
+//! fractions that escaped or hit a back face.
 //!
 //! Visibility: every receiver occludes, whichever side faces the shooter; only a receiver whose
 //! front faces the shooter receives. Power that hits a back face is reported as `back_face` (in a
@@ -28,12 +29,14 @@ mod hemicube;
 mod item_buffer;
 mod raycast;
 pub mod small_receivers;
+pub mod sparse;
 
 pub use dome_projector::{
     DomeProjector, DomeRotation, DomeSettings, DomeVisibility, TRACE_ABOVE_RECEIVERS_PER_CELL,
 };
 pub use hemicube::{HemicubeProjector, HemicubeSettings};
 pub use raycast::{RayCastProjector, RayCastSettings, concentric_disk};
+pub use sparse::{Hit, SparseFormFactors};
 
 // Every projector shoots at receivers; their polygons and BVH are the scene's visibility.
 pub use crate::core::visibility::{Receiver, ReceiverSet};
@@ -80,6 +83,17 @@ pub struct ShotLoss {
 
 /// A form-factor method.
 pub trait Projector: Send + Sync {
+    /// Appends to `hits` what the shot found, with occlusion: (receiver id, ΔF) per cell (pixel,
+    /// ray) that lands on a receiver's front face, in a fixed order, so that F(shooter →
+    /// receiver) is the sum of its id's hits; returns what was lost. The work is proportional to
+    /// what the shot reaches, not to the number of receivers ([`sparse`]).
+    fn shoot_hits(
+        &self,
+        shooter: &Shooter,
+        receivers: &ReceiverSet,
+        hits: &mut Vec<Hit>,
+    ) -> ShotLoss;
+
     /// Adds F(shooter → receiver) into `form_factors[receiver.id]` for every receiver, with
     /// occlusion, and returns what was lost. `form_factors.len()` must be `receivers.id_count()`.
     fn shoot(
@@ -87,7 +101,14 @@ pub trait Projector: Send + Sync {
         shooter: &Shooter,
         receivers: &ReceiverSet,
         form_factors: &mut [f64],
-    ) -> ShotLoss;
+    ) -> ShotLoss {
+        let mut hits = Vec::new();
+        let loss = self.shoot_hits(shooter, receivers, &mut hits);
+        for (id, f) in hits {
+            form_factors[id as usize] += f;
+        }
+        loss
+    }
 
     /// A short name for reports.
     fn name(&self) -> &'static str;

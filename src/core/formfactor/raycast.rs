@@ -14,7 +14,7 @@ use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use super::{Projector, ReceiverSet, Shooter, ShotLoss};
+use super::{Hit, Projector, ReceiverSet, Shooter, ShotLoss};
 
 /// Ray-casting parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,11 +40,11 @@ impl RayCastProjector {
 }
 
 impl Projector for RayCastProjector {
-    fn shoot(
+    fn shoot_hits(
         &self,
         shooter: &Shooter,
         receivers: &ReceiverSet,
-        form_factors: &mut [f64],
+        hits: &mut Vec<Hit>,
     ) -> ShotLoss {
         let frame = shooter.frame(false);
         let side = (self.settings.rays.max(1) as f64).sqrt().ceil() as usize;
@@ -63,7 +63,7 @@ impl Projector for RayCastProjector {
                     Some(index) => {
                         let receiver = &receivers.receivers()[index];
                         if receiver.height_of(shooter.origin) > 0.0 {
-                            form_factors[receiver.id as usize] += weight;
+                            hits.push((receiver.id, weight));
                         } else {
                             loss.back_face += weight;
                         }

@@ -53,6 +53,7 @@
 //! byte-identical whatever rayon's thread count.
 
 use glam::DVec3;
+use rayon::prelude::*;
 use std::ops::ControlFlow;
 
 use crate::core::formfactor::area::{AreaSampling, area_form_factors};
@@ -68,6 +69,9 @@ mod settings;
 pub use books::{EnergyBalance, Progress, Solution, StopReason};
 pub use settings::SolverSettings;
 pub(crate) use settings::yes;
+
+/// Patches per parallel task when looking for the brightest.
+const PATCHES_PER_TASK: usize = 8192;
 
 /// The solver's state; [`Solver::solve`] runs it, and it can be inspected or resumed between runs.
 pub struct Solver {
@@ -326,21 +330,26 @@ impl Solver {
         interreflection * self.energy.unshot / total_area
     }
 
+    /// The patch with the most unshot power, ties to the lower index. In parallel over patches:
+    /// the maximum under that order is associative and commutative, so the choice does not depend
+    /// on the thread count.
     fn brightest_patch(&self) -> usize {
-        let mut best = (f64::NEG_INFINITY, 0);
-        for (i, (patch, unshot)) in self
-            .discretization
+        let better = |a: (f64, usize), b: (f64, usize)| {
+            if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                b
+            } else {
+                a
+            }
+        };
+        self.discretization
             .patches
-            .iter()
+            .par_iter()
             .zip(&self.patch_unshot)
             .enumerate()
-        {
-            let power = unshot.element_sum() * patch.area;
-            if power > best.0 {
-                best = (power, i);
-            }
-        }
-        best.1
+            .with_min_len(PATCHES_PER_TASK)
+            .map(|(i, (patch, unshot))| (unshot.element_sum() * patch.area, i))
+            .reduce(|| (f64::NEG_INFINITY, 0), better)
+            .1
     }
 
     fn shoot(&mut self, patch_index: usize) {
@@ -418,10 +427,11 @@ impl Solver {
         self.patch_unshot_emitted[patch_index] = DVec3::ZERO;
         self.energy.unshot -= shot_power;
         let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
-        for (j, &f) in form_factors.iter().enumerate() {
+        for (j, f) in form_factors.iter() {
             if f == 0.0 {
                 continue;
             }
+            let j = j as usize;
             let element = &elements[j];
             let rho = self.element_albedo[j];
             // Incident power on j: ΔB_i A_i F_ij; per unit area of j: ΔB_i F_ij A_i / A_j.

@@ -198,7 +198,8 @@ impl Configuration {
             None,
             seed,
         )
-        .0[0]
+        .0
+        .get(0)
     }
 }
 
