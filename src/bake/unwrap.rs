@@ -6,6 +6,7 @@
 //! tries); occluder-only instances get no atlas.
 
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 
 use super::xatlas::{MeshInput, UnwrapSettings, unwrap};
 use super::{BakeError, BakeSettings};
@@ -17,15 +18,18 @@ pub(crate) fn unwrap_scene(
     scene: &ImportedScene,
     settings: &BakeSettings,
 ) -> Result<Vec<Option<Atlas>>, BakeError> {
-    scene
+    // In parallel: atlases are independent (one per instance). Collected in order first, so
+    // that of several failures the first instance's is reported, whatever the thread count.
+    let atlases: Vec<Result<Option<Atlas>, BakeError>> = scene
         .instances
-        .iter()
+        .par_iter()
         .map(|instance| {
             (!instance.occluder_only)
                 .then(|| unwrap_instance(instance, settings))
                 .transpose()
         })
-        .collect()
+        .collect();
+    atlases.into_iter().collect()
 }
 
 /// A primitive after unwrapping: xatlas splits vertices along chart seams.

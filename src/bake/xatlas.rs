@@ -1,24 +1,25 @@
 //! Lightmap UVs from xatlas: correct bindings for Linux and macOS, and a safe, owning wrapper.
 //!
-//! Why own bindings: xatlas-rs 0.1.3 compiles xatlas's C++ (we keep using it for that), but its
-//! shipped `bindings.rs` names the functions by their MSVC-mangled symbols (`?Create@xatlas@@...`),
-//! so nothing links on Itanium-ABI platforms, where the static library it builds holds
-//! `_ZN6xatlas6CreateEv` and kin; its `meshes()` also hands out slices of unbounded lifetime and it
-//! has no accessor for the atlas size. This module declares the functions under their Itanium
-//! names (`#[link_name]`) over that same library, mirrors the C++ structs with `#[repr(C)]`, and
-//! copies every result into owned Rust values before the atlas is destroyed.
+//! Why own bindings: the xatlas-rs crate (0.1.3) names the functions by their MSVC-mangled
+//! symbols (`?Create@xatlas@@...`), so nothing links on Itanium-ABI platforms, where the library
+//! holds `_ZN6xatlas6CreateEv` and kin; its `meshes()` also hands out slices of unbounded lifetime,
+//! it has no accessor for the atlas size, and its build script cannot be told to build xatlas
+//! single-threaded. `build.rs` compiles the same C++ (vendor/xatlas) with `XA_MULTITHREADED=0`;
+//! this module declares the functions under their Itanium names (`#[link_name]`), mirrors the
+//! C++ structs with `#[repr(C)]`, and copies every result into owned Rust values before the atlas
+//! is destroyed.
+//!
+//! Threads: built without its scheduler, xatlas runs on the calling thread and keeps no mutable
+//! global state, so separate atlases may be built at the same time from different threads.
 //!
 //! Data flow: triangle meshes (positions, indices) → [`unwrap`] → one [`UnwrappedMesh`] per input,
 //! whose vertices each name the input vertex they came from (`xref`) and carry UVs in texels of an
 //! atlas `width` × `height`.
 //!
 //! Limits: Itanium C++ ABI targets only (Linux, macOS); one atlas page (`PackOptions::resolution`
-//! = 0); the struct layouts are those of the xatlas version vendored by xatlas-rs 0.1.3.
+//! = 0); the struct layouts are those of the vendored xatlas (the version xatlas-rs 0.1.3 ships).
 
 use std::ffi::{c_int, c_void};
-
-// Links xatlas-rs, and with it the static libxatlas.a its build script compiles.
-use xatlas_rs as _;
 
 #[repr(C)]
 struct RawChart {
@@ -125,6 +126,7 @@ struct RawPackOptions {
 type ParameterizeFunc = extern "C" fn(*const f32, *mut f32, u32, *const u32, u32, bool);
 type ProgressFunc = extern "C" fn(c_int, c_int, *mut c_void);
 
+// From the static libxatlas.a that build.rs compiles (the `cc` crate tells cargo to link it).
 unsafe extern "C" {
     #[link_name = "_ZN6xatlas6CreateEv"]
     fn xatlas_create() -> *mut RawAtlas;
@@ -225,13 +227,6 @@ pub fn unwrap(
     meshes: &[MeshInput],
     settings: &UnwrapSettings,
 ) -> Result<UnwrappedAtlas, UnwrapError> {
-    // One atlas at a time, process-wide: xatlas runs its own worker threads, and two atlases
-    // built concurrently (e.g. from rayon workers) were seen to deadlock in xatlas::Destroy,
-    // joining a worker that never wakes. A poisoned lock only means another unwrap panicked.
-    static XATLAS: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _serialized = XATLAS
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
     // SAFETY: xatlas_create has no preconditions.
     let atlas = unsafe { xatlas_create() };
     if atlas.is_null() {
