@@ -11,9 +11,14 @@ fn main() {
     println!("cargo::rerun-if-changed=build.rs");
     println!("cargo::rerun-if-changed=vendor/xatlas/xatlas.cpp");
     println!("cargo::rerun-if-changed=vendor/xatlas/xatlas.h");
-    if std::env::var_os("CARGO_FEATURE_BAKER").is_none() {
-        return;
-    }
+    // The `cc` build dependency comes with the `baker` feature only: a game's runtime-only build
+    // compiles no C++.
+    #[cfg(feature = "baker")]
+    compile_xatlas();
+}
+
+#[cfg(feature = "baker")]
+fn compile_xatlas() {
     let target = std::env::var("TARGET").unwrap_or_default();
     let mut build = cc::Build::new();
     build

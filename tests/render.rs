@@ -284,7 +284,7 @@ fn a_baked_point_light_renders_like_bevys_realtime_point_light() {
 }
 
 #[test]
-fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
+fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
     // Bake the Cornell box with the CLI's library path into assets/baked/…, then show it the way
     // a game does: the runtime plugin alone, from lightmapped.glb and the manifest.
     let folder = format!("baked/test_runtime_{}", std::process::id());
@@ -333,13 +333,15 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_exr_is_rewritten() {
         .iter()
         .find(|e| e.node == "floor")
         .unwrap();
-    let mut map = bevy_radiosity::io::output::read_exr(&out.join(&entry.file)).unwrap();
+    // The runtime loads the KTX2 (RGB9E5), the format a game ships.
+    let shipped = out.join(entry.ktx2.as_ref().expect("a bake writes KTX2"));
+    let mut map = bevy_radiosity::io::ktx2::read_ktx2(&std::fs::read(&shipped).unwrap()).unwrap();
     for t in &mut map.texels {
         *t *= 0.5;
     }
     bevy_radiosity::io::output::write_atomic(
-        &out.join(&entry.file),
-        &bevy_radiosity::io::output::exr_bytes(&map).unwrap(),
+        &shipped,
+        &bevy_radiosity::io::ktx2::ktx2_bytes(&map).unwrap(),
     )
     .unwrap();
     let start_time = Instant::now();

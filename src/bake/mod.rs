@@ -2,7 +2,8 @@
 //! named phases over the core ([`Phase`]), shared by the CLI and the Bevy plugin.
 //!
 //! Data flow, one phase after another, each a function with its own inputs and outputs:
-//! 1. **validate** — settings the phases cannot honour are refused before any work;
+//! 1. **validate** — settings the phases cannot honour are refused before any work; sizes left to
+//!    the scene follow its unit and, within texel and element budgets, its size ([`budget`]);
 //! 2. **unwrap** ([`unwrap`]) — each mesh instance's primitives go into one xatlas atlas in world
 //!    space at `texels_per_unit` (or keep their TEXCOORD_1 with `keep_uv1`), shrunk if the atlas
 //!    would exceed `max_atlas_size`;
@@ -28,6 +29,7 @@
 //! Determinism: every phase is a pure function of the scene and the settings; parallel loops
 //! (rayon) write by index and every reduction runs in a fixed order.
 
+pub mod budget;
 pub mod direct;
 pub mod final_gather;
 pub mod gather;
@@ -154,8 +156,15 @@ pub fn bake(
     let built = subdivide::Built::new(scene, settings, &mut report)?;
     // Sizes the user left to the scene follow its units from here on.
     let unit_scale = built.scene().unit_scale();
-    let settings = &settings.for_unit(unit_scale);
     report.unit_scale = unit_scale;
+    // And its size: within the texel and element budgets where the user gave no size.
+    let settings = &budget::fit(
+        settings,
+        settings.for_unit(unit_scale),
+        scene,
+        &built,
+        &mut report,
+    );
     report.texels_per_unit = settings.texel_density();
     report.patch_size = settings.subdivision.patch_size_in(unit_scale);
     let limit = memory::limit(settings);

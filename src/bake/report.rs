@@ -99,7 +99,7 @@ pub struct BakeReport {
     /// Adaptive: what refinement skipped.
     #[serde(default)]
     pub skipped: Skipped,
-    /// What a metre of the defaults is in the scene's units (a power of ten,
+    /// What a metre of the defaults is in the scene's units (a power of a thousand,
     /// [`crate::core::scene::Scene::unit_scale`]), and the texel density and patch size the bake
     /// used: given, or the defaults' metre values in those units.
     #[serde(default)]

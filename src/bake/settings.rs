@@ -106,7 +106,7 @@ pub const DEFAULT_TEXELS_PER_METRE: f32 = 64.0;
 impl BakeSettings {
     /// These settings with the sizes left to the scene made concrete: `texels_per_unit` and
     /// the patch size, where not given, become the defaults' metre values in `scene`'s units
-    /// ([`Scene::unit_scale`]: a power of ten read off its typical surface). Given sizes stay as
+    /// ([`Scene::unit_scale`]: a power of a thousand read off its typical surface). Given sizes stay as
     /// they are.
     pub fn for_scene(&self, scene: &Scene) -> BakeSettings {
         self.for_unit(scene.unit_scale())

@@ -217,7 +217,9 @@ fn apply_on_ready(
             );
             report.stale.push(entry.node.clone());
         }
-        let image = asset_server.load(format!("{}/{}", apply.folder, entry.file));
+        // The KTX2 where the bake wrote one (RGB9E5: a quarter of the EXR's GPU memory).
+        let file = entry.ktx2.as_ref().unwrap_or(&entry.file);
+        let image = asset_server.load(format!("{}/{}", apply.folder, file));
         let [x0, y0, x1, y1] = entry.uv_rect;
         for target in targets {
             commands.entity(target).insert((

@@ -626,8 +626,8 @@ mod tests {
             &mut surfaces,
         );
         let scene = Scene::new(surfaces);
-        // A ball of 0.3 m in a room of 0.25 m patches (alone, its facets would set the scene's
-        // unit to decimetres: `Scene::unit_scale`).
+        // A ball of 0.3 m in a room of 0.25 m patches (alone, its 6 cm facets would read as
+        // kilometres: `Scene::unit_scale`).
         let settings = SubdivisionSettings {
             patch_size: Some(0.25),
             ..SubdivisionSettings::default()

@@ -191,14 +191,19 @@ impl Scene {
         1.0
     }
 
-    /// What a metre of the defaults is in this scene's units: the power of ten nearest to its
-    /// [`Scene::typical_length`] (a typical surface between 0.32 and 3.2 units long reads as
-    /// metres, 316 to 3,162 as millimetres, 0.00032 to 0.0032 as kilometres). A power of ten, so
-    /// a scene rescaled by one bakes exactly as before, and one whose typical surface is a metre
-    /// or so keeps the defaults as they are.
+    /// What a metre of the defaults is in this scene's units, in steps of a thousand — the SI
+    /// prefixes exporters scale by (glTF says metres; scenes arrive in millimetres, sometimes in
+    /// kilometres): a typical surface ([`Scene::typical_length`]) from 0.1 to 100 units long reads
+    /// as metres, 100 to 100,000 as millimetres, 0.0001 to 0.1 as kilometres. Finer steps would
+    /// misread real scenes: a level of 8 m rooms, whose typical surface is a whole floor or wall,
+    /// read as decimetres with powers of ten. The metre band reaches further up than down because
+    /// a misread on the fine side costs only time (the bake's budgets cap its texels and
+    /// elements, `bake::budget`), one on the coarse side a thousandth of the resolution. A scene
+    /// rescaled by a thousand bakes exactly as before.
     pub fn unit_scale(&self) -> f64 {
         let typical = self.typical_length();
-        10f64.powi(typical.log10().round().clamp(-300.0, 300.0) as i32)
+        let step = ((typical.log10() + 1.0) / 3.0).floor().clamp(-100.0, 100.0) as i32;
+        1000f64.powi(step)
     }
 
     /// Total emitted power Σ π L A per channel (Lambertian emitters: B = π L).
@@ -249,6 +254,38 @@ mod tests {
 
     fn surface(vertices: Vec<DVec3>) -> Surface {
         Surface::new("s", vertices, DVec3::splat(0.5), DVec3::ZERO)
+    }
+
+    #[test]
+    fn the_unit_is_read_in_steps_of_a_thousand() {
+        let square = |side: f64| {
+            Scene::new(vec![Surface::new(
+                "square",
+                vec![
+                    DVec3::ZERO,
+                    DVec3::new(side, 0.0, 0.0),
+                    DVec3::new(side, side, 0.0),
+                    DVec3::new(0.0, side, 0.0),
+                ],
+                DVec3::splat(0.5),
+                DVec3::ZERO,
+            )])
+        };
+        // (side, units per metre): a Cornell box wall in metres, millimetres and kilometres, a
+        // level's 8 m floor and 40 m hall in metres, the band edges.
+        for (side, scale) in [
+            (0.556, 1.0),
+            (556.0, 1e3),
+            (0.000556, 1e-3),
+            (8.0, 1.0),
+            (40.0, 1.0),
+            (0.1, 1.0),
+            (0.099, 1e-3),
+            (99.0, 1.0),
+            (100.0, 1e3),
+        ] {
+            assert_eq!(square(side).unit_scale(), scale, "side {side}");
+        }
     }
 
     #[test]

@@ -30,8 +30,12 @@ pub struct ManifestEntry {
     pub node_index: usize,
     pub mesh: String,
     pub mesh_index: usize,
-    /// EXR, relative to the manifest.
+    /// EXR (half float), relative to the manifest: for Blender and inspection.
     pub file: String,
+    /// KTX2 (RGB9E5, zstd), relative to the manifest: what the runtime plugin loads where given
+    /// (4 bytes a texel on the GPU instead of the EXR's 16, filterable everywhere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ktx2: Option<String>,
     pub preview: String,
     /// Bevy's `Lightmap::uv_rect`: the part of the image this mesh's TEXCOORD_1 spans.
     pub uv_rect: [f32; 4],

@@ -185,8 +185,13 @@ pub fn render_bake_files(
         let instance = &scene.instances[lm.instance];
         let stem = format!("{k:03}_{}", safe_name(&instance.node_name));
         let file = format!("lightmaps/{stem}.exr");
+        let ktx2 = format!("lightmaps/{stem}.ktx2");
         let preview = format!("lightmaps/{stem}.png");
         files.push((PathBuf::from(&file), exr_bytes(&lm.lightmap)?));
+        files.push((
+            PathBuf::from(&ktx2),
+            crate::io::ktx2::ktx2_bytes(&lm.lightmap)?,
+        ));
         files.push((
             PathBuf::from(&preview),
             preview_png_bytes(&lm.lightmap, exposure)?,
@@ -197,6 +202,7 @@ pub fn render_bake_files(
             mesh: instance.mesh_name.clone(),
             mesh_index: instance.mesh_index,
             file,
+            ktx2: Some(ktx2),
             preview,
             uv_rect: [0.0, 0.0, 1.0, 1.0],
             width: lm.lightmap.width,

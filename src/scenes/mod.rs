@@ -6,4 +6,5 @@
 
 pub mod cornell;
 pub mod held_out;
+pub mod level;
 pub mod room;

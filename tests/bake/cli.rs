@@ -201,3 +201,36 @@ fn the_bake_command_writes_probes_and_a_report() {
         answers[1]
     );
 }
+
+#[test]
+fn a_generated_level_bakes_to_byte_identical_files_on_one_and_two_threads() {
+    // Four rooms, 16 meshes, textured floors and a sun (`scenes::level`): every phase runs in
+    // parallel on it (unwraps of separate atlases included), and none may change a byte. Metre
+    // patches keep the solve short.
+    let level = bevy_radiosity::scenes::level::level(2, 2);
+    let scene = write_glb("level", &level);
+    let dir = temp_dir("level-threads");
+    let listings: Vec<_> = ["1", "2"]
+        .iter()
+        .map(|threads| {
+            let out = dir.join(format!("threads-{threads}"));
+            let (code, _, stderr) = radiosity(&[
+                "bake",
+                scene.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--converge",
+                "1e-2",
+                "--patch-size",
+                "1",
+                "--threads",
+                threads,
+                "--quiet",
+            ]);
+            assert_eq!(code, 0, "{stderr}");
+            snapshot(&out)
+        })
+        .collect();
+    assert!(listings[0].len() > 3 * 16, "{} files", listings[0].len());
+    assert_eq!(listings[0], listings[1]);
+}

@@ -67,8 +67,9 @@ pub enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Bake lightmaps for a glTF scene (.gltf or .glb) into DIR: one half-float EXR and a PNG
-    /// preview per mesh instance, manifest.json, and the unwrapped scene lightmapped.glb.
+    /// Bake lightmaps for a glTF scene (.gltf or .glb) into DIR: per mesh instance an RGB9E5 KTX2
+    /// (for the game), a half-float EXR and a PNG preview; manifest.json, and the unwrapped scene
+    /// lightmapped.glb.
     Bake(Box<BakeArgs>),
     /// Speed against error of every method in one run; writes a Markdown report (and JSON).
     #[cfg(feature = "scenes")]
@@ -79,6 +80,30 @@ pub enum Command {
         /// Fewer settings and shorter timings (for a smoke test).
         #[arg(long)]
         quick: bool,
+    },
+    /// The default bake's time and peak memory against triangles on generated levels; writes
+    /// a Markdown table (and a plot) with the fitted exponents.
+    #[cfg(feature = "scenes")]
+    BenchLevels {
+        /// Where the report goes (its plot beside it, .png).
+        #[arg(long, default_value = "docs/scaling.md")]
+        out: PathBuf,
+        /// Levels of at least these many triangles.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "10000,30000,100000,300000"
+        )]
+        triangles: Vec<usize>,
+        /// Where the levels and their bakes are written.
+        #[arg(long, default_value = "target/bench-levels")]
+        work: PathBuf,
+        /// Each bake is stopped after this many seconds.
+        #[arg(long, default_value_t = 1800)]
+        limit_seconds: u64,
+        /// Flags added to each `radiosity bake` (after `--`).
+        #[arg(last = true)]
+        bake_args: Vec<String>,
     },
     /// Statistics of a geodesic dome: cells, clipped cells, raw delta sum, area ratio.
     Dome {
@@ -258,7 +283,7 @@ pub struct SolverArgs {
     /// Stop when unshot power ≤ this × emitted power [default: 0.001].
     #[arg(long)]
     pub converge: Option<f64>,
-    /// Most shots [default: 100000].
+    /// Most shots [default: 1000000].
     #[arg(long)]
     pub max_shots: Option<usize>,
     /// Worker threads (default: all cores). The result does not depend on it.

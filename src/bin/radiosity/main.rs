@@ -81,6 +81,20 @@ fn run(command: Command) -> Result<String, String> {
         Command::Bake(args) => bake::run(&args),
         #[cfg(feature = "scenes")]
         Command::Bench { out, quick } => bench::run(&out, quick),
+        #[cfg(feature = "scenes")]
+        Command::BenchLevels {
+            out,
+            triangles,
+            work,
+            limit_seconds,
+            bake_args,
+        } => bench::levels::run(
+            &out,
+            &triangles,
+            &work,
+            std::time::Duration::from_secs(limit_seconds),
+            &bake_args,
+        ),
         Command::Dome { frequency } => {
             let dome = Dome::hemisphere(frequency, glam::DQuat::IDENTITY, DeltaRule::Exact);
             serde_json::to_string(&dome.stats).map_err(|e| e.to_string())

@@ -43,7 +43,9 @@ pub struct SolverSettings {
     pub shoot_element_distribution: bool,
     /// Stop when unshot power ≤ this × emitted power.
     pub convergence: f64,
-    /// Stop after this many shots whatever the unshot power.
+    /// Stop after this many shots whatever the unshot power: a guard against solves that
+    /// converge too slowly (albedos near 1 in a closed scene), not a budget — a scene at the
+    /// bake's element budget converges in about 3.5 shots a patch, some 200,000 shots.
     pub max_shots: usize,
     pub seed: u64,
 }
@@ -62,7 +64,7 @@ impl Default for SolverSettings {
             weak_shot_resolution: 1.0,
             shoot_element_distribution: true,
             convergence: 1e-3,
-            max_shots: 100_000,
+            max_shots: 1_000_000,
             seed: 0x5ad1_0517,
         }
     }

@@ -2,6 +2,7 @@
 //! the hemicube baseline and ray casting), whole solves of the Cornell box, and the furnished
 //! room's scaling; a Markdown report, its JSON and a plot.
 
+pub mod levels;
 mod report;
 mod solves;
 mod sweep;

@@ -2,6 +2,22 @@
 
 use super::sweep::*;
 
+/// Registers a system sans-serif font as plotters' "sans-serif" (its bitmap backend draws text
+/// only with a registered font).
+pub fn register_plot_font() -> Result<(), String> {
+    let font = FONT_PATHS
+        .iter()
+        .find_map(|p| std::fs::read(p).ok())
+        .ok_or_else(|| format!("no font found for the plot's text (tried {FONT_PATHS:?})"))?;
+    // register_font keeps the bytes for the process's lifetime.
+    plotters::style::register_font(
+        "sans-serif",
+        plotters::style::FontStyle::Normal,
+        Box::leak(font.into_boxed_slice()),
+    )
+    .map_err(|_| "the font could not be read".to_string())
+}
+
 impl SpeedVsError {
     /// Seconds per shot `method` needs for RMS error `target`, interpolating log-log between the
     /// cheapest setting at or below the target and the cheapest above it; `None` outside the range.
@@ -141,17 +157,7 @@ impl SpeedVsError {
     /// Error against time, log-log, one curve per method, one panel per workload, as a PNG.
     pub fn plot(&self, path: &std::path::Path) -> Result<(), String> {
         use plotters::prelude::*;
-        let font = FONT_PATHS
-            .iter()
-            .find_map(|p| std::fs::read(p).ok())
-            .ok_or_else(|| format!("no font found for the plot's text (tried {FONT_PATHS:?})"))?;
-        // register_font keeps the bytes for the process's lifetime.
-        plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            Box::leak(font.into_boxed_slice()),
-        )
-        .map_err(|_| "the font could not be read".to_string())?;
+        register_plot_font()?;
         let width = 640 * self.workloads.len() as u32;
         let root = BitMapBackend::new(path, (width, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;

@@ -148,17 +148,11 @@ pub fn room_scaling(elements_per_patch_edge: &[usize], shots: usize) -> (Vec<Sca
         })
         .collect();
     // Least-squares slope of ln(seconds per shot) against ln(elements).
-    let xy: Vec<(f64, f64)> = points
-        .iter()
-        .map(|p| ((p.elements as f64).ln(), p.seconds_per_shot.ln()))
-        .collect();
-    let n = xy.len() as f64;
-    let (mx, my) = (
-        xy.iter().map(|p| p.0).sum::<f64>() / n,
-        xy.iter().map(|p| p.1).sum::<f64>() / n,
+    let slope = super::levels::exponent(
+        points
+            .iter()
+            .map(|p| (p.elements as f64, p.seconds_per_shot)),
     );
-    let slope = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
-        / xy.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
     (points, slope)
 }
 
