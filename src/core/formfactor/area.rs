@@ -57,10 +57,10 @@ impl Default for AreaSampling {
     }
 }
 
-/// F(from → each receiver id it reaches; 0 for the rest), averaged over the shooting points of `sampling` placed by
-/// `placement` — weighted by `density` (the shooter's unshot radiosity at a point, any scale;
-/// zero where the shooter cannot shoot from, see `shooting_samples`) when given, uniformly by
-/// area when `None` — with the losses averaged the same way.
+/// F(from → each receiver id it reaches; 0 for the rest), averaged over the shooting points of
+/// `sampling` placed by `placement` — weighted by `density` (the shooter's unshot radiosity at a
+/// point, any scale; zero where the shooter cannot shoot from, see `shooting_samples`) when
+/// given, uniformly by area when `None` — with the losses averaged the same way.
 /// Deterministic for a given `seed`, whatever the thread count.
 #[allow(clippy::too_many_arguments)]
 pub fn area_form_factors(
