@@ -17,8 +17,10 @@ fn main() {
     let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let d = Discretization::uniform(
         &scene,
+        // Uncut at contacts: the element meshes docs/design.md times the methods on.
         &SubdivisionSettings {
             patch_size: Some(patch_size),
+            cut_at_contacts: false,
             ..Default::default()
         },
     )

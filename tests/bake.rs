@@ -15,6 +15,8 @@ mod cli;
 mod closed_forms;
 #[path = "bake/gather_and_probes.rs"]
 mod gather_and_probes;
+#[path = "bake/hard_cases.rs"]
+mod hard_cases;
 #[path = "bake/limits.rs"]
 mod limits;
 #[path = "bake/meshes.rs"]

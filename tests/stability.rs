@@ -214,16 +214,32 @@ fn scenes_a_millimetre_and_ten_kilometres_across_give_the_same_radiosity() {
         )
     };
     let unit = run(1.0);
+    let areas: Vec<f64> = Discretization::uniform(
+        &reference,
+        &SubdivisionSettings {
+            patch_size: Some(0.25),
+            elements_per_patch_edge: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .elements
+    .iter()
+    .map(|e| e.area)
+    .collect();
+    let mean_area = areas.iter().sum::<f64>() / areas.len() as f64;
     for scale in [1e-3 / 0.56, 1e4 / 0.56] {
         let scaled = run(scale);
         assert_eq!(scaled.shots, unit.shots);
+        assert_eq!(scaled.radiosity.len(), unit.radiosity.len());
         // Radiosity is scale-invariant (form factors are); rounding differs, and may flip which of
         // two elements sharing an edge wins a cell whose centre lies on that edge — one cell is
-        // about 1e-4 of the hemisphere, so the bound is 1e-3 relative.
-        for (a, b) in scaled.radiosity.iter().zip(&unit.radiosity) {
+        // about 1e-4 of the hemisphere, so the power a flip moves is within 1e-3 of an element's
+        // of mean size (on the narrow pieces beside the blocks' feet that is more radiosity).
+        for ((a, b), area) in scaled.radiosity.iter().zip(&unit.radiosity).zip(&areas) {
             assert!(
-                (*a - *b).abs().max_element() <= 1e-3 * b.max_element().max(1.0),
-                "{scale}: {a} vs {b}"
+                (*a - *b).abs().max_element() * area <= 1e-3 * b.max_element().max(1.0) * mean_area,
+                "{scale}: {a} vs {b} on an element of {area} m²"
             );
         }
     }

@@ -19,7 +19,6 @@
 
 use super::subdivide::Built;
 use super::{BakeReport, BakeSettings, unwrap};
-use crate::core::patches::element_count;
 use crate::io::gltf_import::ImportedScene;
 
 /// The most texels the default density gives a scene's lightmaps.
@@ -68,7 +67,7 @@ pub(crate) fn fit(
         let count = |size: f64| {
             let mut subdivision = base;
             subdivision.patch_size = Some(size);
-            element_count(built.scene(), &subdivision)
+            built.element_count(&subdivision)
         };
         let size = resolved.subdivision.patch_size_in(report.unit_scale);
         // The largest size known to give too many elements, and the size tried now.
@@ -79,7 +78,11 @@ pub(crate) fn fit(
                 break;
             }
             too_fine = Some(current);
-            current *= (elements as f64 / DEFAULT_ELEMENT_BUDGET as f64).sqrt();
+            // At least a quarter larger: just above the budget the square root's step is too
+            // small to cross the next fall of the counts (a 16-room level stayed at 256,704).
+            current *= (elements as f64 / DEFAULT_ELEMENT_BUDGET as f64)
+                .sqrt()
+                .max(1.25);
         }
         // A growth step overshoots (counts fall in steps, as ⌈length / size⌉ does, and facets
         // below a patch do not fall at all): the smallest size in between that fits, by
@@ -173,7 +176,7 @@ mod tests {
             &mut report,
         );
         let texels = unwrap::texel_estimate(scene, &settings);
-        let elements = element_count(built.scene(), &settings.subdivision);
+        let elements = built.element_count(&settings.subdivision);
         (settings, texels, elements, report)
     }
 

@@ -18,9 +18,13 @@ use rayon::prelude::*;
 
 use super::gather::{GatherScene, HitVisibility};
 use super::irradiance_cache::{CACHE_SPACING, CacheRecord, IrradianceCache};
+use super::settings::MIN_BUDGET_GATHER_RAYS;
 use super::solve::{OnProgress, SolvedPass};
 use super::texels::{PlannedTexel, TexelPlans};
-use super::{BakeContext, BakeError, BakeProgress, BakeReport, GatherScope, Phase};
+use super::{
+    BakeContext, BakeError, BakeProgress, BakeReport, BakeSettings, DirectLighting, GatherScope,
+    Phase,
+};
 use crate::core::contact::nearest_contacts;
 use crate::core::field::ElementField;
 use crate::core::formfactor::mix_seed;
@@ -101,6 +105,45 @@ impl<'a> FinalGather<'a> {
         (g.irradiance, true)
     }
 
+    /// Lowers the rays per texel to what `settings.final_gather_budget` allows over
+    /// `open_texels` (none below [`MIN_BUDGET_GATHER_RAYS`], and none for a budgeted gather with
+    /// direct light on the elements); the report's warning where it did.
+    fn hold_to_budget(&mut self, settings: &BakeSettings, open_texels: usize) -> Option<String> {
+        let budget = settings.final_gather_budget?;
+        if settings.direct_light == DirectLighting::Elements {
+            self.rays = 0;
+            return Some(
+                "the final gather is off: with direct light on the elements it would count \
+                 direct light twice; --final-gather R with --direct-light texels gathers"
+                    .into(),
+            );
+        }
+        let fits = (budget / open_texels.max(1) as u64).min(usize::MAX as u64) as usize;
+        if fits >= self.rays {
+            return None;
+        }
+        let requested = self.rays;
+        // A power of two, so that nearby budgets give the same bake.
+        self.rays = if fits >= MIN_BUDGET_GATHER_RAYS {
+            1 << fits.ilog2()
+        } else {
+            0
+        };
+        Some(if self.rays == 0 {
+            format!(
+                "the final gather is off: {open_texels} open texels × {requested} rays is over \
+                 its budget of {budget} rays, which leaves fewer than {MIN_BUDGET_GATHER_RAYS} \
+                 a texel; --final-gather R gathers anyway"
+            )
+        } else {
+            format!(
+                "the final gather casts {} rays a texel, not {requested}, to keep {open_texels} \
+                 open texels within its budget of {budget} rays; --final-gather R sets them",
+                self.rays
+            )
+        })
+    }
+
     /// Gathers every open texel (the cache's records first where the scope is
     /// [`GatherScope::Cache`]): per plan, per texel, its reflected light (sealed texels and those
     /// of no triangle: none); `None` without a final gather. Counts go to `report`.
@@ -113,7 +156,6 @@ impl<'a> FinalGather<'a> {
         if self.rays == 0 {
             return Ok(None);
         }
-        let _ = on_progress(BakeProgress::Phase(Phase::Gather));
         let open = |t: &Option<PlannedTexel>| t.as_ref().is_some_and(|t| !t.sealed);
         let open_texels: usize = texels
             .plans
@@ -121,6 +163,14 @@ impl<'a> FinalGather<'a> {
             .flatten()
             .map(|plan| plan.texels.iter().filter(|t| open(t)).count())
             .sum();
+        let settings = self.ctx.settings;
+        if let Some(warning) = self.hold_to_budget(settings, open_texels) {
+            report.warnings.push(warning);
+        }
+        if self.rays == 0 {
+            return Ok(None);
+        }
+        let _ = on_progress(BakeProgress::Phase(Phase::Gather));
         let cache_scope = self.ctx.settings.final_gather_scope == GatherScope::Cache;
         let lattice = if cache_scope {
             cache_lattice(texels)

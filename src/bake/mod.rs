@@ -124,7 +124,12 @@ impl BakeContext<'_> {
 
 /// Refuses settings the phases cannot honour together.
 fn validate(settings: &BakeSettings) -> Result<(), BakeError> {
-    if settings.final_gather_rays > 0 && settings.direct_light == DirectLighting::Elements {
+    // A budgeted (default) gather gives way to direct light on the elements instead
+    // (`FinalGather`, with a warning); an explicit one is refused.
+    if settings.final_gather_rays > 0
+        && settings.final_gather_budget.is_none()
+        && settings.direct_light == DirectLighting::Elements
+    {
         return Err(BakeError::Settings(
             "the final gather needs direct light per texel (direct_light: texels): it adds the \
              exact direct light at every hit, which elements carrying direct light would count twice"

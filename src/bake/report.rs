@@ -59,6 +59,9 @@ pub struct BakeReport {
     pub triangles: usize,
     pub degenerate_triangles: usize,
     pub surfaces: usize,
+    /// Surfaces cut along their contacts before patches were cut ([`crate::core::cuts`]).
+    #[serde(default)]
+    pub cut_surfaces: usize,
     pub patches: usize,
     pub elements: usize,
     pub texels: usize,

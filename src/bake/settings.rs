@@ -57,16 +57,27 @@ pub struct BakeSettings {
     /// Final gather: every open texel gathers its reflected light over its hemisphere with this
     /// many rays ([`crate::bake::gather`]: Lambert's exact direct light at every hit, shadowed by one
     /// ray drawn for all the emitters, the element field only for light reflected more than
-    /// once) instead of reading the element field; 0 (the default) reads the field. Far slower
-    /// (each ray costs a shadow ray to the emitters and one per punctual light at its hit), and
-    /// the lightmap then hardly depends on the element mesh: what nodal
-    /// interpolation blurs (contacts, the reflected light of a penumbra) is resolved per texel.
-    /// Needs direct light per texel ([`DirectLighting::Texels`]).
+    /// once) instead of reading the element field; 0 reads the field. Slower (each ray costs a
+    /// shadow ray to the emitters and one per punctual light at its hit), and the lightmap then
+    /// hardly depends on the element mesh: what nodal interpolation blurs (contacts, the
+    /// reflected light of a penumbra) is resolved per texel. Needs direct light per texel
+    /// ([`DirectLighting::Texels`]). The default, [`DEFAULT_GATHER_RAYS`] at the texels beside
+    /// contacts ([`GatherScope::Contacts`]), is held to `final_gather_budget`.
     #[serde(default)]
     pub final_gather_rays: usize,
     /// Which texels the final gather gathers (the rest read the field).
     #[serde(default)]
     pub final_gather_scope: GatherScope,
+    /// The most rays the final gather may cast, counted as open texels × rays per texel (an
+    /// upper bound: the cache gathers at fewer texels); where that is exceeded the gather casts
+    /// fewer rays per texel, and below [`MIN_BUDGET_GATHER_RAYS`] none, each a report warning.
+    /// `None`: no limit (an explicit `--final-gather` sets it). The default,
+    /// [`DEFAULT_GATHER_BUDGET`], lets a room-sized scene gather and keeps a level's bake to
+    /// its solve: a gather over 16 M texels would take hours on two cores. With
+    /// [`DirectLighting::Elements`] a budgeted gather is left out (with a warning) instead of
+    /// refused.
+    #[serde(default = "default_gather_budget")]
+    pub final_gather_budget: Option<u64>,
     /// The final solve's weak-shot floor rises with its finest elements
     /// ([`BakeSettings::solver_for`]: meshes finer than the default's two elements per patch
     /// edge shoot weak shots at more cells, so their form-factor noise does not outgrow what
@@ -98,6 +109,25 @@ pub enum GatherScope {
     /// surfaces, where neighbouring gathers agree) and gather for themselves where none is
     /// (beside a contact, where light changes).
     Cache,
+}
+
+/// The default final gather's rays per texel, at the texels beside contacts: on the bundled
+/// Cornell box (where it was chosen: `bake_accuracy -- gathers`, docs/accuracy.md) 256 cut the
+/// texel RMS error from 2.59% to 1.48% and the largest from 71% to 35%, for about half a second
+/// more; through the irradiance cache the RMS fell as far (1.39%) but the largest only to 47%,
+/// and 64 rays leave more noise than the field's error they remove.
+pub const DEFAULT_GATHER_RAYS: usize = 256;
+
+/// The default final gather's budget of rays ([`BakeSettings::final_gather_budget`]): about 40 s
+/// of gathering on two cores at most (1.75 M rays a second on the Cornell box).
+pub const DEFAULT_GATHER_BUDGET: u64 = 64 << 20;
+
+/// Fewer rays per texel than this are worse than the field they would replace (see
+/// [`DEFAULT_GATHER_RAYS`]): a budget that leaves fewer turns the gather off.
+pub const MIN_BUDGET_GATHER_RAYS: usize = 128;
+
+fn default_gather_budget() -> Option<u64> {
+    Some(DEFAULT_GATHER_BUDGET)
 }
 
 /// The lightmaps' texel density of the defaults, per metre ([`BakeSettings::for_scene`]).
@@ -204,8 +234,9 @@ impl Default for BakeSettings {
             probe_gather_rays: 0,
             direct_light: DirectLighting::Texels,
             nodal_rule: None,
-            final_gather_rays: 0,
-            final_gather_scope: GatherScope::Everywhere,
+            final_gather_rays: DEFAULT_GATHER_RAYS,
+            final_gather_scope: GatherScope::Contacts,
+            final_gather_budget: default_gather_budget(),
             weak_shots_follow_elements: true,
             memory_limit: None,
         }
@@ -221,8 +252,10 @@ impl Default for BakeSettings {
 pub enum Quality {
     /// Previews and iteration: one element per patch, a looser convergence, fewer shadow rays.
     Draft,
-    /// The default bake: two elements per patch edge, exact direct light per texel, one
-    /// shooting point per patch with a 16-point near-field correction.
+    /// The default bake: surfaces cut along their contacts, two elements per patch edge, exact
+    /// direct light per texel, one shooting point per patch with a 16-point near-field
+    /// correction, and a 256-ray final gather at the texels beside contacts (within its ray
+    /// budget).
     #[default]
     Default,
     /// The accurate solver (four shooting points, 64 near-field points, every shot at full
@@ -255,6 +288,7 @@ impl Quality {
                     ..base.solver
                 },
                 visibility_points: 4,
+                final_gather_rays: 0,
                 ..base
             },
             Quality::Default => base,
@@ -338,7 +372,7 @@ mod tests {
         let per_edge = Quality::ALL.map(|q| q.settings().subdivision.elements_per_patch_edge);
         assert_eq!(per_edge, [1, 2, 4, 8]);
         let rays = Quality::ALL.map(|q| q.settings().final_gather_rays);
-        assert_eq!(rays, [0, 0, 256, 1024]);
+        assert_eq!(rays, [0, DEFAULT_GATHER_RAYS, 256, 1024]);
         // Every preset is a valid bake: the final gather needs per-texel direct light.
         for q in Quality::ALL {
             assert_eq!(

@@ -14,8 +14,9 @@ use glam::DVec3;
 
 use super::surfaces::{SurfaceSource, TriangleSurfaces, build_surfaces};
 use super::{BakeError, BakeReport, BakeSettings, RefinementPass};
+use crate::core::cuts::ContactCuts;
 use crate::core::formfactor::ReceiverSet;
-use crate::core::patches::{Discretization, element_count};
+use crate::core::patches::{Discretization, SubdivisionSettings, element_count_with};
 use crate::core::refine::{AdaptiveMesh, Reason, RefinementSettings, SubdivisionMode};
 use crate::core::scene::{Scene, Surface};
 use crate::core::sealing::sealing_gap;
@@ -52,6 +53,9 @@ pub(crate) struct Built {
     scene: Scene,
     sources: Vec<SurfaceSource>,
     triangle_surface: TriangleSurfaces,
+    /// The contact cuts, found once: the budget's counts, the estimate and the cut all read
+    /// them, and they depend on the scene and on whether cuts are made, not on sizes.
+    cuts: std::sync::OnceLock<ContactCuts>,
 }
 
 impl Built {
@@ -74,6 +78,7 @@ impl Built {
             scene: radiosity_scene,
             sources,
             triangle_surface,
+            cuts: Default::default(),
         })
     }
 
@@ -82,10 +87,22 @@ impl Built {
         &self.scene
     }
 
+    /// The scene's contact cuts under `subdivision` ([`SubdivisionSettings::contact_cuts`]),
+    /// found on the first call; a bake does not change `cut_at_contacts` between calls.
+    pub fn contact_cuts(&self, subdivision: &SubdivisionSettings) -> &ContactCuts {
+        self.cuts
+            .get_or_init(|| subdivision.contact_cuts(&self.scene))
+    }
+
+    /// How many elements the uniform cut makes with `subdivision` ([`element_count_with`]).
+    pub fn element_count(&self, subdivision: &SubdivisionSettings) -> u64 {
+        element_count_with(&self.scene, subdivision, self.contact_cuts(subdivision))
+    }
+
     /// The most elements the bake will hold: the uniform cut's, or an adaptive bake's budget
     /// where that is more.
     pub fn element_estimate(&self, settings: &BakeSettings) -> u64 {
-        let elements = element_count(&self.scene, &settings.subdivision);
+        let elements = self.element_count(&settings.subdivision);
         match settings.refinement.mode {
             SubdivisionMode::Adaptive => elements.max(settings.refinement.max_elements as u64),
             SubdivisionMode::Uniform => elements,
@@ -100,12 +117,16 @@ impl Surfaces {
         settings: &BakeSettings,
         report: &mut BakeReport,
     ) -> Result<(Self, Discretization), BakeError> {
+        built.contact_cuts(&settings.subdivision);
         let Built {
             scene: radiosity_scene,
             sources,
             triangle_surface,
+            cuts,
         } = built;
-        let initial = Discretization::uniform(&radiosity_scene, &settings.subdivision)?;
+        let cuts = cuts.into_inner().unwrap_or_default();
+        let initial = Discretization::uniform_with(&radiosity_scene, &settings.subdivision, &cuts)?;
+        report.cut_surfaces = cuts.cut_surfaces();
         report.patches = initial.patches.len();
         report.subdivision = settings.refinement.mode;
         report.initial_elements = initial.elements.len();

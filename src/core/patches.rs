@@ -5,8 +5,10 @@
 //! element; a patch's radiosity is the area-weighted mean of its elements'. Shooting from coarse
 //! patches keeps the number of shots low; receiving at fine elements keeps shadows and gradients.
 //!
-//! Data flow: [`Scene`] → [`Discretization::uniform`] → patches and elements, each element
-//! remembering its surface and patch → [`crate::core::formfactor::ReceiverSet`] and the solver.
+//! Data flow: [`Scene`] → [`Discretization::uniform`] (each surface's patch grid, every patch
+//! cut along the surface's contacts by [`crate::core::cuts`] so that no element straddles a wall's
+//! foot) → patches and elements, each element remembering its surface and patch →
+//! [`crate::core::formfactor::ReceiverSet`] and the solver.
 //!
 //! Adaptive refinement ([`crate::core::refine`]) starts from these elements and splits them where the
 //! light changes; patches stay as cut here.
@@ -22,8 +24,10 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use crate::core::cuts::ContactCuts;
 use crate::core::geometry::{centroid, newell};
 use crate::core::scene::{Scene, SceneError};
+use crate::core::sealing::sealing_gap;
 
 /// The patch edge length of the defaults, in metres ([`SubdivisionSettings::patch_size_for`]).
 pub const DEFAULT_PATCH_SIZE: f64 = 0.25;
@@ -46,6 +50,11 @@ pub struct SubdivisionSettings {
     /// every surface on its own.
     #[serde(default = "default_cluster_angle")]
     pub cluster_angle_degrees: f64,
+    /// Cut surfaces along their contacts (walls standing on them, panels lying against them)
+    /// before cutting patches and elements, so that no element straddles one
+    /// ([`crate::core::cuts`]).
+    #[serde(default = "crate::core::solver::yes")]
+    pub cut_at_contacts: bool,
 }
 
 fn default_cluster_angle() -> f64 {
@@ -58,6 +67,7 @@ impl Default for SubdivisionSettings {
             patch_size: None,
             elements_per_patch_edge: 2,
             cluster_angle_degrees: default_cluster_angle(),
+            cut_at_contacts: true,
         }
     }
 }
@@ -72,6 +82,16 @@ impl SubdivisionSettings {
     /// The patch size in a scene whose metre is `unit_scale` units ([`Scene::unit_scale`]).
     pub fn patch_size_in(&self, unit_scale: f64) -> f64 {
         self.patch_size.unwrap_or(DEFAULT_PATCH_SIZE * unit_scale)
+    }
+
+    /// The contact cuts these settings make on `scene` (none with `cut_at_contacts` off), with
+    /// the sealing gap as the contact tolerance.
+    pub fn contact_cuts(&self, scene: &Scene) -> ContactCuts {
+        if self.cut_at_contacts {
+            ContactCuts::find(scene, sealing_gap(scene))
+        } else {
+            ContactCuts::none()
+        }
     }
 }
 
@@ -154,6 +174,18 @@ impl Discretization {
     /// itself. The error is that of treating the cluster as planar, at most the angle bound.
     pub fn uniform(scene: &Scene, settings: &SubdivisionSettings) -> Result<Self, SceneError> {
         scene.validate()?;
+        Self::uniform_with(scene, settings, &settings.contact_cuts(scene))
+    }
+
+    /// [`Self::uniform`] with the contact cuts already found (they do not depend on the sizes,
+    /// so a caller trying several finds them once). Each surface's pieces are cut into patches
+    /// (and a cluster member's into elements) as a whole surface would be.
+    pub fn uniform_with(
+        scene: &Scene,
+        settings: &SubdivisionSettings,
+        cuts: &ContactCuts,
+    ) -> Result<Self, SceneError> {
+        scene.validate()?;
         let patch_size = settings.patch_size_for(scene);
         let patch_size = if patch_size.is_finite() && patch_size > 0.0 {
             patch_size
@@ -179,7 +211,10 @@ impl Discretization {
         for cluster in &clusters {
             if let [surface_index] = cluster[..] {
                 let surface = &scene.surfaces[surface_index as usize];
-                for patch_vertices in split_polygon(&surface.vertices, patch_size) {
+                let patches = split_polygon(&surface.vertices, patch_size)
+                    .into_iter()
+                    .flat_map(|patch| cut_parts(cuts, surface_index, patch));
+                for patch_vertices in patches {
                     let first_element = out.elements.len() as u32;
                     let patch_index = out.patches.len() as u32;
                     push_elements(&mut out, &patch_vertices, surface_index, patch_index);
@@ -201,7 +236,9 @@ impl Discretization {
             for &member in cluster {
                 let vertices = &scene.surfaces[member as usize].vertices;
                 area_vector += newell(vertices);
-                push_elements(&mut out, vertices, member, patch_index);
+                for part in cut_parts(cuts, member, vertices.clone()) {
+                    push_elements(&mut out, &part, member, patch_index);
+                }
             }
             let mean = area_vector.normalize_or_zero();
             let shooter = *cluster
@@ -233,6 +270,15 @@ impl Discretization {
 /// patch, but only their counts (clusters of small facets keep each member's elements, so they
 /// count as the members do).
 pub fn element_count(scene: &Scene, subdivision: &SubdivisionSettings) -> u64 {
+    element_count_with(scene, subdivision, &subdivision.contact_cuts(scene))
+}
+
+/// [`element_count`] with the contact cuts already found ([`Discretization::uniform_with`]).
+pub fn element_count_with(
+    scene: &Scene,
+    subdivision: &SubdivisionSettings,
+    cuts: &ContactCuts,
+) -> u64 {
     let patch = subdivision.patch_size_for(scene);
     let patch = if patch.is_finite() && patch > 0.0 {
         patch
@@ -252,37 +298,81 @@ pub fn element_count(scene: &Scene, subdivision: &SubdivisionSettings) -> u64 {
             triangles.max(1) * cuts * cuts
         }
     };
-    scene
-        .surfaces
-        .iter()
-        .map(|surface| {
-            let v = &surface.vertices;
-            let n = v.len();
-            let edge = |k: usize| (v[(k + 1) % n] - v[k]).length();
-            let longest = (0..n).map(edge).fold(0.0, f64::max);
-            let parallelogram = n == 4 && is_parallelogram(v);
-            let fan = if parallelogram { 0 } else { n as u64 - 2 };
-            if n <= 4 && longest <= patch {
-                return elements_of_piece(longest, fan);
+    let polygon_elements = |v: &[DVec3]| {
+        let n = v.len();
+        let edge = |k: usize| (v[(k + 1) % n] - v[k]).length();
+        let longest = (0..n).map(edge).fold(0.0, f64::max);
+        let parallelogram = n == 4 && is_parallelogram(v);
+        let fan = if parallelogram { 0 } else { n as u64 - 2 };
+        if n <= 4 && longest <= patch {
+            return elements_of_piece(longest, fan);
+        }
+        if parallelogram {
+            let (u, w) = ((v[1] - v[0]).length(), (v[3] - v[0]).length());
+            let (nu, nw) = (divisions(u, patch), divisions(w, patch));
+            let piece = (u / nu as f64).max(w / nw as f64);
+            return (nu * nw).saturating_mul(elements_of_piece(piece, 0));
+        }
+        (1..n - 1)
+            .map(|i| {
+                let t = [v[0], v[i], v[i + 1]];
+                let longest = (0..3)
+                    .map(|k| (t[(k + 1) % 3] - t[k]).length())
+                    .fold(0.0, f64::max);
+                let m = divisions(longest, patch);
+                (m * m).saturating_mul(elements_of_piece(longest / m as f64, 1))
+            })
+            .fold(0u64, u64::saturating_add)
+    };
+    // A cut surface: its patches cut as the cut does, each part counted as one patch.
+    let cut_elements = |s: usize| {
+        let longest = |v: &[DVec3]| {
+            (0..v.len())
+                .map(|k| (v[(k + 1) % v.len()] - v[k]).length())
+                .fold(0.0, f64::max)
+        };
+        split_polygon(&scene.surfaces[s].vertices, patch)
+            .into_iter()
+            .flat_map(|p| cut_parts(cuts, s as u32, p))
+            .map(|part| {
+                let fan = match part.len() {
+                    4 if is_parallelogram(&part) => 0,
+                    n => n as u64 - 2,
+                };
+                elements_of_piece(longest(&part), fan)
+            })
+            .fold(0u64, u64::saturating_add)
+    };
+    (0..scene.surfaces.len())
+        .map(|s| {
+            if cuts.has_lines(s) {
+                cut_elements(s)
+            } else {
+                polygon_elements(&scene.surfaces[s].vertices)
             }
-            if parallelogram {
-                let (u, w) = ((v[1] - v[0]).length(), (v[3] - v[0]).length());
-                let (nu, nw) = (divisions(u, patch), divisions(w, patch));
-                let piece = (u / nu as f64).max(w / nw as f64);
-                return (nu * nw).saturating_mul(elements_of_piece(piece, 0));
-            }
-            (1..n - 1)
-                .map(|i| {
-                    let t = [v[0], v[i], v[i + 1]];
-                    let longest = (0..3)
-                        .map(|k| (t[(k + 1) % 3] - t[k]).length())
-                        .fold(0.0, f64::max);
-                    let m = divisions(longest, patch);
-                    (m * m).saturating_mul(elements_of_piece(longest / m as f64, 1))
-                })
-                .fold(0u64, u64::saturating_add)
         })
         .fold(0u64, u64::saturating_add)
+}
+
+/// `polygon` (a patch or facet of `surface`) cut along the surface's contacts
+/// ([`ContactCuts::cut`]), in parts of at most four vertices: a piece with more becomes its fan
+/// of triangles.
+fn cut_parts(cuts: &ContactCuts, surface: u32, polygon: Vec<DVec3>) -> Vec<Vec<DVec3>> {
+    let Some(pieces) = cuts.cut(surface as usize, &polygon) else {
+        return vec![polygon];
+    };
+    pieces
+        .into_iter()
+        .flat_map(|piece| {
+            if piece.len() <= 4 {
+                vec![piece]
+            } else {
+                (1..piece.len() - 1)
+                    .map(|i| vec![piece[0], piece[i], piece[i + 1]])
+                    .collect()
+            }
+        })
+        .collect()
 }
 
 /// The surfaces in shooting groups, in order of their first member: one surface alone, or a

@@ -141,6 +141,8 @@ mod tests {
             &SubdivisionSettings {
                 patch_size: Some(1.0),
                 elements_per_patch_edge: 1,
+                // Uncut, so that the plate's outline crosses the floor's element.
+                cut_at_contacts: false,
                 ..SubdivisionSettings::default()
             },
         )

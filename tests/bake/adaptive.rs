@@ -149,6 +149,8 @@ fn an_adaptive_bake_reports_both_element_counts_and_keeps_its_budget() {
         "adaptive",
         "--max-elements",
         "600",
+        // Uncut, so that elements straddle the blocks' feet and the contact pass has work.
+        "--no-contact-cuts",
         "--report",
         report.to_str().unwrap(),
         "--quiet",
@@ -229,6 +231,8 @@ fn an_adaptive_bake_that_stops_refining_early_converges_to_the_final_tolerance()
     settings.refinement.mode = bevy_radiosity::core::refine::SubdivisionMode::Adaptive;
     settings.refinement.passes = 4;
     settings.refinement.gradient_threshold = 0.5;
+    // Uncut at contacts: the elements this threshold stops refining were chosen on that mesh.
+    settings.subdivision.cut_at_contacts = false;
     let baked = run(&scene, &settings, &[]);
     let solves = baked
         .report

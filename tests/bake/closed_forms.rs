@@ -300,6 +300,7 @@ fn every_texel_of_a_closed_box_holds_the_closed_form() {
     // as ρ × its mean over the hemisphere (the worst texel measures 0.50%).
     settings.probe_gather_rays = 0;
     settings.final_gather_rays = 64;
+    settings.final_gather_scope = GatherScope::Everywhere;
     let (gathered, everywhere) = worst_texel(&settings);
     assert!(gathered < 0.0075, "final gather: worst texel {gathered}");
     // Through the irradiance cache: the records hold the same values, and what interpolates

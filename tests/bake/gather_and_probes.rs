@@ -52,6 +52,8 @@ fn a_final_gather_with_direct_light_from_the_elements_is_refused() {
     let imported = import("box", &scene, &[]);
     let settings = BakeSettings {
         final_gather_rays: 16,
+        // Asked for (no budget): a default gather would give way instead.
+        final_gather_budget: None,
         direct_light: bevy_radiosity::bake::DirectLighting::Elements,
         ..quick_settings()
     };

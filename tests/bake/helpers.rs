@@ -29,6 +29,8 @@ pub(crate) fn import(name: &str, scene: &Scene, lights: &[ExportLight]) -> Impor
 pub(crate) fn quick_settings() -> BakeSettings {
     let mut settings = BakeSettings::default();
     settings.subdivision.patch_size = Some(0.5);
+    // The element field alone: these tests check it (and set a gather where they test one).
+    settings.final_gather_rays = 0;
     settings
 }
 

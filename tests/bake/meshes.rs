@@ -113,8 +113,10 @@ fn finer_elements_raise_the_weak_shot_floor_so_their_noise_falls() {
     let scene =
         load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
     let spread = |per_edge: usize, follow: bool| {
+        // The field alone: the solver's noise is what is measured.
         let mut settings = BakeSettings {
             weak_shots_follow_elements: follow,
+            final_gather_rays: 0,
             ..BakeSettings::default()
         };
         settings.subdivision.elements_per_patch_edge = per_edge;

@@ -212,14 +212,17 @@ pub struct BakeKnobs {
     pub nodal_rule: Option<NodalRule>,
     /// Final gather: each texel gathers its reflected light with this many hemisphere rays
     /// (exact direct light at each hit) instead of reading the element field; 0: off.
-    /// Far slower, and more accurate on any element mesh (docs/lightmaps.md). Needs
-    /// --direct-light texels.
+    /// Slower, and more accurate on any element mesh (docs/lightmaps.md). Needs
+    /// --direct-light texels. [default: 256 at the texels beside contacts, held to a
+    /// budget of 64 Mi rays (fewer rays a texel, or none below 128, with a report warning);
+    /// given, no budget]
     #[arg(long)]
     pub final_gather: Option<usize>,
     /// Which texels the final gather gathers: every open one; those within their element's
     /// size of a contact (a corner, an object's foot; the others read the field); or every
     /// open one through an irradiance cache (one texel in 16 gathers, the others
-    /// interpolate those gathers where valid and gather for themselves beside contacts).
+    /// interpolate those gathers where valid and gather for themselves beside contacts)
+    /// [default: contacts].
     #[arg(long, value_enum)]
     pub final_gather_scope: Option<GatherScope>,
 }
@@ -268,6 +271,10 @@ pub struct SolverArgs {
     /// patch (0: every facet on its own) [default: 25].
     #[arg(long)]
     pub cluster_angle: Option<f64>,
+    /// Do not cut surfaces along their contacts (walls standing on them, panels against them)
+    /// before cutting patches and elements; elements may then straddle a wall's foot.
+    #[arg(long)]
+    pub no_contact_cuts: bool,
     /// Stratified shooting points per patch and shot [default: 4 for solve; 1 for bake, which
     /// computes direct light exactly and shoots only reflected light].
     #[arg(long)]
@@ -300,6 +307,7 @@ impl SolverArgs {
                 .elements_per_patch
                 .unwrap_or(base.elements_per_patch_edge),
             cluster_angle_degrees: self.cluster_angle.unwrap_or(base.cluster_angle_degrees),
+            cut_at_contacts: base.cut_at_contacts && !self.no_contact_cuts,
         }
     }
 
@@ -358,6 +366,12 @@ impl BakeArgs {
             nodal_rule: k.nodal_rule.or(base.nodal_rule),
             final_gather_rays: k.final_gather.unwrap_or(base.final_gather_rays),
             final_gather_scope: k.final_gather_scope.unwrap_or(base.final_gather_scope),
+            // An explicit gather is the user's: no budget holds it.
+            final_gather_budget: if k.final_gather.is_some() {
+                None
+            } else {
+                base.final_gather_budget
+            },
             weak_shots_follow_elements: !k.fixed_weak_shots && base.weak_shots_follow_elements,
             memory_limit: self.memory_limit.or(base.memory_limit),
             ..base

@@ -125,13 +125,24 @@ impl Nodes {
             conserve_means(elements, per_element, sealed, &of_vertex, &mut value);
         }
 
-        // T-junctions: a node in the middle of a coarser element's edge (where refinement
-        // stopped on one side) takes the mean of that edge's ends, and so on down the halves,
-        // so the finer side interpolates along the edge exactly as the coarser one does: the
-        // field is continuous. Longer edges first, so an end that is itself such a node is
-        // settled before it is used.
+        // T-junctions: a node inside a coarser element's edge (where refinement stopped on one
+        // side, where a contact cut one patch and not its neighbour, where two surfaces of one
+        // plane were cut differently) takes the value the edge interpolates there, so the finer
+        // side interpolates along the edge exactly as the coarser one does: the field is
+        // continuous. Longer edges first, so an end that is itself such a node is settled
+        // before it is used. Wholly sealed elements' edges are left out: their values are
+        // their neighbours', not a witness of their own.
+        let mut position = vec![DVec3::ZERO; node_count as usize];
+        for (j, e) in elements.iter().enumerate() {
+            for (k, v) in e.vertices().iter().enumerate() {
+                position[of_vertex[j][k] as usize] = *v;
+            }
+        }
         let mut edges: Vec<(f64, usize, usize)> = Vec::new();
         for (j, e) in elements.iter().enumerate() {
+            if wholly_sealed(j) {
+                continue;
+            }
             let n = e.vertices().len();
             for k in 0..n {
                 let (a, b) = (e.vertices[k], e.vertices[(k + 1) % n]);
@@ -139,35 +150,64 @@ impl Nodes {
             }
         }
         edges.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-        let node_at = |p: DVec3, normal: DVec3| {
-            at.get(&key(p))?
-                .iter()
-                .find(|(n, _)| n.dot(normal) >= smooth)
-                .map(|&(_, node)| node)
+        // Nodes in a grid of cells about an edge long, to find those on an edge.
+        let cell = edges
+            .get(edges.len() / 2)
+            .map_or(1.0, |edge| edge.0)
+            .max(quantum * 16.0);
+        let cell_of = |p: DVec3| {
+            let c = (p / cell).floor();
+            [c.x as i64, c.y as i64, c.z as i64]
         };
-        for &(_, j, k) in &edges {
+        let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        for (node, p) in position.iter().enumerate() {
+            grid.entry(cell_of(*p)).or_default().push(node as u32);
+        }
+        let group_normal: HashMap<u32, DVec3> = at
+            .values()
+            .flatten()
+            .map(|&(normal, node)| (node, normal))
+            .collect();
+        let tolerance = 4.0 * quantum;
+        let mut on_edge: Vec<(u32, f64)> = Vec::new();
+        for &(length, j, k) in &edges {
+            if length <= 2.0 * tolerance {
+                continue;
+            }
             let e = &elements[j];
             let n = e.vertices().len();
-            let mut stack = vec![(
-                e.vertices[k],
-                e.vertices[(k + 1) % n],
-                of_vertex[j][k],
-                of_vertex[j][(k + 1) % n],
-                0u32,
-            )];
-            while let Some((a, b, na, nb, depth)) = stack.pop() {
-                let m = (a + b) * 0.5;
-                let Some(nm) = node_at(m, e.normal) else {
-                    continue;
-                };
-                if nm == na || nm == nb {
-                    continue;
+            let (a, b) = (e.vertices[k], e.vertices[(k + 1) % n]);
+            let (na, nb) = (of_vertex[j][k], of_vertex[j][(k + 1) % n]);
+            let (lo, hi) = (cell_of(a.min(b) - tolerance), cell_of(a.max(b) + tolerance));
+            // A long edge over a fine grid: look it up cell by cell only while that is cheap.
+            let cells = (0..3).map(|i| hi[i] - lo[i] + 1).product::<i64>();
+            if cells > 4096 {
+                continue;
+            }
+            on_edge.clear();
+            for z in lo[2]..=hi[2] {
+                for y in lo[1]..=hi[1] {
+                    for x in lo[0]..=hi[0] {
+                        for &node in grid.get(&[x, y, z]).into_iter().flatten() {
+                            if node == na || node == nb {
+                                continue;
+                            }
+                            let p = position[node as usize];
+                            let t = (p - a).dot(b - a) / (length * length);
+                            let off = (a + (b - a) * t - p).length();
+                            let inside = t * length > tolerance && (1.0 - t) * length > tolerance;
+                            let same_side = group_normal
+                                .get(&node)
+                                .is_some_and(|n| n.dot(e.normal) >= smooth);
+                            if inside && off <= tolerance && same_side {
+                                on_edge.push((node, t));
+                            }
+                        }
+                    }
                 }
-                value[nm as usize] = (value[na as usize] + value[nb as usize]) * 0.5;
-                if depth < 16 {
-                    stack.push((a, m, na, nm, depth + 1));
-                    stack.push((m, b, nm, nb, depth + 1));
-                }
+            }
+            for &(node, t) in &on_edge {
+                value[node as usize] = value[na as usize].lerp(value[nb as usize], t);
             }
         }
         Self { of_vertex, value }

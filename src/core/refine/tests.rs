@@ -110,9 +110,11 @@ fn open_box_with_block(offset: f64) -> Scene {
 }
 
 fn coarse(scene: &Scene) -> Discretization {
+    // Not cut at contacts: these tests need elements that straddle the block's outline.
     let settings = SubdivisionSettings {
         patch_size: Some(0.5),
         elements_per_patch_edge: 1,
+        cut_at_contacts: false,
         ..SubdivisionSettings::default()
     };
     Discretization::uniform(scene, &settings).unwrap()

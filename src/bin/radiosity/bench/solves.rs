@@ -35,7 +35,12 @@ pub fn cornell_solves(
     use bevy_radiosity::core::formfactor::Method;
     use bevy_radiosity::core::solver::{Solver, SolverSettings};
     let scene = bevy_radiosity::scenes::cornell::cornell_box();
-    let subdivision = SubdivisionSettings::default();
+    // Uncut at contacts: the report compares form-factor methods on a fixed element mesh, the
+    // one it has always timed.
+    let subdivision = SubdivisionSettings {
+        cut_at_contacts: false,
+        ..SubdivisionSettings::default()
+    };
     let solve = |settings: SolverSettings| {
         let d = Discretization::uniform(&scene, &subdivision).expect("the Cornell box is valid");
         let start = Instant::now();
@@ -124,6 +129,7 @@ pub fn room_scaling(elements_per_patch_edge: &[usize], shots: usize) -> (Vec<Sca
                 &SubdivisionSettings {
                     patch_size: Some(0.5),
                     elements_per_patch_edge: per_edge,
+                    cut_at_contacts: false,
                     ..Default::default()
                 },
             )
@@ -167,7 +173,7 @@ fn peak_resident_bytes() -> Option<u64> {
 impl CornellSolves {
     pub fn markdown(&self) -> String {
         let mut out = format!(
-            "\n## Whole solves: irradiance error on the Cornell box\n\n{} elements (default subdivision), default \
+            "\n## Whole solves: irradiance error on the Cornell box\n\n{} elements (default subdivision, uncut at contacts), default \
              solver settings except the method's; the probes are the elements (their irradiance), compared with a \
              reference solved by {} ({:.1} s). Error: RMS over elements of the irradiance difference (channels \
              summed) over the reference's mean.\n\n| method | setting | shots | seconds | RMS irradiance error |\n|---|---|---|---|---|\n",

@@ -262,8 +262,10 @@ struct Workload {
 
 impl Workload {
     fn cornell(scene: &bevy_radiosity::core::scene::Scene, patch_size: f64) -> Self {
+        // Uncut at contacts: a fixed element mesh for comparing form-factor methods.
         let subdivision = SubdivisionSettings {
             patch_size: Some(patch_size),
+            cut_at_contacts: false,
             ..Default::default()
         };
         let discretization =
