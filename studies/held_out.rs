@@ -9,135 +9,20 @@
 //! uniform elements against adaptive refinement at the same budgets. Nothing is tuned on it:
 //! the presets' settings come from the bundled scenes.
 
-use std::f64::consts::PI;
 use std::ops::ControlFlow;
 use std::time::Instant;
 
 use bevy_radiosity::bake::{BakeSettings, Probe, Quality, bake};
-use bevy_radiosity::core::formfactor::{Receiver, ReceiverSet};
-use bevy_radiosity::core::geometry::Frame;
 use bevy_radiosity::core::refine::SubdivisionMode;
 use bevy_radiosity::core::scene::Scene;
 use bevy_radiosity::io::gltf_export::{from_scene, glb_bytes};
 use bevy_radiosity::scenes::held_out::{self, BLOCKS, DEPTH, HEIGHT, WIDTH};
+use bevy_radiosity::scenes::reference::{PathTracer, surface_of};
 use glam::{DQuat, DVec3};
-use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 
 /// Paths per probe: a standard error of about half a percent at worst.
 const PATHS: usize = 262_144;
-
-/// Bounces before Russian roulette starts.
-const SURE_BOUNCES: usize = 3;
-
-/// The reference: path-traced irradiance over the scene's polygons.
-struct PathTracer<'a> {
-    scene: &'a Scene,
-    geometry: ReceiverSet,
-    /// The emitting surface: index, corner, edges (a parallelogram), normal, area, radiance.
-    light: (u32, DVec3, DVec3, DVec3, DVec3, f64, DVec3),
-}
-
-impl<'a> PathTracer<'a> {
-    fn new(scene: &'a Scene) -> Self {
-        let receivers = scene
-            .surfaces
-            .iter()
-            .enumerate()
-            .map(|(i, s)| Receiver::new(&s.vertices, i as u32, i as u32))
-            .collect();
-        let (index, light) = scene
-            .surfaces
-            .iter()
-            .enumerate()
-            .find(|(_, s)| s.emission != DVec3::ZERO)
-            .expect("one light");
-        let v = &light.vertices;
-        let light = (
-            index as u32,
-            v[0],
-            v[1] - v[0],
-            v[3] - v[0],
-            light.normal(),
-            light.area(),
-            light.emission,
-        );
-        Self {
-            scene,
-            geometry: ReceiverSet::new(receivers),
-            light,
-        }
-    }
-
-    /// One sample of the light's direct irradiance at `p` on `surface` facing `n`.
-    fn direct(&self, p: DVec3, n: DVec3, surface: u32, rng: &mut impl Rng) -> DVec3 {
-        let (light, corner, u, v, normal, area, radiance) = self.light;
-        if surface == light {
-            return DVec3::ZERO;
-        }
-        let q = corner + u * rng.random::<f64>() + v * rng.random::<f64>();
-        let to = q - p;
-        let r2 = to.length_squared();
-        let (cos_p, cos_q) = (n.dot(to), normal.dot(-to));
-        if cos_p <= 0.0 || cos_q <= 0.0 {
-            return DVec3::ZERO;
-        }
-        if self
-            .geometry
-            .occluded(p, to, 1.0, [Some(surface), Some(light)])
-        {
-            return DVec3::ZERO;
-        }
-        radiance * (cos_p * cos_q / (r2 * r2) * area)
-    }
-
-    /// One path's estimate of the irradiance at `p` on `surface` facing `n`.
-    fn irradiance(&self, p: DVec3, n: DVec3, surface: u32, rng: &mut impl Rng) -> DVec3 {
-        let mut total = DVec3::ZERO;
-        let mut throughput = DVec3::ONE;
-        let (mut p, mut n, mut surface) = (p, n, surface);
-        for bounce in 0.. {
-            total += throughput * self.direct(p, n, surface, rng);
-            // Cosine-weighted direction: the irradiance estimate is π × the radiance seen.
-            let (r, phi) = (rng.random::<f64>().sqrt(), 2.0 * PI * rng.random::<f64>());
-            let local = DVec3::new(r * phi.cos(), r * phi.sin(), (1.0 - r * r).max(0.0).sqrt());
-            let direction = Frame::from_normal(n).to_world(local);
-            let Some((index, t)) = self.geometry.nearest_hit(p, direction, Some(surface)) else {
-                break;
-            };
-            let receiver = &self.geometry.receivers()[index];
-            if receiver.normal.dot(direction) >= 0.0 {
-                break;
-            }
-            let hit = receiver.surface;
-            // The reflected radiance ρ/π × E there, so π × it is ρ × E(hit).
-            throughput *= self.scene.surfaces[hit as usize].albedo;
-            if bounce >= SURE_BOUNCES {
-                let survive = throughput.max_element().min(0.95);
-                if rng.random::<f64>() >= survive {
-                    break;
-                }
-                throughput /= survive;
-            }
-            (p, n, surface) = (p + direction * t, receiver.normal, hit);
-        }
-        total
-    }
-
-    /// The mean of `PATHS` paths and its standard error, per channel summed.
-    fn reference(&self, p: DVec3, n: DVec3, surface: u32, seed: u64) -> (DVec3, f64) {
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-        let (mut sum, mut square) = (DVec3::ZERO, 0.0);
-        for _ in 0..PATHS {
-            let e = self.irradiance(p, n, surface, &mut rng);
-            sum += e;
-            square += e.element_sum().powi(2);
-        }
-        let mean = sum / PATHS as f64;
-        let variance = (square / PATHS as f64 - mean.element_sum().powi(2)).max(0.0);
-        (mean, (variance / PATHS as f64).sqrt())
-    }
-}
 
 /// Probes on every wall, the floor before and beside the blocks (contacts among them), the
 /// ceiling away from the light and the blocks' tops and fronts, each with its surface.
@@ -195,24 +80,6 @@ fn probes(scene: &Scene) -> Vec<(String, DVec3, DVec3)> {
     out
 }
 
-/// The surface a probe lies on (as the bake finds it): facing its way within a millimetre of
-/// its plane, holding the point.
-fn surface_of(scene: &Scene, p: DVec3, n: DVec3) -> Option<u32> {
-    scene
-        .surfaces
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| s.normal().dot(n) > 0.99 && s.normal().dot(p - s.vertices[0]).abs() < 1e-3)
-        .find(|(_, s)| {
-            let v = &s.vertices;
-            (0..v.len()).all(|k| {
-                let (a, b) = (v[k], v[(k + 1) % v.len()]);
-                (b - a).cross(p - a).dot(s.normal()) >= -1e-9
-            })
-        })
-        .map(|(i, _)| i as u32)
-}
-
 fn main() {
     let scene = held_out::held_out_box();
     scene.validate().expect("a valid scene");
@@ -224,7 +91,7 @@ fn main() {
         .enumerate()
         .map(|(k, (_, p, n))| {
             let surface = surface_of(&scene, *p, *n).expect("kept probes lie on a surface");
-            tracer.reference(*p, *n, surface, k as u64)
+            tracer.irradiance(*p, *n, surface, PATHS, k as u64)
         })
         .collect();
     let worst_se = reference

@@ -540,3 +540,48 @@ fn a_receiver_smaller_than_a_near_field_stratum_takes_its_value_by_reciprocity()
         assert!(relative_error(strata, exact) > 5.0 * relative_error(reciprocal, exact));
     }
 }
+
+#[test]
+fn a_receiver_smaller_than_a_dome_cell_is_unbiased_by_default() {
+    // A unit square and a 4 cm square 3 m above it, facing it off its axis: 1.6e-4 sr, a
+    // quarter of a dome cell at the default frequency 32 (10,240 cells, 6.1e-4 sr each).
+    let pair = bevy_radiosity::core::pair::Pair {
+        from: vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ],
+        to: vec![
+            [0.7, 0.8, 3.0],
+            [0.7, 0.84, 3.0],
+            [0.74, 0.84, 3.0],
+            [0.74, 0.8, 3.0],
+        ],
+        occluders: vec![],
+    };
+    let truth = evaluate(&pair, PairMethod::Analytic);
+    let at = |seed: u64, small_receiver_cells: Option<f64>| {
+        pair.evaluate(&PairSettings {
+            method: PairMethod::Dome,
+            seed,
+            small_receiver_cells,
+            ..Default::default()
+        })
+        .unwrap()
+        .value
+    };
+    let (mut worst, mut worst_cells) = (0.0f64, 0.0f64);
+    for seed in 0..20 {
+        worst = worst.max((at(seed, None) / truth - 1.0).abs());
+        worst_cells = worst_cells.max((at(seed, Some(0.0)) / truth - 1.0).abs());
+    }
+    eprintln!("worst of 20 seeds: {worst:.4} by default, {worst_cells:.4} from the cells alone");
+    // Lambert's value at each of the 64 shooting points, unoccluded: the midpoint rule's error.
+    assert!(worst < 0.02, "default: worst seed {worst:.4} off");
+    // The cells alone: whatever cells a quarter-cell receiver happens to catch.
+    assert!(
+        worst_cells > 0.05,
+        "cells alone: worst seed {worst_cells:.4} off"
+    );
+}

@@ -25,7 +25,9 @@ pub struct BakeSettings {
     pub padding: u32,
     /// Largest lightmap side; a bigger atlas is re-packed at a lower density.
     pub max_atlas_size: u32,
-    /// Use the meshes' own TEXCOORD_1 where every primitive of an instance has one in [0, 1].
+    /// Use the meshes' own TEXCOORD_1 where every primitive of an instance has one in [0, 1] and
+    /// no two of its triangles cover one texel centre; other instances are unwrapped, each a
+    /// report warning.
     pub keep_uv1: bool,
     pub mode: BakeMode,
     pub subdivision: SubdivisionSettings,

@@ -131,20 +131,35 @@ pub(crate) struct Atlas {
     pub primitives: Vec<UnwrappedPrimitive>,
 }
 
-/// The atlas of the instance's own TEXCOORD_1, where `keep_uv1` asks for it and every
-/// primitive has one in [0, 1]: sized for the density, side = √(world area / UV area) ×
-/// density.
-fn kept_uv1_atlas(instance: &MeshInstance, settings: &BakeSettings) -> Option<Atlas> {
-    let usable = settings.keep_uv1
-        && instance.primitives.iter().all(|p| {
-            p.uv1.as_ref().is_some_and(|uv| {
-                uv.iter()
-                    .flatten()
-                    .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
-            })
-        });
+/// Why an instance's own TEXCOORD_1 was not kept under `keep_uv1` (it is unwrapped anew).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Uv1Refused {
+    /// A primitive has none, or one outside [0, 1] or not finite.
+    Missing,
+    /// Charts overlap: this many texel centres lie inside two triangles, which would bake two
+    /// places' light into one texel.
+    Overlapping(usize),
+}
+
+/// The atlas of the instance's own TEXCOORD_1, where `keep_uv1` asks for it, every primitive
+/// has one in [0, 1] and no two triangles cover one texel centre: sized for the density,
+/// side = √(world area / UV area) × density. `Ok(None)`: not asked.
+fn kept_uv1_atlas(
+    instance: &MeshInstance,
+    settings: &BakeSettings,
+) -> Result<Option<Atlas>, Uv1Refused> {
+    if !settings.keep_uv1 {
+        return Ok(None);
+    }
+    let usable = instance.primitives.iter().all(|p| {
+        p.uv1.as_ref().is_some_and(|uv| {
+            uv.iter()
+                .flatten()
+                .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
+        })
+    });
     if !usable {
-        return None;
+        return Err(Uv1Refused::Missing);
     }
     // Size the existing atlas for the density: side = √(world area / UV area) × density.
     let (mut world_area, mut uv_area) = (0.0, 0.0);
@@ -163,13 +178,17 @@ fn kept_uv1_atlas(instance: &MeshInstance, settings: &BakeSettings) -> Option<At
         1
     };
     let side = side.clamp(1, settings.max_atlas_size);
+    let overlapping = overlapping_texels(instance, side);
+    if overlapping > 0 {
+        return Err(Uv1Refused::Overlapping(overlapping));
+    }
     // A texel covers 1 / side² of UV space: (world area / UV area) / side² of the world.
     let texel = if uv_area > 0.0 {
         (world_area / uv_area).sqrt() / side as f64
     } else {
         1.0 / settings.texel_density().max(1e-6) as f64
     };
-    Some(Atlas {
+    Ok(Some(Atlas {
         width: side,
         height: side,
         texel,
@@ -182,7 +201,68 @@ fn kept_uv1_atlas(instance: &MeshInstance, settings: &BakeSettings) -> Option<At
                 indices: p.indices.clone(),
             })
             .collect(),
-    })
+    }))
+}
+
+/// How many texel centres of a `side` × `side` atlas lie strictly inside more than one of
+/// `instance`'s TEXCOORD_1 triangles (neighbours sharing an edge share no texel centre inside
+/// both). Every primitive must have a TEXCOORD_1.
+fn overlapping_texels(instance: &MeshInstance, side: u32) -> usize {
+    let n = side as usize;
+    let mut covered = vec![0u8; n * n];
+    for p in &instance.primitives {
+        let uv = p.uv1.as_ref().expect("checked by the caller");
+        for t in p.indices.chunks_exact(3) {
+            let c = |k: usize| DVec2::from(uv[t[k] as usize].map(f64::from)) * side as f64;
+            let (a, b, d) = (c(0), c(1), c(2));
+            let area = (b - a).perp_dot(d - a);
+            if area.abs() <= 1e-12 {
+                continue;
+            }
+            let (lo, hi) = (a.min(b).min(d), a.max(b).max(d));
+            let range = |lo: f64, hi: f64| {
+                let first = (lo - 0.5).ceil().max(0.0) as usize;
+                let last = ((hi - 0.5).floor().max(-1.0) as isize).min(n as isize - 1);
+                first..(last + 1).max(0) as usize
+            };
+            for y in range(lo.y, hi.y) {
+                for x in range(lo.x, hi.x) {
+                    let q = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                    // Barycentric weights, all strictly positive inside (either winding).
+                    let w0 = (d - b).perp_dot(q - b) / area;
+                    let w1 = (a - d).perp_dot(q - d) / area;
+                    let w2 = 1.0 - w0 - w1;
+                    if w0 > 1e-6 && w1 > 1e-6 && w2 > 1e-6 {
+                        let count = &mut covered[y * n + x];
+                        *count = count.saturating_add(1);
+                    }
+                }
+            }
+        }
+    }
+    covered.iter().filter(|&&c| c > 1).count()
+}
+
+/// One line per instance whose TEXCOORD_1 `keep_uv1` could not keep (none, out of [0, 1], or
+/// overlapping charts): it was unwrapped anew, and the report says so.
+pub(crate) fn refused_uv1(scene: &ImportedScene, settings: &BakeSettings) -> Vec<String> {
+    scene
+        .instances
+        .iter()
+        .filter(|instance| !instance.occluder_only)
+        .filter_map(|instance| match kept_uv1_atlas(instance, settings) {
+            Ok(_) => None,
+            Err(Uv1Refused::Missing) => Some(format!(
+                "{}: no TEXCOORD_1 within [0, 1] to keep; unwrapped anew",
+                instance.node_name
+            )),
+            Err(Uv1Refused::Overlapping(texels)) => Some(format!(
+                "{}: its TEXCOORD_1 charts overlap ({texels} texels would hold two places' \
+                 light); unwrapped anew",
+                instance.node_name
+            )),
+        })
+        .collect()
 }
 
 fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<Atlas, BakeError> {
@@ -190,7 +270,7 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
         instance: instance.node_name.clone(),
         error,
     };
-    if let Some(atlas) = kept_uv1_atlas(instance, settings) {
+    if let Ok(Some(atlas)) = kept_uv1_atlas(instance, settings) {
         return Ok(atlas);
     }
     let world: Vec<Vec<DVec3>> = instance
@@ -304,6 +384,55 @@ mod tests {
             }],
             occluder_only: false,
         }
+    }
+
+    #[test]
+    fn kept_uv1_must_be_there_and_its_charts_must_not_overlap() {
+        let settings = BakeSettings {
+            keep_uv1: true,
+            texels_per_unit: Some(16.0),
+            ..BakeSettings::default()
+        };
+        let mut instance = square(2.0);
+        let scene = |instance: &MeshInstance| ImportedScene {
+            instances: vec![instance.clone()],
+            materials: Vec::new(),
+            textures: Vec::new(),
+            lights: Vec::new(),
+        };
+        // None: unwrapped anew, and the report says why.
+        assert_eq!(
+            kept_uv1_atlas(&instance, &settings).err(),
+            Some(Uv1Refused::Missing)
+        );
+        assert_eq!(refused_uv1(&scene(&instance), &settings).len(), 1);
+        // The square's own chart: kept, 32 texels a side for 2 units at 16 per unit.
+        instance.primitives[0].uv1 = Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+        let atlas = kept_uv1_atlas(&instance, &settings).unwrap().unwrap();
+        assert_eq!((atlas.width, atlas.height), (32, 32));
+        assert!(refused_uv1(&scene(&instance), &settings).is_empty());
+        // Both triangles on one half of the UV square: every texel centre of that half twice.
+        instance.primitives[0].uv1 = Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [1.0, 0.0]]);
+        match kept_uv1_atlas(&instance, &settings) {
+            // 32 × 32 texels (the UV area counted twice is the square's), the 512 centres
+            // below the diagonal less those on it.
+            Err(Uv1Refused::Overlapping(texels)) => assert!(texels > 450, "{texels}"),
+            other => panic!("{:?}", other.map(|a| a.map(|a| a.width))),
+        }
+        let warnings = refused_uv1(&scene(&instance), &settings);
+        assert!(warnings[0].contains("overlap"), "{warnings:?}");
+        // And the bake unwraps it anew: an atlas of xatlas's, not the given UVs.
+        let atlas = unwrap_instance(&instance, &settings).unwrap();
+        assert_ne!(
+            atlas.primitives[0].uv1,
+            instance.primitives[0].uv1.clone().unwrap()
+        );
+        // Without keep_uv1 nothing is refused.
+        let unkept = BakeSettings {
+            keep_uv1: false,
+            ..settings
+        };
+        assert!(refused_uv1(&scene(&instance), &unkept).is_empty());
     }
 
     #[test]

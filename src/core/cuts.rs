@@ -14,14 +14,16 @@
 //! Data flow: [`Scene`] → [`ContactCuts::find`] (per surface, the surfaces near it in a grid
 //! over their bounds; each one that stands on or passes through its plane gives the line where
 //! the two planes meet, kept where the other surface is within the sealing gap; each one lying
-//! against it gives its outline's edges) → per surface, the convex pieces the lines cut it into
-//! → [`crate::core::patches::Discretization`] cuts every piece into patches and elements.
+//! against it gives its outline's edges; only lines whose contact crosses the surface are kept)
+//! → [`crate::core::patches::Discretization`] cuts each patch of the surface along the lines
+//! whose contact crosses it ([`ContactCuts::cut`]) and then cuts every piece into elements.
 //!
-//! Limits: a line cuts a piece only where the contact's own segment crosses it, but then across
-//! the whole piece (pieces stay convex), so a block on a floor cuts a strip through the floor
-//! beside it; a surface keeps at most [`MAX_PIECES`]; a contact is judged with the sealing gap,
-//! so surfaces nearer than it count as touching; the pieces of a surface meet with T-junctions,
-//! which the element field smooths over only where refinement made them.
+//! Limits: a line cuts a patch only where the contact's own segment crosses it, but then across
+//! the whole patch (pieces stay convex); a patch keeps at most [`MAX_PIECES`]; a contact is
+//! judged with the sealing gap, so surfaces nearer than it count as touching; pieces can be
+//! narrow where a line passes near a patch's edge, and a narrow element catches few dome cells
+//! (noisier); the pieces of a patch meet its neighbours with T-junctions, which the element
+//! field makes continuous ([`crate::core::field`]).
 
 use glam::DVec3;
 use rayon::prelude::*;

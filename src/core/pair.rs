@@ -52,7 +52,18 @@ pub struct PairSettings {
     pub rays: Option<u32>,
     pub delta_rule: DeltaRule,
     pub seed: u64,
+    /// The dome's small-receiver rule ([`crate::core::formfactor::small_receivers`]): a receiver
+    /// expected to cover fewer cells than this gets Lambert's exact value times a shadow ray;
+    /// `None`: [`PAIR_SMALL_RECEIVER_CELLS`]; 0: the cells alone.
+    #[serde(default)]
+    pub small_receiver_cells: Option<f64>,
 }
+
+/// The pair's default small-receiver threshold, in expected dome cells: a receiver smaller than
+/// four cells gets from the cells it happens to catch an estimate whose spread is at least half
+/// its value (about 1/√c), and Lambert's formula with one shadow ray per shooting point is
+/// unbiased for it (test `a_receiver_smaller_than_a_dome_cell_is_unbiased_by_default`).
+pub const PAIR_SMALL_RECEIVER_CELLS: f64 = 4.0;
 
 /// Recommended shooting points per method: with 64 (dome, hemicube) the midpoint rule's error is
 /// well inside the 1% closed-form tolerance (`tests/form_factors.rs`; 256 points are within 0.1%
@@ -155,6 +166,9 @@ impl Pair {
                             .dome_frequency
                             .unwrap_or(DomeSettings::default().frequency),
                         delta_rule: settings.delta_rule,
+                        small_receiver_cells: settings
+                            .small_receiver_cells
+                            .unwrap_or(PAIR_SMALL_RECEIVER_CELLS),
                         ..Default::default()
                     });
                     let cells = dome.cells_per_shot();

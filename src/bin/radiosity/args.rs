@@ -54,6 +54,10 @@ pub enum Command {
         /// Seed of the per-point dome rotations and ray directions.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Dome: a receiver expected to cover fewer cells than this gets Lambert's exact value
+        /// times a shadow ray instead of the cells it catches; 0: the cells alone [default: 4].
+        #[arg(long, value_parser = non_negative)]
+        small_receiver_cells: Option<f64>,
     },
     /// Solve a scene (JSON: {"surfaces": [{"name", "vertices", "albedo", "emission"}, ...]}).
     Solve {
@@ -163,7 +167,8 @@ pub struct LightmapArgs {
     /// Largest lightmap side, texels [default: 4096].
     #[arg(long)]
     pub max_atlas_size: Option<u32>,
-    /// Keep the meshes' own TEXCOORD_1 where valid instead of unwrapping.
+    /// Keep the meshes' own TEXCOORD_1 instead of unwrapping, where it lies in [0, 1] and its
+    /// charts do not overlap (otherwise the mesh is unwrapped, with a report warning).
     #[arg(long)]
     pub keep_uv1: bool,
 }

@@ -44,6 +44,7 @@ fn run(command: Command) -> Result<String, String> {
             rays,
             delta_rule,
             seed,
+            small_receiver_cells,
         } => {
             let text =
                 std::fs::read_to_string(&pair).map_err(|e| format!("{}: {e}", pair.display()))?;
@@ -57,6 +58,7 @@ fn run(command: Command) -> Result<String, String> {
                 rays: Some(rays),
                 delta_rule,
                 seed,
+                small_receiver_cells,
             };
             let result = parsed
                 .evaluate(&settings)

@@ -11,8 +11,9 @@
 //!   Wallace 1993 §8.3) — by a [`NodalRule`], and a point is interpolated linearly (triangles)
 //!   or bilinearly (parallelograms) from its element's vertices. Vertices are matched by
 //!   position across surfaces, so the field is continuous across the triangles of a mesh and
-//!   across UV seams: they are the same world-space vertices. Where adaptive refinement stopped
-//!   on one side of an edge, the finer side's vertices on it (T-junctions) take the coarser
+//!   across UV seams: they are the same world-space vertices. Where a vertex lies inside a
+//!   smooth neighbour's edge (a T-junction: refinement stopped on one side, a contact cut one
+//!   patch and not the next, two surfaces of one plane were cut differently), it takes that
 //!   edge's interpolated value, so the field stays continuous there too.
 //! - Sealed light ([`crate::core::sealing::point_is_sealed`]): a point another surface lies against or
 //!   encloses gets no indirect light (the floor under a box); an element partly sealed received
@@ -30,9 +31,9 @@
 //! linearly within an element (the last centimetres of a concave corner) is not followed; the
 //! gradient rule carries an element's bias along with its value (the default solver's near-field
 //! quadrature bias beside a contact reaches a closed box's outline as 1.5% at worst, test
-//! `every_texel_of_a_closed_box_holds_the_closed_form`); T-junctions between unrelated surfaces
-//! of one plane (vertices of one not on the other, and not from refinement) leave small steps
-//! there; the conserving rule's two sweeps remove only part of a residual that alternates
+//! `every_texel_of_a_closed_box_holds_the_closed_form`); a T-junction is made continuous only
+//! where the vertex lies on the other element's edge within 4 × 10⁻⁷ of the scene's extent
+//! (two surfaces of one plane that merely overlap keep a step); the conserving rule's two sweeps remove only part of a residual that alternates
 //! from element to element (a checkerboard of nodal values changes no element's mean, so such
 //! modes relax slowly; the test penumbra's worst element keeps 0.019 of its 0.044).
 

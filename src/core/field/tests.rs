@@ -341,3 +341,56 @@ fn the_field_is_continuous_across_refinement_t_junctions_and_smooth_creases() {
         assert!((a - b).abs().max_element() < 1e-9);
     }
 }
+
+#[test]
+fn a_t_junction_anywhere_along_an_edge_is_continuous() {
+    // A unit square beside three strips a third as tall, in one plane: the strips' corners at
+    // y = 1/3 and 2/3 lie inside the square's edge x = 1 (not at its midpoint), as where a
+    // contact cut one patch and not its neighbour. Either side of that edge reads the same.
+    let grey = DVec3::splat(0.5);
+    let mut surfaces = vec![Surface::new(
+        "square",
+        quad(DVec3::ZERO, DVec3::X, DVec3::Y),
+        grey,
+        DVec3::ZERO,
+    )];
+    for k in 0..3 {
+        surfaces.push(Surface::new(
+            format!("strip {k}"),
+            quad(
+                DVec3::new(1.0, k as f64 / 3.0, 0.0),
+                DVec3::X,
+                DVec3::Y / 3.0,
+            ),
+            grey,
+            DVec3::ZERO,
+        ));
+    }
+    let scene = Scene::new(surfaces);
+    let settings = SubdivisionSettings {
+        patch_size: Some(1.0),
+        elements_per_patch_edge: 1,
+        ..SubdivisionSettings::default()
+    };
+    let d = Discretization::uniform(&scene, &settings).unwrap();
+    assert_eq!(d.elements.len(), 4);
+    let per_element = vec![
+        DVec3::splat(1.0),
+        DVec3::splat(4.0),
+        DVec3::splat(2.0),
+        DVec3::splat(7.0),
+    ];
+    for rule in [NodalRule::Mean, NodalRule::Gradient, NodalRule::Conserving] {
+        let field = ElementField::new(&d, 4, &per_element, &[], rule);
+        for j in 0..=60 {
+            let y = j as f64 / 60.0;
+            let strip = ((y * 3.0) as usize).min(2) + 1;
+            let left = field.sample(0, DVec3::new(1.0 - 1e-12, y, 0.0));
+            let right = field.sample(strip, DVec3::new(1.0 + 1e-12, y, 0.0));
+            assert!(
+                (left - right).abs().max_element() < 1e-9,
+                "{rule:?} at y = {y}: {left} against {right}"
+            );
+        }
+    }
+}

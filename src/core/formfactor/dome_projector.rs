@@ -23,7 +23,9 @@
 //!
 //! Receivers smaller than a cell catch all of one or none (relative spread about 1/√c for c cells
 //! expected): `small_receiver_cells` > 0 gives those expected below it Lambert's exact value times
-//! a shadow ray instead, the shot's books kept ([`super::small_receivers`]). Off by default.
+//! a shadow ray instead, the shot's books kept ([`super::small_receivers`]). Off by default here
+//! (it weighs every receiver of a shot); `radiosity form-factor` turns it on
+//! ([`crate::core::pair::PAIR_SMALL_RECEIVER_CELLS`]).
 //!
 //! [`DomeVisibility`] says how the item buffer is filled. `Project` is the paper's: every receiver
 //! is projected and the 2D tree finds its cells, O(receivers) per shot whatever they cover.
@@ -273,12 +275,19 @@ impl Projector for DomeProjector {
         // The replacement weighs every receiver of the shot (O(receivers) already), so it works
         // on the dense vector.
         let mut shot_hits = Vec::new();
-        let loss = cells(&mut shot_hits);
+        let mut loss = cells(&mut shot_hits);
         let mut shot = vec![0.0; receivers.id_count()];
         for (id, f) in shot_hits {
             shot[id as usize] += f;
         }
-        replace_small_receivers(shooter, receivers, self.cells_per_shot(), small, &mut shot);
+        replace_small_receivers(
+            shooter,
+            receivers,
+            self.cells_per_shot(),
+            small,
+            &mut shot,
+            &mut loss,
+        );
         hits.extend(SparseFormFactors::from_dense(&shot).iter());
         loss
     }

@@ -18,8 +18,12 @@
 //! fractions are the cells' own. The small receivers' share changes from D = Σ_small F̂ to
 //! A = Σ_small F̃, and the large receivers (c ≥ `cells`) give or take the difference in proportion
 //! to their estimates (scaled by k = (R − A) / (R − D), R the whole received fraction). Where they
-//! hold too little for that (k outside [½, 2]: nearly every receiver is small) the small receivers
-//! are scaled to D instead, which keeps their total noisy but their split among them exact.
+//! hold too little for that (k outside [½, 2]: nearly every receiver is small), the escaped share
+//! takes the difference where it is at least as large (the cells that missed a small receiver by
+//! a hair escaped: a lone small receiver under an open sky, the form-factor tool's pair; never in
+//! a closed room, where nothing escapes); failing that too, the
+//! small receivers are scaled to D, which keeps their total noisy but their split among them
+//! exact.
 //!
 //! Limits: one ray per receiver and shot, so a receiver in a penumbra is lit or not by each shot
 //! (noise only there, unbiased); F_L is the point value at the shooting point, as the cells' are.
@@ -27,7 +31,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use super::{ReceiverSet, Shooter, mix_seed, unit_interval};
+use super::{ReceiverSet, Shooter, ShotLoss, mix_seed, unit_interval};
 use crate::core::geometry::{centroid, newell, point_to_polygon_form_factor};
 
 /// Receivers per parallel task.
@@ -44,13 +48,15 @@ enum Piece {
 
 /// Replaces the cells' estimates `form_factors` (one shot, every id) of the receivers expected to
 /// cover fewer than `cells` cells of a dome of `cells_per_shot` cells by F_L · V, keeping the
-/// shot's received total (the module docs).
+/// shot's books: the large receivers, or else `loss`'s escaped share, take the difference (the
+/// module docs).
 pub(crate) fn replace_small_receivers(
     shooter: &Shooter,
     receivers: &ReceiverSet,
     cells_per_shot: usize,
     cells: f64,
     form_factors: &mut [f64],
+    loss: &mut ShotLoss,
 ) {
     if cells.is_nan() || cells <= 0.0 || cells_per_shot == 0 {
         return;
@@ -130,6 +136,10 @@ pub(crate) fn replace_small_receivers(
     let k = (received - exact_share) / large_share;
     let (small_scale, large_scale) = if large_share > 0.0 && (0.5..=2.0).contains(&k) {
         (1.0, k)
+    } else if loss.escaped >= (exact_share - cells_share).abs() {
+        // An open shot (at least as much escaped as moves): the escaped cells give or take it.
+        loss.escaped += cells_share - exact_share;
+        (1.0, 1.0)
     } else if exact_share > 0.0 {
         (cells_share / exact_share, 1.0)
     } else {
