@@ -34,8 +34,8 @@ fn main() -> Result<(), String> {
     let (mut squares, mut absolute, mut sum, mut count) = (0.0, 0.0, 0.0, 0usize);
     let mut per_file = Vec::new();
     for file in &files_a {
-        let la = bevy_radiosity::io::output::read_exr(&Path::new(reference).join(file))?;
-        let lb = bevy_radiosity::io::output::read_exr(&Path::new(candidate).join(file))?;
+        let la = bevy_radiosity::io::output::read_lightmap(&Path::new(reference).join(file))?;
+        let lb = bevy_radiosity::io::output::read_lightmap(&Path::new(candidate).join(file))?;
         if (la.width, la.height) != (lb.width, lb.height) {
             return Err(format!("{file}: sizes differ"));
         }

@@ -1,5 +1,5 @@
-//! Renders a bake's outputs — `lightmapped.glb`, `manifest.json` and the EXR lightmaps — from a
-//! pinhole camera on the CPU, shading each visible point as a game would: base colour ×
+//! Renders a bake's outputs — `lightmapped.glb`, `manifest.json` and the lightmaps (KTX2, or
+//! EXR) — from a pinhole camera on the CPU, shading each visible point as a game would: base colour ×
 //! lightmap (bilinear at TEXCOORD_1) + emission, Reinhard-tonemapped, sRGB. It reads only the
 //! files a game ships, so the picture checks them, not the baker's memory.
 //!
@@ -8,7 +8,7 @@
 //! (default: Cornell's published camera, in metres).
 
 use bevy_radiosity::core::formfactor::{Receiver, ReceiverSet};
-use bevy_radiosity::io::output::{Manifest, read_exr};
+use bevy_radiosity::io::output::{Manifest, read_lightmap};
 use glam::{DVec2, DVec3};
 
 fn main() {
@@ -37,7 +37,7 @@ fn main() {
     let lightmaps: Vec<_> = manifest
         .lightmaps
         .iter()
-        .map(|e| read_exr(&dir.join(&e.file)).unwrap())
+        .map(|e| read_lightmap(&dir.join(&e.file)).unwrap())
         .collect();
     // Every triangle, with what shading needs.
     let mut receivers = Vec::new();

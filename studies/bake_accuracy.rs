@@ -75,8 +75,9 @@ fn largest_error(a: &Baked, reference: &Baked) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Every preset's time and texel error against a gathered reference.
-fn presets(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
+/// The presets' reference: `ultra`'s mesh, the accurate solver at f = 64 converged to 1e-5, a
+/// 4,096-ray final gather at every texel.
+fn gathered_reference(scene: &bevy_radiosity::io::gltf_import::ImportedScene) -> Baked {
     let mut reference = Quality::Ultra.settings();
     reference.solver.dome.frequency = 64;
     reference.solver.convergence = 1e-5;
@@ -84,6 +85,12 @@ fn presets(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
     reference.final_gather_scope = GatherScope::Everywhere;
     let (truth, seconds) = run(scene, &reference);
     eprintln!("reference: {seconds:.1} s, {} shots", truth.report.shots);
+    truth
+}
+
+/// Every preset's time and texel error against a gathered reference.
+fn presets(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
+    let truth = gathered_reference(scene);
     println!("| preset | elements | shots | gathered texels | bake s (total) | texel RMS error |");
     println!("|---|---|---|---|---|---|");
     for quality in Quality::ALL {
@@ -103,13 +110,7 @@ fn presets(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
 /// The default bake with a final gather at contacts or through the cache, against the presets'
 /// reference: what a default gather would cost and buy.
 fn gathers(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
-    let mut reference = Quality::Ultra.settings();
-    reference.solver.dome.frequency = 64;
-    reference.solver.convergence = 1e-5;
-    reference.final_gather_rays = 4096;
-    reference.final_gather_scope = GatherScope::Everywhere;
-    let (truth, seconds) = run(scene, &reference);
-    eprintln!("reference: {seconds:.1} s, {} shots", truth.report.shots);
+    let truth = gathered_reference(scene);
     println!(
         "| elements per patch edge | gather | rays | elements | gathered texels | bake s (total) | texel RMS error | largest |"
     );

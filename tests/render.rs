@@ -297,7 +297,13 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
         std::ops::ControlFlow::Continue(())
     })
     .unwrap();
-    let files = bevy_radiosity::io::output::render_bake_files(&scene, &baked, &settings).unwrap();
+    let files = bevy_radiosity::io::output::render_bake_files(
+        &scene,
+        &baked,
+        &settings,
+        Default::default(),
+    )
+    .unwrap();
     bevy_radiosity::io::output::write_bake_files(&out, &files).unwrap();
 
     let mut options = DemoOptions::cornell_box();
@@ -333,8 +339,9 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
         .iter()
         .find(|e| e.node == "floor")
         .unwrap();
-    // The runtime loads the KTX2 (RGB9E5), the format a game ships.
-    let shipped = out.join(entry.ktx2.as_ref().expect("a bake writes KTX2"));
+    // The runtime loads the KTX2 (RGB9E5), the format a game ships; no EXR unless asked.
+    assert!(entry.file.ends_with(".ktx2") && entry.exr.is_none());
+    let shipped = out.join(&entry.file);
     let mut map = bevy_radiosity::io::ktx2::read_ktx2(&std::fs::read(&shipped).unwrap()).unwrap();
     for t in &mut map.texels {
         *t *= 0.5;

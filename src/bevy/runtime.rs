@@ -5,14 +5,15 @@
 //! path) and a `WorldAssetRoot` of the bake's `lightmapped.glb` (which has TEXCOORD_1) → when the
 //! scene instance is ready, every manifest entry is matched to the scene's entity of the same
 //! `Name` (Bevy names glTF node entities after their nodes), and each mesh entity at or under it
-//! gets a `Lightmap` whose image is the entry's EXR, loaded through the `AssetServer` (so with
-//! `file_watcher` a rewritten EXR reloads in place) → lights stop lighting lightmapped diffuse
-//! when the manifest's mode baked direct light.
+//! gets a `Lightmap` whose image is the entry's KTX2, loaded through the `AssetServer` by Bevy's
+//! own KTX2 loader (so with `file_watcher` a rewritten file reloads in place) → lights stop
+//! lighting lightmapped diffuse when the manifest's mode baked direct light. Manifests of older
+//! bakes (an EXR in `file`, the KTX2 beside it) load the same way.
 //!
 //! Checks: an entry whose node is missing, or whose geometry hash differs from the mesh the app
 //! loaded (the bake is stale), is reported with a warning; the lightmap is still applied.
 //!
-//! Hot reload: with `file_watcher`, a rewritten EXR reloads into the same image. Of the same size,
+//! Hot reload: with `file_watcher`, a rewritten lightmap reloads into the same image. Of the same size,
 //! Bevy updates the GPU texture in place and the lightmap shows it. Of a new size it would not:
 //! the lightmap slab keeps the texture view it took when the entity was first extracted
 //! (extraction skips entities already extracted, bevy#20299). So a reload that changes the size
@@ -217,7 +218,8 @@ fn apply_on_ready(
             );
             report.stale.push(entry.node.clone());
         }
-        // The KTX2 where the bake wrote one (RGB9E5: a quarter of the EXR's GPU memory).
+        // The KTX2 (RGB9E5: a quarter of an EXR's GPU memory): `file`, or in an older
+        // manifest `ktx2` beside the EXR in `file`.
         let file = entry.ktx2.as_ref().unwrap_or(&entry.file);
         let image = asset_server.load(format!("{}/{}", apply.folder, file));
         let [x0, y0, x1, y1] = entry.uv_rect;

@@ -535,8 +535,8 @@ mod tests {
 
     #[test]
     fn neighbours_in_one_plane_and_surfaces_behind_cut_nothing() {
-        // Two floor tiles side by side, a wall below the floor touching it from behind, and a
-        // tile's own triangles: no cut.
+        // Two floor tiles side by side (each other's outline lies on their own) and a wall below
+        // the floor touching it from behind: no cut.
         let scene = Scene::new(vec![
             quad(
                 "tile a",

@@ -30,10 +30,16 @@ pub struct ManifestEntry {
     pub node_index: usize,
     pub mesh: String,
     pub mesh_index: usize,
-    /// EXR (half float), relative to the manifest: for Blender and inspection.
+    /// The lightmap the game loads, relative to the manifest: a KTX2 (RGB9E5, zstd; 4 bytes a
+    /// texel on the GPU, filterable everywhere). Manifests written before KTX2 was the game's
+    /// format name an EXR here and the KTX2 in `ktx2`.
     pub file: String,
-    /// KTX2 (RGB9E5, zstd), relative to the manifest: what the runtime plugin loads where given
-    /// (4 bytes a texel on the GPU instead of the EXR's 16, filterable everywhere).
+    /// The same lightmap as a half-float EXR, where the bake was asked for one (`--exr`): for
+    /// Blender and inspection.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exr: Option<String>,
+    /// Older manifests only (see `file`): the KTX2 beside the EXR in `file`. The runtime loads
+    /// it where given, else `file`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ktx2: Option<String>,
     pub preview: String,

@@ -1,5 +1,6 @@
-//! Files a bake writes: half-float EXR lightmaps (`exr`), tonemapped PNG previews (`image`), and
-//! the atomic write every output goes through.
+//! Files a bake writes: KTX2 lightmaps for the game ([`crate::io::ktx2`]), half-float EXR ones
+//! where asked (`exr`), tonemapped PNG previews (`image`), and the atomic write every output
+//! goes through.
 //!
 //! Atomicity: each file is written whole to a hidden temporary in the destination folder, flushed,
 //! then renamed over the destination (a rename within one file system replaces the file in one
@@ -171,12 +172,32 @@ pub fn safe_name(name: &str) -> String {
     if s.is_empty() { "mesh".into() } else { s }
 }
 
-/// Everything a bake writes: per instance an EXR and a PNG under `lightmaps/`, the unwrapped
-/// scene `lightmapped.glb`, and `manifest.json`.
+/// Which lightmap files a bake writes besides the game's KTX2 and the PNG previews.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct OutputFormats {
+    /// A half-float EXR per instance (for Blender and inspection; the game loads the KTX2).
+    pub exr: bool,
+}
+
+/// A lightmap file read back by its extension: `.ktx2` ([`crate::io::ktx2::read_ktx2`]) or
+/// `.exr` ([`read_exr`]).
+pub fn read_lightmap(path: &Path) -> Result<Lightmap, String> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("ktx2") => {
+            let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            crate::io::ktx2::read_ktx2(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+        }
+        _ => read_exr(path),
+    }
+}
+
+/// Everything a bake writes: per instance a KTX2 and a PNG (and with `formats.exr` an EXR) under
+/// `lightmaps/`, the unwrapped scene `lightmapped.glb`, and `manifest.json`.
 pub fn render_bake_files(
     scene: &crate::io::gltf_import::ImportedScene,
     baked: &crate::bake::Baked,
     settings: &crate::bake::BakeSettings,
+    formats: OutputFormats,
 ) -> Result<BakeFiles, String> {
     let exposure = preview_exposure(baked.lightmaps.iter().map(|l| &l.lightmap));
     let mut files = Vec::new();
@@ -184,14 +205,16 @@ pub fn render_bake_files(
     for (k, lm) in baked.lightmaps.iter().enumerate() {
         let instance = &scene.instances[lm.instance];
         let stem = format!("{k:03}_{}", safe_name(&instance.node_name));
-        let file = format!("lightmaps/{stem}.exr");
-        let ktx2 = format!("lightmaps/{stem}.ktx2");
+        let file = format!("lightmaps/{stem}.ktx2");
         let preview = format!("lightmaps/{stem}.png");
-        files.push((PathBuf::from(&file), exr_bytes(&lm.lightmap)?));
         files.push((
-            PathBuf::from(&ktx2),
+            PathBuf::from(&file),
             crate::io::ktx2::ktx2_bytes(&lm.lightmap)?,
         ));
+        let exr = formats.exr.then(|| format!("lightmaps/{stem}.exr"));
+        if let Some(exr) = &exr {
+            files.push((PathBuf::from(exr), exr_bytes(&lm.lightmap)?));
+        }
         files.push((
             PathBuf::from(&preview),
             preview_png_bytes(&lm.lightmap, exposure)?,
@@ -202,7 +225,8 @@ pub fn render_bake_files(
             mesh: instance.mesh_name.clone(),
             mesh_index: instance.mesh_index,
             file,
-            ktx2: Some(ktx2),
+            exr,
+            ktx2: None,
             preview,
             uv_rect: [0.0, 0.0, 1.0, 1.0],
             width: lm.lightmap.width,

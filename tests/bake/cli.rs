@@ -121,7 +121,7 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.lightmaps.len(), 8);
     for entry in &manifest.lightmaps {
-        let map = bevy_radiosity::io::output::read_exr(&out.join(&entry.file)).unwrap();
+        let map = bevy_radiosity::io::output::read_lightmap(&out.join(&entry.file)).unwrap();
         assert_eq!((map.width, map.height), (entry.width, entry.height));
         assert!(out.join(&entry.preview).exists());
     }
@@ -231,6 +231,63 @@ fn a_generated_level_bakes_to_byte_identical_files_on_one_and_two_threads() {
             snapshot(&out)
         })
         .collect();
-    assert!(listings[0].len() > 3 * 16, "{} files", listings[0].len());
+    // A KTX2 and a PNG per mesh, the glb and the manifest.
+    assert_eq!(listings[0].len(), 2 * 16 + 2, "{} files", listings[0].len());
     assert_eq!(listings[0], listings[1]);
+}
+
+#[test]
+fn exr_lightmaps_are_written_where_asked_and_hold_the_ktx2s_light() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb");
+    let dir = temp_dir("exr");
+    for exr in [false, true] {
+        let out = dir.join(format!("exr-{exr}"));
+        let mut args = vec![
+            "bake",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quality",
+            "draft",
+            "--quiet",
+        ];
+        if exr {
+            args.push("--exr");
+        }
+        let (code, _, stderr) = radiosity(&args);
+        assert_eq!(code, 0, "{stderr}");
+        let manifest: bevy_radiosity::io::output::Manifest =
+            serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+        for entry in &manifest.lightmaps {
+            // The game's lightmap is the KTX2 whatever was asked.
+            assert!(entry.file.ends_with(".ktx2"), "{}", entry.file);
+            let shipped = bevy_radiosity::io::output::read_lightmap(&out.join(&entry.file));
+            let shipped = shipped.unwrap();
+            match (&entry.exr, exr) {
+                (None, false) => {}
+                (Some(path), true) => {
+                    let half = bevy_radiosity::io::output::read_exr(&out.join(path)).unwrap();
+                    assert_eq!((half.width, half.height), (shipped.width, shipped.height));
+                    // Both hold the same light, each to its format's precision (RGB9E5: within
+                    // 1/256 of a texel's largest channel; half floats finer).
+                    for (a, b) in half.texels.iter().zip(&shipped.texels) {
+                        let scale = a.max_element().max(b.max_element()).max(1e-6);
+                        assert!((*a - *b).abs().max_element() <= scale / 256.0, "{a} {b}");
+                    }
+                }
+                other => panic!("--exr {exr}: {other:?}"),
+            }
+        }
+        let exrs = std::fs::read_dir(out.join("lightmaps"))
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .path()
+                    .extension()
+                    .is_some_and(|x| x == "exr")
+            })
+            .count();
+        assert_eq!(exrs, if exr { manifest.lightmaps.len() } else { 0 });
+    }
 }

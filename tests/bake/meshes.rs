@@ -37,8 +37,13 @@ fn an_occluder_only_mesh_blocks_light_but_gets_no_lightmap() {
         assert_eq!(lightmap.lightmap.texels, twin.lightmap.texels);
     }
     // And the shipped glb keeps the pillar, flagged, without TEXCOORD_1.
-    let files =
-        bevy_radiosity::io::output::render_bake_files(&flagged, &without, &settings).unwrap();
+    let files = bevy_radiosity::io::output::render_bake_files(
+        &flagged,
+        &without,
+        &settings,
+        Default::default(),
+    )
+    .unwrap();
     let dir = temp_dir("occluder-out");
     bevy_radiosity::io::output::write_bake_files(&dir, &files).unwrap();
     let shipped = load(&dir.join("lightmapped.glb")).unwrap();

@@ -17,8 +17,13 @@ fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical(
     let mut settings = quick_settings();
     settings.solver.convergence = 1e-2;
     let first = run(&imported, &settings, &[]);
-    let files =
-        bevy_radiosity::io::output::render_bake_files(&imported, &first, &settings).unwrap();
+    let files = bevy_radiosity::io::output::render_bake_files(
+        &imported,
+        &first,
+        &settings,
+        Default::default(),
+    )
+    .unwrap();
     bevy_radiosity::io::output::write_bake_files(&dir, &files).unwrap();
     let before = snapshot(&dir);
     let mut shots = 0;

@@ -16,7 +16,7 @@ fn main() -> Result<(), String> {
     let settings = BakeSettings::default();
     let baked =
         bake(&scene, &settings, &[], |_| ControlFlow::Continue(())).map_err(|e| e.to_string())?;
-    let files = output::render_bake_files(&scene, &baked, &settings)?;
+    let files = output::render_bake_files(&scene, &baked, &settings, Default::default())?;
     let written = output::write_bake_files(&out, &files).map_err(|e| e.to_string())?;
     println!(
         "baked {} lightmaps, {} files written to {}",

@@ -99,9 +99,11 @@ pub struct RadiositySettings {
     /// Full: direct and indirect light (realtime lights then skip lightmapped diffuse);
     /// indirect: everything but punctual lights' direct light, which Bevy keeps drawing.
     pub mode: BakeMode,
-    /// Where the files go (EXR, PNG previews, manifest, glb), e.g. `assets/lightmaps`; `None`
-    /// keeps the bake in memory only.
+    /// Where the files go (KTX2 lightmaps, PNG previews, manifest, glb), e.g.
+    /// `assets/lightmaps`; `None` keeps the bake in memory only.
     pub output_dir: Option<PathBuf>,
+    /// Also write each lightmap as a half-float EXR there (for Blender and inspection).
+    pub write_exr: bool,
     /// Key that starts a bake; `None` turns the hotkey off.
     pub hotkey: Option<KeyCode>,
     /// Show the solution so far every this many shots (live preview); 0 turns previews off.
@@ -143,6 +145,7 @@ impl RadiositySettings {
             texels_per_unit: core.texels_per_unit,
             mode: core.mode,
             output_dir: Some(PathBuf::from("assets/lightmaps")),
+            write_exr: false,
             hotkey: Some(KeyCode::F9),
             preview_every_shots: 25,
             subdivision: core.refinement.mode,
@@ -353,7 +356,14 @@ fn start_bake(
     let spawned = spawn_bake(
         scene,
         bake_settings,
-        settings.output_dir.clone(),
+        settings.output_dir.clone().map(|dir| {
+            (
+                dir,
+                crate::io::output::OutputFormats {
+                    exr: settings.write_exr,
+                },
+            )
+        }),
         (progress.clone(), preview.clone(), cancel.clone()),
     );
     let task = match spawned {
@@ -394,12 +404,12 @@ type Shared = (
     Arc<AtomicBool>,
 );
 
-/// Bakes `scene` on a thread of its own and writes its files under `output_dir` (atomically,
-/// so a failed or cancelled bake leaves the last good ones).
+/// Bakes `scene` on a thread of its own and writes its files in those formats under the output
+/// folder (atomically, so a failed or cancelled bake leaves the last good ones).
 fn spawn_bake(
     scene: ImportedScene,
     bake_settings: BakeSettings,
-    output_dir: Option<PathBuf>,
+    output: Option<(PathBuf, crate::io::output::OutputFormats)>,
     (task_progress, task_preview, task_cancel): Shared,
 ) -> std::io::Result<std::thread::JoinHandle<Result<(ImportedScene, Baked), String>>> {
     std::thread::Builder::new()
@@ -427,9 +437,10 @@ fn spawn_bake(
                 }
             })
             .map_err(|e| e.to_string())?;
-            if let Some(dir) = output_dir {
+            if let Some((dir, formats)) = output {
                 task_progress.lock().expect("progress lock").0 = "write".into();
-                let files = crate::io::output::render_bake_files(&scene, &baked, &bake_settings)?;
+                let files =
+                    crate::io::output::render_bake_files(&scene, &baked, &bake_settings, formats)?;
                 crate::io::output::write_bake_files(&dir, &files)
                     .map_err(|e| format!("{}: {e}", dir.display()))?;
             }

@@ -72,8 +72,8 @@ pub enum Command {
         quiet: bool,
     },
     /// Bake lightmaps for a glTF scene (.gltf or .glb) into DIR: per mesh instance an RGB9E5 KTX2
-    /// (for the game), a half-float EXR and a PNG preview; manifest.json, and the unwrapped scene
-    /// lightmapped.glb.
+    /// (for the game) and a PNG preview (and with --exr a half-float EXR); manifest.json, and the
+    /// unwrapped scene lightmapped.glb.
     Bake(Box<BakeArgs>),
     /// Speed against error of every method in one run; writes a Markdown report (and JSON).
     #[cfg(feature = "scenes")]
@@ -145,6 +145,10 @@ pub struct BakeArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also write each lightmap as a half-float EXR (for Blender and inspection); the game
+    /// loads the KTX2.
+    #[arg(long)]
+    pub exr: bool,
     #[command(flatten)]
     pub lightmap: LightmapArgs,
     #[command(flatten)]

@@ -24,7 +24,15 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
         }
         None => Vec::new(),
     };
-    let result = bake_command(&args.scene, &args.out, &settings, &probes, args.quiet)?;
+    let formats = bevy_radiosity::io::output::OutputFormats { exr: args.exr };
+    let result = bake_command(
+        &args.scene,
+        &args.out,
+        &settings,
+        formats,
+        &probes,
+        args.quiet,
+    )?;
     if let Some(path) = &args.probes_out {
         let json = serde_json::to_string_pretty(&result.probes).map_err(|e| e.to_string())?;
         write_atomically(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -68,6 +76,7 @@ fn bake_command(
     scene_path: &Path,
     out: &Path,
     settings: &BakeSettings,
+    formats: bevy_radiosity::io::output::OutputFormats,
     probes: &[Probe],
     quiet: bool,
 ) -> Result<BakeCommandResult, String> {
@@ -100,7 +109,7 @@ fn bake_command(
     .map_err(|e| format!("{}: {e}", scene_path.display()))?;
     bar.set_prefix("write");
     let write_start = Instant::now();
-    let files = bevy_radiosity::io::output::render_bake_files(&scene, &baked, settings)?;
+    let files = bevy_radiosity::io::output::render_bake_files(&scene, &baked, settings, formats)?;
     let written = bevy_radiosity::io::output::write_bake_files(out, &files)
         .map_err(|e| format!("{}: {e}", out.display()))?;
     bar.finish_and_clear();
