@@ -65,15 +65,16 @@ pub struct BakeSettings {
     /// reflected light of a penumbra) is resolved per texel. Needs direct light per texel
     /// ([`DirectLighting::Texels`]). The default, [`DEFAULT_GATHER_RAYS`] at the texels beside
     /// contacts ([`GatherScope::Contacts`]), is held to `final_gather_budget`.
-    #[serde(default)]
+    #[serde(default = "default_gather_rays")]
     pub final_gather_rays: usize,
     /// Which texels the final gather gathers (the rest read the field).
-    #[serde(default)]
+    #[serde(default = "default_gather_scope")]
     pub final_gather_scope: GatherScope,
     /// The most rays the final gather may cast, counted as open texels × rays per texel (an
     /// upper bound: the cache gathers at fewer texels); where that is exceeded the gather casts
     /// fewer rays per texel, and below [`MIN_BUDGET_GATHER_RAYS`] none, each a report warning.
-    /// `None`: no limit (an explicit `--final-gather` sets it). The default,
+    /// `None`: no limit (an explicit `--final-gather` sets it; so do the `high` and `ultra`
+    /// presets, chosen for accuracy). The default,
     /// [`DEFAULT_GATHER_BUDGET`], lets a room-sized scene gather and keeps a level's bake to
     /// its solve: a gather over 16 M texels would take hours on two cores. With
     /// [`DirectLighting::Elements`] a budgeted gather is left out (with a warning) instead of
@@ -115,21 +116,28 @@ pub enum GatherScope {
 
 /// The default final gather's rays per texel, at the texels beside contacts: on the bundled
 /// Cornell box (where it was chosen: `bake_accuracy -- gathers`, docs/accuracy.md) 256 cut the
-/// texel RMS error from 2.59% to 1.48% and the largest from 71% to 35%, for about half a second
-/// more; through the irradiance cache the RMS fell as far (1.39%) but the largest only to 47%,
-/// and 64 rays leave more noise than the field's error they remove.
+/// texel RMS error from 2.70% to 1.45% and the largest from 72% to 27%, for under half a second
+/// more; through the irradiance cache the RMS fell as far (1.41%) but the largest only to 47%.
 pub const DEFAULT_GATHER_RAYS: usize = 256;
 
 /// The default final gather's budget of rays ([`BakeSettings::final_gather_budget`]): about 40 s
 /// of gathering on two cores at most (1.75 M rays a second on the Cornell box).
 pub const DEFAULT_GATHER_BUDGET: u64 = 64 << 20;
 
-/// Fewer rays per texel than this are worse than the field they would replace (see
-/// [`DEFAULT_GATHER_RAYS`]): a budget that leaves fewer turns the gather off.
+/// Fewer rays per texel than this leave a noise (falling as 1/√rays) of the order of the field's
+/// error they would replace: a budget that leaves fewer turns the gather off.
 pub const MIN_BUDGET_GATHER_RAYS: usize = 128;
 
 fn default_gather_budget() -> Option<u64> {
     Some(DEFAULT_GATHER_BUDGET)
+}
+
+fn default_gather_rays() -> usize {
+    DEFAULT_GATHER_RAYS
+}
+
+fn default_gather_scope() -> GatherScope {
+    GatherScope::Contacts
 }
 
 /// The lightmaps' texel density of the defaults, per metre ([`BakeSettings::for_scene`]).
@@ -217,7 +225,7 @@ impl Default for BakeSettings {
             refinement: RefinementSettings::default(),
             // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
             // point with a 16-point near-field correction is the fast setting for it (Cornell
-            // box: 1.48% texel RMS in 0.16 s of solve; four points with 64: 0.56% in 0.34 s,
+            // box: 1.76% texel RMS in 0.19 s of solve; four points with 64: 0.72% in 0.41 s,
             // docs/lightmaps.md).
             // Reflected shots weaken fast, and each needs cells only in proportion to its power
             // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
@@ -236,8 +244,8 @@ impl Default for BakeSettings {
             probe_gather_rays: 0,
             direct_light: DirectLighting::Texels,
             nodal_rule: None,
-            final_gather_rays: DEFAULT_GATHER_RAYS,
-            final_gather_scope: GatherScope::Contacts,
+            final_gather_rays: default_gather_rays(),
+            final_gather_scope: default_gather_scope(),
             final_gather_budget: default_gather_budget(),
             weak_shots_follow_elements: true,
             memory_limit: None,
@@ -302,6 +310,8 @@ impl Quality {
                 solver: accurate,
                 final_gather_rays: 256,
                 final_gather_scope: GatherScope::Contacts,
+                // Chosen for accuracy: its gather is not budgeted.
+                final_gather_budget: None,
                 ..base
             },
             Quality::Ultra => {
@@ -319,6 +329,7 @@ impl Quality {
                     visibility_points: 64,
                     final_gather_rays: 1024,
                     final_gather_scope: GatherScope::Everywhere,
+                    final_gather_budget: None,
                     ..base
                 }
             }

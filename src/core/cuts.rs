@@ -107,10 +107,12 @@ impl ContactCuts {
 /// The contact lines of surface `s` from the surfaces `near` it, in their order.
 fn contact_lines(scene: &Scene, s: usize, near: &[u32], gap: f64) -> Vec<Line> {
     let surface = &scene.surfaces[s];
-    let normal = surface.normal();
-    let origin = surface.vertices[0];
     let mut lines = Vec::new();
-    if normal == DVec3::ZERO {
+    let normal = surface.normal();
+    let Some(&origin) = surface.vertices.first() else {
+        return lines;
+    };
+    if surface.vertices.len() < 3 || normal == DVec3::ZERO {
         return lines;
     }
     for &t in near {
@@ -199,8 +201,10 @@ fn cut(polygon: &[DVec3], lines: &[Line], width: f64) -> Vec<Vec<DVec3>> {
     let mut pieces = vec![polygon.to_vec()];
     for line in lines {
         let mut next = Vec::with_capacity(pieces.len() + 1);
+        // Each split adds one piece: none once that would pass the cap.
+        let mut count = pieces.len();
         for piece in pieces {
-            if next.len() + 1 >= MAX_PIECES {
+            if count >= MAX_PIECES {
                 next.push(piece);
                 continue;
             }
@@ -208,6 +212,7 @@ fn cut(polygon: &[DVec3], lines: &[Line], width: f64) -> Vec<Vec<DVec3>> {
                 Some((front, back)) => {
                     next.push(front);
                     next.push(back);
+                    count += 1;
                 }
                 None => next.push(piece),
             }

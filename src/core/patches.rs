@@ -355,8 +355,9 @@ pub fn element_count_with(
 }
 
 /// `polygon` (a patch or facet of `surface`) cut along the surface's contacts
-/// ([`ContactCuts::cut`]), in parts of at most four vertices: a piece with more becomes its fan
-/// of triangles.
+/// ([`ContactCuts::cut`]), in triangles and parallelograms: any other piece becomes its fan of
+/// triangles (an element of four vertices is interpolated as a parallelogram, so a trapezoid
+/// kept whole would read light outside its own outline).
 fn cut_parts(cuts: &ContactCuts, surface: u32, polygon: Vec<DVec3>) -> Vec<Vec<DVec3>> {
     let Some(pieces) = cuts.cut(surface as usize, &polygon) else {
         return vec![polygon];
@@ -364,7 +365,7 @@ fn cut_parts(cuts: &ContactCuts, surface: u32, polygon: Vec<DVec3>) -> Vec<Vec<D
     pieces
         .into_iter()
         .flat_map(|piece| {
-            if piece.len() <= 4 {
+            if piece.len() == 3 || (piece.len() == 4 && is_parallelogram(&piece)) {
                 vec![piece]
             } else {
                 (1..piece.len() - 1)

@@ -170,6 +170,7 @@ impl Nodes {
             .collect();
         let tolerance = 4.0 * quantum;
         let mut on_edge: Vec<(u32, f64)> = Vec::new();
+        let mut cells: Vec<[i64; 3]> = Vec::new();
         for &(length, j, k) in &edges {
             if length <= 2.0 * tolerance {
                 continue;
@@ -179,30 +180,48 @@ impl Nodes {
             let (a, b) = (e.vertices[k], e.vertices[(k + 1) % n]);
             let (na, nb) = (of_vertex[j][k], of_vertex[j][(k + 1) % n]);
             let (lo, hi) = (cell_of(a.min(b) - tolerance), cell_of(a.max(b) + tolerance));
-            // A long edge over a fine grid: look it up cell by cell only while that is cheap.
-            let cells = (0..3).map(|i| hi[i] - lo[i] + 1).product::<i64>();
-            if cells > 4096 {
-                continue;
-            }
-            on_edge.clear();
-            for z in lo[2]..=hi[2] {
-                for y in lo[1]..=hi[1] {
-                    for x in lo[0]..=hi[0] {
-                        for &node in grid.get(&[x, y, z]).into_iter().flatten() {
-                            if node == na || node == nb {
-                                continue;
-                            }
-                            let p = position[node as usize];
-                            let t = (p - a).dot(b - a) / (length * length);
-                            let off = (a + (b - a) * t - p).length();
-                            let inside = t * length > tolerance && (1.0 - t) * length > tolerance;
-                            let same_side = group_normal
-                                .get(&node)
-                                .is_some_and(|n| n.dot(e.normal) >= smooth);
-                            if inside && off <= tolerance && same_side {
-                                on_edge.push((node, t));
+            // The cells the edge can touch: its bounds' where they are few, else the cells of
+            // points every half cell along it and their neighbours (a long diagonal edge over a
+            // fine grid would otherwise visit a volume of cells).
+            cells.clear();
+            if (0..3).map(|i| hi[i] - lo[i] + 1).product::<i64>() <= 64 {
+                for z in lo[2]..=hi[2] {
+                    for y in lo[1]..=hi[1] {
+                        for x in lo[0]..=hi[0] {
+                            cells.push([x, y, z]);
+                        }
+                    }
+                }
+            } else {
+                let steps = (2.0 * length / cell).ceil() as usize;
+                for k in 0..=steps {
+                    let c = cell_of(a + (b - a) * (k as f64 / steps as f64));
+                    for dz in -1..=1 {
+                        for dy in -1..=1 {
+                            for dx in -1..=1 {
+                                cells.push([c[0] + dx, c[1] + dy, c[2] + dz]);
                             }
                         }
+                    }
+                }
+                cells.sort_unstable();
+                cells.dedup();
+            }
+            on_edge.clear();
+            for key in &cells {
+                for &node in grid.get(key).into_iter().flatten() {
+                    if node == na || node == nb {
+                        continue;
+                    }
+                    let p = position[node as usize];
+                    let t = (p - a).dot(b - a) / (length * length);
+                    let off = (a + (b - a) * t - p).length();
+                    let inside = t * length > tolerance && (1.0 - t) * length > tolerance;
+                    let same_side = group_normal
+                        .get(&node)
+                        .is_some_and(|n| n.dot(e.normal) >= smooth);
+                    if inside && off <= tolerance && same_side {
+                        on_edge.push((node, t));
                     }
                 }
             }
