@@ -80,18 +80,26 @@ pub fn texel_touches_triangle(x: f64, y: f64, t: &[DVec2; 3]) -> bool {
     true
 }
 
-/// The point of triangle `t` nearest to `p`, as barycentric coordinates, and its distance.
-pub fn nearest_on_triangle(p: DVec2, t: &[DVec2; 3]) -> (DVec3, f64) {
+/// `p`'s barycentric coordinates in triangle `t` (the weights of its corners, in order, either
+/// winding; all ≥ 0 inside), or `None` for a degenerate triangle.
+pub fn barycentric(p: DVec2, t: &[DVec2; 3]) -> Option<DVec3> {
     let (a, b, c) = (t[0], t[1], t[2]);
     let area = (b - a).perp_dot(c - a);
-    if area != 0.0 {
-        let l1 = (c - b).perp_dot(p - b) / area;
-        let l2 = (a - c).perp_dot(p - c) / area;
-        let l0 = 1.0 - l1 - l2;
-        // Inside: the point itself. (l1 is the weight of a, l2 of b, from the opposite edges.)
-        if l1 >= 0.0 && l2 >= 0.0 && l0 >= 0.0 {
-            return (DVec3::new(l1, l2, l0), 0.0);
-        }
+    if area == 0.0 {
+        return None;
+    }
+    // Each corner's weight from the opposite edge.
+    let l1 = (c - b).perp_dot(p - b) / area;
+    let l2 = (a - c).perp_dot(p - c) / area;
+    Some(DVec3::new(l1, l2, 1.0 - l1 - l2))
+}
+
+/// The point of triangle `t` nearest to `p`, as barycentric coordinates, and its distance.
+pub fn nearest_on_triangle(p: DVec2, t: &[DVec2; 3]) -> (DVec3, f64) {
+    let a = t[0];
+    // Inside: the point itself.
+    if let Some(weights) = barycentric(p, t).filter(|w| w.min_element() >= 0.0) {
+        return (weights, 0.0);
     }
     let mut best = (DVec3::new(1.0, 0.0, 0.0), (p - a).length());
     for (i, j) in [(0usize, 1usize), (1, 2), (2, 0)] {

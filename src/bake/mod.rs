@@ -187,7 +187,7 @@ pub fn bake(
     report
         .warnings
         .extend(unwrap::lowered_densities(scene, settings, &atlases));
-    report.warnings.extend(unwrap::refused_uv1(scene, settings));
+    report.warnings.extend(unwrap::refused_uv1(scene, &atlases));
     let texels: u64 = atlases
         .iter()
         .flatten()

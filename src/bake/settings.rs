@@ -120,8 +120,9 @@ pub enum GatherScope {
 /// more; through the irradiance cache the RMS fell as far (1.41%) but the largest only to 47%.
 pub const DEFAULT_GATHER_RAYS: usize = 256;
 
-/// The default final gather's budget of rays ([`BakeSettings::final_gather_budget`]): about 40 s
-/// of gathering on two cores at most (1.75 M rays a second on the Cornell box).
+/// The default final gather's budget of rays ([`BakeSettings::final_gather_budget`]): about half
+/// a minute of gathering on two cores at most (the Cornell box gathers some 2 M rays a second:
+/// 3,683 texels × 256 rays in 0.45 s, docs/accuracy.md's table of gathers).
 pub const DEFAULT_GATHER_BUDGET: u64 = 64 << 20;
 
 /// Fewer rays per texel than this leave a noise (falling as 1/√rays) of the order of the field's

@@ -8,6 +8,7 @@
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
+use super::lightmap::barycentric;
 use super::xatlas::{MeshInput, UnwrapSettings, unwrap};
 use super::{BakeError, BakeSettings};
 use crate::io::gltf_import::{ImportedScene, MeshInstance};
@@ -129,6 +130,9 @@ pub(crate) struct Atlas {
     /// to fit `max_atlas_size` (or, kept from TEXCOORD_1, its UV area's share of the world's).
     pub texel: f64,
     pub primitives: Vec<UnwrappedPrimitive>,
+    /// Why the instance's own TEXCOORD_1 was not kept where `keep_uv1` asked for it (this atlas
+    /// is xatlas's instead), for the report ([`refused_uv1`]).
+    refused_uv1: Option<Uv1Refused>,
 }
 
 /// Why an instance's own TEXCOORD_1 was not kept under `keep_uv1` (it is unwrapped anew).
@@ -192,6 +196,7 @@ fn kept_uv1_atlas(
         width: side,
         height: side,
         texel,
+        refused_uv1: None,
         primitives: instance
             .primitives
             .iter()
@@ -214,9 +219,9 @@ fn overlapping_texels(instance: &MeshInstance, side: u32) -> usize {
         let uv = p.uv1.as_ref().expect("checked by the caller");
         for t in p.indices.chunks_exact(3) {
             let c = |k: usize| DVec2::from(uv[t[k] as usize].map(f64::from)) * side as f64;
-            let (a, b, d) = (c(0), c(1), c(2));
-            let area = (b - a).perp_dot(d - a);
-            if area.abs() <= 1e-12 {
+            let triangle = [c(0), c(1), c(2)];
+            let [a, b, d] = triangle;
+            if (b - a).perp_dot(d - a).abs() <= 1e-12 {
                 continue;
             }
             let (lo, hi) = (a.min(b).min(d), a.max(b).max(d));
@@ -228,11 +233,8 @@ fn overlapping_texels(instance: &MeshInstance, side: u32) -> usize {
             for y in range(lo.y, hi.y) {
                 for x in range(lo.x, hi.x) {
                     let q = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
-                    // Barycentric weights, all strictly positive inside (either winding).
-                    let w0 = (d - b).perp_dot(q - b) / area;
-                    let w1 = (a - d).perp_dot(q - d) / area;
-                    let w2 = 1.0 - w0 - w1;
-                    if w0 > 1e-6 && w1 > 1e-6 && w2 > 1e-6 {
+                    // Strictly inside: on a shared edge a centre belongs to neither neighbour.
+                    if barycentric(q, &triangle).is_some_and(|w| w.min_element() > 1e-6) {
                         let count = &mut covered[y * n + x];
                         *count = count.saturating_add(1);
                     }
@@ -245,18 +247,17 @@ fn overlapping_texels(instance: &MeshInstance, side: u32) -> usize {
 
 /// One line per instance whose TEXCOORD_1 `keep_uv1` could not keep (none, out of [0, 1], or
 /// overlapping charts): it was unwrapped anew, and the report says so.
-pub(crate) fn refused_uv1(scene: &ImportedScene, settings: &BakeSettings) -> Vec<String> {
+pub(crate) fn refused_uv1(scene: &ImportedScene, atlases: &[Option<Atlas>]) -> Vec<String> {
     scene
         .instances
         .iter()
-        .filter(|instance| !instance.occluder_only)
-        .filter_map(|instance| match kept_uv1_atlas(instance, settings) {
-            Ok(_) => None,
-            Err(Uv1Refused::Missing) => Some(format!(
+        .zip(atlases)
+        .filter_map(|(instance, atlas)| match atlas.as_ref()?.refused_uv1? {
+            Uv1Refused::Missing => Some(format!(
                 "{}: no TEXCOORD_1 within [0, 1] to keep; unwrapped anew",
                 instance.node_name
             )),
-            Err(Uv1Refused::Overlapping(texels)) => Some(format!(
+            Uv1Refused::Overlapping(texels) => Some(format!(
                 "{}: its TEXCOORD_1 charts overlap ({texels} texels would hold two places' \
                  light); unwrapped anew",
                 instance.node_name
@@ -270,9 +271,11 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
         instance: instance.node_name.clone(),
         error,
     };
-    if let Ok(Some(atlas)) = kept_uv1_atlas(instance, settings) {
-        return Ok(atlas);
-    }
+    let refused_uv1 = match kept_uv1_atlas(instance, settings) {
+        Ok(Some(atlas)) => return Ok(atlas),
+        Ok(None) => None,
+        Err(refused) => Some(refused),
+    };
     let world: Vec<Vec<DVec3>> = instance
         .primitives
         .iter()
@@ -334,6 +337,7 @@ fn unwrap_instance(instance: &MeshInstance, settings: &BakeSettings) -> Result<A
             width: atlas.width.max(1),
             height: atlas.height.max(1),
             texel: 1.0 / density.max(1e-6) as f64,
+            refused_uv1,
             primitives: atlas
                 .meshes
                 .into_iter()
@@ -394,23 +398,28 @@ mod tests {
             ..BakeSettings::default()
         };
         let mut instance = square(2.0);
-        let scene = |instance: &MeshInstance| ImportedScene {
-            instances: vec![instance.clone()],
-            materials: Vec::new(),
-            textures: Vec::new(),
-            lights: Vec::new(),
+        // The report's lines after unwrapping a scene of just this instance.
+        let refused = |instance: &MeshInstance, settings: &BakeSettings| {
+            let scene = ImportedScene {
+                instances: vec![instance.clone()],
+                materials: Vec::new(),
+                textures: Vec::new(),
+                lights: Vec::new(),
+            };
+            let atlases = unwrap_scene(&scene, settings).unwrap();
+            refused_uv1(&scene, &atlases)
         };
         // None: unwrapped anew, and the report says why.
         assert_eq!(
             kept_uv1_atlas(&instance, &settings).err(),
             Some(Uv1Refused::Missing)
         );
-        assert_eq!(refused_uv1(&scene(&instance), &settings).len(), 1);
+        assert_eq!(refused(&instance, &settings).len(), 1);
         // The square's own chart: kept, 32 texels a side for 2 units at 16 per unit.
         instance.primitives[0].uv1 = Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
         let atlas = kept_uv1_atlas(&instance, &settings).unwrap().unwrap();
         assert_eq!((atlas.width, atlas.height), (32, 32));
-        assert!(refused_uv1(&scene(&instance), &settings).is_empty());
+        assert!(refused(&instance, &settings).is_empty());
         // Both triangles on one half of the UV square: every texel centre of that half twice.
         instance.primitives[0].uv1 = Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [1.0, 0.0]]);
         match kept_uv1_atlas(&instance, &settings) {
@@ -419,7 +428,7 @@ mod tests {
             Err(Uv1Refused::Overlapping(texels)) => assert!(texels > 450, "{texels}"),
             other => panic!("{:?}", other.map(|a| a.map(|a| a.width))),
         }
-        let warnings = refused_uv1(&scene(&instance), &settings);
+        let warnings = refused(&instance, &settings);
         assert!(warnings[0].contains("overlap"), "{warnings:?}");
         // And the bake unwraps it anew: an atlas of xatlas's, not the given UVs.
         let atlas = unwrap_instance(&instance, &settings).unwrap();
@@ -432,7 +441,7 @@ mod tests {
             keep_uv1: false,
             ..settings
         };
-        assert!(refused_uv1(&scene(&instance), &unkept).is_empty());
+        assert!(refused(&instance, &unkept).is_empty());
     }
 
     #[test]

@@ -70,10 +70,12 @@ impl ContactCuts {
     pub fn find(scene: &Scene, gap: f64) -> Self {
         let grid = BoundsGrid::new(scene, gap);
         let width = 0.01 * gap;
+        // Once per surface, not once per pair of neighbours.
+        let normals: Vec<DVec3> = scene.surfaces.iter().map(|s| s.normal()).collect();
         let lines = (0..scene.surfaces.len())
             .into_par_iter()
             .map(|s| {
-                let mut lines = contact_lines(scene, s, &grid.near(scene, s), gap);
+                let mut lines = contact_lines(scene, &normals, s, &grid.near(scene, s), gap);
                 // Only lines whose contact crosses the surface itself can cut a part of it.
                 lines.retain(|line| split(&scene.surfaces[s].vertices, line, width).is_some());
                 lines
@@ -104,11 +106,12 @@ impl ContactCuts {
     }
 }
 
-/// The contact lines of surface `s` from the surfaces `near` it, in their order.
-fn contact_lines(scene: &Scene, s: usize, near: &[u32], gap: f64) -> Vec<Line> {
+/// The contact lines of surface `s` from the surfaces `near` it, in their order (`normals`: every
+/// surface's unit normal).
+fn contact_lines(scene: &Scene, normals: &[DVec3], s: usize, near: &[u32], gap: f64) -> Vec<Line> {
     let surface = &scene.surfaces[s];
     let mut lines = Vec::new();
-    let normal = surface.normal();
+    let normal = normals[s];
     let Some(&origin) = surface.vertices.first() else {
         return lines;
     };
@@ -120,18 +123,12 @@ fn contact_lines(scene: &Scene, s: usize, near: &[u32], gap: f64) -> Vec<Line> {
         if t as usize == s || other.vertices.len() < 3 {
             continue;
         }
-        let other_normal = other.normal();
+        let other_normal = normals[t as usize];
         if other_normal == DVec3::ZERO {
             continue;
         }
         let height = |p: DVec3| normal.dot(p - origin);
-        let (low, high) = other
-            .vertices
-            .iter()
-            .map(|&p| height(p))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), h| {
-                (lo.min(h), hi.max(h))
-            });
+        let (low, high) = range(other.vertices.iter().map(|&p| height(p)));
         if low > gap || high < -gap {
             continue;
         }
@@ -176,12 +173,7 @@ fn contact_lines(scene: &Scene, s: usize, near: &[u32], gap: f64) -> Vec<Line> {
         // A point of both planes: origin + α·across with other_normal · (point − other[0]) = 0.
         let alpha = other_normal.dot(other.vertices[0] - origin) / other_normal.dot(across);
         let line_origin = origin + across * alpha;
-        let (lo, hi) = band
-            .iter()
-            .map(|&p| along.dot(p - line_origin))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                (lo.min(x), hi.max(x))
-            });
+        let (lo, hi) = range(band.iter().map(|&p| along.dot(p - line_origin)));
         if hi - lo <= gap {
             continue;
         }
@@ -231,11 +223,7 @@ fn split(piece: &[DVec3], line: &Line, width: f64) -> Option<(Vec<DVec3>, Vec<DV
         .map(|&p| line.across.dot(p - line.origin))
         .map(|d| if d.abs() <= snap { 0.0 } else { d })
         .collect();
-    let (low, high) = side
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &d| {
-            (lo.min(d), hi.max(d))
-        });
+    let (low, high) = range(side.iter().copied());
     if low >= -width || high <= width {
         return None;
     }
@@ -269,7 +257,15 @@ fn split(piece: &[DVec3], line: &Line, width: f64) -> Option<(Vec<DVec3>, Vec<DV
     (overlap > width && front.len() >= 3 && back.len() >= 3).then_some((front, back))
 }
 
-/// The part of a convex polygon where `keep(p) ≥ 0` (`keep` affine), Sutherland–Hodgman.
+/// The smallest and largest of `values` (∞ and −∞ for none).
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    })
+}
+
+/// The part of a convex polygon where `keep(p) ≥ 0` (`keep` affine), Sutherland–Hodgman
+/// (`geometry::SmallPolygon::clip` holds a bounded number of vertices; a surface may have more).
 fn clip(polygon: &[DVec3], keep: impl Fn(DVec3) -> f64) -> Vec<DVec3> {
     let n = polygon.len();
     let mut out = Vec::with_capacity(n + 1);
@@ -454,12 +450,7 @@ mod tests {
         // Each piece wholly on one side of a foot, the middle one exactly under the wall.
         let mut spans: Vec<(f64, f64)> = pieces
             .iter()
-            .map(|p| {
-                p.iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                        (lo.min(v.x), hi.max(v.x))
-                    })
-            })
+            .map(|p| range(p.iter().map(|v| v.x)))
             .collect();
         spans.sort_by(|a, b| a.0.total_cmp(&b.0));
         let expected = [(0.0, 0.99), (0.99, 1.01), (1.01, 2.0)];

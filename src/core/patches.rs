@@ -199,9 +199,7 @@ impl Discretization {
         // Elements of one piece, cut to the element size (a piece smaller than a patch keeps the
         // element size, not the count).
         let push_elements = |out: &mut Self, piece: &[DVec3], surface: u32, patch: u32| {
-            let longest = (0..piece.len())
-                .map(|k| (piece[(k + 1) % piece.len()] - piece[k]).length())
-                .fold(0.0, f64::max);
+            let longest = longest_edge(piece);
             let cuts = divisions(longest * (1.0 - 1e-9), element_size).min(per_edge);
             for element_vertices in split_into_grid(piece, cuts) {
                 out.elements
@@ -300,8 +298,7 @@ pub fn element_count_with(
     };
     let polygon_elements = |v: &[DVec3]| {
         let n = v.len();
-        let edge = |k: usize| (v[(k + 1) % n] - v[k]).length();
-        let longest = (0..n).map(edge).fold(0.0, f64::max);
+        let longest = longest_edge(v);
         let parallelogram = n == 4 && is_parallelogram(v);
         let fan = if parallelogram { 0 } else { n as u64 - 2 };
         if n <= 4 && longest <= patch {
@@ -315,10 +312,7 @@ pub fn element_count_with(
         }
         (1..n - 1)
             .map(|i| {
-                let t = [v[0], v[i], v[i + 1]];
-                let longest = (0..3)
-                    .map(|k| (t[(k + 1) % 3] - t[k]).length())
-                    .fold(0.0, f64::max);
+                let longest = longest_edge(&[v[0], v[i], v[i + 1]]);
                 let m = divisions(longest, patch);
                 (m * m).saturating_mul(elements_of_piece(longest / m as f64, 1))
             })
@@ -326,11 +320,6 @@ pub fn element_count_with(
     };
     // A cut surface: its patches cut as the cut does, each part counted as one patch.
     let cut_elements = |s: usize| {
-        let longest = |v: &[DVec3]| {
-            (0..v.len())
-                .map(|k| (v[(k + 1) % v.len()] - v[k]).length())
-                .fold(0.0, f64::max)
-        };
         split_polygon(&scene.surfaces[s].vertices, patch)
             .into_iter()
             .flat_map(|p| cut_parts(cuts, s as u32, p))
@@ -339,7 +328,7 @@ pub fn element_count_with(
                     4 if is_parallelogram(&part) => 0,
                     n => n as u64 - 2,
                 };
-                elements_of_piece(longest(&part), fan)
+                elements_of_piece(longest_edge(&part), fan)
             })
             .fold(0u64, u64::saturating_add)
     };
@@ -380,18 +369,13 @@ fn cut_parts(cuts: &ContactCuts, surface: u32, polygon: Vec<DVec3>) -> Vec<Vec<D
 /// cluster of small facets (see [`Discretization::uniform`]).
 fn clusters(scene: &Scene, patch_size: f64, angle_degrees: f64) -> Vec<Vec<u32>> {
     let surfaces = &scene.surfaces;
-    let longest = |v: &[DVec3]| {
-        (0..v.len())
-            .map(|k| (v[(k + 1) % v.len()] - v[k]).length())
-            .fold(0.0, f64::max)
-    };
     let clusterable: Vec<bool> = surfaces
         .iter()
         .map(|s| {
             angle_degrees > 0.0
                 && s.vertices.len() <= 4
                 && s.emission == DVec3::ZERO
-                && longest(&s.vertices) <= patch_size
+                && longest_edge(&s.vertices) <= patch_size
         })
         .collect();
     if !clusterable.iter().any(|c| *c) {
@@ -460,14 +444,19 @@ fn clusters(scene: &Scene, patch_size: f64, angle_degrees: f64) -> Vec<Vec<u32>>
     out
 }
 
+/// The length of a polygon's longest edge.
+fn longest_edge(v: &[DVec3]) -> f64 {
+    (0..v.len())
+        .map(|k| (v[(k + 1) % v.len()] - v[k]).length())
+        .fold(0.0, f64::max)
+}
+
 /// Cuts a convex polygon into pieces whose edges are at most about `size` long.
 fn split_polygon(vertices: &[DVec3], size: f64) -> Vec<Vec<DVec3>> {
     // Already small enough (a facet of a tessellated curved mesh, say): one patch, whatever its
     // shape, instead of its fan's triangles.
     let n = vertices.len();
-    let longest = (0..n)
-        .map(|k| (vertices[(k + 1) % n] - vertices[k]).length())
-        .fold(0.0, f64::max);
+    let longest = longest_edge(vertices);
     if n <= 4 && longest <= size {
         return vec![vertices.to_vec()];
     }
@@ -480,9 +469,7 @@ fn split_polygon(vertices: &[DVec3], size: f64) -> Vec<Vec<DVec3>> {
     let mut pieces = Vec::new();
     for i in 1..vertices.len() - 1 {
         let triangle = [vertices[0], vertices[i], vertices[i + 1]];
-        let longest = (0..3)
-            .map(|k| (triangle[(k + 1) % 3] - triangle[k]).length())
-            .fold(0.0, f64::max);
+        let longest = longest_edge(&triangle);
         pieces.extend(triangle_grid(triangle, divisions(longest, size)));
     }
     pieces

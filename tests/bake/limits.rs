@@ -121,7 +121,7 @@ fn the_box_in_millimetres_or_kilometres_bakes_by_default_as_it_does_in_metres() 
         assert!((a.texels_per_unit as f64 * scale / b.texels_per_unit as f64 - 1.0).abs() < 1e-6);
         assert_eq!((a.texels, a.elements), (b.texels, b.elements), "{scale}");
         // The same bake up to rounding; what rounding can still change is the default solver's
-        // noise (a weak shot one resolution level up or down), about 1–2% at a probe and up to 4%
+        // noise (a weak shot one resolution level up or down), about 1–2% at a probe and 4.7%
         // at one a centimetre from a block's foot, on the narrow pieces the contact cuts leave
         // there: the probes' RMS difference stays within 1% and the largest within 5%.
         let (mut square, mut largest) = (0.0f64, 0.0f64);
@@ -135,6 +135,7 @@ fn the_box_in_millimetres_or_kilometres_bakes_by_default_as_it_does_in_metres() 
             largest = largest.max(difference);
         }
         let rms = (square / values.len() as f64).sqrt();
+        eprintln!("×{scale}: probes apart by {rms:.4} RMS, {largest:.4} at most");
         assert!(
             rms <= 0.01 && largest <= 0.05,
             "{scale}: RMS {rms:.4}, largest {largest:.4}"

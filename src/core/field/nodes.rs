@@ -35,14 +35,22 @@ impl Nodes {
         // Per position: its groups as (first normal, node).
         let mut at: HashMap<[i64; 3], Vec<(DVec3, u32)>> = HashMap::new();
         let mut node_count = 0u32;
+        // Per node: where it is and its smooth group's first normal (for the T-junctions).
+        let (mut position, mut group_normal) = (Vec::new(), Vec::new());
         let mut of_vertex = vec![[0u32; 4]; elements.len()];
         for (j, e) in elements.iter().enumerate() {
             for (k, v) in e.vertices().iter().enumerate() {
                 let groups = at.entry(key(*v)).or_default();
                 let node = match groups.iter().find(|(n, _)| n.dot(e.normal) >= smooth) {
-                    Some(&(_, node)) => node,
+                    Some(&(_, node)) => {
+                        // The last vertex seen stands for the node (they differ by rounding).
+                        position[node as usize] = *v;
+                        node
+                    }
                     None => {
                         groups.push((e.normal, node_count));
+                        position.push(*v);
+                        group_normal.push(e.normal);
                         node_count += 1;
                         node_count - 1
                     }
@@ -132,12 +140,6 @@ impl Nodes {
         // continuous. Longer edges first, so an end that is itself such a node is settled
         // before it is used. Wholly sealed elements' edges are left out: their values are
         // their neighbours', not a witness of their own.
-        let mut position = vec![DVec3::ZERO; node_count as usize];
-        for (j, e) in elements.iter().enumerate() {
-            for (k, v) in e.vertices().iter().enumerate() {
-                position[of_vertex[j][k] as usize] = *v;
-            }
-        }
         let mut edges: Vec<(f64, usize, usize)> = Vec::new();
         for (j, e) in elements.iter().enumerate() {
             if wholly_sealed(j) {
@@ -163,11 +165,6 @@ impl Nodes {
         for (node, p) in position.iter().enumerate() {
             grid.entry(cell_of(*p)).or_default().push(node as u32);
         }
-        let group_normal: HashMap<u32, DVec3> = at
-            .values()
-            .flatten()
-            .map(|&(normal, node)| (node, normal))
-            .collect();
         let tolerance = 4.0 * quantum;
         let mut on_edge: Vec<(u32, f64)> = Vec::new();
         let mut cells: Vec<[i64; 3]> = Vec::new();
@@ -217,9 +214,7 @@ impl Nodes {
                     let t = (p - a).dot(b - a) / (length * length);
                     let off = (a + (b - a) * t - p).length();
                     let inside = t * length > tolerance && (1.0 - t) * length > tolerance;
-                    let same_side = group_normal
-                        .get(&node)
-                        .is_some_and(|n| n.dot(e.normal) >= smooth);
+                    let same_side = group_normal[node as usize].dot(e.normal) >= smooth;
                     if inside && off <= tolerance && same_side {
                         on_edge.push((node, t));
                     }
