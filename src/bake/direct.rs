@@ -29,6 +29,9 @@ use crate::core::scene::Scene;
 /// punctual lights (one shadow ray each).
 pub struct DirectLight<'a> {
     emitters: Vec<Emitter>,
+    /// The emitting surfaces, each with its patches' indices in `emitters`: a sampled estimate
+    /// ([`Self::at_sampled`]) weighs whole surfaces, one Lambert formula each.
+    emitting_surfaces: Vec<EmittingSurface>,
     lights: &'a [PunctualLight],
     receivers: &'a ReceiverSet,
 }
@@ -55,6 +58,14 @@ impl Emitter {
         let k = area * normal.dot(to).max(0.0) * self.normal.dot(-to).max(0.0) / (r2 * r2);
         if k.is_nan() { 0.0 } else { k }
     }
+}
+
+/// An emitting surface: its polygon (the union of its patches), its radiance and its patches.
+struct EmittingSurface {
+    vertices: Vec<DVec3>,
+    radiance: DVec3,
+    surface: u32,
+    emitters: Vec<usize>,
 }
 
 /// How many times more shadow-ray targets a point in a penumbra uses (see [`DirectLight::at`]).
@@ -114,12 +125,35 @@ impl<'a> DirectLight<'a> {
                 .map(|w| (w.position, w.weight))
                 .collect(),
             })
-            .collect();
+            .collect::<Vec<Emitter>>();
+        // In the order of their first patch: deterministic.
+        let mut emitting_surfaces: Vec<EmittingSurface> = Vec::new();
+        let mut group_of: std::collections::HashMap<u32, usize> = Default::default();
+        for (index, emitter) in emitters.iter().enumerate() {
+            let group = *group_of.entry(emitter.surface).or_insert_with(|| {
+                let surface = &scene.surfaces[emitter.surface as usize];
+                emitting_surfaces.push(EmittingSurface {
+                    vertices: surface.vertices.clone(),
+                    radiance: surface.emission,
+                    surface: emitter.surface,
+                    emitters: Vec::new(),
+                });
+                emitting_surfaces.len() - 1
+            });
+            emitting_surfaces[group].emitters.push(index);
+        }
         Self {
             emitters,
+            emitting_surfaces,
             lights,
             receivers,
         }
+    }
+
+    /// Shadow rays [`Self::at_sampled`] casts at a point: one for the emitting surfaces (where
+    /// there are any) and one per punctual light.
+    pub fn sampled_shadow_rays(&self) -> usize {
+        usize::from(!self.emitting_surfaces.is_empty()) + self.lights.len()
     }
 
     /// Direct irradiance at `point` (unit `normal`) on `surface`.
@@ -199,15 +233,17 @@ impl<'a> DirectLight<'a> {
     /// [`Self::at`] from one shadow ray for all the emitters, for points whose light is
     /// averaged over many others (a final gather's hits): an unbiased estimate of it without
     /// its penumbra pass, exact where emitters of one colour are all wholly seen or all wholly
-    /// hidden. With `pick` two uniform numbers in [0, 1): an emitter e is drawn with
+    /// hidden. With `pick` two uniform numbers in [0, 1): an emitting surface e is drawn with
     /// probability p_e = w_e / Σ w, w_e the channel sum of its unshadowed irradiance
-    /// E_e = π L_e F_e (Lambert, exact polygon F); one of its targets q_i with probability
-    /// k_i / Σ k (k_i its share of the point-to-area kernel, as [`Self::at`] weighs them); and
-    /// E ≈ E_e / p_e × V(q_i). Its mean over the picks is Σ_e E_e Σ_i (k_i / Σ k) V(q_i),
-    /// [`Self::at`]'s light over each emitter's first targets (16 while there are at most four
-    /// emitting patches) without its penumbra pass; emitters of one colour give Σ_e E_e exactly
-    /// where the drawn target is seen. Punctual lights are tested as in [`Self::at`], one ray
-    /// each.
+    /// E_e = π L_e F_e (Lambert's exact polygon F, once per surface: the formula is additive
+    /// over its patches, so a hit costs one evaluation per emitting surface, not per patch);
+    /// one of its patches' targets q_i with probability k_i / Σ k (k_i its share of the
+    /// point-to-area kernel, as [`Self::at`] weighs them, over the whole surface); and
+    /// E ≈ E_e / p_e × V(q_i). Its mean over the picks is Σ_e E_e Σ_i (k_i / Σ k) V(q_i): the
+    /// kernel-weighted visible share of each surface's first targets (16 while there are at
+    /// most four emitting patches), [`Self::at`]'s light without its penumbra pass; emitters of
+    /// one colour give Σ_e E_e exactly where the drawn target is seen. Punctual lights are
+    /// tested as in [`Self::at`], one ray each.
     pub fn at_sampled(
         &self,
         point: DVec3,
@@ -219,14 +255,16 @@ impl<'a> DirectLight<'a> {
             emitters: DVec3::ZERO,
             lights: self.punctual(point, normal, surface),
         };
+        // The surfaces' exact unshadowed light: the Lambert formula is additive over a
+        // partition, so one evaluation per surface is its patches' sum.
         let unshadowed: Vec<(usize, DVec3)> = self
-            .emitters
+            .emitting_surfaces
             .iter()
             .enumerate()
-            .filter(|(_, emitter)| emitter.surface != surface)
-            .filter_map(|(index, emitter)| {
-                let f = point_to_polygon_form_factor(point, normal, &emitter.vertices);
-                let e = emitter.radiance * (std::f64::consts::PI * f);
+            .filter(|(_, emitting)| emitting.surface != surface)
+            .filter_map(|(index, emitting)| {
+                let f = point_to_polygon_form_factor(point, normal, &emitting.vertices);
+                let e = emitting.radiance * (std::f64::consts::PI * f);
                 (f > 0.0 && e.element_sum() > 0.0).then_some((index, e))
             })
             .collect();
@@ -238,26 +276,34 @@ impl<'a> DirectLight<'a> {
         .map(|k| unshadowed[k]) else {
             return out;
         };
-        let emitter = &self.emitters[index];
-        let kernel: Vec<f64> = emitter
-            .samples
+        let emitting = &self.emitting_surfaces[index];
+        let targets: Vec<(DVec3, f64)> = emitting
+            .emitters
             .iter()
-            .map(|&(q, area)| emitter.kernel(point, normal, q, area))
+            .flat_map(|&e| {
+                let emitter = &self.emitters[e];
+                emitter
+                    .samples
+                    .iter()
+                    .map(move |&(q, area)| (q, emitter.kernel(point, normal, q, area)))
+            })
             .collect();
-        let kernel_total: f64 = kernel.iter().sum();
+        let kernel_total: f64 = targets.iter().map(|t| t.1).sum();
         // F > 0 but no target in front (a grazing point): the targets weigh alike, as in
         // [`Self::at`].
         let target = if kernel_total > 0.0 {
-            pick_by_weight(kernel.iter().copied(), pick[1] * kernel_total).unwrap_or(0)
+            pick_by_weight(targets.iter().map(|t| t.1), pick[1] * kernel_total).unwrap_or(0)
         } else {
-            ((pick[1] * emitter.samples.len() as f64) as usize).min(emitter.samples.len() - 1)
+            ((pick[1] * targets.len() as f64) as usize).min(targets.len().saturating_sub(1))
         };
-        let q = emitter.samples[target].0;
+        let Some(&(q, _)) = targets.get(target) else {
+            return out;
+        };
         if !self.receivers.occluded(
             point,
             q - point,
             1.0,
-            [Some(surface), Some(emitter.surface)],
+            [Some(surface), Some(emitting.surface)],
         ) {
             out.emitters = e * (total / e.element_sum());
         }

@@ -3,7 +3,9 @@
 //! light at every hit, the element field only for light reflected more than once) instead of
 //! reading the element field.
 //!
-//! Data flow: the solved scene and the element field → [`FinalGather`] → with
+//! Data flow: the solved scene and the element field → [`FinalGather`] → which texels the scope
+//! holds (for [`GatherScope::Contacts`], those beside a contact and those of surfaces smaller
+//! than an element), counted against the budget of ray casts → with
 //! [`GatherScope::Cache`], the irradiance cache's records first (the open texels of a lattice
 //! every [`CACHE_SPACING`] texels of each atlas), then per texel its reflected light: gathered,
 //! interpolated from the cache, or outside the scope the field's. Work runs in batches of
@@ -54,6 +56,20 @@ pub(crate) struct FinalGather<'a> {
     /// Rays per gather; 0: no final gather.
     pub rays: usize,
     cache: Option<IrradianceCache>,
+    /// Per surface, whether it is smaller than one element: the Contacts scope gathers it whole.
+    small_surface: Vec<bool>,
+}
+
+/// Per surface, whether its area is below one element's at the bake's patch size and elements
+/// per patch edge.
+fn small_surfaces(s: &super::subdivide::Surfaces, settings: &BakeSettings) -> Vec<bool> {
+    let element = settings.subdivision.patch_size_for(&s.scene)
+        / settings.subdivision.elements_per_patch_edge.max(1) as f64;
+    s.scene
+        .surfaces
+        .iter()
+        .map(|surface| surface.area() < element * element)
+        .collect()
 }
 
 impl<'a> FinalGather<'a> {
@@ -73,42 +89,71 @@ impl<'a> FinalGather<'a> {
             discretization: solved.solver.discretization(),
             rays: ctx.settings.final_gather_rays,
             cache: None,
+            small_surface: small_surfaces(s, ctx.settings),
         }
     }
 
     /// The reflected light at an open point: gathered, or outside the gather's scope the
     /// field's (or the cache's); and whether it gathered.
     pub fn at(&self, point: DVec3, normal: DVec3, surface: u32) -> (DVec3, bool) {
-        let settings = self.ctx.settings;
-        match (&self.cache, settings.final_gather_scope) {
-            (Some(cache), _) => {
-                if let Some(value) = cache.interpolate(point, normal) {
-                    return (value, false);
-                }
-            }
-            (None, GatherScope::Contacts) => {
-                let Some((value, j)) = self.field.sample_with_element(surface as usize, point)
-                else {
-                    return (DVec3::ZERO, false);
-                };
-                let size = self.discretization.elements[j].area.sqrt();
-                let s = self.ctx.surfaces;
-                let contacts = nearest_contacts(&s.geometry, point, normal, surface, size, s.gap);
-                if contacts.corner.is_none() {
-                    return (value, false);
-                }
-            }
-            (None, _) => {}
+        if let Some(value) = self.outside_scope(point, normal, surface) {
+            return (value, false);
         }
-        let seed = point_seed(settings.solver.seed, point);
+        self.inside_scope(point, normal, surface)
+    }
+
+    /// The field's value at a point the scope leaves to the field; `None` where the point is
+    /// gathered (or read from the cache). [`GatherScope::Contacts`] gathers the points within
+    /// their element's size of a contact, and every point of a surface smaller than one element
+    /// (a small prop, a high-poly mesh's facets: a dome cell can miss all of such a surface, so
+    /// its elements' values are the noisiest, [`crate::core::formfactor::small_receivers`]).
+    fn outside_scope(&self, point: DVec3, normal: DVec3, surface: u32) -> Option<DVec3> {
+        if self.cache.is_some() || self.ctx.settings.final_gather_scope != GatherScope::Contacts {
+            return None;
+        }
+        let Some((value, j)) = self.field.sample_with_element(surface as usize, point) else {
+            return Some(DVec3::ZERO);
+        };
+        if self.small_surface[surface as usize] {
+            return None;
+        }
+        let size = self.discretization.elements[j].area.sqrt();
+        let s = self.ctx.surfaces;
+        let contacts = nearest_contacts(&s.geometry, point, normal, surface, size, s.gap);
+        contacts.corner.is_none().then_some(value)
+    }
+
+    /// The reflected light at an open point inside the scope: the cache's where it is valid,
+    /// else gathered; and whether it gathered.
+    fn inside_scope(&self, point: DVec3, normal: DVec3, surface: u32) -> (DVec3, bool) {
+        if let Some(value) = self
+            .cache
+            .as_ref()
+            .and_then(|cache| cache.interpolate(point, normal))
+        {
+            return (value, false);
+        }
+        let seed = point_seed(self.ctx.settings.solver.seed, point);
         let g = self.scene.gather(point, normal, surface, self.rays, seed);
         (g.irradiance, true)
     }
 
-    /// Lowers the rays per texel to what `settings.final_gather_budget` allows over
-    /// `open_texels` (none below [`MIN_BUDGET_GATHER_RAYS`], and none for a budgeted gather with
-    /// direct light on the elements); the report's warning where it did.
-    fn hold_to_budget(&mut self, settings: &BakeSettings, open_texels: usize) -> Option<String> {
+    /// The most texels in the scope for which the budget leaves [`MIN_BUDGET_GATHER_RAYS`] rays
+    /// each (none: unbudgeted).
+    fn most_texels(&self, settings: &BakeSettings) -> Option<usize> {
+        let casts = 1 + self.scene.direct.sampled_shadow_rays() as u64;
+        settings.final_gather_budget.map(|budget| {
+            (budget / (casts * MIN_BUDGET_GATHER_RAYS as u64)).min(usize::MAX as u64) as usize
+        })
+    }
+
+    /// Lowers the rays per texel to what `settings.final_gather_budget` allows over the
+    /// `texels` the gather's scope holds (none below [`MIN_BUDGET_GATHER_RAYS`], and none for a
+    /// budgeted gather with direct light on the elements); the report's warning where it did.
+    /// The budget counts ray casts: each gather ray's own and its hit's shadow rays
+    /// ([`super::direct::DirectLight::sampled_shadow_rays`]), so a scene with punctual lights
+    /// gathers fewer rays for the same time.
+    fn hold_to_budget(&mut self, settings: &BakeSettings, texels: usize) -> Option<String> {
         let budget = settings.final_gather_budget?;
         if settings.direct_light == DirectLighting::Elements {
             self.rays = 0;
@@ -118,7 +163,9 @@ impl<'a> FinalGather<'a> {
                     .into(),
             );
         }
-        let fits = (budget / open_texels.max(1) as u64).min(usize::MAX as u64) as usize;
+        let casts = 1 + self.scene.direct.sampled_shadow_rays() as u64;
+        let cost = (texels as u64).max(1).saturating_mul(casts);
+        let fits = (budget / cost).min(usize::MAX as u64) as usize;
         if fits >= self.rays {
             return None;
         }
@@ -131,14 +178,15 @@ impl<'a> FinalGather<'a> {
         };
         Some(if self.rays == 0 {
             format!(
-                "the final gather is off: {open_texels} open texels × {requested} rays is over \
-                 its budget of {budget} rays, which leaves fewer than {MIN_BUDGET_GATHER_RAYS} \
-                 a texel; --final-gather R gathers anyway"
+                "the final gather is off: {texels} or more texels in its scope × {requested} rays × \
+                 {casts} ray casts each is over its budget of {budget} casts, which leaves \
+                 fewer than {MIN_BUDGET_GATHER_RAYS} rays a texel; --final-gather R gathers anyway"
             )
         } else {
             format!(
-                "the final gather casts {} rays a texel, not {requested}, to keep {open_texels} \
-                 open texels within its budget of {budget} rays; --final-gather R sets them",
+                "the final gather casts {} rays a texel, not {requested}, to keep {texels} \
+                 texels in its scope ({casts} ray casts a ray) within its budget of {budget} \
+                 casts; --final-gather R sets them",
                 self.rays
             )
         })
@@ -156,65 +204,102 @@ impl<'a> FinalGather<'a> {
         if self.rays == 0 {
             return Ok(None);
         }
-        let open = |t: &Option<PlannedTexel>| t.as_ref().is_some_and(|t| !t.sealed);
-        let open_texels: usize = texels
-            .plans
-            .iter()
-            .flatten()
-            .map(|plan| plan.texels.iter().filter(|t| open(t)).count())
-            .sum();
+        let normals = &self.ctx.surfaces.normals;
         let settings = self.ctx.settings;
-        if let Some(warning) = self.hold_to_budget(settings, open_texels) {
+        let _ = on_progress(BakeProgress::Phase(Phase::Gather));
+        if settings.final_gather_budget.is_some()
+            && settings.direct_light == DirectLighting::Elements
+        {
+            report.warnings.extend(self.hold_to_budget(settings, 0));
+            return Ok(None);
+        }
+        // Per plan and texel, the field's value where the scope leaves the texel to the field
+        // (and for sealed texels and those of no triangle, nothing); `None` where it gathers.
+        // The budget counts what gathers; once more texels than it can hold are found, the
+        // rest need not be looked at (the gather is off).
+        let most = self.most_texels(settings);
+        let mut scoped: Vec<Option<Vec<Option<DVec3>>>> = Vec::with_capacity(texels.plans.len());
+        let mut in_scope = 0;
+        for plan in &texels.plans {
+            if most.is_some_and(|most| in_scope > most) {
+                break;
+            }
+            let values = plan.as_ref().map(|plan| {
+                plan.texels
+                    .par_iter()
+                    .map(|t| match t.as_ref().filter(|t| !t.sealed) {
+                        None => Some(DVec3::ZERO),
+                        Some(t) => {
+                            self.outside_scope(t.point, normals[t.surface as usize], t.surface)
+                        }
+                    })
+                    .collect::<Vec<_>>()
+            });
+            in_scope += values
+                .iter()
+                .flatten()
+                .filter(|value| value.is_none())
+                .count();
+            scoped.push(values);
+        }
+        if let Some(warning) = self.hold_to_budget(settings, in_scope) {
             report.warnings.push(warning);
         }
         if self.rays == 0 {
             return Ok(None);
         }
-        let _ = on_progress(BakeProgress::Phase(Phase::Gather));
+        debug_assert_eq!(scoped.len(), texels.plans.len(), "every plan scoped");
         let cache_scope = self.ctx.settings.final_gather_scope == GatherScope::Cache;
         let lattice = if cache_scope {
             cache_lattice(texels)
         } else {
             Vec::new()
         };
-        let total = lattice.len() + open_texels;
+        let total = lattice.len() + in_scope;
         let records = self.gather_records(&lattice, total, on_progress)?;
         report.gather_records = records.len();
         self.cache = cache_scope.then(|| IrradianceCache::new(records));
 
         let mut done = report.gather_records;
         report.gathered_texels = report.gather_records;
-        let normals = &self.ctx.surfaces.normals;
         let mut out = Vec::with_capacity(texels.plans.len());
-        for plan in &texels.plans {
-            let Some(plan) = plan else {
+        for (plan, scoped) in texels.plans.iter().zip(scoped) {
+            let (Some(plan), Some(mut values)) = (plan, scoped) else {
                 out.push(None);
                 continue;
             };
-            let mut values = vec![DVec3::ZERO; plan.texels.len()];
             for (chunk, batch) in values
                 .chunks_mut(GATHER_BATCH)
                 .zip(plan.texels.chunks(GATHER_BATCH))
             {
-                report.gathered_texels += chunk
+                let in_batch = chunk.iter().filter(|v| v.is_none()).count();
+                let gathered: usize = chunk
                     .par_iter_mut()
                     .zip(batch)
-                    .map(|(value, t)| {
-                        let Some(t) = t.as_ref().filter(|t| !t.sealed) else {
-                            return 0;
-                        };
-                        let gathered;
-                        (*value, gathered) =
-                            self.at(t.point, normals[t.surface as usize], t.surface);
-                        usize::from(gathered)
-                    })
-                    .sum::<usize>();
-                done += batch.iter().filter(|t| open(t)).count();
+                    .map(
+                        |(value, t)| match (&value, t.as_ref().filter(|t| !t.sealed)) {
+                            (None, Some(t)) => {
+                                let (e, gathered) = self.inside_scope(
+                                    t.point,
+                                    normals[t.surface as usize],
+                                    t.surface,
+                                );
+                                *value = Some(e);
+                                usize::from(gathered)
+                            }
+                            _ => 0,
+                        },
+                    )
+                    .sum();
+                report.gathered_texels += gathered;
+                done += in_batch;
                 if on_progress(BakeProgress::Gather { done, total }).is_break() {
                     return Err(BakeError::Cancelled);
                 }
             }
-            out.push(Some(values));
+            out.push(Some(
+                values.into_iter().map(Option::unwrap_or_default).collect(),
+            ));
         }
         Ok(Some(out))
     }

@@ -73,6 +73,44 @@ pub struct InstanceLightmap {
     pub geometry_hash: String,
 }
 
+impl InstanceLightmap {
+    /// Per texel whose centre lies inside one of the instance's triangles (in the lightmap's
+    /// UV_1): its index in `lightmap.texels` and the world point it stands for. `instance` is
+    /// the scene's instance [`InstanceLightmap::instance`] names. For tests and studies that
+    /// hold texels to an answer known in the world.
+    pub fn texel_points(&self, instance: &MeshInstance) -> Vec<(usize, DVec3)> {
+        let (w, h) = (self.lightmap.width as usize, self.lightmap.height as usize);
+        let mut out = Vec::new();
+        for (p, unwrapped) in self.primitives.iter().enumerate() {
+            let primitive = &instance.primitives[p];
+            for (t, corners) in unwrapped.indices.chunks_exact(3).enumerate() {
+                let uv = [0, 1, 2].map(|k| {
+                    let c = corners[k];
+                    let [u, v] = unwrapped.uv1[c as usize];
+                    glam::DVec2::new(u as f64 * w as f64, v as f64 * h as f64)
+                });
+                let world = [0, 1, 2].map(|k| {
+                    let i = primitive.indices[3 * t + k];
+                    instance.world_position(primitive.positions[i as usize])
+                });
+                let area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]);
+                for y in 0..h {
+                    for x in 0..w {
+                        let c = glam::DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                        let l0 = (uv[2] - uv[1]).perp_dot(c - uv[1]) / area;
+                        let l1 = (uv[0] - uv[2]).perp_dot(c - uv[2]) / area;
+                        let l2 = 1.0 - l0 - l1;
+                        if l0 > 1e-6 && l1 > 1e-6 && l2 > 1e-6 {
+                            out.push((y * w + x, world[0] * l0 + world[1] * l1 + world[2] * l2));
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
 /// The bake's result, in memory.
 pub struct Baked {
     pub lightmaps: Vec<InstanceLightmap>,

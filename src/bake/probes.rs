@@ -92,7 +92,11 @@ pub(crate) fn evaluate_all(
             .max(1e-9);
     probes
         .par_iter()
-        .map(|probe| evaluate_probe(probe, &s.scene, &s.normals, tolerance, &irradiance_at))
+        .map(|probe| {
+            evaluate_probe(probe, &s.scene, &s.normals, tolerance, &|point, surface| {
+                irradiance_at(point, s.lit_as(surface, point))
+            })
+        })
         .collect()
 }
 

@@ -62,6 +62,11 @@ pub struct BakeReport {
     /// Surfaces cut along their contacts before patches were cut ([`crate::core::cuts`]).
     #[serde(default)]
     pub cut_surfaces: usize,
+    /// Surfaces lying wholly on a coincident face of the same facing (a decal, a duplicate), lit
+    /// as that face rather than modelled on their own ([`crate::core::coincident`]); not counted
+    /// in `surfaces`.
+    #[serde(default)]
+    pub coincident_surfaces: usize,
     pub patches: usize,
     pub elements: usize,
     pub texels: usize,

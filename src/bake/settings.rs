@@ -70,8 +70,10 @@ pub struct BakeSettings {
     /// Which texels the final gather gathers (the rest read the field).
     #[serde(default = "default_gather_scope")]
     pub final_gather_scope: GatherScope,
-    /// The most rays the final gather may cast, counted as open texels × rays per texel (an
-    /// upper bound: the cache gathers at fewer texels); where that is exceeded the gather casts
+    /// The most ray casts the final gather may make, counted as the texels of its scope × rays
+    /// per texel × (1 + the shadow rays each hit casts: one for the emitting surfaces, one per
+    /// punctual light); for the cache every open texel counts (an upper bound: it gathers at
+    /// fewer). Where that is exceeded the gather casts
     /// fewer rays per texel, and below [`MIN_BUDGET_GATHER_RAYS`] none, each a report warning.
     /// `None`: no limit (an explicit `--final-gather` sets it; so do the `high` and `ultra`
     /// presets, chosen for accuracy). The default,
@@ -104,8 +106,9 @@ pub enum GatherScope {
     #[default]
     Everywhere,
     /// The open texels within their element's size of a contact ([`crate::core::contact`]: a wall at
-    /// a corner, a block's side at its foot), where the field's interpolation is least right;
-    /// the others read the field.
+    /// a corner, a block's side at its foot), where the field's interpolation is least right,
+    /// and every texel of a surface smaller than one element (a small prop, a fine mesh's facets,
+    /// which a dome cell can miss whole); the others read the field.
     Contacts,
     /// Every open texel, through an irradiance cache ([`crate::bake::irradiance_cache`]): one texel in
     /// 16 gathers, the others interpolate those gathers where they are valid (away from other
@@ -120,9 +123,11 @@ pub enum GatherScope {
 /// more; through the irradiance cache the RMS fell as far (1.41%) but the largest only to 47%.
 pub const DEFAULT_GATHER_RAYS: usize = 256;
 
-/// The default final gather's budget of rays ([`BakeSettings::final_gather_budget`]): about half
-/// a minute of gathering on two cores at most (the Cornell box gathers some 2 M rays a second:
-/// 3,683 texels × 256 rays in 0.45 s, docs/accuracy.md's table of gathers).
+/// The default final gather's budget of ray casts ([`BakeSettings::final_gather_budget`]): about
+/// half a minute of gathering on two cores at most (the bundled Cornell box casts some 2.8 M a
+/// second: 3,763 texels × 256 rays × 2 casts in 0.7 s; the furnished room, whose hits also test
+/// a point light, some 2 M: 234,109 texels × 256 × 3 in 92 s, measured with
+/// `--final-gather 256 --final-gather-scope contacts`).
 pub const DEFAULT_GATHER_BUDGET: u64 = 64 << 20;
 
 /// Fewer rays per texel than this leave a noise (falling as 1/√rays) of the order of the field's

@@ -14,6 +14,7 @@ use glam::DVec3;
 
 use super::surfaces::{SurfaceSource, TriangleSurfaces, build_surfaces};
 use super::{BakeError, BakeReport, BakeSettings, RefinementPass};
+use crate::core::coincident::covering_surfaces;
 use crate::core::cuts::ContactCuts;
 use crate::core::formfactor::ReceiverSet;
 use crate::core::patches::{Discretization, SubdivisionSettings, element_count_with};
@@ -38,6 +39,9 @@ pub struct Surfaces {
     pub geometry: ReceiverSet,
     /// The distance within which surfaces touch ([`sealing_gap`]).
     pub gap: f64,
+    /// The contact cuts the initial mesh was cut with; they also say which points lie under a
+    /// coincident face and take its light ([`ContactCuts::covering`]).
+    pub(crate) cuts: ContactCuts,
 }
 
 /// The radiosity scene a bake of `scene` cuts its patches and elements from: its triangles as
@@ -74,6 +78,10 @@ impl Built {
             return Err(BakeError::NoLight);
         }
         radiosity_scene.validate()?;
+        let (radiosity_scene, sources, triangle_surface, covered) =
+            drop_covered(radiosity_scene, sources, triangle_surface);
+        report.coincident_surfaces = covered;
+        report.surfaces = radiosity_scene.surfaces.len();
         Ok(Self {
             scene: radiosity_scene,
             sources,
@@ -110,7 +118,57 @@ impl Built {
     }
 }
 
+/// The scene without the surfaces that lie wholly on a coincident one
+/// ([`crate::core::coincident`]), their triangles mapped onto the surface that covers them; and
+/// how many were dropped.
+fn drop_covered(
+    scene: Scene,
+    sources: Vec<SurfaceSource>,
+    mut triangle_surface: TriangleSurfaces,
+) -> (Scene, Vec<SurfaceSource>, TriangleSurfaces, usize) {
+    let covering = covering_surfaces(&scene, sealing_gap(&scene));
+    let dropped = covering.iter().filter(|c| c.is_some()).count();
+    if dropped == 0 {
+        return (scene, sources, triangle_surface, 0);
+    }
+    // Kept surfaces keep their order; a covered one takes its cover's new index (covers are
+    // never covered themselves).
+    let mut kept_index = vec![0u32; covering.len()];
+    let mut next = 0u32;
+    for (s, cover) in covering.iter().enumerate() {
+        if cover.is_none() {
+            kept_index[s] = next;
+            next += 1;
+        }
+    }
+    for (s, cover) in covering.iter().enumerate() {
+        if let Some(c) = cover {
+            kept_index[s] = kept_index[*c as usize];
+        }
+    }
+    let (surfaces, sources) = scene
+        .surfaces
+        .into_iter()
+        .zip(sources)
+        .zip(&covering)
+        .filter(|(_, cover)| cover.is_none())
+        .map(|(pair, _)| pair)
+        .unzip();
+    for surface in triangle_surface.iter_mut().flatten().flatten().flatten() {
+        *surface = kept_index[*surface as usize];
+    }
+    (Scene::new(surfaces), sources, triangle_surface, dropped)
+}
+
 impl Surfaces {
+    /// The surface whose light a point of surface `surface` takes: `surface`, or the coincident
+    /// face over it there ([`crate::core::coincident`]).
+    pub(crate) fn lit_as(&self, surface: u32, point: DVec3) -> u32 {
+        self.cuts
+            .covering(surface as usize, point)
+            .unwrap_or(surface)
+    }
+
     /// The surfaces of `built` and their initial, uniform element mesh; counts go to `report`.
     pub(crate) fn cut(
         built: Built,
@@ -144,6 +202,7 @@ impl Surfaces {
             normals,
             geometry,
             gap,
+            cuts,
         };
         Ok((surfaces, initial))
     }

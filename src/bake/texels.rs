@@ -40,6 +40,7 @@ impl TexelPlans {
                     &ctx.scene.instances[index],
                     atlas,
                     &s.triangle_surface[index],
+                    &|surface, point| s.lit_as(surface, point),
                     &s.normals,
                     &|point, normal, surface| match ctx.settings.direct_light {
                         DirectLighting::Elements => DVec3::ZERO,
@@ -144,6 +145,7 @@ fn plan_texels(
     instance: &MeshInstance,
     atlas: &Atlas,
     triangle_surface: &[Vec<Option<u32>>],
+    lit_as: &(dyn Fn(u32, DVec3) -> u32 + Sync),
     normals: &[DVec3],
     direct: &(dyn Fn(DVec3, DVec3, u32) -> DVec3 + Sync),
     sealed: &(dyn Fn(DVec3, DVec3, u32) -> bool + Sync),
@@ -179,6 +181,8 @@ fn plan_texels(
             let inset = 1e-4;
             let b = sample.barycentric * (1.0 - inset) + DVec3::splat(inset / 3.0);
             let point = world(0) * b.x + world(1) * b.y + world(2) * b.z;
+            // Under a coincident face, the point is lit as that face's.
+            let surface = lit_as(surface, point);
             let normal = normals[surface as usize];
             Some(PlannedTexel {
                 surface,

@@ -28,6 +28,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::core::coincident::Covers;
 use crate::core::scene::Scene;
 
 /// The most pieces one polygon (a patch) is cut into; further contacts leave its pieces as they
@@ -46,6 +47,8 @@ pub struct ContactCuts {
     lines: Vec<Vec<Line>>,
     /// Pieces narrower than this are not cut off.
     width: f64,
+    /// Coincident faces over part of a surface: its pieces under them are not modelled.
+    covers: Covers,
 }
 
 /// One contact line in a surface's plane: the points p with `across · (p − origin) = 0`, where the
@@ -81,7 +84,27 @@ impl ContactCuts {
                 lines
             })
             .collect();
-        Self { lines, width }
+        Self {
+            lines,
+            width,
+            covers: Covers::find(scene, gap),
+        }
+    }
+
+    /// The coincident face whose light `point` (on surface `surface`) takes because the piece
+    /// of `surface` under it is not modelled ([`Covers::covering`]), if any.
+    pub fn covering(&self, surface: usize, point: DVec3) -> Option<u32> {
+        self.covers.covering(surface, point)
+    }
+
+    /// Whether a part of `polygon` of surface `surface`, a piece of [`Self::cut`], lies under a
+    /// coincident face and so is not modelled.
+    pub fn is_covered(&self, surface: usize, piece: &[DVec3]) -> bool {
+        self.covers.has_covers(surface)
+            && self
+                .covers
+                .covering(surface, crate::core::geometry::centroid(piece))
+                .is_some()
     }
 
     /// `polygon` (convex, a part of surface `surface`: a patch, a facet) cut by the surface's
@@ -95,9 +118,10 @@ impl ContactCuts {
         (pieces.len() > 1).then_some(pieces)
     }
 
-    /// Whether surface `surface` has contact lines at all (if not, [`Self::cut`] cuts nothing).
+    /// Whether surface `surface` has contact lines or covers at all (if not, [`Self::cut`] cuts
+    /// nothing and no part of it is covered).
     pub fn has_lines(&self, surface: usize) -> bool {
-        self.lines.get(surface).is_some_and(|l| !l.is_empty())
+        self.lines.get(surface).is_some_and(|l| !l.is_empty()) || self.covers.has_covers(surface)
     }
 
     /// How many surfaces have contact lines.
@@ -283,7 +307,8 @@ fn clip(polygon: &[DVec3], keep: impl Fn(DVec3) -> f64) -> Vec<DVec3> {
 }
 
 /// The surfaces' bounds in a uniform grid, to find the surfaces near one without testing all.
-struct BoundsGrid {
+/// Surfaces by their bounds (grown by a gap) in a uniform grid: which may lie near which.
+pub(crate) struct BoundsGrid {
     lo: DVec3,
     cell: f64,
     /// Cell → surfaces whose bounds (grown by the gap) overlap it, in index order.
@@ -297,7 +322,7 @@ struct BoundsGrid {
 impl BoundsGrid {
     const MAX_CELLS: i64 = 4096;
 
-    fn new(scene: &Scene, gap: f64) -> Self {
+    pub(crate) fn new(scene: &Scene, gap: f64) -> Self {
         let bounds: Vec<(DVec3, DVec3)> = scene
             .surfaces
             .iter()
@@ -356,7 +381,7 @@ impl BoundsGrid {
     }
 
     /// The surfaces whose grown bounds overlap surface `s`'s, in index order.
-    fn near(&self, scene: &Scene, s: usize) -> Vec<u32> {
+    pub(crate) fn near(&self, scene: &Scene, s: usize) -> Vec<u32> {
         let bounds = self.bounds[s];
         let overlaps = |t: u32| {
             let other = self.bounds[t as usize];

@@ -2,12 +2,13 @@
 //!
 //! Data flows one way: [`scene`] (validated polygons, [`lights`]) → [`patches`] (surfaces cut
 //! along their contacts by [`cuts`], then into patches that shoot and elements that receive;
-//! [`refine`] splits elements where light changes, helped by [`contact`] and [`sealing`]) → [`formfactor`] (the [`dome`] and its 2D tree [`kdtree`], the hemicube, ray
+//! [`coincident`] finds faces drawn on other faces; [`refine`] splits elements where light changes, helped by [`contact`] and [`sealing`]) → [`formfactor`] (the [`dome`] and its 2D tree [`kdtree`], the hemicube, ray
 //! casting; receivers found through [`visibility`]) → [`solver`] (progressive refinement) →
 //! per-element radiosity → [`field`] (continuous over each surface, read at any point).
 //! [`pair`] measures one shooter–receiver form factor for the CLI and the tests; [`geometry`]
 //! and [`image`] hold the math every stage shares.
 
+pub mod coincident;
 pub mod contact;
 pub mod cuts;
 pub mod dome;

@@ -238,6 +238,10 @@ impl Discretization {
                     push_elements(&mut out, &part, member, patch_index);
                 }
             }
+            if out.elements.len() as u32 == first_element {
+                // Every member's pieces lie under coincident faces.
+                continue;
+            }
             let mean = area_vector.normalize_or_zero();
             let shooter = *cluster
                 .iter()
@@ -346,13 +350,21 @@ pub fn element_count_with(
 /// `polygon` (a patch or facet of `surface`) cut along the surface's contacts
 /// ([`ContactCuts::cut`]), in triangles and parallelograms: any other piece becomes its fan of
 /// triangles (an element of four vertices is interpolated as a parallelogram, so a trapezoid
-/// kept whole would read light outside its own outline).
+/// kept whole would read light outside its own outline). Pieces under a coincident face are left
+/// out ([`ContactCuts::is_covered`]).
 fn cut_parts(cuts: &ContactCuts, surface: u32, polygon: Vec<DVec3>) -> Vec<Vec<DVec3>> {
+    // A piece under a coincident face is that face's ([`crate::core::coincident`]).
+    let covered = |piece: &Vec<DVec3>| cuts.is_covered(surface as usize, piece);
     let Some(pieces) = cuts.cut(surface as usize, &polygon) else {
-        return vec![polygon];
+        return if covered(&polygon) {
+            Vec::new()
+        } else {
+            vec![polygon]
+        };
     };
     pieces
         .into_iter()
+        .filter(|piece| !covered(piece))
         .flat_map(|piece| {
             if piece.len() == 3 || (piece.len() == 4 && is_parallelogram(&piece)) {
                 vec![piece]

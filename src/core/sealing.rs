@@ -19,15 +19,23 @@ use crate::core::geometry::{Frame, Placement, hemisphere_strata, stratified_poin
 use crate::core::patches::Element;
 use crate::core::scene::Scene;
 
-/// The sealing tolerance of a scene: 1e-3 of its extent (a light panel half a millimetre under
-/// a 0.55 m ceiling lies against it).
+/// The sealing tolerance of a scene: 1e-3 of its extent, the longest side of its bounding box
+/// (a light panel half a millimetre under a 0.55 m ceiling lies against it). The extent, not
+/// the coordinates' size, so that a scene bakes alike wherever it is placed.
 pub fn sealing_gap(scene: &Scene) -> f64 {
-    1e-3 * scene
+    let (lo, hi) = scene
         .surfaces
         .iter()
         .flat_map(|s| &s.vertices)
-        .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
-        .max(1e-9)
+        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(*v), hi.max(*v))
+        });
+    let extent = (hi - lo).max_element();
+    1e-3 * if extent.is_finite() {
+        extent.max(1e-9)
+    } else {
+        1e-9
+    }
 }
 
 /// Whether `point` (on `surface`, facing `normal`) is sealed off from all light: another surface
@@ -112,6 +120,29 @@ mod tests {
     use super::*;
     use crate::core::patches::{Discretization, SubdivisionSettings};
     use crate::core::scene::Surface;
+
+    #[test]
+    fn the_gap_follows_the_scenes_extent_not_its_place() {
+        let square = |offset: DVec3| {
+            Scene::new(vec![Surface::new(
+                "floor",
+                vec![
+                    offset,
+                    offset + DVec3::Z * 2.0,
+                    offset + DVec3::new(2.0, 0.0, 2.0),
+                    offset + DVec3::X * 2.0,
+                ],
+                DVec3::splat(0.5),
+                DVec3::ZERO,
+            )])
+        };
+        let at_origin = sealing_gap(&square(DVec3::ZERO));
+        assert!((at_origin - 2e-3).abs() < 1e-15);
+        for offset in [DVec3::splat(-1.0), DVec3::new(500.0, 3.0, -700.0)] {
+            let moved = sealing_gap(&square(offset));
+            assert!((moved - at_origin).abs() < 1e-12, "{moved} at {offset}");
+        }
+    }
 
     #[test]
     fn an_outline_crossing_an_element_is_measured_finely() {

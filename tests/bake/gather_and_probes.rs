@@ -164,3 +164,66 @@ fn probes_agree_with_the_lightmap() {
     );
     assert!(off.probes[0].irradiance.is_none() && off.probes[0].error.is_some());
 }
+
+#[test]
+fn the_gather_budget_counts_the_scopes_texels_and_each_hits_shadow_rays() {
+    use bevy_radiosity::io::gltf_export::ExportLight;
+    use bevy_radiosity::scenes::hard_cases::lit_room;
+    let room = lit_room(vec![]);
+    let imported = import("budget-room", &room, &[]);
+    let baked = run(&imported, &BakeSettings::default(), &[]);
+    let scope = baked.report.gathered_texels as u64;
+    assert!(scope > 1000, "{scope} texels gathered");
+    assert!(
+        baked.report.warnings.is_empty(),
+        "{:?}",
+        baked.report.warnings
+    );
+    let with_budget = |imported: &bevy_radiosity::io::gltf_import::ImportedScene, budget: u64| {
+        let settings = BakeSettings {
+            final_gather_budget: Some(budget),
+            ..BakeSettings::default()
+        };
+        run(imported, &settings, &[]).report
+    };
+    // The panel alone: a gather ray and its hit's shadow ray, 2 casts.
+    let exact = with_budget(&imported, scope * 256 * 2);
+    assert!(exact.warnings.is_empty(), "{:?}", exact.warnings);
+    assert_eq!(exact.gathered_texels as u64, scope);
+    let under = with_budget(&imported, scope * 256 * 2 - 1);
+    assert_eq!(under.warnings.len(), 1);
+    assert!(
+        under.warnings[0].contains("casts 128 rays a texel"),
+        "{:?}",
+        under.warnings
+    );
+    let off = with_budget(&imported, scope * 128 * 2 - 1);
+    assert!(
+        off.warnings[0].contains("the final gather is off"),
+        "{:?}",
+        off.warnings
+    );
+    assert_eq!(off.gathered_texels, 0);
+    // A point light adds a shadow ray to every hit: the same budget no longer holds 256 rays.
+    let bulb = ExportLight {
+        name: "bulb".into(),
+        kind: "point",
+        colour: [1.0, 1.0, 1.0],
+        intensity: 1.0,
+        range: Some(10.0),
+        cone: None,
+        position: DVec3::new(0.5, 0.7, 0.5),
+        direction: DVec3::NEG_Y,
+    };
+    let lit = import("budget-room-bulb", &room, &[bulb]);
+    let bulb_scope = run(&lit, &BakeSettings::default(), &[])
+        .report
+        .gathered_texels as u64;
+    assert_eq!(bulb_scope, scope);
+    let three_casts = with_budget(&lit, scope * 256 * 2);
+    assert!(
+        three_casts.warnings[0].contains("casts 128 rays a texel"),
+        "{:?}",
+        three_casts.warnings
+    );
+}

@@ -3,56 +3,13 @@
 
 use crate::helpers::*;
 use bevy_radiosity::bake::BakeSettings;
-use bevy_radiosity::core::scene::{Scene, Surface};
+use bevy_radiosity::scenes::hard_cases::*;
 use glam::DVec3;
-
-/// A parallelogram origin, origin + u, origin + u + v, origin + v: its front faces u × v.
-fn face(name: &str, origin: DVec3, u: DVec3, v: DVec3, emission: f64) -> Surface {
-    Surface::new(
-        name,
-        vec![origin, origin + u, origin + u + v, origin + v],
-        DVec3::splat(0.6),
-        DVec3::splat(emission),
-    )
-}
-
-/// Two closed rooms side by side, 1 × 1 × 1 m each, split by a 2 cm wall built as a slab (six
-/// faces) at 1 < x < 1.02. The floor, the ceiling and the front and back walls are single quads
-/// spanning both rooms, passing under, over and beside the slab, as a level's are. A light
-/// panel lies a millimetre under room A's ceiling; room B is closed, so its light is exactly 0.
-fn two_rooms() -> Scene {
-    let (wall, thickness) = (1.0, 0.02);
-    let (w, h, d) = (2.0 + thickness, 1.0, 1.0);
-    let (x, y, z) = (DVec3::X, DVec3::Y, DVec3::Z);
-    let o = DVec3::ZERO;
-    let slab = DVec3::new(wall, 0.0, 0.0);
-    Scene::new(vec![
-        face("floor", o, z * d, x * w, 0.0),
-        face("ceiling", y * h, x * w, z * d, 0.0),
-        face("left", o, y * h, z * d, 0.0),
-        face("right", x * w, z * d, y * h, 0.0),
-        face("back", o, x * w, y * h, 0.0),
-        face("front", z * d, y * h, x * w, 0.0),
-        face("slab_a", slab, z * d, y * h, 0.0),
-        face("slab_b", slab + x * thickness, y * h, z * d, 0.0),
-        face("slab_bottom", slab, x * thickness, z * d, 0.0),
-        face("slab_top", slab + y * h, z * d, x * thickness, 0.0),
-        face("slab_back", slab, y * h, x * thickness, 0.0),
-        face("slab_front", slab + z * d, x * thickness, y * h, 0.0),
-        face(
-            "panel",
-            DVec3::new(0.3, h - 1e-3, 0.3),
-            x * 0.4,
-            z * 0.4,
-            5.0,
-        ),
-    ])
-}
 
 /// The brightest texel of room A's floor and the brightest texel anywhere in room B (texel
 /// centres beyond the slab), of a bake of the two rooms.
 fn room_a_floor_and_room_b(settings: &BakeSettings) -> (f64, f64, usize) {
-    let scene = two_rooms();
+    let scene = rooms_in_a_row(2);
     let imported = import("two-rooms", &scene, &[]);
     let baked = run(&imported, settings, &[]);
     let (mut room_a_floor, mut room_b, mut room_b_texels) = (0.0f64, 0.0f64, 0);
@@ -60,10 +17,10 @@ fn room_a_floor_and_room_b(settings: &BakeSettings) -> (f64, f64, usize) {
         let name = &imported.instances[lm.instance].node_name;
         for (texel, p) in texel_points(&imported, &baked, index) {
             let value = lm.lightmap.texels[texel].element_sum();
-            if name == "floor" && p.x < 1.0 {
+            if name == "floor" && room_of(p) == Some(0) {
                 room_a_floor = room_a_floor.max(value);
             }
-            if p.x > 1.02 + 1e-9 {
+            if room_of(p) == Some(1) && p.x > 1.0 + WALL + 1e-9 {
                 room_b = room_b.max(value);
                 room_b_texels += 1;
             }
@@ -91,40 +48,11 @@ fn no_light_reaches_a_closed_room_under_over_or_beside_a_thin_wall() {
     assert!(room_b > 1e-2 * room_a, "uncut: {room_b} against {room_a}");
 }
 
-/// A closed 1 m room (inward faces) lit by a panel a millimetre under its ceiling, with a
-/// 0.3 m cube standing in the middle of its floor (no bottom: the floor under it is enclosed).
-fn room_with_a_cube() -> Scene {
-    let (x, y, z) = (DVec3::X, DVec3::Y, DVec3::Z);
-    let o = DVec3::ZERO;
-    let (lo, side) = (0.35, 0.3);
-    let corner = DVec3::new(lo, 0.0, lo);
-    Scene::new(vec![
-        face("floor", o, z, x, 0.0),
-        face("ceiling", y, x, z, 0.0),
-        face("left", o, y, z, 0.0),
-        face("right", x, z, y, 0.0),
-        face("back", o, x, y, 0.0),
-        face("front", z, y, x, 0.0),
-        face(
-            "panel",
-            DVec3::new(0.4, 1.0 - 1e-3, 0.4),
-            x * 0.2,
-            z * 0.2,
-            10.0,
-        ),
-        face("cube_top", corner + y * side, z * side, x * side, 0.0),
-        face("cube_left", corner, z * side, y * side, 0.0),
-        face("cube_right", corner + x * side, y * side, z * side, 0.0),
-        face("cube_back", corner, y * side, x * side, 0.0),
-        face("cube_front", corner + z * side, x * side, y * side, 0.0),
-    ])
-}
-
 #[test]
 fn a_cube_on_a_floor_casts_its_contact_shadow() {
     use bevy_radiosity::bake::Probe;
     use bevy_radiosity::scenes::reference::{PathTracer, surface_of};
-    let scene = room_with_a_cube();
+    let scene = room_with_a_cube(0.3);
     // The floor 1.5 cm, 5 cm and 20 cm in front of the cube's front face, and that face 1.5 cm
     // above the floor.
     let probes: Vec<(DVec3, DVec3)> = vec![
@@ -181,4 +109,220 @@ fn a_cube_on_a_floor_casts_its_contact_shadow() {
         errors_before.iter().any(|e| e.abs() > 0.05),
         "{errors_before:?}"
     );
+}
+
+/// Per named instance, the mean texel value (channels summed) over the texels within `radius`
+/// of `centre`, and how many there were.
+fn mean_near(
+    imported: &bevy_radiosity::io::gltf_import::ImportedScene,
+    baked: &bevy_radiosity::bake::Baked,
+    name: &str,
+    centre: DVec3,
+    radius: f64,
+) -> (f64, usize) {
+    let (mut sum, mut count) = (0.0, 0);
+    for (index, lm) in baked.lightmaps.iter().enumerate() {
+        if imported.instances[lm.instance].node_name != name {
+            continue;
+        }
+        for (texel, p) in texel_points(imported, baked, index) {
+            if p.distance(centre) <= radius {
+                sum += lm.lightmap.texels[texel].element_sum();
+                count += 1;
+            }
+        }
+    }
+    (sum / count.max(1) as f64, count)
+}
+
+#[test]
+fn coplanar_overlapping_faces_both_read_the_single_faces_light() {
+    let settings = BakeSettings::default();
+    let single = import("single-floor", &lit_room(vec![]), &[]);
+    let single_baked = run(&single, &settings, &[]);
+    let doubled = import("doubled-floor", &lit_room(decal_and_duplicate()), &[]);
+    let doubled_baked = run(&doubled, &settings, &[]);
+    assert_eq!(doubled_baked.report.coincident_surfaces, 2);
+    assert!(doubled_baked.report.energy_relative_error < 1e-9);
+    // Each face reads the single floor's light, under the decal and beside it (texels within
+    // 5 cm of each point, averaged).
+    for (centre, faces) in [
+        (
+            DVec3::new(0.5, 0.0, 0.5),
+            &["floor", "decal", "floor again"][..],
+        ),
+        (
+            DVec3::new(0.3, 0.0, 0.7),
+            &["floor", "decal", "floor again"][..],
+        ),
+        (DVec3::new(0.1, 0.0, 0.1), &["floor", "floor again"][..]),
+    ] {
+        let (truth, n) = mean_near(&single, &single_baked, "floor", centre, 0.05);
+        assert!(n > 10 && truth > 0.1, "{n} texels, {truth}");
+        for name in faces {
+            let (value, n) = mean_near(&doubled, &doubled_baked, name, centre, 0.05);
+            eprintln!("{name} at {centre}: {value} against {truth} ({n} texels)");
+            assert!(n > 10, "{name}: {n} texels");
+            assert!(
+                (value / truth - 1.0).abs() < 0.02,
+                "{name} at {centre}: {value} against the single floor's {truth}"
+            );
+        }
+    }
+}
+
+#[test]
+fn floor_tiles_that_overlap_both_read_the_single_floors_light() {
+    let settings = BakeSettings::default();
+    let single = import("single-floor-tiles", &lit_room(vec![]), &[]);
+    let single_baked = run(&single, &settings, &[]);
+    let tiles = import("overlapping-tiles", &overlapping_tiles(), &[]);
+    let tiles_baked = run(&tiles, &settings, &[]);
+    assert_eq!(tiles_baked.report.coincident_surfaces, 0);
+    assert!(tiles_baked.report.energy_relative_error < 1e-9);
+    // In the overlap (x = 0.5) both tiles, beside it each alone.
+    for (centre, faces) in [
+        (DVec3::new(0.5, 0.0, 0.5), &["floor a", "floor b"][..]),
+        (DVec3::new(0.5, 0.0, 0.15), &["floor a", "floor b"][..]),
+        (DVec3::new(0.2, 0.0, 0.5), &["floor a"][..]),
+        (DVec3::new(0.8, 0.0, 0.3), &["floor b"][..]),
+    ] {
+        let (truth, n) = mean_near(&single, &single_baked, "floor", centre, 0.05);
+        assert!(n > 10 && truth > 0.1, "{n} texels, {truth}");
+        for name in faces {
+            let (value, n) = mean_near(&tiles, &tiles_baked, name, centre, 0.05);
+            eprintln!("{name} at {centre}: {value} against {truth} ({n} texels)");
+            assert!(n > 10, "{name}: {n} texels");
+            assert!(
+                (value / truth - 1.0).abs() < 0.02,
+                "{name} at {centre}: {value} against the single floor's {truth}"
+            );
+        }
+    }
+    // Uncut, both tiles are modelled over the overlap, where each seals the other: the test
+    // sees what it guards against.
+    let mut uncut = settings;
+    uncut.subdivision.cut_at_contacts = false;
+    let uncut_baked = run(&tiles, &uncut, &[]);
+    let centre = DVec3::new(0.5, 0.0, 0.5);
+    let (truth, _) = mean_near(&single, &single_baked, "floor", centre, 0.05);
+    let (value, _) = mean_near(&tiles, &uncut_baked, "floor a", centre, 0.05);
+    eprintln!("uncut: floor a at {centre}: {value} against {truth}");
+    assert!(value < 0.8 * truth, "uncut: {value} against {truth}");
+}
+
+#[test]
+fn one_sided_geometry_seen_from_behind_blocks_and_its_front_is_lit() {
+    use bevy_radiosity::bake::Probe;
+    use bevy_radiosity::scenes::reference::{PathTracer, surface_of};
+    let scene = one_sided_shelf();
+    let probes: Vec<(DVec3, DVec3)> = vec![
+        (DVec3::new(0.5, 0.0, 0.5), DVec3::Y),
+        (DVec3::new(0.35, 0.0, 0.5), DVec3::Y),
+        (DVec3::new(0.5, 0.5, 0.5), DVec3::NEG_Y),
+        (DVec3::new(0.5, 0.0, 0.9), DVec3::Y),
+    ];
+    let tracer = PathTracer::new(&scene);
+    let reference: Vec<f64> = probes
+        .iter()
+        .enumerate()
+        .map(|(k, &(p, n))| {
+            let surface = surface_of(&scene, p, n).expect("on a surface");
+            tracer
+                .irradiance(p, n, surface, 1 << 17, k as u64)
+                .0
+                .element_sum()
+        })
+        .collect();
+    let imported = import("one-sided-shelf", &scene, &[]);
+    let points: Vec<Probe> = probes.iter().map(|&(p, n)| Probe { p, n }).collect();
+    let baked = run(&imported, &BakeSettings::default(), &points);
+    let values: Vec<f64> = baked
+        .probes
+        .iter()
+        .map(|p| p.irradiance.expect("on a surface").element_sum())
+        .collect();
+    eprintln!("reference {reference:?}\nbaked {values:?}");
+    // Within 3% of the reference at every probe (it measures 0.6% at worst; the reference's
+    // standard error is under 1%); the shelf's shadow on the floor as deep as the reference's.
+    for (k, (value, truth)) in values.iter().zip(&reference).enumerate() {
+        assert!(
+            (value / truth - 1.0).abs() < 0.03,
+            "probe {k}: {value} against {truth}"
+        );
+    }
+    assert!(values[0] < 0.7 * values[3]);
+    // The light the shelf's back stops is absorbed, and the books say so.
+    let energy = &baked.report.energy;
+    assert!(energy.back_face.x > 1e-3 * energy.emitted.x, "{energy:?}");
+    assert!(baked.report.energy_relative_error < 1e-9);
+}
+
+/// Millimetre triangles on a 10 m ground in a sun, against their closed forms
+/// ([`huge_and_tiny`]).
+#[test]
+fn huge_and_tiny_triangles_in_one_scene_read_the_closed_form() {
+    use bevy_radiosity::bake::Probe;
+    use bevy_radiosity::io::gltf_export::ExportLight;
+    let (scene, sun, answers) = huge_and_tiny(5.0);
+    let sun = ExportLight {
+        name: "sun".into(),
+        kind: "directional",
+        colour: [1.0, 1.0, 1.0],
+        intensity: sun.lux as f32,
+        range: None,
+        cone: None,
+        position: DVec3::new(0.0, 10.0, 0.0),
+        direction: -sun.to_sun,
+    };
+    let mm = TINY;
+    let imported = import("huge-and-tiny", &scene, &[sun]);
+    let probes = [
+        Probe {
+            p: DVec3::new(4.0, 0.0, -3.0),
+            n: DVec3::Y,
+        },
+        Probe {
+            p: DVec3::new(3.0003, 1e-4, 3.0003),
+            n: DVec3::Y,
+        },
+        Probe {
+            p: DVec3::new(-2.0, 5e-4 + 0.3 * mm, -2.0 - 0.5 * mm),
+            n: DVec3::X,
+        },
+    ];
+    let baked = run(&imported, &BakeSettings::default(), &probes);
+    assert!(
+        baked.report.warnings.is_empty(),
+        "{:?}",
+        baked.report.warnings
+    );
+    assert_eq!(baked.report.unit_scale, 1.0);
+    let truth = answers.map(|(_, e)| e);
+    // Direct light is exact at every point, the standing triangle's reflected light gathered
+    // (a surface smaller than one element is in the default gather's scope).
+    let bound = [1e-6, 1e-6, 0.02];
+    for (k, probe) in baked.probes.iter().enumerate() {
+        let e = probe.irradiance.expect("on a surface").x;
+        eprintln!("probe {k}: {e} against {}", truth[k]);
+        assert!(
+            (e / truth[k] - 1.0).abs() < bound[k],
+            "probe {k}: {e} against {}",
+            truth[k]
+        );
+    }
+    // Every texel of each lightmap, the dilated ones around the tiny triangles' included.
+    for lm in &baked.lightmaps {
+        let name = imported.instances[lm.instance].node_name.as_str();
+        let k = answers.iter().position(|(n, _)| *n == name).unwrap();
+        let covered = lm.lightmap.texels.iter().filter(|t| t.x > 0.0);
+        for t in covered {
+            let e = t.x * std::f64::consts::PI;
+            assert!(
+                (e / truth[k] - 1.0).abs() < bound[k],
+                "{name}: {e} against {}",
+                truth[k]
+            );
+        }
+    }
 }

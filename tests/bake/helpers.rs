@@ -4,7 +4,7 @@ use bevy_radiosity::bake::{BakeSettings, Baked, Probe, bake};
 use bevy_radiosity::core::scene::{Scene, Surface};
 use bevy_radiosity::io::gltf_export::{ExportLight, ExportScene, from_scene, glb_bytes};
 use bevy_radiosity::io::gltf_import::{ImportedScene, load};
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::process::Command;
@@ -45,38 +45,7 @@ pub(crate) fn texel_points(
     instance: usize,
 ) -> Vec<(usize, DVec3)> {
     let lm = &baked.lightmaps[instance];
-    let source = &scene.instances[lm.instance];
-    let (w, h) = (lm.lightmap.width as usize, lm.lightmap.height as usize);
-    let mut out = Vec::new();
-    for (p, unwrapped) in lm.primitives.iter().enumerate() {
-        let primitive = &source.primitives[p];
-        for (t, corners) in unwrapped.indices.chunks_exact(3).enumerate() {
-            let uv: Vec<DVec2> = corners
-                .iter()
-                .map(|&c| {
-                    let [u, v] = unwrapped.uv1[c as usize];
-                    DVec2::new(u as f64 * w as f64, v as f64 * h as f64)
-                })
-                .collect();
-            let world: Vec<DVec3> = primitive.indices[3 * t..3 * t + 3]
-                .iter()
-                .map(|&i| source.world_position(primitive.positions[i as usize]))
-                .collect();
-            for y in 0..h {
-                for x in 0..w {
-                    let c = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
-                    let area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]);
-                    let l0 = (uv[2] - uv[1]).perp_dot(c - uv[1]) / area;
-                    let l1 = (uv[0] - uv[2]).perp_dot(c - uv[2]) / area;
-                    let l2 = 1.0 - l0 - l1;
-                    if l0 > 1e-6 && l1 > 1e-6 && l2 > 1e-6 {
-                        out.push((y * w + x, world[0] * l0 + world[1] * l1 + world[2] * l2));
-                    }
-                }
-            }
-        }
-    }
-    out
+    lm.texel_points(&scene.instances[lm.instance])
 }
 
 pub(crate) fn rect_y(x0: f64, x1: f64, z0: f64, z1: f64, y: f64, up: bool) -> Vec<DVec3> {
