@@ -130,8 +130,13 @@ fn gathers(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
         settings.final_gather_scope = scope;
         let (baked, seconds) = run(scene, &settings);
         let r = &baked.report;
+        let scope = if rays == 0 {
+            "none".to_string()
+        } else {
+            format!("{scope:?}")
+        };
         println!(
-            "| {per_edge} | {scope:?} | {rays} | {} | {} | {seconds:.2} | {:.2}% | {:.1}% |",
+            "| {per_edge} | {scope} | {rays} | {} | {} | {seconds:.2} | {:.2}% | {:.1}% |",
             r.elements,
             r.gathered_texels,
             100.0 * relative_rms(&baked, &truth),

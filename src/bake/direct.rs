@@ -42,8 +42,12 @@ struct Emitter {
     normal: DVec3,
     radiance: DVec3,
     surface: u32,
-    /// Shadow-ray targets: stratum centroids and their area shares.
+    /// Shadow-ray targets: stratum centroids and their area shares (of this patch).
     samples: Vec<(DVec3, f64)>,
+    /// The patch's area over the largest of its surface's patches: what turns its targets'
+    /// shares into shares of the surface ([`DirectLight::at_sampled`]), exactly 1 where the
+    /// surface is one patch.
+    area_share: f64,
     /// The denser targets of points in a penumbra.
     penumbra_samples: Vec<(DVec3, f64)>,
 }
@@ -105,6 +109,7 @@ impl<'a> DirectLight<'a> {
             .into_iter()
             .zip(0u64..)
             .map(|(p, index)| Emitter {
+                area_share: p.area,
                 vertices: p.vertices.clone(),
                 normal: scene.surfaces[p.surface as usize].normal(),
                 radiance: scene.surfaces[p.surface as usize].emission,
@@ -141,6 +146,18 @@ impl<'a> DirectLight<'a> {
                 emitting_surfaces.len() - 1
             });
             emitting_surfaces[group].emitters.push(index);
+        }
+        let mut emitters = emitters;
+        for group in &emitting_surfaces {
+            let largest = group
+                .emitters
+                .iter()
+                .map(|&e| emitters[e].area_share)
+                .fold(0.0f64, f64::max);
+            for &e in &group.emitters {
+                let area = emitters[e].area_share;
+                emitters[e].area_share = if largest > 0.0 { area / largest } else { 1.0 };
+            }
         }
         Self {
             emitters,
@@ -239,11 +256,13 @@ impl<'a> DirectLight<'a> {
     /// over its patches, so a hit costs one evaluation per emitting surface, not per patch);
     /// one of its patches' targets q_i with probability k_i / Σ k (k_i its share of the
     /// point-to-area kernel, as [`Self::at`] weighs them, over the whole surface); and
-    /// E ≈ E_e / p_e × V(q_i). Its mean over the picks is Σ_e E_e Σ_i (k_i / Σ k) V(q_i): the
-    /// kernel-weighted visible share of each surface's first targets (16 while there are at
-    /// most four emitting patches), [`Self::at`]'s light without its penumbra pass; emitters of
-    /// one colour give Σ_e E_e exactly where the drawn target is seen. Punctual lights are
-    /// tested as in [`Self::at`], one ray each.
+    /// E ≈ E_e / p_e × V(q_i). Its mean over the picks is Σ_e E_e Σ_i (k_i / Σ k) V(q_i): each
+    /// surface's light times the kernel-weighted visible share of its first targets (16 while
+    /// there are at most four emitting patches). That is [`Self::at`]'s light without its
+    /// penumbra pass where the surface is one patch; over several patches `at` weighs each
+    /// patch's share by its exact Lambert value, this by its targets' kernel, which agree as
+    /// the targets resolve the kernel. Emitters of one colour give Σ_e E_e exactly where the
+    /// drawn target is seen. Punctual lights are tested as in [`Self::at`], one ray each.
     pub fn at_sampled(
         &self,
         point: DVec3,
@@ -282,10 +301,13 @@ impl<'a> DirectLight<'a> {
             .iter()
             .flat_map(|&e| {
                 let emitter = &self.emitters[e];
-                emitter
-                    .samples
-                    .iter()
-                    .map(move |&(q, area)| (q, emitter.kernel(point, normal, q, area)))
+                // A target's share of its patch, made a share of the surface.
+                emitter.samples.iter().map(move |&(q, share)| {
+                    (
+                        q,
+                        emitter.kernel(point, normal, q, share * emitter.area_share),
+                    )
+                })
             })
             .collect();
         let kernel_total: f64 = targets.iter().map(|t| t.1).sum();
@@ -597,6 +619,61 @@ mod tests {
                 .emitters;
             assert!(e == DVec3::ZERO || (e - unshadowed).length() < 1e-12 * unshadowed.length());
         }
+    }
+
+    #[test]
+    fn sampled_direct_light_weighs_unequal_patches_by_their_area() {
+        // A fin standing on the panel cuts it into patches of 85% and 15% of its area and
+        // shadows the small one from the floor's origin: the sampled light's mean must be the
+        // large patch's light, as the full test finds, not the mean of two patches weighed alike.
+        let grey = DVec3::splat(0.5);
+        let scene = Scene::new(vec![
+            Surface::new(
+                "floor",
+                quad(DVec3::new(-2.0, -2.0, 0.0), 4.0 * DVec3::X, 4.0 * DVec3::Y),
+                grey,
+                DVec3::ZERO,
+            ),
+            Surface::new(
+                "panel",
+                quad(DVec3::new(-0.5, -0.5, 2.0), DVec3::Y, DVec3::X),
+                grey,
+                DVec3::ONE,
+            ),
+            Surface::new(
+                "fin",
+                quad(DVec3::new(0.35, -1.0, 1.0), 2.0 * DVec3::Y, DVec3::Z),
+                grey,
+                DVec3::ZERO,
+            ),
+        ]);
+        scene.validate().expect("a valid scene");
+        let settings = SubdivisionSettings {
+            patch_size: Some(2.0),
+            elements_per_patch_edge: 1,
+            ..SubdivisionSettings::default()
+        };
+        let d = Discretization::uniform(&scene, &settings).expect("valid");
+        let geometry = ReceiverSet::from_elements(&d.elements);
+        let direct = DirectLight::new(&scene, &d, &[], &geometry, 16);
+        assert_eq!(direct.emitters.len(), 2, "the panel cut at the fin's foot");
+        let (point, normal) = (DVec3::ZERO, DVec3::Z);
+        let resolved = direct.at(point, normal, 0).emitters.x;
+        let n = 1024;
+        let mean = (0..n)
+            .map(|i| {
+                let pick = [0.5, (i as f64 + 0.5) / n as f64];
+                direct.at_sampled(point, normal, 0, pick).emitters.x
+            })
+            .sum::<f64>()
+            / n as f64;
+        let unshadowed = std::f64::consts::PI
+            * point_to_polygon_form_factor(point, normal, &scene.surfaces[1].vertices);
+        assert!(resolved < 0.95 * unshadowed && resolved > 0.7 * unshadowed);
+        assert!(
+            (mean / resolved - 1.0).abs() < 0.02,
+            "{mean} against the resolved {resolved} (unshadowed {unshadowed})"
+        );
     }
 
     #[test]

@@ -37,6 +37,10 @@ use crate::core::patches::Discretization;
 /// 8,599 texels, docs/studies/adaptive.md).
 pub const GATHER_BATCH: usize = 1024;
 
+/// Texels the scope pass tests between two looks at the budget: once more texels than it holds
+/// are in the scope, the rest are not tested (the gather is off).
+const SCOPE_BATCH: usize = 16 * 1024;
+
 /// A seed decided by a point alone (and the solver's seed): gathers at a point answer the same
 /// whatever else is gathered, on whatever thread.
 pub fn point_seed(seed: u64, point: DVec3) -> u64 {
@@ -138,13 +142,15 @@ impl<'a> FinalGather<'a> {
         (g.irradiance, true)
     }
 
-    /// The most texels in the scope for which the budget leaves [`MIN_BUDGET_GATHER_RAYS`] rays
-    /// each (none: unbudgeted).
+    /// The most texels in the scope for which the budget leaves each the rays asked for, or
+    /// [`MIN_BUDGET_GATHER_RAYS`] where more are asked (none: unbudgeted): beyond it the budget
+    /// turns the gather off.
     fn most_texels(&self, settings: &BakeSettings) -> Option<usize> {
         let casts = 1 + self.scene.direct.sampled_shadow_rays() as u64;
-        settings.final_gather_budget.map(|budget| {
-            (budget / (casts * MIN_BUDGET_GATHER_RAYS as u64)).min(usize::MAX as u64) as usize
-        })
+        let rays = self.rays.clamp(1, MIN_BUDGET_GATHER_RAYS) as u64;
+        settings
+            .final_gather_budget
+            .map(|budget| (budget / (casts * rays)).min(usize::MAX as u64) as usize)
     }
 
     /// Lowers the rays per texel to what `settings.final_gather_budget` allows over the
@@ -218,37 +224,41 @@ impl<'a> FinalGather<'a> {
         // The budget counts what gathers; once more texels than it can hold are found, the
         // rest need not be looked at (the gather is off).
         let most = self.most_texels(settings);
+        let over = |in_scope: usize| most.is_some_and(|most| in_scope > most);
         let mut scoped: Vec<Option<Vec<Option<DVec3>>>> = Vec::with_capacity(texels.plans.len());
         let mut in_scope = 0;
-        for plan in &texels.plans {
-            if most.is_some_and(|most| in_scope > most) {
-                break;
-            }
-            let values = plan.as_ref().map(|plan| {
-                plan.texels
-                    .par_iter()
-                    .map(|t| match t.as_ref().filter(|t| !t.sealed) {
+        'plans: for plan in &texels.plans {
+            let Some(plan) = plan else {
+                scoped.push(None);
+                continue;
+            };
+            let mut values = Vec::with_capacity(plan.texels.len());
+            for batch in plan.texels.chunks(SCOPE_BATCH) {
+                if over(in_scope) {
+                    break 'plans;
+                }
+                let start = values.len();
+                values.par_extend(batch.par_iter().map(
+                    |t| match t.as_ref().filter(|t| !t.sealed) {
                         None => Some(DVec3::ZERO),
                         Some(t) => {
                             self.outside_scope(t.point, normals[t.surface as usize], t.surface)
                         }
-                    })
-                    .collect::<Vec<_>>()
-            });
-            in_scope += values
-                .iter()
-                .flatten()
-                .filter(|value| value.is_none())
-                .count();
-            scoped.push(values);
+                    },
+                ));
+                in_scope += values[start..].iter().filter(|v| v.is_none()).count();
+            }
+            scoped.push(Some(values));
         }
         if let Some(warning) = self.hold_to_budget(settings, in_scope) {
             report.warnings.push(warning);
         }
-        if self.rays == 0 {
+        // A scope pass stopped early found more texels than the budget holds at the fewest
+        // rays allowed: the budget has turned the gather off.
+        if self.rays == 0 || scoped.len() < texels.plans.len() {
+            self.rays = 0;
             return Ok(None);
         }
-        debug_assert_eq!(scoped.len(), texels.plans.len(), "every plan scoped");
         let cache_scope = self.ctx.settings.final_gather_scope == GatherScope::Cache;
         let lattice = if cache_scope {
             cache_lattice(texels)

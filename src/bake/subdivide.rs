@@ -46,9 +46,11 @@ pub struct Surfaces {
 
 /// The radiosity scene a bake of `scene` cuts its patches and elements from: its triangles as
 /// surfaces, each merged with the next one of its primitive where the two form a planar convex
-/// quad, albedos capped at `settings.max_albedo` (for tools that measure a bake's mesh).
+/// quad, albedos capped at `settings.max_albedo`, without the faces lying wholly on coincident
+/// ones (for tools that measure a bake's mesh).
 pub fn radiosity_scene(scene: &ImportedScene, settings: &BakeSettings) -> Scene {
-    build_surfaces(scene, settings).0
+    let (scene, sources, triangle_surface, _) = build_surfaces(scene, settings);
+    drop_covered(scene, sources, triangle_surface).0
 }
 
 /// The radiosity scene before it is cut: what the memory check reads, and what

@@ -13,14 +13,22 @@
 //!   as the surface that covers it ([`covering_surfaces`], applied by the bake's surface build,
 //!   `crate::bake::subdivide`);
 //! - where two overlap in part (floor tiles that overlap, a decal across two tiles), the one of
-//!   higher index is cut along the other's outline (a contact line, [`crate::core::cuts`]) and
-//!   its pieces under the other are not modelled ([`Covers`]); its texels and probes there are
-//!   lit as the other's.
+//!   higher index (or the one that does not emit) is cut along the other's outline (a contact
+//!   line, [`crate::core::cuts`]) and its pieces under the other are not modelled ([`Covers`]);
+//!   its texels and probes there are lit as the other's.
+//!
+//! Data flow: [`Scene`] → [`covering_surfaces`] → the bake drops the wholly covered surfaces
+//! and maps their triangles onto their covers; the rest → [`Covers::find`] (inside
+//! [`crate::core::cuts::ContactCuts::find`]) → the discretization leaves out covered pieces
+//! ([`crate::core::patches`]) → texels and probes on them are lit as the cover
+//! ([`Covers::covering`]).
 //!
 //! Limits: faces count as coincident within [`COINCIDENT_FRACTION`] of the sealing gap of each
-//! other's plane; partial overlaps are handled only where contact cuts are made (the default);
-//! emitters are always modelled whole. The covered face's bounce light is the cover's: its own
-//! albedo does not colour the light it reflects.
+//! other's plane; partial overlaps are handled only where contact cuts are made (the default),
+//! and a piece is judged by its centroid (a patch past [`crate::core::cuts::MAX_PIECES`] is kept
+//! or left out whole); emitters are always modelled whole. A face occluder-only for the bake can
+//! cover a lightmapped one. The covered face's bounce light is the cover's: its own albedo does
+//! not colour the light it reflects.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -37,7 +45,8 @@ pub const COINCIDENT_FRACTION: f64 = 0.01;
 const SAME_FACING_COS: f64 = 0.9999;
 
 /// Per surface, the surface that covers it and whose light it takes (see the module docs), or
-/// `None`; never a surface that is itself covered, nor one that emits. Of two faces that cover each other (a
+/// `None`; the cover is never itself covered, and a surface that emits is never covered. Of two
+/// faces that cover each other (a
 /// duplicate), the lower index is kept. `gap` is the scene's sealing gap.
 pub fn covering_surfaces(scene: &Scene, gap: f64) -> Vec<Option<u32>> {
     let tolerance = COINCIDENT_FRACTION * gap;
@@ -76,13 +85,17 @@ pub fn covering_surfaces(scene: &Scene, gap: f64) -> Vec<Option<u32>> {
         .collect()
 }
 
-/// Per surface, the coincident surfaces of lower index, facing the same way, that lie over part
-/// of it: a piece of it under one of them is not modelled, and its points are lit as that
+/// Per surface, the coincident surfaces facing the same way that lie over part of it and take
+/// precedence: those of lower index, and any that emits (a light panel drawn flush in a
+/// ceiling). A piece of it under one of them is not modelled, and its points are lit as that
 /// surface's (see the module docs).
 #[derive(Clone, Debug, Default)]
 pub struct Covers {
     /// Per surface (no entries where none has covers), its covers in index order.
     per_surface: Vec<Vec<Cover>>,
+    /// How far outside a cover's outline a point still counts as under it: the coincidence
+    /// tolerance, so that a point on the seam between two covers finds one.
+    tolerance: f64,
 }
 
 /// A coincident surface over part of another: its index, outline and unit normal.
@@ -94,8 +107,8 @@ struct Cover {
 }
 
 impl Covers {
-    /// The covers of every surface of `scene` (`gap`: its sealing gap); an emitter has none, so
-    /// it is modelled whole.
+    /// The covers of every surface of `scene` (`gap`: its sealing gap), in index order; an
+    /// emitter has none, so it is modelled whole.
     pub fn find(scene: &Scene, gap: f64) -> Self {
         let tolerance = COINCIDENT_FRACTION * gap;
         let grid = BoundsGrid::new(scene, tolerance);
@@ -109,7 +122,9 @@ impl Covers {
                 }
                 grid.near(scene, s)
                     .into_iter()
-                    .filter(|&t| (t as usize) < s)
+                    .filter(|&t| {
+                        (t as usize) < s || scene.surfaces[t as usize].emission != DVec3::ZERO
+                    })
                     .filter(|&t| {
                         let other = &scene.surfaces[t as usize];
                         normals[t as usize].dot(normals[s]) >= SAME_FACING_COS
@@ -129,7 +144,10 @@ impl Covers {
         if per_surface.iter().all(Vec::is_empty) {
             return Self::default();
         }
-        Self { per_surface }
+        Self {
+            per_surface,
+            tolerance,
+        }
     }
 
     /// Whether surface `surface` has any cover.
@@ -143,7 +161,7 @@ impl Covers {
         self.per_surface
             .get(surface)?
             .iter()
-            .find(|cover| inside(&cover.vertices, cover.normal, point, 0.0))
+            .find(|cover| inside(&cover.vertices, cover.normal, point, self.tolerance))
             .map(|cover| cover.surface)
     }
 }

@@ -120,7 +120,7 @@ impl ContactCuts {
 
     /// Whether surface `surface` has contact lines or covers at all (if not, [`Self::cut`] cuts
     /// nothing and no part of it is covered).
-    pub fn has_lines(&self, surface: usize) -> bool {
+    pub fn cuts_anything(&self, surface: usize) -> bool {
         self.lines.get(surface).is_some_and(|l| !l.is_empty()) || self.covers.has_covers(surface)
     }
 
@@ -306,8 +306,8 @@ fn clip(polygon: &[DVec3], keep: impl Fn(DVec3) -> f64) -> Vec<DVec3> {
     out
 }
 
-/// The surfaces' bounds in a uniform grid, to find the surfaces near one without testing all.
-/// Surfaces by their bounds (grown by a gap) in a uniform grid: which may lie near which.
+/// The surfaces' bounds (grown by a gap) in a uniform grid, to find the surfaces near one
+/// without testing all.
 pub(crate) struct BoundsGrid {
     lo: DVec3,
     cell: f64,

@@ -243,7 +243,17 @@ impl Discretization {
                 continue;
             }
             let mean = area_vector.normalize_or_zero();
-            let shooter = *cluster
+            // Among the members that kept elements (the others lie under coincident faces).
+            let kept: Vec<u32> = cluster
+                .iter()
+                .copied()
+                .filter(|&m| {
+                    out.elements[first_element as usize..]
+                        .iter()
+                        .any(|e| e.surface == m)
+                })
+                .collect();
+            let shooter = *kept
                 .iter()
                 .max_by(|a, b| {
                     let along = |s: u32| scene.surfaces[s as usize].normal().dot(mean);
@@ -338,7 +348,7 @@ pub fn element_count_with(
     };
     (0..scene.surfaces.len())
         .map(|s| {
-            if cuts.has_lines(s) {
+            if cuts.cuts_anything(s) {
                 cut_elements(s)
             } else {
                 polygon_elements(&scene.surfaces[s].vertices)

@@ -11,6 +11,9 @@
 //! Data flow: a builder → a [`Scene`] (and for the ground its [`Sun`]) → written to glTF by the
 //! caller, baked like any user's scene. `tests/bake/hard_cases.rs` bakes the small versions,
 //! `studies/hard_cases.rs` the heavy ones (docs/hard_cases.md).
+//!
+//! Limits: one material (albedo [`ALBEDO`]) throughout; the rooms are lit by one emitting panel
+//! (the path tracer's one light), the ground by one sun.
 
 use glam::DVec3;
 

@@ -116,8 +116,9 @@ pub struct RadiositySettings {
     /// Final gather: each texel gathers its reflected light over its hemisphere with this many
     /// rays instead of reading the element field (`BakeSettings::final_gather_rays`); 0 is off.
     /// Slower, more accurate on any mesh; the status shows its progress. The default preset's
-    /// 256 rays beside contacts are held to the preset's ray budget
-    /// (`BakeSettings::final_gather_budget`: a large scene gathers with fewer rays, or not).
+    /// 256 rays beside contacts (and on surfaces smaller than an element) are held to the
+    /// preset's budget of ray casts (`BakeSettings::final_gather_budget`: a large scene gathers
+    /// with fewer rays, or not).
     pub final_gather_rays: usize,
     /// Which texels the final gather gathers.
     pub final_gather_scope: GatherScope,

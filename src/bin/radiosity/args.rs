@@ -222,13 +222,15 @@ pub struct BakeKnobs {
     /// Final gather: each texel gathers its reflected light with this many hemisphere rays
     /// (exact direct light at each hit) instead of reading the element field; 0: off.
     /// Slower, and more accurate on any element mesh (docs/lightmaps.md). Needs
-    /// --direct-light texels. [default: 256 at the texels beside contacts, held to a
-    /// budget of 64 Mi rays (fewer rays a texel, or none below 128, with a report warning);
-    /// given, no budget]
+    /// --direct-light texels. [default: 256 at the texels beside contacts and on surfaces
+    /// smaller than an element, held to a budget of 64 Mi ray casts (the scope's texels × rays
+    /// × 1 + each hit's shadow rays: fewer rays a texel, or none below 128, with a report
+    /// warning); given, no budget]
     #[arg(long)]
     pub final_gather: Option<usize>,
     /// Which texels the final gather gathers: every open one; those within their element's
-    /// size of a contact (a corner, an object's foot; the others read the field); or every
+    /// size of a contact (a corner, an object's foot) and those of surfaces smaller than an
+    /// element (the others read the field); or every
     /// open one through an irradiance cache (one texel in 16 gathers, the others
     /// interpolate those gathers where valid and gather for themselves beside contacts)
     /// [default: contacts].
