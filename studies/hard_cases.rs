@@ -325,17 +325,7 @@ fn main() {
     // Millimetre triangles on a large ground in a sun.
     for half in [5.0, 20.0] {
         let (polygons, sun, answers) = huge_and_tiny(half);
-        let light = ExportLight {
-            name: "sun".into(),
-            kind: "directional",
-            colour: [1.0, 1.0, 1.0],
-            intensity: sun.lux as f32,
-            range: None,
-            cone: None,
-            position: DVec3::new(0.0, 10.0, 0.0),
-            direction: -sun.to_sun,
-        };
-        let scene = study.import(&format!("huge-{half}"), &polygons, &[light]);
+        let scene = study.import(&format!("huge-{half}"), &polygons, &[sun.light()]);
         let (baked, seconds) = study.bake(&scene, &defaults, &[]);
         let worst = answers
             .iter()

@@ -187,6 +187,22 @@ pub struct Sun {
     pub lux: f64,
 }
 
+impl Sun {
+    /// The sun as a glTF directional light (KHR_lights_punctual, white), to export with the scene.
+    pub fn light(&self) -> crate::io::gltf_export::ExportLight {
+        crate::io::gltf_export::ExportLight {
+            name: "sun".into(),
+            kind: "directional",
+            colour: [1.0, 1.0, 1.0],
+            intensity: self.lux as f32,
+            range: None,
+            cone: None,
+            position: DVec3::new(0.0, 10.0, 0.0),
+            direction: -self.to_sun,
+        }
+    }
+}
+
 /// The millimetre triangles' edge in [`huge_and_tiny`].
 pub const TINY: f64 = 1e-3;
 

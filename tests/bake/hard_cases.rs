@@ -48,10 +48,26 @@ fn no_light_reaches_a_closed_room_under_over_or_beside_a_thin_wall() {
     assert!(room_b > 1e-2 * room_a, "uncut: {room_b} against {room_a}");
 }
 
+/// Path-traced irradiance (channels summed) at each (point, normal) of `scene`, 2¹⁷ paths each,
+/// every one within 1% standard error.
+fn path_traced(scene: &bevy_radiosity::core::scene::Scene, probes: &[(DVec3, DVec3)]) -> Vec<f64> {
+    use bevy_radiosity::scenes::reference::{PathTracer, surface_of};
+    let tracer = PathTracer::new(scene);
+    probes
+        .iter()
+        .enumerate()
+        .map(|(k, &(p, n))| {
+            let surface = surface_of(scene, p, n).expect("on a surface");
+            let (e, error) = tracer.irradiance(p, n, surface, 1 << 17, k as u64);
+            assert!(error < 0.01 * e.element_sum(), "{error} of {e}");
+            e.element_sum()
+        })
+        .collect()
+}
+
 #[test]
 fn a_cube_on_a_floor_casts_its_contact_shadow() {
     use bevy_radiosity::bake::Probe;
-    use bevy_radiosity::scenes::reference::{PathTracer, surface_of};
     let scene = room_with_a_cube(0.3);
     // The floor 1.5 cm, 5 cm and 20 cm in front of the cube's front face, and that face 1.5 cm
     // above the floor.
@@ -61,17 +77,7 @@ fn a_cube_on_a_floor_casts_its_contact_shadow() {
         (DVec3::new(0.5, 0.0, 0.85), DVec3::Y),
         (DVec3::new(0.5, 0.015, 0.65), DVec3::Z),
     ];
-    let tracer = PathTracer::new(&scene);
-    let reference: Vec<f64> = probes
-        .iter()
-        .enumerate()
-        .map(|(k, &(p, n))| {
-            let surface = surface_of(&scene, p, n).expect("on a surface");
-            let (e, error) = tracer.irradiance(p, n, surface, 1 << 17, k as u64);
-            assert!(error < 0.01 * e.element_sum(), "{error} of {e}");
-            e.element_sum()
-        })
-        .collect();
+    let reference = path_traced(&scene, &probes);
     let imported = import("room-with-a-cube", &scene, &[]);
     let points: Vec<Probe> = probes.iter().map(|&(p, n)| Probe { p, n }).collect();
     let bake_at = |settings: &BakeSettings| -> Vec<f64> {
@@ -214,7 +220,6 @@ fn floor_tiles_that_overlap_both_read_the_single_floors_light() {
 #[test]
 fn one_sided_geometry_seen_from_behind_blocks_and_its_front_is_lit() {
     use bevy_radiosity::bake::Probe;
-    use bevy_radiosity::scenes::reference::{PathTracer, surface_of};
     let scene = one_sided_shelf();
     let probes: Vec<(DVec3, DVec3)> = vec![
         (DVec3::new(0.5, 0.0, 0.5), DVec3::Y),
@@ -222,18 +227,7 @@ fn one_sided_geometry_seen_from_behind_blocks_and_its_front_is_lit() {
         (DVec3::new(0.5, 0.5, 0.5), DVec3::NEG_Y),
         (DVec3::new(0.5, 0.0, 0.9), DVec3::Y),
     ];
-    let tracer = PathTracer::new(&scene);
-    let reference: Vec<f64> = probes
-        .iter()
-        .enumerate()
-        .map(|(k, &(p, n))| {
-            let surface = surface_of(&scene, p, n).expect("on a surface");
-            tracer
-                .irradiance(p, n, surface, 1 << 17, k as u64)
-                .0
-                .element_sum()
-        })
-        .collect();
+    let reference = path_traced(&scene, &probes);
     let imported = import("one-sided-shelf", &scene, &[]);
     let points: Vec<Probe> = probes.iter().map(|&(p, n)| Probe { p, n }).collect();
     let baked = run(&imported, &BakeSettings::default(), &points);
@@ -263,20 +257,9 @@ fn one_sided_geometry_seen_from_behind_blocks_and_its_front_is_lit() {
 #[test]
 fn huge_and_tiny_triangles_in_one_scene_read_the_closed_form() {
     use bevy_radiosity::bake::Probe;
-    use bevy_radiosity::io::gltf_export::ExportLight;
     let (scene, sun, answers) = huge_and_tiny(5.0);
-    let sun = ExportLight {
-        name: "sun".into(),
-        kind: "directional",
-        colour: [1.0, 1.0, 1.0],
-        intensity: sun.lux as f32,
-        range: None,
-        cone: None,
-        position: DVec3::new(0.0, 10.0, 0.0),
-        direction: -sun.to_sun,
-    };
     let mm = TINY;
-    let imported = import("huge-and-tiny", &scene, &[sun]);
+    let imported = import("huge-and-tiny", &scene, &[sun.light()]);
     let probes = [
         Probe {
             p: DVec3::new(4.0, 0.0, -3.0),
