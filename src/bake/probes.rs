@@ -14,6 +14,7 @@ use super::gather::{GatherScene, HitVisibility};
 use super::solve::{SolvedPass, indirect_part};
 use super::{BakeContext, BakeMode, BakeSettings, DirectLighting};
 use crate::core::field::ElementField;
+use crate::core::geometry::inside_convex;
 use crate::core::scene::Scene;
 
 /// Every probe's answer, read as the texels read light: exact direct light plus the field's
@@ -150,12 +151,7 @@ fn evaluate_probe(
         if height.abs() > tolerance {
             continue;
         }
-        let v = &surface.vertices;
-        let inside = (0..v.len()).all(|k| {
-            let (a, b) = (v[k], v[(k + 1) % v.len()]);
-            let edge = b - a;
-            edge.cross(probe.p - a).dot(normal) >= -tolerance * edge.length()
-        });
+        let inside = inside_convex(&surface.vertices, normal, probe.p, tolerance);
         if inside && best.is_none_or(|(h, _)| height.abs() < h) {
             best = Some((height.abs(), index));
         }

@@ -34,6 +34,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::core::cuts::BoundsGrid;
+use crate::core::geometry::inside_convex;
 use crate::core::scene::Scene;
 
 /// Faces this fraction of the sealing gap ([`crate::core::sealing::sealing_gap`]) or less apart
@@ -161,20 +162,9 @@ impl Covers {
         self.per_surface
             .get(surface)?
             .iter()
-            .find(|cover| inside(&cover.vertices, cover.normal, point, self.tolerance))
+            .find(|cover| inside_convex(&cover.vertices, cover.normal, point, self.tolerance))
             .map(|cover| cover.surface)
     }
-}
-
-/// Whether `p` lies inside the convex `outline` (facing `normal`), up to `tolerance` outside
-/// its edges.
-fn inside(outline: &[DVec3], normal: DVec3, p: DVec3, tolerance: f64) -> bool {
-    (0..outline.len()).all(|k| {
-        let (from, to) = (outline[k], outline[(k + 1) % outline.len()]);
-        let edge = to - from;
-        // The signed distance of p from the edge's line, inward positive.
-        normal.cross(edge).dot(p - from) >= -tolerance * edge.length()
-    })
 }
 
 /// Whether surface `s` lies on surface `t`: the same facing, every vertex within `tolerance` of
@@ -186,7 +176,7 @@ fn lies_on(scene: &Scene, normals: &[DVec3], s: usize, t: usize, tolerance: f64)
         return false;
     }
     a.iter()
-        .all(|&p| normal.dot(p - b[0]).abs() <= tolerance && inside(b, normal, p, tolerance))
+        .all(|&p| normal.dot(p - b[0]).abs() <= tolerance && inside_convex(b, normal, p, tolerance))
 }
 
 #[cfg(test)]

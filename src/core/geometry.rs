@@ -196,6 +196,17 @@ pub fn newell(vertices: &[DVec3]) -> DVec3 {
     sum
 }
 
+/// Whether `p` (a point of its plane) lies inside the convex polygon `outline`, counter-clockwise
+/// seen from its unit `normal`, or at most `tolerance` outside any of its edges.
+pub fn inside_convex(outline: &[DVec3], normal: DVec3, p: DVec3, tolerance: f64) -> bool {
+    (0..outline.len()).all(|k| {
+        let (a, b) = (outline[k], outline[(k + 1) % outline.len()]);
+        let edge = b - a;
+        // The signed distance of p from the edge's line, inward positive, times its length.
+        edge.cross(p - a).dot(normal) >= -tolerance * edge.length()
+    })
+}
+
 /// Area-weighted centroid of a planar polygon, by its fan of triangles.
 pub fn centroid(vertices: &[DVec3]) -> DVec3 {
     let origin = vertices[0];
