@@ -17,6 +17,8 @@ mod closed_forms;
 mod gather_and_probes;
 #[path = "bake/hard_cases.rs"]
 mod hard_cases;
+#[path = "bake/irradiance_volumes.rs"]
+mod irradiance_volumes;
 #[path = "bake/limits.rs"]
 mod limits;
 #[path = "bake/meshes.rs"]

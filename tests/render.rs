@@ -625,3 +625,175 @@ fn a_rebake_whose_lightmaps_change_size_renders_the_new_ones() {
         "floor {first} before, {second} after the resized re-bake"
     );
 }
+
+#[test]
+fn a_sphere_moving_through_a_baked_irradiance_volume_takes_the_walls_colours() {
+    // The Cornell box baked with an irradiance volume over its air (the library path the CLI's
+    // `--irradiance-volume` takes), shipped and applied by the runtime plugin; a white sphere
+    // with no lightmap, and no other light in the app, is lit by the volume alone.
+    let folder = format!("baked/test_volume_{}", std::process::id());
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let out = assets.join(&folder);
+    let scene = bevy_radiosity::io::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
+    let mut settings = bevy_radiosity::bake::BakeSettings::default();
+    settings.solver.convergence = 1e-2;
+    let volume = bevy_radiosity::bake::VolumeBox {
+        rays: Some(256),
+        ..bevy_radiosity::bake::VolumeBox::axis_aligned(
+            "air",
+            DVec3::new(0.01, 0.01, 0.0),
+            DVec3::new(0.545, 0.54, 0.55),
+        )
+    };
+    let read_outs = bevy_radiosity::bake::ReadOuts {
+        probes: &[],
+        volumes: std::slice::from_ref(&volume),
+    };
+    let baked = bevy_radiosity::bake::bake_with(&scene, &settings, read_outs, |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let files = bevy_radiosity::io::output::render_bake_files(
+        &scene,
+        &baked,
+        &settings,
+        Default::default(),
+    )
+    .unwrap();
+    bevy_radiosity::io::output::write_bake_files(&out, &files).unwrap();
+
+    let mut options = DemoOptions::cornell_box();
+    options.scene = format!("{folder}/lightmapped.glb");
+    options.apply_bake = Some(folder.clone());
+    options.headless = true;
+    options.size = (128, 128);
+    options.tonemapping = Some(Tonemapping::None);
+    let mut app = start(options.clone());
+    // Bevy's CPU clustering of light probes: on lavapipe, with Bevy 0.19's GPU clustering (its
+    // default where compute shaders are available) no irradiance volume lit anything in this
+    // test, the sphere staying black; with CPU clustering the same app shows the volume.
+    app.world_mut()
+        .resource_mut::<bevy::light::cluster::GlobalClusterSettings>()
+        .gpu_clustering = None;
+    let mut applied = app
+        .world_mut()
+        .query::<&bevy_radiosity::bevy::runtime::AppliedBakedLightmaps>();
+    run_until(&mut app, Duration::from_secs(120), "the manifest", |w| {
+        applied.iter(w).count() > 0
+    });
+    let report = applied.iter(app.world()).next().unwrap().clone();
+    assert_eq!(report.volumes, 1, "{report:?}");
+    let radius = 0.06;
+    let near_red = Vec3::new(0.42, 0.30, 0.15);
+    let sphere = {
+        let world = app.world_mut();
+        let mesh = world
+            .resource_mut::<Assets<Mesh>>()
+            .add(Sphere::new(radius).mesh().uv(32, 16));
+        let material = world
+            .resource_mut::<Assets<StandardMaterial>>()
+            .add(StandardMaterial {
+                base_color: Color::WHITE,
+                perceptual_roughness: 1.0,
+                reflectance: 0.0,
+                ..default()
+            });
+        world
+            .spawn((
+                Mesh3d(mesh),
+                MeshMaterial3d(material),
+                Transform::from_translation(near_red),
+            ))
+            .id()
+    };
+    settle(&mut app, 3.0);
+    let image = capture(&mut app);
+    let redness = |c: Vec3| c.x / c.y.max(1e-6);
+    // Its side toward the red wall (+x) and its side toward the green wall, both half turned
+    // to the camera.
+    let side = |centre: Vec3, x: f32| centre + radius * 0.98 * Vec3::new(0.8 * x, 0.0, -0.6);
+    let (red_side, green_side) = (
+        pixel_at(&image, &options, side(near_red, 1.0)),
+        pixel_at(&image, &options, side(near_red, -1.0)),
+    );
+    eprintln!("beside the red wall: +x side {red_side}, −x side {green_side}");
+    assert!(
+        red_side.max_element() > 0.01,
+        "the sphere is lit: {red_side}"
+    );
+    assert!(
+        redness(red_side) > 1.3 * redness(green_side),
+        "+x side {red_side}, −x side {green_side}"
+    );
+    let front = |centre: Vec3| centre - Vec3::Z * radius * 0.98;
+    let red_front = pixel_at(&image, &options, front(near_red));
+
+    // Moved beside the green wall, the sphere takes its colour.
+    let near_green = Vec3::new(0.13, 0.30, 0.15);
+    app.world_mut()
+        .entity_mut(sphere)
+        .insert(Transform::from_translation(near_green));
+    frames(&mut app, 10);
+    let image = capture(&mut app);
+    let green_front = pixel_at(&image, &options, front(near_green));
+    eprintln!("front: beside the red wall {red_front}, beside the green wall {green_front}");
+    assert!(green_front.max_element() > 0.01, "{green_front}");
+    assert!(
+        redness(red_front) > 1.3 * redness(green_front),
+        "beside red {red_front}, beside green {green_front}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn an_in_app_bake_gives_each_bake_irradiance_volume_entity_its_volume() {
+    use bevy_radiosity::bevy::plugin::BakeIrradianceVolume;
+    let dir = temp_dir("in-app-volume");
+    let mut options = DemoOptions::cornell_box();
+    options.headless = true;
+    options.size = (64, 64);
+    options.settings.output_dir = Some(dir.clone());
+    options.settings.convergence = 1e-2;
+    options.settings.preview_every_shots = 0;
+    let mut app = start(options);
+    // Spawned before the scene is ready, so the bake it triggers includes it.
+    let volume = app
+        .world_mut()
+        .spawn((
+            BakeIrradianceVolume {
+                resolution: Some(UVec3::new(2, 3, 4)),
+                rays: Some(64),
+            },
+            Transform::from_xyz(0.28, 0.27, 0.28).with_scale(Vec3::splat(0.5)),
+        ))
+        .id();
+    run_until(&mut app, Duration::from_secs(600), "the bake", |w| {
+        w.resource::<BakeStatus>().completed > 0
+    });
+    frames(&mut app, 1);
+    let irradiance = app
+        .world()
+        .get::<bevy::light::IrradianceVolume>(volume)
+        .expect("the entity got its volume")
+        .clone();
+    assert_eq!(irradiance.intensity, 1.0);
+    assert!(!irradiance.affects_lightmapped_meshes);
+    let images = app.world().resource::<Assets<Image>>();
+    let image = images.get(&irradiance.voxels).unwrap();
+    let size = image.texture_descriptor.size;
+    assert_eq!(
+        (size.width, size.height, size.depth_or_array_layers),
+        (2, 6, 12)
+    );
+    assert_eq!(
+        image.texture_descriptor.dimension,
+        bevy::render::render_resource::TextureDimension::D3
+    );
+    let data = image.data.as_ref().unwrap();
+    assert!(data.chunks_exact(4).any(|t| t != [0, 0, 0, 0]));
+    // The manifest names it, and its file is there.
+    let manifest: bevy_radiosity::io::output::Manifest =
+        serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest.irradiance_volumes.len(), 1);
+    assert!(dir.join(&manifest.irradiance_volumes[0].file).exists());
+}

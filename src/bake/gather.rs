@@ -97,6 +97,7 @@ impl GatherScene<'_> {
         // how the hits are shadowed.
         let mut picks = rand_pcg::Pcg64::seed_from_u64(mix_seed(seed, 0x5a3d));
         let (mut sum, mut squares, mut inverse_distances) = (DVec3::ZERO, 0.0, 0.0);
+        let mut back_faces = 0usize;
         for i in 0..side {
             for j in 0..side {
                 let u = (i as f64 + rng.random::<f64>()) / side as f64;
@@ -112,6 +113,7 @@ impl GatherScene<'_> {
                 let receiver = &self.geometry.receivers()[index];
                 // One-sided surfaces: the back of one reflects nothing.
                 if receiver.normal.dot(direction) >= 0.0 {
+                    back_faces += 1;
                     continue;
                 }
                 let pick = (self.hit_visibility == HitVisibility::Sampled)
@@ -128,6 +130,7 @@ impl GatherScene<'_> {
         Gathered {
             irradiance: sum / n,
             standard_error: (variance / n).sqrt(),
+            back_face_share: back_faces as f64 / n,
             // R = N / Σ 1/t_k, escaped rays counting as infinitely far (1/t = 0).
             harmonic_distance: if inverse_distances > 0.0 {
                 n / inverse_distances
@@ -148,6 +151,9 @@ pub struct Gathered {
     /// The standard error of Ê's channel sum, s / √N from the rays' own scatter (stratification
     /// makes the true error smaller: an upper estimate).
     pub standard_error: f64,
+    /// The share of the rays that met a surface's back: most of them where the point lies
+    /// inside a closed solid (an irradiance volume's voxel in a wall, [`crate::bake::irradiance_volume`]).
+    pub back_face_share: f64,
 }
 
 #[cfg(test)]

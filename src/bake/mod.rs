@@ -20,7 +20,10 @@
 //! 7. **texels** ([`texels`], [`probes`]) — every covered texel gets E / π at the surface point
 //!    it stands for (exact direct + interpolated or gathered indirect, none where the point is
 //!    sealed), the padding and sealed texels are filled by dilation, and probes are read the
-//!    same way. Writing files is [`crate::io::output`]'s.
+//!    same way;
+//! 8. **volumes** ([`irradiance_volume`], where [`ReadOuts::volumes`] names boxes) — ambient
+//!    cubes at every voxel of each box, for objects that move. Writing files is
+//!    [`crate::io::output`]'s.
 //!
 //! Modes: `full` bakes all light; `indirect` leaves out the direct light of punctual lights,
 //! which Bevy's realtime lights draw at runtime (emissive surfaces have no realtime counterpart:
@@ -34,6 +37,7 @@ pub mod direct;
 pub mod final_gather;
 pub mod gather;
 pub mod irradiance_cache;
+pub mod irradiance_volume;
 pub mod lightmap;
 pub mod memory;
 pub mod probes;
@@ -55,6 +59,7 @@ use direct::DirectLight;
 use lightmap::Lightmap;
 
 pub use crate::io::manifest::BakeMode;
+pub use irradiance_volume::{BakedVolume, VolumeBox};
 pub use probes::{Probe, ProbeResult};
 pub use report::{BakeError, BakeProgress, BakeReport, Phase, PhaseSeconds, RefinementPass};
 pub use settings::{BakeSettings, DirectLighting, GatherScope, Quality};
@@ -115,7 +120,17 @@ impl InstanceLightmap {
 pub struct Baked {
     pub lightmaps: Vec<InstanceLightmap>,
     pub probes: Vec<ProbeResult>,
+    /// One per [`ReadOuts::volumes`] box, in its order.
+    pub volumes: Vec<BakedVolume>,
     pub report: BakeReport,
+}
+
+/// What a bake reads from its solution besides the lightmaps: irradiance at probe points, and
+/// irradiance volumes for objects that move.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ReadOuts<'a> {
+    pub probes: &'a [Probe],
+    pub volumes: &'a [VolumeBox],
 }
 
 /// blake3 over an instance's triangles' corner positions (local space, f32 little-endian, in
@@ -160,8 +175,11 @@ impl BakeContext<'_> {
     }
 }
 
-/// Refuses settings the phases cannot honour together.
-fn validate(settings: &BakeSettings) -> Result<(), BakeError> {
+/// Refuses settings the phases cannot honour together, and boxes no volume can be baked in.
+fn validate(settings: &BakeSettings, read_outs: &ReadOuts) -> Result<(), BakeError> {
+    for volume in read_outs.volumes {
+        volume.validate().map_err(BakeError::Settings)?;
+    }
     // A budgeted (default) gather gives way to direct light on the elements instead
     // (`FinalGather`, with a warning); an explicit one is refused.
     if settings.final_gather_rays > 0
@@ -177,12 +195,30 @@ fn validate(settings: &BakeSettings) -> Result<(), BakeError> {
     Ok(())
 }
 
-/// Bakes `scene`; `on_progress` may cancel during the solve and the gather by returning
-/// `Break`.
+/// Bakes `scene`'s lightmaps and reads `probes`; `on_progress` may cancel during the solve and
+/// the gather by returning `Break`.
 pub fn bake(
     scene: &ImportedScene,
     settings: &BakeSettings,
     probes: &[Probe],
+    on_progress: impl FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<Baked, BakeError> {
+    bake_with(
+        scene,
+        settings,
+        ReadOuts {
+            probes,
+            volumes: &[],
+        },
+        on_progress,
+    )
+}
+
+/// [`bake`], reading the probes and the irradiance volumes `read_outs` names.
+pub fn bake_with(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+    read_outs: ReadOuts,
     mut on_progress: impl FnMut(BakeProgress) -> ControlFlow<()>,
 ) -> Result<Baked, BakeError> {
     let mut report = BakeReport {
@@ -191,7 +227,7 @@ pub fn bake(
         lights: scene.lights.len(),
         ..Default::default()
     };
-    validate(settings)?;
+    validate(settings, &read_outs)?;
 
     // The radiosity scene first (cheap): its element count and the atlases' area tell the
     // memory the bake needs before either is allocated.
@@ -297,11 +333,30 @@ pub fn bake(
     }
     drop(gathered);
     drop(texels);
-    let probes = probes::evaluate_all(&ctx, &solved, &field, &gather, probes);
+    let probes = probes::evaluate_all(&ctx, &solved, &field, &gather, read_outs.probes);
     report.seconds.texels = field_seconds + clock.elapsed().as_secs_f64();
+
+    let clock = Instant::now();
+    if !read_outs.volumes.is_empty() {
+        let _ = on_progress(BakeProgress::Phase(Phase::Volumes));
+    }
+    let volumes = irradiance_volume::bake_volumes(
+        &ctx,
+        &solved,
+        &field,
+        &gather,
+        read_outs.volumes,
+        report.patch_size / settings.subdivision.elements_per_patch_edge.max(1) as f64,
+    );
+    for volume in &volumes {
+        report.volume_voxels += volume.voxels.len();
+        report.volume_voxels_inside_solids += volume.inside_solid;
+    }
+    report.seconds.volumes = clock.elapsed().as_secs_f64();
     Ok(Baked {
         lightmaps,
         probes,
+        volumes,
         report,
     })
 }

@@ -28,24 +28,9 @@ pub(crate) fn evaluate_all(
     probes: &[Probe],
 ) -> Vec<ProbeResult> {
     let (settings, s) = (ctx.settings, ctx.surfaces);
-    // Gathering probes add the exact direct light at each hit to the field's light reflected
-    // more than once, so they read an indirect-only field whatever `direct_light` is, built by
-    // the rule for reflected light alone.
-    let indirect_field = (settings.probe_gather_rays > 0
-        && settings.direct_light == DirectLighting::Elements)
-        .then(|| {
-            ElementField::new(
-                solved.solver.discretization(),
-                s.scene.surfaces.len(),
-                &indirect_part(&solved.solution),
-                solved.sealed.as_deref().unwrap_or_default(),
-                BakeSettings {
-                    direct_light: DirectLighting::Texels,
-                    ..*settings
-                }
-                .field_rule(),
-            )
-        });
+    let indirect_field = (settings.probe_gather_rays > 0)
+        .then(|| indirect_field(ctx, solved))
+        .flatten();
     let probe_gather = GatherScene {
         field: indirect_field.as_ref().unwrap_or(field),
         hit_visibility: HitVisibility::Resolved,
@@ -99,6 +84,28 @@ pub(crate) fn evaluate_all(
             })
         })
         .collect()
+}
+
+/// The field a gather of the caller's own (a probe's, an irradiance volume's voxel's) reads,
+/// where the bake's field does not fit: a gather adds the exact direct light at each hit to the
+/// field's light reflected more than once, so it reads an indirect-only field whatever
+/// `direct_light` is, built by the rule for reflected light alone. `None`: the bake's field is
+/// that already (direct light per texel).
+pub(crate) fn indirect_field(ctx: &BakeContext, solved: &SolvedPass) -> Option<ElementField> {
+    let settings = ctx.settings;
+    (settings.direct_light == DirectLighting::Elements).then(|| {
+        ElementField::new(
+            solved.solver.discretization(),
+            ctx.surfaces.scene.surfaces.len(),
+            &indirect_part(&solved.solution),
+            solved.sealed.as_deref().unwrap_or_default(),
+            BakeSettings {
+                direct_light: DirectLighting::Texels,
+                ..*settings
+            }
+            .field_rule(),
+        )
+    })
 }
 
 /// A probe point: position and unit normal, in the glTF's world coordinates.

@@ -22,6 +22,8 @@ pub enum Phase {
     Gather,
     /// Indirect light interpolated into the texels, dilation.
     Texels,
+    /// Irradiance volumes' voxels gathered ([`crate::bake::irradiance_volume`]).
+    Volumes,
 }
 
 impl Phase {
@@ -34,6 +36,7 @@ impl Phase {
             Phase::Solve => "solve",
             Phase::Gather => "gather",
             Phase::Texels => "texels",
+            Phase::Volumes => "volumes",
         }
     }
 }
@@ -79,6 +82,12 @@ pub struct BakeReport {
     /// rest are the texels no record served); 0 without one.
     #[serde(default)]
     pub gather_records: usize,
+    /// Voxels of the irradiance volumes baked, and of them those found inside a solid (filled
+    /// from their neighbours).
+    #[serde(default)]
+    pub volume_voxels: usize,
+    #[serde(default)]
+    pub volume_voxels_inside_solids: usize,
     pub lights: usize,
     pub shots: usize,
     /// Shots per resolution level: level k at 2^(−k/2) of the configured frequency per side
@@ -159,6 +168,9 @@ pub struct PhaseSeconds {
     #[serde(default)]
     pub gather: f64,
     pub texels: f64,
+    /// The irradiance volumes; 0 without any.
+    #[serde(default)]
+    pub volumes: f64,
 }
 
 /// Why a bake failed.

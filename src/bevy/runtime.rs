@@ -10,6 +10,11 @@
 //! lighting lightmapped diffuse when the manifest's mode baked direct light. Manifests of older
 //! bakes (an EXR in `file`, the KTX2 beside it) load the same way.
 //!
+//! Irradiance volumes: each of the manifest's volumes is spawned under the scene root as a
+//! `LightProbe` with an `IrradianceVolume` whose 3D image is the volume's KTX2 (loaded the same
+//! way, so it hot-reloads too), at the manifest's transform (the glTF's world space, the root's),
+//! lighting what moves through it and not the lightmapped meshes.
+//!
 //! Checks: an entry whose node is missing, or whose geometry hash differs from the mesh the app
 //! loaded (the bake is stale), is reported with a warning; the lightmap is still applied.
 //!
@@ -49,6 +54,8 @@ pub struct ApplyBakedLightmaps {
 #[reflect(Component)]
 pub struct AppliedBakedLightmaps {
     pub applied: usize,
+    /// Irradiance volumes spawned.
+    pub volumes: usize,
     pub missing_nodes: Vec<String>,
     pub stale: Vec<String>,
 }
@@ -234,6 +241,24 @@ fn apply_on_ready(
             ));
             report.applied += 1;
         }
+    }
+    for volume in &manifest.irradiance_volumes {
+        let voxels = asset_server.load(format!("{}/{}", apply.folder, volume.file));
+        let transform = Transform {
+            translation: Vec3::from_array(volume.translation),
+            rotation: Quat::from_array(volume.rotation),
+            scale: Vec3::from_array(volume.scale),
+        };
+        commands.entity(ready.entity).with_child((
+            Name::new(volume.name.clone()),
+            transform,
+            bevy::light::IrradianceVolume {
+                voxels,
+                intensity: volume.intensity,
+                affects_lightmapped_meshes: false,
+            },
+        ));
+        report.volumes += 1;
     }
     let realtime_diffuse = manifest.mode == BakeMode::Indirect;
     for mut l in &mut points {

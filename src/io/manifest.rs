@@ -5,7 +5,8 @@
 //! plain serde types, no solver, no image codecs.
 //!
 //! Data flow: the baker fills a [`Manifest`] (`output::render_bake_files`) → `manifest.json` →
-//! the runtime plugin applies each [`ManifestEntry`] to the entity with its node's name.
+//! the runtime plugin applies each [`ManifestEntry`] to the entity with its node's name, and
+//! spawns each [`ManifestVolume`] as a light probe under the scene's root.
 
 use serde::{Deserialize, Serialize};
 
@@ -70,4 +71,26 @@ pub struct Manifest {
     /// The unwrapped scene with TEXCOORD_1, relative to the manifest.
     pub scene: String,
     pub lightmaps: Vec<ManifestEntry>,
+    /// The irradiance volumes baked with the lightmaps, for objects that move.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub irradiance_volumes: Vec<ManifestVolume>,
+}
+
+/// One irradiance volume of the manifest: a Bevy `IrradianceVolume` light probe, its box the
+/// unit cube under `translation`, `rotation` and `scale` (a Bevy `Transform`, in the glTF's world
+/// coordinates: the scene root's space).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ManifestVolume {
+    pub name: String,
+    /// The voxels as the 3D texture Bevy's shader reads (Rx × 2Ry × 3Rz, RGB9E5, zstd KTX2),
+    /// relative to the manifest.
+    pub file: String,
+    pub translation: [f32; 3],
+    /// A unit quaternion, x, y, z, w.
+    pub rotation: [f32; 4],
+    pub scale: [f32; 3],
+    /// Voxels along the box's x, y and z.
+    pub resolution: [u32; 3],
+    /// The volume's `IrradianceVolume::intensity`: 1 puts its light in the lightmaps' units.
+    pub intensity: f32,
 }

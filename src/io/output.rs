@@ -154,7 +154,7 @@ pub struct BakeFiles {
     pub files: Vec<(PathBuf, Vec<u8>)>,
 }
 
-pub use crate::io::manifest::{Manifest, ManifestEntry};
+pub use crate::io::manifest::{Manifest, ManifestEntry, ManifestVolume};
 
 /// File-name-safe: letters, digits, `-` and `_`; anything else becomes `_`.
 pub fn safe_name(name: &str) -> String {
@@ -192,7 +192,8 @@ pub fn read_lightmap(path: &Path) -> Result<Lightmap, String> {
 }
 
 /// Everything a bake writes: per instance a KTX2 and a PNG (and with `formats.exr` an EXR) under
-/// `lightmaps/`, the unwrapped scene `lightmapped.glb`, and `manifest.json`.
+/// `lightmaps/`, per irradiance volume a 3D KTX2 under `volumes/`, the unwrapped scene
+/// `lightmapped.glb`, and `manifest.json`.
 pub fn render_bake_files(
     scene: &crate::io::gltf_import::ImportedScene,
     baked: &crate::bake::Baked,
@@ -234,6 +235,16 @@ pub fn render_bake_files(
             geometry_hash: lm.geometry_hash.clone(),
         });
     }
+    let mut volumes = Vec::new();
+    for (k, volume) in baked.volumes.iter().enumerate() {
+        let file = format!("volumes/{k:03}_{}.ktx2", safe_name(&volume.name));
+        let (size, texels) = volume.texture();
+        files.push((
+            PathBuf::from(&file),
+            crate::io::ktx2::ktx2_bytes_3d(size.to_array(), &texels)?,
+        ));
+        volumes.push(manifest_volume(volume, file));
+    }
     let glb = crate::io::gltf_export::glb_bytes(&export_scene(scene, baked)?);
     files.push((PathBuf::from("lightmapped.glb"), glb));
     let manifest = Manifest {
@@ -246,11 +257,26 @@ pub fn render_bake_files(
         patch_size: baked.report.patch_size,
         scene: "lightmapped.glb".into(),
         lightmaps: entries,
+        irradiance_volumes: volumes,
     };
     let mut json = serde_json::to_vec_pretty(&manifest).map_err(|e| e.to_string())?;
     json.push(b'\n');
     files.push((PathBuf::from("manifest.json"), json));
     Ok(BakeFiles { files })
+}
+
+/// A baked volume's manifest entry, its voxels in `file`.
+pub fn manifest_volume(volume: &crate::bake::BakedVolume, file: String) -> ManifestVolume {
+    let (scale, rotation, translation) = volume.world_from_volume.to_scale_rotation_translation();
+    ManifestVolume {
+        name: volume.name.clone(),
+        file,
+        translation: translation.as_vec3().to_array(),
+        rotation: rotation.as_quat().to_array(),
+        scale: scale.as_vec3().to_array(),
+        resolution: volume.resolution.to_array(),
+        intensity: 1.0,
+    }
 }
 
 /// Writes the rendered files under `dir`, each atomically.

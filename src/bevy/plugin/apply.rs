@@ -1,6 +1,7 @@
 //! The bake's lightmaps into Bevy: each entity gets a mesh with `ATTRIBUTE_UV_1` and a
 //! `Lightmap` whose image holds irradiance / π, previews are written into those images in place,
-//! and what the app showed before is kept to put back when a bake fails or is cancelled.
+//! and what the app showed before is kept to put back when a bake fails or is cancelled; a
+//! finished bake's irradiance volumes go onto their entities as `IrradianceVolume`s.
 
 use super::*;
 
@@ -26,6 +27,28 @@ pub fn lightmap_image(lightmap: &crate::bake::lightmap::Lightmap) -> Image {
         TextureDimension::D2,
         data,
         TextureFormat::Rgba16Float,
+        RenderAssetUsages::default(),
+    )
+}
+
+/// An irradiance volume's voxels as the 3D `Rgb9e5Ufloat` image Bevy's `IrradianceVolume`
+/// samples (Rx × 2Ry × 3Rz, [`crate::bake::BakedVolume::texture`]): the format of the KTX2
+/// files a bake writes, filterable everywhere.
+pub fn volume_image(volume: &crate::bake::BakedVolume) -> Image {
+    let (size, texels) = volume.texture();
+    let mut data = Vec::with_capacity(texels.len() * 4);
+    for t in &texels {
+        data.extend_from_slice(&crate::io::ktx2::encode_rgb9e5(*t).to_le_bytes());
+    }
+    Image::new(
+        Extent3d {
+            width: size.x,
+            height: size.y,
+            depth_or_array_layers: size.z,
+        },
+        TextureDimension::D3,
+        data,
+        TextureFormat::Rgb9e5Ufloat,
         RenderAssetUsages::default(),
     )
 }
@@ -294,6 +317,7 @@ pub(super) fn poll_bake(
         _ => Err("the bake thread panicked".to_string()),
     };
     let entities = std::mem::take(&mut running.entities);
+    let volume_entities = std::mem::take(&mut running.volume_entities);
     let (mode, before) = (running.mode, running.before.take());
     shows.commands.remove_resource::<RunningBake>();
     status.running = false;
@@ -311,6 +335,16 @@ pub(super) fn poll_bake(
     };
     shows.show(&entities, &baked.lightmaps, before.is_none());
     shows.set_realtime_diffuse(mode);
+    for (entity, volume) in volume_entities.iter().zip(&baked.volumes) {
+        let voxels = shows.images.add(volume_image(volume));
+        if let Ok(mut e) = shows.commands.get_entity(*entity) {
+            e.insert(bevy::light::IrradianceVolume {
+                voxels,
+                intensity: 1.0,
+                affects_lightmapped_meshes: false,
+            });
+        }
+    }
     status.completed += 1;
     status.message = format!(
         "baked {} lightmaps: {} shots, unshot {:.1e}, {:.2} s solve",

@@ -11,6 +11,12 @@
 //! [`Lightmap`] whose image holds irradiance / π, and lights stop lighting baked diffuse twice
 //! (`affects_lightmapped_mesh_diffuse`) when the lightmaps hold their direct light.
 //!
+//! Irradiance volumes: an entity with [`BakeIrradianceVolume`] and a `Transform` (Bevy's
+//! light-probe box, the unit cube under it) is baked with the lightmaps from the same solution
+//! ([`crate::bake::irradiance_volume`]), and gets an `IrradianceVolume` (with its `LightProbe`)
+//! whose 3D image holds the ambient cubes, so objects that move through it take the baked light.
+//! It does not light the lightmapped meshes (their lightmaps hold that light already).
+//!
 //! Start a bake with `commands.trigger(BakeLightmaps)` or the hotkey ([`RadiositySettings::hotkey`],
 //! default F9); cancel with `commands.trigger(CancelBake)`. A request while a bake runs is refused
 //! with a warning. [`BakeStatus`] has the phase, shots and unshot fraction.
@@ -44,7 +50,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::bake::{
-    BakeMode, BakeProgress, BakeSettings, Baked, GatherScope, InstanceLightmap, Quality, bake,
+    BakeMode, BakeProgress, BakeSettings, Baked, GatherScope, InstanceLightmap, Quality, ReadOuts,
+    VolumeBox, bake_with,
 };
 use crate::bevy::runtime::{LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap_lightmap};
 use crate::core::formfactor::Method;
@@ -56,7 +63,7 @@ mod apply;
 mod scene;
 
 use apply::poll_bake;
-pub use apply::{lightmap_image, mesh_with_uv1};
+pub use apply::{lightmap_image, mesh_with_uv1, volume_image};
 use scene::{lights_from_world, world_matrix};
 pub use scene::{material_from_standard, primitive_from_mesh};
 
@@ -77,6 +84,19 @@ impl Default for BakeLightmap {
             texel_density_scale: 1.0,
         }
     }
+}
+
+/// On an entity with a `Transform`: bake an irradiance volume over its light-probe box (the
+/// unit cube [−½, ½]³ under the entity's `GlobalTransform`) with the lightmaps, and give the
+/// entity the `IrradianceVolume` it makes (see the module docs).
+#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq)]
+#[reflect(Component)]
+#[require(Transform)]
+pub struct BakeIrradianceVolume {
+    /// Voxels along the box's x, y and z; `None`: about one a patch size, 2 to 32 a side.
+    pub resolution: Option<UVec3>,
+    /// Rays each voxel face gathers; `None`: [`crate::bake::irradiance_volume::DEFAULT_VOLUME_RAYS`].
+    pub rays: Option<usize>,
 }
 
 /// How bakes run: a [`Quality`] preset, and the knobs an app most often sets over it.
@@ -211,6 +231,8 @@ struct RunningBake {
     /// wait for the whole bake (seen in the preview render test).
     task: Option<std::thread::JoinHandle<Result<(ImportedScene, Baked), String>>>,
     entities: Vec<Entity>,
+    /// The [`BakeIrradianceVolume`] entities, in the order of the bake's volumes.
+    volume_entities: Vec<Entity>,
     progress: Arc<Mutex<(String, usize, f64)>>,
     /// The latest preview not yet shown (older ones are dropped: only the newest matters).
     preview: Arc<Mutex<Option<Vec<InstanceLightmap>>>>,
@@ -239,6 +261,7 @@ impl Plugin for RadiosityPlugin {
             app.add_plugins(LightmapSwapPlugin);
         }
         app.register_type::<BakeLightmap>()
+            .register_type::<BakeIrradianceVolume>()
             .register_type::<RadiositySettings>()
             .register_type::<BakeStatus>()
             .init_resource::<RadiositySettings>()
@@ -288,6 +311,12 @@ fn start_bake(
     mut status: ResMut<BakeStatus>,
     settings: Res<RadiositySettings>,
     targets: Query<BakeTarget>,
+    volumes: Query<(
+        Entity,
+        &GlobalTransform,
+        &BakeIrradianceVolume,
+        Option<&Name>,
+    )>,
     meshes: Res<Assets<Mesh>>,
     materials: Res<Assets<StandardMaterial>>,
     points: Query<(&PointLight, &GlobalTransform, Option<&Name>)>,
@@ -351,11 +380,24 @@ fn start_bake(
             bake_settings.for_scene(&crate::bake::radiosity_scene(&scene, &bake_settings));
         bake_settings.texels_per_unit = Some(resolved.texel_density() * scale);
     }
+    let mut volumes: Vec<_> = volumes.iter().collect();
+    volumes.sort_by_key(|v| v.0);
+    let volume_entities: Vec<Entity> = volumes.iter().map(|v| v.0).collect();
+    let boxes: Vec<VolumeBox> = volumes
+        .into_iter()
+        .map(|(entity, transform, volume, name)| VolumeBox {
+            name: name.map_or_else(|| format!("volume{}", entity.index()), |n| n.to_string()),
+            world_from_volume: glam::DAffine3::from_mat4(world_matrix(transform)),
+            resolution: volume.resolution,
+            rays: volume.rays,
+        })
+        .collect();
     let progress = Arc::new(Mutex::new(("unwrap".to_string(), 0usize, 1.0f64)));
     let preview = Arc::new(Mutex::new(None));
     let cancel = Arc::new(AtomicBool::new(false));
     let spawned = spawn_bake(
         scene,
+        boxes,
         bake_settings,
         settings.output_dir.clone().map(|dir| {
             (
@@ -389,6 +431,7 @@ fn start_bake(
     commands.insert_resource(RunningBake {
         task: Some(task),
         entities,
+        volume_entities,
         progress,
         preview,
         cancel,
@@ -409,6 +452,7 @@ type Shared = (
 /// folder (atomically, so a failed or cancelled bake leaves the last good ones).
 fn spawn_bake(
     scene: ImportedScene,
+    volumes: Vec<VolumeBox>,
     bake_settings: BakeSettings,
     output: Option<(PathBuf, crate::io::output::OutputFormats)>,
     (task_progress, task_preview, task_cancel): Shared,
@@ -416,7 +460,11 @@ fn spawn_bake(
     std::thread::Builder::new()
         .name("radiosity bake".into())
         .spawn(move || {
-            let baked = bake(&scene, &bake_settings, &[], |p| {
+            let read_outs = ReadOuts {
+                probes: &[],
+                volumes: &volumes,
+            };
+            let baked = bake_with(&scene, &bake_settings, read_outs, |p| {
                 let mut shared = task_progress.lock().expect("progress lock");
                 match p {
                     BakeProgress::Phase(phase) => shared.0 = phase.name().into(),

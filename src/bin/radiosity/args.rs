@@ -149,6 +149,18 @@ pub struct BakeArgs {
     /// loads the KTX2.
     #[arg(long)]
     pub exr: bool,
+    /// Also bake an irradiance volume (Bevy's `IrradianceVolume`, for objects that move) over
+    /// the axis-aligned box MIN_X,MIN_Y,MIN_Z,MAX_X,MAX_Y,MAX_Z in the glTF's world
+    /// coordinates; repeat for more boxes. Written under `volumes/` and named in the manifest.
+    #[arg(long, value_parser = parse_box, value_name = "MIN_X,MIN_Y,MIN_Z,MAX_X,MAX_Y,MAX_Z")]
+    pub irradiance_volume: Vec<[f64; 6]>,
+    /// Voxels along x, y and z of every irradiance volume [default: about one a patch size,
+    /// 2 to 32 a side].
+    #[arg(long, value_parser = parse_resolution, value_name = "X,Y,Z")]
+    pub irradiance_volume_resolution: Option<[u32; 3]>,
+    /// Rays each voxel face gathers [default: 1024].
+    #[arg(long)]
+    pub irradiance_volume_rays: Option<usize>,
     #[command(flatten)]
     pub lightmap: LightmapArgs,
     #[command(flatten)]
@@ -406,5 +418,56 @@ pub fn use_threads(threads: Option<usize>) -> Result<(), String> {
             .build_global()
             .map_err(|e| e.to_string()),
         None => Ok(()),
+    }
+}
+
+/// Six comma-separated finite numbers, a box's min corner then its max corner, min below max.
+fn parse_box(text: &str) -> Result<[f64; 6], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("{v:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    let values: [f64; 6] = values.try_into().map_err(|v: Vec<f64>| {
+        format!("six numbers, min x,y,z then max x,y,z (got {})", v.len())
+    })?;
+    if values.iter().any(|v| !v.is_finite()) || (0..3).any(|k| values[k] >= values[k + 3]) {
+        return Err("finite numbers, each min below its max".into());
+    }
+    Ok(values)
+}
+
+/// Three comma-separated voxel counts, 1 or more.
+fn parse_resolution(text: &str) -> Result<[u32; 3], String> {
+    let values: Vec<u32> = text
+        .split(',')
+        .map(|v| v.trim().parse::<u32>().map_err(|e| format!("{v:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    let values: [u32; 3] = values
+        .try_into()
+        .map_err(|v: Vec<u32>| format!("three counts, x,y,z (got {})", v.len()))?;
+    if values.contains(&0) {
+        return Err("each count 1 or more".into());
+    }
+    Ok(values)
+}
+
+impl BakeArgs {
+    /// The irradiance volumes asked for, named `volume_0`, `volume_1`, … in the order given.
+    pub fn volume_boxes(&self) -> Vec<bevy_radiosity::bake::VolumeBox> {
+        self.irradiance_volume
+            .iter()
+            .enumerate()
+            .map(|(k, b)| bevy_radiosity::bake::VolumeBox {
+                resolution: self
+                    .irradiance_volume_resolution
+                    .map(glam::UVec3::from_array),
+                rays: self.irradiance_volume_rays,
+                ..bevy_radiosity::bake::VolumeBox::axis_aligned(
+                    format!("volume_{k}"),
+                    glam::DVec3::new(b[0], b[1], b[2]),
+                    glam::DVec3::new(b[3], b[4], b[5]),
+                )
+            })
+            .collect()
     }
 }

@@ -25,12 +25,17 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
         None => Vec::new(),
     };
     let formats = bevy_radiosity::io::output::OutputFormats { exr: args.exr };
+    let volumes = args.volume_boxes();
+    let read_outs = bevy_radiosity::bake::ReadOuts {
+        probes: &probes,
+        volumes: &volumes,
+    };
     let result = bake_command(
         &args.scene,
         &args.out,
         &settings,
         formats,
-        &probes,
+        read_outs,
         args.quiet,
     )?;
     if let Some(path) = &args.probes_out {
@@ -77,7 +82,7 @@ fn bake_command(
     out: &Path,
     settings: &BakeSettings,
     formats: bevy_radiosity::io::output::OutputFormats,
-    probes: &[Probe],
+    read_outs: bevy_radiosity::bake::ReadOuts,
     quiet: bool,
 ) -> Result<BakeCommandResult, String> {
     let start = Instant::now();
@@ -85,7 +90,7 @@ fn bake_command(
     let load_seconds = start.elapsed().as_secs_f64();
     let bar = progress_bar(quiet);
     let convergence = settings.solver.convergence.max(1e-300);
-    let baked = bevy_radiosity::bake::bake(&scene, settings, probes, |progress| {
+    let baked = bevy_radiosity::bake::bake_with(&scene, settings, read_outs, |progress| {
         match progress {
             BakeProgress::Phase(phase) => {
                 bar.set_prefix(phase.name());
