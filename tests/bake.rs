@@ -25,5 +25,7 @@ mod limits;
 mod meshes;
 #[path = "bake/progress.rs"]
 mod progress;
+#[path = "bake/rebake.rs"]
+mod rebake;
 #[path = "bake/robustness.rs"]
 mod robustness;

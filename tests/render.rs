@@ -716,7 +716,11 @@ fn a_sphere_moving_through_a_baked_irradiance_volume_takes_the_walls_colours() {
         pixel_at(&image, &options, side(near_red, 1.0)),
         pixel_at(&image, &options, side(near_red, -1.0)),
     );
-    eprintln!("beside the red wall: +x side {red_side}, −x side {green_side}");
+    eprintln!(
+        "beside the red wall: +x side {red_side} (R/G {:.2}), −x side {green_side} (R/G {:.2})",
+        redness(red_side),
+        redness(green_side)
+    );
     assert!(
         red_side.max_element() > 0.01,
         "the sphere is lit: {red_side}"
@@ -736,7 +740,12 @@ fn a_sphere_moving_through_a_baked_irradiance_volume_takes_the_walls_colours() {
     frames(&mut app, 10);
     let image = capture(&mut app);
     let green_front = pixel_at(&image, &options, front(near_green));
-    eprintln!("front: beside the red wall {red_front}, beside the green wall {green_front}");
+    eprintln!(
+        "front: beside the red wall {red_front} (R/G {:.2}), beside the green wall \
+         {green_front} (R/G {:.2})",
+        redness(red_front),
+        redness(green_front)
+    );
     assert!(green_front.max_element() > 0.01, "{green_front}");
     assert!(
         redness(red_front) > 1.3 * redness(green_front),
@@ -796,4 +805,61 @@ fn an_in_app_bake_gives_each_bake_irradiance_volume_entity_its_volume() {
         serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.irradiance_volumes.len(), 1);
     assert!(dir.join(&manifest.irradiance_volumes[0].file).exists());
+}
+
+#[test]
+fn an_edited_light_rebakes_by_itself_from_the_last_bakes_solve() {
+    let (mut app, _, _) = baked_cornell("rebake-on-change");
+    assert!(!app.world().resource::<BakeStatus>().resumed);
+    let mean = |bytes: &[u8]| {
+        let values: Vec<f32> = bytes
+            .chunks_exact(2)
+            .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
+            .collect();
+        values.iter().sum::<f32>() / values.len() as f32
+    };
+    let before: Vec<f32> = shown_lightmaps(&mut app)
+        .iter()
+        .map(|(_, b)| mean(b))
+        .collect();
+    app.world_mut()
+        .resource_mut::<RadiositySettings>()
+        .rebake_on_change = true;
+    frames(&mut app, 3);
+    assert_eq!(
+        app.world().resource::<BakeStatus>().completed,
+        1,
+        "nothing changed, no re-bake"
+    );
+    // The ceiling panel twice as bright: every lightmap follows, from a re-bake that resumed.
+    let material = {
+        let materials = app.world().resource::<Assets<StandardMaterial>>();
+        let emissive: Vec<_> = materials
+            .iter()
+            .filter(|(_, m)| m.emissive.to_vec3().max_element() > 0.0)
+            .map(|(id, _)| id)
+            .collect();
+        assert_eq!(emissive.len(), 1, "one emissive material, the panel's");
+        emissive[0]
+    };
+    {
+        let mut materials = app.world_mut().resource_mut::<Assets<StandardMaterial>>();
+        let mut m = materials.get_mut(material).unwrap();
+        m.emissive = LinearRgba::from_vec3(m.emissive.to_vec3() * 2.0);
+    }
+    run_until(&mut app, Duration::from_secs(600), "the re-bake", |w| {
+        w.resource::<BakeStatus>().completed > 1
+    });
+    let status = app.world().resource::<BakeStatus>().clone();
+    assert!(status.resumed, "{}", status.message);
+    frames(&mut app, 3);
+    let after: Vec<f32> = shown_lightmaps(&mut app)
+        .iter()
+        .map(|(_, b)| mean(b))
+        .collect();
+    for (b, a) in before.iter().zip(&after) {
+        // Alpha (1) is a quarter of the values: the light's part is the other three.
+        let ratio = (a - 0.25) / (b - 0.25);
+        assert!((ratio - 2.0).abs() < 0.1, "{b} → {a}: {ratio}");
+    }
 }

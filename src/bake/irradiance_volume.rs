@@ -16,8 +16,10 @@
 //!
 //! Values are E / π, the lightmaps' convention: Bevy multiplies both a lightmap's sample and an
 //! irradiance volume's by the diffuse colour, so a volume with intensity 1 lights a moving object
-//! as the lightmaps light the static ones. The mode follows the bake's: `indirect` leaves the
-//! punctual lights' direct light to Bevy's realtime lights.
+//! as the lightmaps light the static ones. In either mode the punctual lights' direct light is
+//! left out: Bevy's realtime lights keep lighting every mesh without a lightmap, so a baked copy
+//! would count it twice; their reflected light, and the emitters' direct light (which has no
+//! realtime counterpart), are in.
 //!
 //! Layout (read from Bevy 0.19's `irradiance_volume.wgsl`, which is what the GPU runs; its
 //! module's doc comment puts the halves the other way round): a volume of (Rx, Ry, Rz) voxels is
@@ -34,8 +36,9 @@ use serde::{Deserialize, Serialize};
 
 use super::final_gather::{FinalGather, point_seed};
 use super::gather::{GatherScene, HitVisibility};
+use super::solve::OnProgress;
 use super::solve::SolvedPass;
-use super::{BakeContext, BakeMode};
+use super::{BakeContext, BakeError, BakeProgress, Phase};
 use crate::core::field::ElementField;
 use crate::core::formfactor::mix_seed;
 
@@ -53,8 +56,15 @@ pub const MAX_DERIVED_VOXELS: u32 = 4096;
 /// Voxels a side at least (trilinear interpolation needs two).
 const MIN_SIDE: u32 = 2;
 
-/// A voxel is inside a solid when more than this share of its rays met the backs of surfaces
-/// (from inside a closed block, all of them do; beside a wall, none).
+/// The largest side of a 3D texture every wgpu backend holds.
+pub const MAX_TEXTURE_SIDE: u32 = 2048;
+
+/// Voxels at most in a volume of a given resolution: about 640 MB while it is baked (each
+/// voxel's six faces and its inside test, 152 bytes), 100 MB of texture.
+pub const MAX_VOXELS: u64 = 1 << 22;
+
+/// A voxel is inside a solid when its rays' mean share over its six faces that met the backs of
+/// surfaces exceeds this (from inside a closed block, all of them do; beside a wall, none).
 pub const INSIDE_SOLID_SHARE: f64 = 0.25;
 
 /// The six faces of an ambient cube, in this order.
@@ -123,14 +133,19 @@ impl VolumeBox {
             }
             per_side *= low;
         }
-        let side = |n: f64| {
+        // Each side within what a 3D texture holds (the height is 2Ry, the depth 3Rz).
+        let side = |n: f64, most: u32| {
             if n.is_finite() {
-                (n.ceil() as u32).max(MIN_SIDE)
+                (n.ceil().min(most as f64) as u32).max(MIN_SIDE)
             } else {
                 MIN_SIDE
             }
         };
-        UVec3::new(side(per_side.x), side(per_side.y), side(per_side.z))
+        UVec3::new(
+            side(per_side.x, MAX_TEXTURE_SIDE),
+            side(per_side.y, MAX_TEXTURE_SIDE / 2),
+            side(per_side.z, MAX_TEXTURE_SIDE / 3),
+        )
     }
 
     /// Why the box cannot be baked, if it cannot: a degenerate or non-finite transform, or a
@@ -143,13 +158,28 @@ impl VolumeBox {
                 self.name
             ));
         }
-        if let Some(r) = self.resolution {
-            // wgpu's 3D textures hold at least 2048 a side; the depth is 3 Rz.
-            if r.min_element() == 0 || r.x > 2048 || 2 * r.y > 2048 || 3 * r.z > 2048 {
+        // Bevy's Transform holds no shear: the manifest's box would not be the one baked.
+        let axes = [m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis];
+        for (a, b) in [(0, 1), (1, 2), (0, 2)] {
+            let cosine = axes[a].dot(axes[b]) / (axes[a].length() * axes[b].length());
+            if cosine.abs() > 1e-6 {
                 return Err(format!(
-                    "irradiance volume {:?}: resolution {} × {} × {} (each side 1 to 2048 texels, \
-                     the texture being Rx × 2Ry × 3Rz)",
-                    self.name, r.x, r.y, r.z
+                    "irradiance volume {:?}: its box is sheared (a Bevy Transform cannot place it)",
+                    self.name
+                ));
+            }
+        }
+        if let Some(r) = self.resolution {
+            let fits = r.min_element() >= 1
+                && r.x <= MAX_TEXTURE_SIDE
+                && r.y <= MAX_TEXTURE_SIDE / 2
+                && r.z <= MAX_TEXTURE_SIDE / 3;
+            let voxels = r.x as u64 * r.y as u64 * r.z as u64;
+            if !fits || voxels > MAX_VOXELS {
+                return Err(format!(
+                    "irradiance volume {:?}: resolution {} × {} × {} (each side 1 to {} texels, \
+                     the texture being Rx × 2Ry × 3Rz, and at most {MAX_VOXELS} voxels)",
+                    self.name, r.x, r.y, r.z, MAX_TEXTURE_SIDE
                 ));
             }
         }
@@ -206,7 +236,11 @@ impl BakedVolume {
     }
 }
 
-/// Bakes every box from the solved scene.
+/// Voxels baked between two looks at the progress callback (a cancel waits for one batch:
+/// about 1.5 s at the default rays on two cores, from the bundled box's 125 voxels in 0.44 s).
+const VOXEL_BATCH: usize = 512;
+
+/// Bakes every box from the solved scene; `on_progress` may cancel between batches of voxels.
 pub(crate) fn bake_volumes(
     ctx: &BakeContext,
     solved: &SolvedPass,
@@ -214,9 +248,13 @@ pub(crate) fn bake_volumes(
     final_gather: &FinalGather,
     boxes: &[VolumeBox],
     element_size: f64,
-) -> Vec<BakedVolume> {
+    on_progress: &mut OnProgress,
+) -> Result<Vec<BakedVolume>, BakeError> {
     if boxes.is_empty() {
-        return Vec::new();
+        return Ok(Vec::new());
+    }
+    if on_progress(BakeProgress::Phase(Phase::Volumes)).is_break() {
+        return Err(BakeError::Cancelled);
     }
     let indirect = super::probes::indirect_field(ctx, solved);
     let scene = GatherScene {
@@ -226,7 +264,10 @@ pub(crate) fn bake_volumes(
     };
     boxes
         .iter()
-        .map(|volume| bake_volume(ctx, &scene, volume, volume.resolution_for(element_size)))
+        .map(|volume| {
+            let resolution = volume.resolution_for(element_size);
+            bake_volume(ctx, &scene, volume, resolution, on_progress)
+        })
         .collect()
 }
 
@@ -235,55 +276,60 @@ fn bake_volume(
     scene: &GatherScene,
     volume: &VolumeBox,
     resolution: UVec3,
-) -> BakedVolume {
+    on_progress: &mut OnProgress,
+) -> Result<BakedVolume, BakeError> {
     let rays = volume.rays.unwrap_or(DEFAULT_VOLUME_RAYS).max(1);
     let seed = ctx.settings.solver.seed;
     let count = resolution.x as usize * resolution.y as usize * resolution.z as usize;
-    let measured: Vec<([DVec3; 6], f64)> = (0..count)
-        .into_par_iter()
-        .map(|k| {
-            let (x, y, z) = (
-                k as u32 % resolution.x,
-                k as u32 / resolution.x % resolution.y,
-                k as u32 / (resolution.x * resolution.y),
+    let measure = |k: usize| {
+        let (x, y, z) = (
+            k as u32 % resolution.x,
+            k as u32 / resolution.x % resolution.y,
+            k as u32 / (resolution.x * resolution.y),
+        );
+        let point = voxel_centre(&volume.world_from_volume, resolution, UVec3::new(x, y, z));
+        let mut back_faces = 0.0;
+        let faces = std::array::from_fn(|face| {
+            let normal = FACES[face];
+            let d = ctx.direct.at(point, normal, NO_SURFACE);
+            // Seeded by the point and face alone: a voxel reads the same whatever else is
+            // baked, on whatever thread.
+            let g = scene.gather(
+                point,
+                normal,
+                NO_SURFACE,
+                rays,
+                mix_seed(point_seed(seed, point), face as u64),
             );
-            let point = voxel_centre(&volume.world_from_volume, resolution, UVec3::new(x, y, z));
-            let mut back_faces = 0.0;
-            let faces = std::array::from_fn(|face| {
-                let normal = FACES[face];
-                let d = ctx.direct.at(point, normal, NO_SURFACE);
-                // Seeded by the point and face alone: a voxel reads the same whatever else is
-                // baked, on whatever thread.
-                let g = scene.gather(
-                    point,
-                    normal,
-                    NO_SURFACE,
-                    rays,
-                    mix_seed(point_seed(seed, point), face as u64),
-                );
-                back_faces += g.back_face_share / 6.0;
-                let mut e = d.emitters + g.irradiance;
-                if ctx.settings.mode == BakeMode::Full {
-                    e += d.lights;
-                }
-                e / std::f64::consts::PI
-            });
-            (faces, back_faces)
-        })
-        .collect();
+            back_faces += g.back_face_share / 6.0;
+            // Punctual lights light what moves in realtime, whatever the mode (Bevy's
+            // `affects_lightmapped_mesh_diffuse` only spares the lightmapped meshes): their
+            // direct light stays out, their reflected light is in the gather.
+            (d.emitters + g.irradiance) / std::f64::consts::PI
+        });
+        (faces, back_faces)
+    };
+    let mut measured: Vec<([DVec3; 6], f64)> = Vec::with_capacity(count);
+    for start in (0..count).step_by(VOXEL_BATCH) {
+        let end = (start + VOXEL_BATCH).min(count);
+        measured.par_extend((start..end).into_par_iter().map(measure));
+        if end < count && on_progress(BakeProgress::Phase(Phase::Volumes)).is_break() {
+            return Err(BakeError::Cancelled);
+        }
+    }
     let valid: Vec<bool> = measured
         .iter()
         .map(|(_, back)| *back <= INSIDE_SOLID_SHARE)
         .collect();
     let mut voxels: Vec<[DVec3; 6]> = measured.into_iter().map(|(faces, _)| faces).collect();
     let inside_solid = fill_invalid(&mut voxels, valid, resolution);
-    BakedVolume {
+    Ok(BakedVolume {
         name: volume.name.clone(),
         world_from_volume: volume.world_from_volume,
         resolution,
         voxels,
         inside_solid,
-    }
+    })
 }
 
 /// Gives every voxel not `valid` (inside a solid: its light is the solid's dark inside, which

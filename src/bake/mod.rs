@@ -44,6 +44,7 @@ pub mod probes;
 pub mod report;
 pub mod settings;
 pub mod solve;
+pub mod state;
 pub mod subdivide;
 pub mod surfaces;
 pub mod texels;
@@ -63,6 +64,7 @@ pub use irradiance_volume::{BakedVolume, VolumeBox};
 pub use probes::{Probe, ProbeResult};
 pub use report::{BakeError, BakeProgress, BakeReport, Phase, PhaseSeconds, RefinementPass};
 pub use settings::{BakeSettings, DirectLighting, GatherScope, Quality};
+pub use state::BakeState;
 pub use subdivide::radiosity_scene;
 pub use unwrap::UnwrappedPrimitive;
 
@@ -122,6 +124,9 @@ pub struct Baked {
     pub probes: Vec<ProbeResult>,
     /// One per [`ReadOuts::volumes`] box, in its order.
     pub volumes: Vec<BakedVolume>,
+    /// What a later re-bake of an edited scene resumes from ([`bake_from`]); `None` for an
+    /// adaptive element mesh.
+    pub state: Option<BakeState>,
     pub report: BakeReport,
 }
 
@@ -219,8 +224,23 @@ pub fn bake_with(
     scene: &ImportedScene,
     settings: &BakeSettings,
     read_outs: ReadOuts,
+    on_progress: impl FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<Baked, BakeError> {
+    bake_from(scene, settings, read_outs, None, on_progress)
+}
+
+/// [`bake_with`], resuming from `previous` — the kept state of a bake of this scene before an
+/// edit of its lights, emission or albedos — when its element mesh is this bake's: only the
+/// change of light is shot (an energy-delta re-bake, [`state`]). Otherwise, or without one, a
+/// full bake; the report says which, and why.
+pub fn bake_from(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+    read_outs: ReadOuts,
+    previous: Option<&BakeState>,
     mut on_progress: impl FnMut(BakeProgress) -> ControlFlow<()>,
 ) -> Result<Baked, BakeError> {
+    let asked = *settings;
     let mut report = BakeReport {
         meshes: scene.instances.len(),
         triangles: scene.triangle_count(),
@@ -298,7 +318,23 @@ pub fn bake_with(
     let texels = texels::TexelPlans::new(&ctx, atlases);
     report.seconds.direct = clock.elapsed().as_secs_f64();
 
-    let mut solved = solve::solve(&ctx, mesh, &texels, &mut on_progress, &mut report)?;
+    let adaptive = matches!(mesh, subdivide::ElementMesh::Adaptive(_));
+    let mut solved = solve::solve(&ctx, mesh, &texels, previous, &mut on_progress, &mut report)?;
+    let state = if adaptive {
+        None
+    } else {
+        solved
+            .solver
+            .state(&surfaces.scene)
+            .map(|solver| BakeState {
+                settings: asked,
+                volumes: read_outs.volumes.to_vec(),
+                mesh_hash: state::mesh_hash(solved.solver.discretization()),
+                from_emitters: solved.from_emitters.clone(),
+                from_lights: solved.from_lights.clone(),
+                solver,
+            })
+    };
 
     // The texels' phase: the field, then (after the final gather, timed apart) the lightmaps.
     let field_clock = Instant::now();
@@ -337,9 +373,6 @@ pub fn bake_with(
     report.seconds.texels = field_seconds + clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();
-    if !read_outs.volumes.is_empty() {
-        let _ = on_progress(BakeProgress::Phase(Phase::Volumes));
-    }
     let volumes = irradiance_volume::bake_volumes(
         &ctx,
         &solved,
@@ -347,7 +380,8 @@ pub fn bake_with(
         &gather,
         read_outs.volumes,
         report.patch_size / settings.subdivision.elements_per_patch_edge.max(1) as f64,
-    );
+        &mut on_progress,
+    )?;
     for volume in &volumes {
         report.volume_voxels += volume.voxels.len();
         report.volume_voxels_inside_solids += volume.inside_solid;
@@ -357,6 +391,7 @@ pub fn bake_with(
         lightmaps,
         probes,
         volumes,
+        state,
         report,
     })
 }

@@ -82,6 +82,12 @@ pub struct BakeReport {
     /// rest are the texels no record served); 0 without one.
     #[serde(default)]
     pub gather_records: usize,
+    /// Whether the solve resumed from a kept state (an energy-delta re-bake, [`crate::bake::state`]),
+    /// and where a state was given but could not be used, why.
+    #[serde(default)]
+    pub resumed_from_state: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub full_bake_reason: Option<String>,
     /// Voxels of the irradiance volumes baked, and of them those found inside a solid (filled
     /// from their neighbours).
     #[serde(default)]

@@ -18,6 +18,7 @@ use std::ops::ControlFlow;
 use std::time::Instant;
 
 use super::direct::element_direct_mean;
+use super::state::{BakeState, mesh_hash};
 use super::subdivide::ElementMesh;
 use super::surfaces::element_albedo;
 use super::texels::{PlannedTexel, TexelPlans};
@@ -30,15 +31,17 @@ use crate::core::geometry::{Placement, stratified_points};
 use crate::core::patches::Discretization;
 use crate::core::refine::{AdaptiveMesh, DirectCheck, Reason};
 use crate::core::sealing::{point_is_sealed, sealed_fractions};
-use crate::core::solver::{Solution, Solver, SolverSettings, StopReason};
+use crate::core::solver::{Solution, Solver, SolverSettings, SourceChange, StopReason};
 
 /// The progress callback, as the phases share it.
 pub(crate) type OnProgress<'p> = dyn FnMut(BakeProgress) -> ControlFlow<()> + 'p;
 
-/// What a solve starts from: a new element mesh, or a solve to finish at another tolerance.
-enum PassStart {
+/// What a solve starts from: a new element mesh, a solve to finish at another tolerance, or
+/// the kept state of an earlier bake on the same mesh ([`super::state`]).
+enum PassStart<'s> {
     Mesh(Discretization),
     Resume(Box<SolvedPass>),
+    State(Discretization, &'s BakeState),
 }
 
 /// One solve's outcome: the solver, its solution, the elements' sealed fractions when a
@@ -49,6 +52,8 @@ pub(crate) struct SolvedPass {
     pub solution: Solution,
     pub sealed: Option<Vec<f64>>,
     pub from_lights: Vec<DVec3>,
+    /// Each element's direct irradiance from emitting surfaces (what a re-bake compares).
+    pub from_emitters: Vec<DVec3>,
 }
 
 /// Per element, what the texels interpolate: the reflected light when direct light is exact
@@ -102,12 +107,14 @@ impl SolvedPass {
     }
 }
 
-/// Solves `mesh` to the final tolerance (refining it first where it is adaptive); the books
-/// and the seconds go to `report`.
+/// Solves `mesh` to the final tolerance (refining it first where it is adaptive), resuming
+/// from `previous` where it was solved on the same mesh; the books, the seconds and whether it
+/// resumed (or why not) go to `report`.
 pub(crate) fn solve(
     ctx: &BakeContext,
     mesh: ElementMesh,
     texels: &TexelPlans,
+    previous: Option<&BakeState>,
     on_progress: &mut OnProgress,
     report: &mut BakeReport,
 ) -> Result<SolvedPass, BakeError> {
@@ -122,10 +129,35 @@ pub(crate) fn solve(
     let (solved, mesh) = match mesh {
         ElementMesh::Uniform(discretization) => {
             let solver_settings = settings.solver_for(&discretization);
-            let solved = passes.pass(PassStart::Mesh(discretization), solver_settings)?;
+            let surfaces = ctx.surfaces.scene.surfaces.len();
+            let start = match previous {
+                Some(state)
+                    if state.mesh_hash == mesh_hash(&discretization)
+                        && state.fits(&discretization, surfaces) =>
+                {
+                    report.resumed_from_state = true;
+                    PassStart::State(discretization, state)
+                }
+                Some(_) => {
+                    report.full_bake_reason = Some(
+                        "the element mesh differs from the one the kept state was solved on \
+                         (geometry, units or subdivision changed): a full bake"
+                            .into(),
+                    );
+                    PassStart::Mesh(discretization)
+                }
+                None => PassStart::Mesh(discretization),
+            };
+            let solved = passes.pass(start, solver_settings)?;
             (solved, None)
         }
         ElementMesh::Adaptive(mut mesh) => {
+            if previous.is_some() {
+                report.full_bake_reason = Some(
+                    "an adaptive element mesh follows the light it was refined for: a full bake"
+                        .into(),
+                );
+            }
             let solved = refine(&mut passes, &mut mesh, report)?;
             (solved, Some(mesh))
         }
@@ -243,6 +275,10 @@ fn refine(
     }
 }
 
+/// A solver ready to shoot, the elements' sealed fractions (where computed) and their direct
+/// light from punctual lights and from emitters.
+type Started = (Solver, Option<Vec<f64>>, Vec<DVec3>, Vec<DVec3>);
+
 /// The solves of one bake, and their seconds.
 struct Passes<'a, 'p> {
     ctx: &'a BakeContext<'a>,
@@ -260,10 +296,16 @@ impl Passes<'_, '_> {
         start: PassStart,
         solver_settings: SolverSettings,
     ) -> Result<SolvedPass, BakeError> {
-        let (mut solver, sealed, from_lights) = match start {
+        let (mut solver, sealed, from_lights, from_emitters) = match start {
             PassStart::Mesh(discretization) => {
                 let clock = Instant::now();
-                let solved = self.start(discretization, solver_settings);
+                let solved = self.start(discretization, solver_settings, None)?;
+                self.direct_seconds += clock.elapsed().as_secs_f64();
+                solved
+            }
+            PassStart::State(discretization, state) => {
+                let clock = Instant::now();
+                let solved = self.start(discretization, solver_settings, Some(state))?;
                 self.direct_seconds += clock.elapsed().as_secs_f64();
                 solved
             }
@@ -272,10 +314,11 @@ impl Passes<'_, '_> {
                     mut solver,
                     sealed,
                     from_lights,
+                    from_emitters,
                     ..
                 } = *pass;
                 solver.set_convergence(solver_settings.convergence);
-                (solver, sealed, from_lights)
+                (solver, sealed, from_lights, from_emitters)
             }
         };
         let _ = (self.on_progress)(BakeProgress::Phase(Phase::Solve));
@@ -287,23 +330,40 @@ impl Passes<'_, '_> {
             solution,
             sealed,
             from_lights,
+            from_emitters,
         })
     }
 
     /// A solver on `discretization` with the elements' albedos and direct light: its sealed
     /// fractions where previews or element-borne direct light need them, and each element's
-    /// direct light from punctual lights.
+    /// direct light from punctual lights and from emitters. From `previous` (solved on the same
+    /// mesh) it resumes that solve and takes only the change of albedo and direct light
+    /// ([`crate::core::solver::SolverState`]).
     fn start(
         &self,
         discretization: Discretization,
         solver_settings: SolverSettings,
-    ) -> (Solver, Option<Vec<f64>>, Vec<DVec3>) {
+        previous: Option<&BakeState>,
+    ) -> Result<Started, BakeError> {
         let (ctx, settings) = (self.ctx, self.ctx.settings);
         let s = ctx.surfaces;
         let element_albedo =
             element_albedo(ctx.scene, &s.scene, &s.sources, &discretization, settings);
-        let mut solver = Solver::new(&s.scene, discretization, solver_settings);
-        solver.set_element_albedo(element_albedo);
+        let mut solver = match previous {
+            Some(state) => Solver::from_state(
+                &s.scene,
+                discretization,
+                solver_settings,
+                &state.solver,
+                element_albedo,
+            )
+            .map_err(BakeError::Settings)?,
+            None => {
+                let mut solver = Solver::new(&s.scene, discretization, solver_settings);
+                solver.set_element_albedo(element_albedo);
+                solver
+            }
+        };
         let points = settings.solver.shooting_points.max(4);
         // Sealed fractions first where the elements carry direct light: the field shows an
         // element's value / (1 − sealed fraction), so its direct light must be the mean over
@@ -338,9 +398,23 @@ impl Passes<'_, '_> {
                 }
             })
             .unzip();
-        solver.replace_emission_with(&from_emitters);
-        solver.add_direct_irradiance(&from_lights);
-        (solver, sealed, from_lights)
+        match previous {
+            Some(state) => solver.change_sources(
+                &s.scene,
+                &SourceChange {
+                    old_surface_emission: &state.solver.surface_emission,
+                    old_emitters: &state.from_emitters,
+                    new_emitters: &from_emitters,
+                    old_lights: &state.from_lights,
+                    new_lights: &from_lights,
+                },
+            ),
+            None => {
+                solver.replace_emission_with(&from_emitters);
+                solver.add_direct_irradiance(&from_lights);
+            }
+        }
+        Ok((solver, sealed, from_lights, from_emitters))
     }
 
     /// Progressive refinement to the solver's tolerance, a preview every

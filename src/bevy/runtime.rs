@@ -243,7 +243,14 @@ fn apply_on_ready(
         }
     }
     for volume in &manifest.irradiance_volumes {
-        let voxels = asset_server.load(format!("{}/{}", apply.folder, volume.file));
+        // Trilinear between voxels, whatever the app's default sampler (a pixel-art app's
+        // nearest one would show the voxels as blocks).
+        let voxels = asset_server
+            .load_builder()
+            .with_settings(|settings: &mut bevy::image::ImageLoaderSettings| {
+                settings.sampler = bevy::image::ImageSampler::linear();
+            })
+            .load(format!("{}/{}", apply.folder, volume.file));
         let transform = Transform {
             translation: Vec3::from_array(volume.translation),
             rotation: Quat::from_array(volume.rotation),

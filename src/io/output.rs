@@ -245,6 +245,9 @@ pub fn render_bake_files(
         ));
         volumes.push(manifest_volume(volume, file));
     }
+    if let Some(state) = &baked.state {
+        files.push((PathBuf::from(STATE_FILE), state.to_bytes()?));
+    }
     let glb = crate::io::gltf_export::glb_bytes(&export_scene(scene, baked)?);
     files.push((PathBuf::from("lightmapped.glb"), glb));
     let manifest = Manifest {
@@ -264,6 +267,10 @@ pub fn render_bake_files(
     files.push((PathBuf::from("manifest.json"), json));
     Ok(BakeFiles { files })
 }
+
+/// The kept state of a bake (`bake::state`), beside the manifest: what `radiosity rebake`
+/// resumes from.
+pub const STATE_FILE: &str = "bake_state.bin";
 
 /// A baked volume's manifest entry, its voxels in `file`.
 pub fn manifest_volume(volume: &crate::bake::BakedVolume, file: String) -> ManifestVolume {

@@ -56,7 +56,11 @@ fn the_nodal_rule_flag_is_honoured_and_conserving_is_the_element_lit_default() {
         }
         let (code, _, stderr) = radiosity(&args);
         assert_eq!(code, 0, "{stderr}");
-        snapshot(&out)
+        // The kept state records the settings as asked (a rule named or left to the default),
+        // so the comparison is of what the game loads.
+        let mut files = snapshot(&out);
+        files.retain(|(name, _)| name != "bake_state.bin");
+        files
     };
     let default = bake(None);
     assert_eq!(default, bake(Some("conserving")));
@@ -231,8 +235,8 @@ fn a_generated_level_bakes_to_byte_identical_files_on_one_and_two_threads() {
             snapshot(&out)
         })
         .collect();
-    // A KTX2 and a PNG per mesh, the glb and the manifest.
-    assert_eq!(listings[0].len(), 2 * 16 + 2, "{} files", listings[0].len());
+    // A KTX2 and a PNG per mesh, the glb, the manifest and the kept state.
+    assert_eq!(listings[0].len(), 2 * 16 + 3, "{} files", listings[0].len());
     assert_eq!(listings[0], listings[1]);
 }
 

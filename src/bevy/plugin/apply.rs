@@ -40,7 +40,7 @@ pub fn volume_image(volume: &crate::bake::BakedVolume) -> Image {
     for t in &texels {
         data.extend_from_slice(&crate::io::ktx2::encode_rgb9e5(*t).to_le_bytes());
     }
-    Image::new(
+    let mut image = Image::new(
         Extent3d {
             width: size.x,
             height: size.y,
@@ -50,7 +50,10 @@ pub fn volume_image(volume: &crate::bake::BakedVolume) -> Image {
         data,
         TextureFormat::Rgb9e5Ufloat,
         RenderAssetUsages::default(),
-    )
+    );
+    // Trilinear between voxels, whatever the app's default sampler.
+    image.sampler = bevy::image::ImageSampler::linear();
+    image
 }
 
 /// The mesh re-indexed by the unwrap (vertices split along chart seams: each output vertex
@@ -288,6 +291,7 @@ impl Shows<'_, '_> {
 pub(super) fn poll_bake(
     running: Option<ResMut<RunningBake>>,
     mut status: ResMut<BakeStatus>,
+    mut last: ResMut<LastBake>,
     mut shows: Shows,
 ) {
     let Some(mut running) = running else {
@@ -319,10 +323,11 @@ pub(super) fn poll_bake(
     let entities = std::mem::take(&mut running.entities);
     let volume_entities = std::mem::take(&mut running.volume_entities);
     let (mode, before) = (running.mode, running.before.take());
+    let sources = std::mem::take(&mut running.sources);
     shows.commands.remove_resource::<RunningBake>();
     status.running = false;
     status.phase.clear();
-    let (_, baked) = match result {
+    let (_, mut baked) = match result {
         Ok(done) => done,
         Err(message) => {
             if let Some(before) = before {
@@ -346,13 +351,23 @@ pub(super) fn poll_bake(
         }
     }
     status.completed += 1;
+    status.resumed = baked.report.resumed_from_state;
     status.message = format!(
-        "baked {} lightmaps: {} shots, unshot {:.1e}, {:.2} s solve",
+        "baked {} lightmaps: {} shots, unshot {:.1e}, {:.2} s solve{}",
         baked.lightmaps.len(),
         baked.report.shots,
         baked.report.unshot_fraction,
-        baked.report.seconds.solve
+        baked.report.seconds.solve,
+        if status.resumed {
+            " (resumed from the last bake)"
+        } else {
+            ""
+        }
     );
+    *last = LastBake {
+        state: baked.state.take(),
+        sources: Some(sources),
+    };
     info!("radiosity: {}", status.message);
 }
 

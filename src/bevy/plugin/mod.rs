@@ -17,6 +17,12 @@
 //! whose 3D image holds the ambient cubes, so objects that move through it take the baked light.
 //! It does not light the lightmapped meshes (their lightmaps hold that light already).
 //!
+//! Re-bakes resume: the last finished bake's solve is kept ([`crate::bake::BakeState`]), and a
+//! bake of the same meshes after an edit of lights, emission or base colours starts from it and
+//! shoots only the change of light ([`crate::bake::bake_from`]; [`BakeStatus::resumed`] says
+//! whether it could). With [`RadiositySettings::rebake_on_change`] such an edit starts the
+//! re-bake by itself.
+//!
 //! Start a bake with `commands.trigger(BakeLightmaps)` or the hotkey ([`RadiositySettings::hotkey`],
 //! default F9); cancel with `commands.trigger(CancelBake)`. A request while a bake runs is refused
 //! with a warning. [`BakeStatus`] has the phase, shots and unshot fraction.
@@ -51,7 +57,7 @@ use std::sync::{Arc, Mutex};
 
 use crate::bake::{
     BakeMode, BakeProgress, BakeSettings, Baked, GatherScope, InstanceLightmap, Quality, ReadOuts,
-    VolumeBox, bake_with,
+    VolumeBox, bake_from,
 };
 use crate::bevy::runtime::{LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap_lightmap};
 use crate::core::formfactor::Method;
@@ -93,7 +99,8 @@ impl Default for BakeLightmap {
 #[reflect(Component)]
 #[require(Transform)]
 pub struct BakeIrradianceVolume {
-    /// Voxels along the box's x, y and z; `None`: about one a patch size, 2 to 32 a side.
+    /// Voxels along the box's x, y and z; `None`: about one an element size, at least 2 a side
+    /// and at most 4,096 voxels.
     pub resolution: Option<UVec3>,
     /// Rays each voxel face gathers; `None`: [`crate::bake::irradiance_volume::DEFAULT_VOLUME_RAYS`].
     pub rays: Option<usize>,
@@ -146,6 +153,11 @@ pub struct RadiositySettings {
     /// fails before allocating, and the last good lightmaps stay; `None`: three quarters of the
     /// machine's memory.
     pub memory_limit: Option<u64>,
+    /// After a finished bake, re-bake by itself when a light (its colour, intensity, range,
+    /// cone or place) or a baked mesh's material (base colour, metallic, emissive) changes; the
+    /// re-bake resumes from the last one's solve. Off by default: an app that animates its
+    /// lights would re-bake every frame it changes them.
+    pub rebake_on_change: bool,
 }
 
 impl Default for RadiositySettings {
@@ -174,6 +186,7 @@ impl RadiositySettings {
             final_gather_rays: core.final_gather_rays,
             final_gather_scope: core.final_gather_scope,
             memory_limit: core.memory_limit,
+            rebake_on_change: false,
         }
     }
 
@@ -219,6 +232,9 @@ pub struct BakeStatus {
     pub previews: u32,
     /// Bakes finished and applied since the app started.
     pub completed: u32,
+    /// Whether the running (or last) bake resumed from the one before it (only the change of
+    /// light shot), rather than baking afresh.
+    pub resumed: bool,
     /// The last bake's outcome, for a UI or a log.
     pub message: String,
 }
@@ -240,6 +256,22 @@ struct RunningBake {
     mode: BakeMode,
     /// What the app showed before the first preview changed it, to put back on failure.
     before: Option<Shown>,
+    /// The lights and materials this bake reads ([`sources_fingerprint`]).
+    sources: String,
+}
+
+/// What the last finished bake leaves for the next: its solve's state, which a re-bake of the
+/// same meshes resumes from, and the lights and materials it baked ([`sources_fingerprint`]).
+#[derive(Resource, Default)]
+pub(crate) struct LastBake {
+    state: Option<crate::bake::BakeState>,
+    sources: Option<String>,
+}
+
+/// The lights and materials a bake of `scene` reads, as text to compare: a change of any of
+/// them (and nothing else) is what a resumed re-bake is for.
+fn sources_fingerprint(scene: &ImportedScene) -> String {
+    format!("{:?}|{:?}", scene.lights, scene.materials)
 }
 
 /// The meshes, lightmaps (with their images' contents) and light flags the app showed.
@@ -266,11 +298,14 @@ impl Plugin for RadiosityPlugin {
             .register_type::<BakeStatus>()
             .init_resource::<RadiositySettings>()
             .init_resource::<BakeStatus>()
+            .init_resource::<LastBake>()
             .add_observer(start_bake)
             .add_observer(cancel_bake)
             .add_systems(
                 Update,
-                (bake_hotkey, poll_bake).chain().after(LightmapSwaps),
+                (bake_hotkey, rebake_on_change, poll_bake)
+                    .chain()
+                    .after(LightmapSwaps),
             );
     }
 }
@@ -283,6 +318,44 @@ fn bake_hotkey(
     if let (Some(keys), Some(key)) = (keys, settings.hotkey)
         && keys.just_pressed(key)
     {
+        commands.trigger(BakeLightmaps);
+    }
+}
+
+/// With [`RadiositySettings::rebake_on_change`]: re-bake when the lights or the baked meshes'
+/// materials differ from what the last finished bake read.
+#[allow(clippy::too_many_arguments)]
+fn rebake_on_change(
+    settings: Res<RadiositySettings>,
+    running: Option<Res<RunningBake>>,
+    mut last: ResMut<LastBake>,
+    targets: Query<BakeTarget>,
+    materials: Res<Assets<StandardMaterial>>,
+    points: Query<(&PointLight, &GlobalTransform, Option<&Name>)>,
+    spots: Query<(&SpotLight, &GlobalTransform, Option<&Name>)>,
+    suns: Query<(&DirectionalLight, &GlobalTransform, Option<&Name>)>,
+    mut commands: Commands,
+) {
+    if !settings.rebake_on_change || running.is_some() || last.sources.is_none() {
+        return;
+    }
+    let mut scene = ImportedScene::default();
+    let mut targets: Vec<_> = targets.iter().collect();
+    targets.sort_by_key(|t| t.0);
+    for (entity, _, material, _, _, name) in targets {
+        let name = name.map_or_else(|| format!("entity{}", entity.index()), |n| n.to_string());
+        scene.materials.push(
+            materials
+                .get(&material.0)
+                .map(|m| material_from_standard(&name, m))
+                .unwrap_or_default(),
+        );
+    }
+    scene.lights = lights_from_world(&points, &spots, &suns);
+    let sources = sources_fingerprint(&scene);
+    if last.sources.as_ref() != Some(&sources) {
+        // Once per change: a failed re-bake is not retried every frame.
+        last.sources = Some(sources);
         commands.trigger(BakeLightmaps);
     }
 }
@@ -311,6 +384,7 @@ fn start_bake(
     mut status: ResMut<BakeStatus>,
     settings: Res<RadiositySettings>,
     targets: Query<BakeTarget>,
+    last: Res<LastBake>,
     volumes: Query<(
         Entity,
         &GlobalTransform,
@@ -395,9 +469,11 @@ fn start_bake(
     let progress = Arc::new(Mutex::new(("unwrap".to_string(), 0usize, 1.0f64)));
     let preview = Arc::new(Mutex::new(None));
     let cancel = Arc::new(AtomicBool::new(false));
+    let sources = sources_fingerprint(&scene);
     let spawned = spawn_bake(
         scene,
         boxes,
+        last.state.clone(),
         bake_settings,
         settings.output_dir.clone().map(|dir| {
             (
@@ -437,6 +513,7 @@ fn start_bake(
         cancel,
         mode: settings.mode,
         before: None,
+        sources,
     });
 }
 
@@ -453,6 +530,7 @@ type Shared = (
 fn spawn_bake(
     scene: ImportedScene,
     volumes: Vec<VolumeBox>,
+    previous: Option<crate::bake::BakeState>,
     bake_settings: BakeSettings,
     output: Option<(PathBuf, crate::io::output::OutputFormats)>,
     (task_progress, task_preview, task_cancel): Shared,
@@ -464,7 +542,7 @@ fn spawn_bake(
                 probes: &[],
                 volumes: &volumes,
             };
-            let baked = bake_with(&scene, &bake_settings, read_outs, |p| {
+            let baked = bake_from(&scene, &bake_settings, read_outs, previous.as_ref(), |p| {
                 let mut shared = task_progress.lock().expect("progress lock");
                 match p {
                     BakeProgress::Phase(phase) => shared.0 = phase.name().into(),

@@ -75,6 +75,29 @@ pub enum Command {
     /// (for the game) and a PNG preview (and with --exr a half-float EXR); manifest.json, and the
     /// unwrapped scene lightmapped.glb.
     Bake(Box<BakeArgs>),
+    /// Re-bake DIR (a folder `radiosity bake` wrote) for an edited scene, starting from the
+    /// solve it kept (DIR/bake_state.bin): where only lights, emission or albedos changed,
+    /// only the change of light is shot (an energy-delta re-bake); otherwise a full bake, with
+    /// the reason in the report. The settings are the first bake's.
+    Rebake {
+        /// The folder of the earlier bake.
+        dir: PathBuf,
+        /// The edited glTF scene.
+        #[arg(long)]
+        scene: PathBuf,
+        /// Where the new bake goes [default: DIR, replaced file by file, atomically].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Also write the report to this file.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Also write each lightmap as a half-float EXR.
+        #[arg(long)]
+        exr: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Speed against error of every method in one run; writes a Markdown report (and JSON).
     #[cfg(feature = "scenes")]
     Bench {
@@ -154,8 +177,8 @@ pub struct BakeArgs {
     /// coordinates; repeat for more boxes. Written under `volumes/` and named in the manifest.
     #[arg(long, value_parser = parse_box, value_name = "MIN_X,MIN_Y,MIN_Z,MAX_X,MAX_Y,MAX_Z")]
     pub irradiance_volume: Vec<[f64; 6]>,
-    /// Voxels along x, y and z of every irradiance volume [default: about one a patch size,
-    /// 2 to 32 a side].
+    /// Voxels along x, y and z of every irradiance volume [default: about one an element size,
+    /// at least 2 a side and at most 4,096 voxels].
     #[arg(long, value_parser = parse_resolution, value_name = "X,Y,Z")]
     pub irradiance_volume_resolution: Option<[u32; 3]>,
     /// Rays each voxel face gathers [default: 1024].
@@ -280,7 +303,8 @@ pub struct SolverArgs {
     /// Hemicube top-face resolution [default: 128].
     #[arg(long)]
     pub hemicube_resolution: Option<u32>,
-    /// Rays per shooting point (raycast) [default: 1024].
+    /// Rays per shooting point (raycast) [default: 1024 for `solve`, the library's 4096 for
+    /// `bake`].
     #[arg(long)]
     pub rays: Option<u32>,
     /// Target patch edge length, scene units [default: 0.25 m, in the scene's units read off its
@@ -357,7 +381,7 @@ impl SolverArgs {
         dome.visibility = self.dome_visibility.unwrap_or(dome.visibility);
         let hemicube = &mut settings.hemicube;
         hemicube.resolution = self.hemicube_resolution.unwrap_or(hemicube.resolution);
-        settings.raycast.rays = self.rays.unwrap_or(1024);
+        settings.raycast.rays = self.rays.unwrap_or(base.raycast.rays);
         settings
     }
 }

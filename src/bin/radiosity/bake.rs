@@ -36,6 +36,7 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
         &settings,
         formats,
         read_outs,
+        None,
         args.quiet,
     )?;
     if let Some(path) = &args.probes_out {
@@ -44,6 +45,51 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
     }
     let json = serde_json::to_string_pretty(&result.report).map_err(|e| e.to_string())?;
     if let Some(path) = &args.report {
+        write_atomically(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(json)
+}
+
+/// What `radiosity rebake` was given.
+pub struct Rebake<'a> {
+    pub dir: &'a Path,
+    pub scene: &'a Path,
+    pub out: &'a Path,
+    pub report: Option<&'a Path>,
+    pub exr: bool,
+    pub quiet: bool,
+}
+
+/// Runs `radiosity rebake`: the kept state of `dir`'s bake, the edited scene, the first bake's
+/// settings and volumes; its report as JSON.
+pub fn rebake(args: &Rebake) -> Result<String, String> {
+    let path = args.dir.join(bevy_radiosity::io::output::STATE_FILE);
+    let bytes = std::fs::read(&path).map_err(|e| {
+        format!(
+            "{}: {e} (a bake written by `radiosity bake` keeps its state there)",
+            path.display()
+        )
+    })?;
+    let state = bevy_radiosity::bake::BakeState::from_bytes(&bytes)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let settings = state.settings;
+    let volumes = state.volumes.clone();
+    let read_outs = bevy_radiosity::bake::ReadOuts {
+        probes: &[],
+        volumes: &volumes,
+    };
+    let formats = bevy_radiosity::io::output::OutputFormats { exr: args.exr };
+    let result = bake_command(
+        args.scene,
+        args.out,
+        &settings,
+        formats,
+        read_outs,
+        Some(&state),
+        args.quiet,
+    )?;
+    let json = serde_json::to_string_pretty(&result.report).map_err(|e| e.to_string())?;
+    if let Some(path) = args.report {
         write_atomically(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(json)
@@ -83,6 +129,7 @@ fn bake_command(
     settings: &BakeSettings,
     formats: bevy_radiosity::io::output::OutputFormats,
     read_outs: bevy_radiosity::bake::ReadOuts,
+    previous: Option<&bevy_radiosity::bake::BakeState>,
     quiet: bool,
 ) -> Result<BakeCommandResult, String> {
     let start = Instant::now();
@@ -90,28 +137,29 @@ fn bake_command(
     let load_seconds = start.elapsed().as_secs_f64();
     let bar = progress_bar(quiet);
     let convergence = settings.solver.convergence.max(1e-300);
-    let baked = bevy_radiosity::bake::bake_with(&scene, settings, read_outs, |progress| {
-        match progress {
-            BakeProgress::Phase(phase) => {
-                bar.set_prefix(phase.name());
-                bar.set_message("");
+    let baked =
+        bevy_radiosity::bake::bake_from(&scene, settings, read_outs, previous, |progress| {
+            match progress {
+                BakeProgress::Phase(phase) => {
+                    bar.set_prefix(phase.name());
+                    bar.set_message("");
+                }
+                BakeProgress::Shot(p) => {
+                    bar.set_position(solve_position(p.unshot_fraction, convergence));
+                    bar.set_message(format!(
+                        "{} shots, unshot {:.2e}",
+                        p.shots, p.unshot_fraction
+                    ));
+                }
+                BakeProgress::Preview(_) => {}
+                BakeProgress::Gather { done, total } => {
+                    bar.set_position((1000 * done / total.max(1)) as u64);
+                    bar.set_message(format!("{done} of {total} texels"));
+                }
             }
-            BakeProgress::Shot(p) => {
-                bar.set_position(solve_position(p.unshot_fraction, convergence));
-                bar.set_message(format!(
-                    "{} shots, unshot {:.2e}",
-                    p.shots, p.unshot_fraction
-                ));
-            }
-            BakeProgress::Preview(_) => {}
-            BakeProgress::Gather { done, total } => {
-                bar.set_position((1000 * done / total.max(1)) as u64);
-                bar.set_message(format!("{done} of {total} texels"));
-            }
-        }
-        ControlFlow::Continue(())
-    })
-    .map_err(|e| format!("{}: {e}", scene_path.display()))?;
+            ControlFlow::Continue(())
+        })
+        .map_err(|e| format!("{}: {e}", scene_path.display()))?;
     bar.set_prefix("write");
     let write_start = Instant::now();
     let files = bevy_radiosity::io::output::render_bake_files(&scene, &baked, settings, formats)?;

@@ -81,6 +81,21 @@ fn run(command: Command) -> Result<String, String> {
             Ok(json)
         }
         Command::Bake(args) => bake::run(&args),
+        Command::Rebake {
+            dir,
+            scene,
+            out,
+            report,
+            exr,
+            quiet,
+        } => bake::rebake(&bake::Rebake {
+            dir: &dir,
+            scene: &scene,
+            out: out.as_deref().unwrap_or(&dir),
+            report: report.as_deref(),
+            exr,
+            quiet,
+        }),
         #[cfg(feature = "scenes")]
         Command::Bench { out, quick } => bench::run(&out, quick),
         #[cfg(feature = "scenes")]

@@ -59,7 +59,12 @@ pub fn solve(path: &PathBuf, args: &SolverArgs, quiet: bool) -> Result<SolveRepo
     let mut solver = Solver::new(
         &scene,
         discretization,
-        args.settings_over(SolverSettings::default()),
+        args.settings_over({
+            // A quick Monte Carlo baseline for JSON scenes: 1,024 rays a shooting point.
+            let mut base = SolverSettings::default();
+            base.raycast.rays = 1024;
+            base
+        }),
     );
     let bar = progress_bar(quiet);
     bar.set_prefix("solve");

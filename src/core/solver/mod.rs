@@ -64,9 +64,11 @@ use crate::core::scene::Scene;
 use crate::core::sealing::{point_is_sealed, sealing_gap};
 
 mod books;
+mod resume;
 mod settings;
 
 pub use books::{EnergyBalance, Progress, Solution, StopReason};
+pub use resume::{SolverState, SourceChange};
 pub use settings::SolverSettings;
 pub(crate) use settings::yes;
 
@@ -101,6 +103,9 @@ pub struct Solver {
     shots: usize,
     /// The scene's sealing tolerance ([`sealing_gap`]).
     sealing_gap: f64,
+    /// Whether unshot power may be negative (a solve resumed from another's state,
+    /// [`resume`]): patches are then chosen, and convergence judged, by its magnitude.
+    signed: bool,
 }
 
 impl Solver {
@@ -155,6 +160,7 @@ impl Solver {
             },
             shots: 0,
             sealing_gap: sealing_gap(scene),
+            signed: false,
             discretization,
         }
     }
@@ -270,7 +276,7 @@ impl Solver {
     pub fn solve(&mut self, mut on_shot: impl FnMut(&Progress) -> ControlFlow<()>) -> Solution {
         let emitted = self.energy.emitted.element_sum();
         let stop = loop {
-            let unshot = self.energy.unshot.element_sum();
+            let unshot = self.unshot_magnitude();
             if unshot <= self.settings.convergence * emitted {
                 break StopReason::Converged;
             }
@@ -282,7 +288,7 @@ impl Solver {
             let progress = Progress {
                 shots: self.shots,
                 patch,
-                unshot_fraction: self.energy.unshot.element_sum() / emitted,
+                unshot_fraction: self.unshot_magnitude() / emitted,
                 energy: self.energy,
             };
             if on_shot(&progress).is_break() {
@@ -330,6 +336,24 @@ impl Solver {
         interreflection * self.energy.unshot / total_area
     }
 
+    /// The unshot power the convergence test weighs, channels summed: the books' own where it
+    /// cannot be negative; for a signed solve the sum of its magnitudes over patches and
+    /// channels (positive and negative power left would otherwise cancel in the books).
+    fn unshot_magnitude(&self) -> f64 {
+        if !self.signed {
+            return self.energy.unshot.element_sum();
+        }
+        self.discretization
+            .patches
+            .par_iter()
+            .zip(&self.patch_unshot)
+            .with_min_len(PATCHES_PER_TASK)
+            .map(|(patch, unshot)| unshot.abs().element_sum() * patch.area)
+            .collect::<Vec<f64>>()
+            .iter()
+            .sum()
+    }
+
     /// The patch with the most unshot power, ties to the lower index. In parallel over patches:
     /// the maximum under that order is associative and commutative, so the choice does not depend
     /// on the thread count.
@@ -347,7 +371,14 @@ impl Solver {
             .zip(&self.patch_unshot)
             .enumerate()
             .with_min_len(PATCHES_PER_TASK)
-            .map(|(i, (patch, unshot))| (unshot.element_sum() * patch.area, i))
+            .map(|(i, (patch, unshot))| {
+                let power = if self.signed {
+                    unshot.abs().element_sum()
+                } else {
+                    unshot.element_sum()
+                };
+                (power * patch.area, i)
+            })
             .reduce(|| (f64::NEG_INFINITY, 0), better)
             .1
     }
@@ -357,7 +388,12 @@ impl Solver {
         let shot_radiosity = self.patch_unshot[patch_index];
         let shot_power = shot_radiosity * patch.area;
         let seed = mix_seed(self.settings.seed, self.shots as u64);
-        let power = shot_power.element_sum();
+        // A signed shot's resolution follows the power it moves, whichever its sign.
+        let power = if self.signed {
+            shot_power.abs().element_sum()
+        } else {
+            shot_power.element_sum()
+        };
         let first = *self.first_shot_power.get_or_insert(power);
         let level = self.settings.level_for(power, first);
         self.shots_by_level[level as usize] += 1;
@@ -373,7 +409,16 @@ impl Solver {
             patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
         let elements = &self.discretization.elements[members.clone()];
         let unshot = &self.element_unshot[members.clone()];
-        let by_element = settings.shoot_element_distribution && elements.len() > 1;
+        // A signed shot is spread by its elements' shares of its sign; one whose channels
+        // disagree in sign (a recoloured light) has no one density and shoots uniformly.
+        let sign = if shot_radiosity.cmpge(DVec3::ZERO).all() {
+            1.0
+        } else if shot_radiosity.cmple(DVec3::ZERO).all() {
+            -1.0
+        } else {
+            0.0
+        };
+        let by_element = settings.shoot_element_distribution && elements.len() > 1 && sign != 0.0;
         let (normal, surface, receivers, gap) = (
             patch.normal,
             patch.surface,
@@ -384,7 +429,7 @@ impl Solver {
             if point_is_sealed(x, normal, surface, receivers, gap) {
                 0.0
             } else if by_element {
-                unshot[element_under(elements, x)].element_sum().max(0.0)
+                (sign * unshot[element_under(elements, x)].element_sum()).max(0.0)
             } else {
                 1.0
             }

@@ -1,0 +1,209 @@
+//! Re-solving from an old solution: the energy-delta re-bake. Radiosity is linear in the light
+//! the sources put on the elements, and progressive refinement converges from any state whose
+//! books are right, so a solve can start from the converged solution of other sources (a light
+//! made brighter, recoloured or moved, an emitter or an albedo changed) and shoot only the
+//! difference — signed: where a light was dimmed or moved away, the difference is negative
+//! power, shot like any other and taking back what the old light had put there.
+//!
+//! Per element j with albedo ρ_j the state keeps B_j = π L_j + ρ_j H_j and H_j, the light
+//! already shot from it (ρ_j H_j − ΔB_j) and its unshot share ΔB_j. A change of the sources'
+//! direct irradiance ΔE_j is received as new light is (H_j += ΔE_j, B_j += ρ_j ΔE_j,
+//! ΔB_j += ρ_j ΔE_j); a change of albedo ρ_j → ρ'_j makes B_j = π L_j + ρ'_j H_j, and the light
+//! the element should have reflected but did not, (ρ'_j − ρ_j) H_j, unshot. Shooting then
+//! brings every ΔB back to within the tolerance; the result is the new sources' solution up to
+//! that tolerance and the form factors' noise, as a fresh solve is.
+//!
+//! Data flow: [`Solver::state`] after a solve → [`SolverState`] (kept by the bake, see
+//! `crate::bake::state`) → [`Solver::from_state`] on the same discretization, with the new
+//! scene's albedos → [`Solver::change_sources`] with the old and new per-element direct light →
+//! [`Solver::solve`].
+//!
+//! Limits: the discretization must be the one the state was solved on (the bake checks a hash of
+//! it); the noise of the old shots stays in the solution (a re-bake is not bit-identical to a
+//! fresh bake, only as close as two solves are).
+
+use glam::DVec3;
+
+use super::{EnergyBalance, Solver, SolverSettings};
+use crate::core::patches::Discretization;
+use crate::core::scene::Scene;
+
+/// What a solve leaves behind that a later solve can resume from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolverState {
+    /// Per element: albedo, B, H, its directly received part, and its unshot share ΔB.
+    pub element_albedo: Vec<DVec3>,
+    pub radiosity: Vec<DVec3>,
+    pub irradiance: Vec<DVec3>,
+    pub direct_irradiance: Vec<DVec3>,
+    pub element_unshot: Vec<DVec3>,
+    /// Per patch, its unshot radiosity.
+    pub patch_unshot: Vec<DVec3>,
+    /// Per surface, the emitted radiance L the state was solved with.
+    pub surface_emission: Vec<DVec3>,
+    pub energy: EnergyBalance,
+    pub shots: usize,
+    pub first_shot_power: Option<f64>,
+    pub shots_by_level: Vec<usize>,
+}
+
+/// Per element, the direct irradiance the sources gave before and give now: from emitting
+/// surfaces (exact, what [`Solver::replace_emission_with`] took) and from punctual lights (what
+/// [`Solver::add_direct_irradiance`] took).
+pub struct SourceChange<'a> {
+    /// Per surface, the emitted radiance the state was solved with ([`SolverState::surface_emission`]).
+    pub old_surface_emission: &'a [DVec3],
+    pub old_emitters: &'a [DVec3],
+    pub new_emitters: &'a [DVec3],
+    pub old_lights: &'a [DVec3],
+    pub new_lights: &'a [DVec3],
+}
+
+impl Solver {
+    /// The state to resume from later (see the module docs); `None` while an emitter's own
+    /// emission is still to be shot (a resumed solve would not know it), which never holds
+    /// once [`Solver::replace_emission_with`] took it.
+    pub fn state(&self, scene: &Scene) -> Option<SolverState> {
+        if self.patch_unshot_emitted.iter().any(|e| *e != DVec3::ZERO) {
+            return None;
+        }
+        Some(SolverState {
+            element_albedo: self.element_albedo.clone(),
+            radiosity: self.radiosity.clone(),
+            irradiance: self.irradiance.clone(),
+            direct_irradiance: self.direct_irradiance.clone(),
+            element_unshot: self.element_unshot.clone(),
+            patch_unshot: self.patch_unshot.clone(),
+            surface_emission: scene.surfaces.iter().map(|s| s.emission).collect(),
+            energy: self.energy,
+            shots: self.shots,
+            first_shot_power: self.first_shot_power,
+            shots_by_level: self.shots_by_level.clone(),
+        })
+    }
+
+    /// A solver on `discretization` (the one `state` was solved on) that resumes from `state`,
+    /// with `scene`'s emission and `element_albedo` (one per element) taking the old ones'
+    /// place: an emitter's own radiosity follows its new radiance, and a changed albedo's
+    /// missing (or surplus) reflected light becomes unshot. Errors where the sizes disagree.
+    pub fn from_state(
+        scene: &Scene,
+        discretization: Discretization,
+        settings: SolverSettings,
+        state: &SolverState,
+        element_albedo: Vec<DVec3>,
+    ) -> Result<Self, String> {
+        let (elements, patches) = (discretization.elements.len(), discretization.patches.len());
+        let per_element = [
+            state.element_albedo.len(),
+            state.radiosity.len(),
+            state.irradiance.len(),
+            state.direct_irradiance.len(),
+            state.element_unshot.len(),
+            element_albedo.len(),
+        ];
+        if per_element.iter().any(|&n| n != elements)
+            || state.patch_unshot.len() != patches
+            || state.surface_emission.len() != scene.surfaces.len()
+        {
+            return Err(format!(
+                "the saved solve does not fit this element mesh ({elements} elements, {patches} \
+                 patches, {} surfaces)",
+                scene.surfaces.len()
+            ));
+        }
+        let mut solver = Solver::new(scene, discretization, settings);
+        solver.radiosity = state.radiosity.clone();
+        solver.irradiance = state.irradiance.clone();
+        solver.direct_irradiance = state.direct_irradiance.clone();
+        solver.element_unshot = state.element_unshot.clone();
+        solver.patch_unshot = state.patch_unshot.clone();
+        solver.patch_unshot_emitted = vec![DVec3::ZERO; patches];
+        solver.energy = state.energy;
+        solver.shots = state.shots;
+        solver.first_shot_power = state.first_shot_power;
+        for (k, n) in state.shots_by_level.iter().enumerate() {
+            if let Some(level) = solver.shots_by_level.get_mut(k) {
+                *level = *n;
+            }
+        }
+        solver.element_albedo = state.element_albedo.clone();
+        solver.signed = true;
+        let pi = std::f64::consts::PI;
+        let (elements, patches) = (
+            &solver.discretization.elements,
+            &solver.discretization.patches,
+        );
+        for (j, element) in elements.iter().enumerate() {
+            let surface = element.surface as usize;
+            let (old_rho, new_rho) = (solver.element_albedo[j], element_albedo[j]);
+            // An emitter's own radiosity, πL, follows its new radiance (it is displayed, never
+            // shot: exact direct light took its place).
+            solver.radiosity[j] +=
+                (scene.surfaces[surface].emission - state.surface_emission[surface]) * pi;
+            if old_rho != new_rho {
+                let change = (new_rho - old_rho) * solver.irradiance[j];
+                solver.radiosity[j] += change;
+                solver.element_unshot[j] += change;
+                let p = element.patch as usize;
+                solver.patch_unshot[p] += change * (element.area / patches[p].area);
+                solver.energy.unshot += change * element.area;
+                solver.energy.absorbed -= change * element.area;
+            }
+        }
+        solver.element_albedo = element_albedo;
+        Ok(solver)
+    }
+
+    /// Takes the sources' change of direct light on the elements (see the module docs): the
+    /// difference is received, reflected and left unshot, signed, and the books follow — the
+    /// emitters' emitted power is the new scene's, what of it lands nowhere escaped, and the
+    /// punctual lights' landed power counts as emitted, as in a fresh solve.
+    pub fn change_sources(&mut self, scene: &Scene, change: &SourceChange) {
+        let n = self.irradiance.len();
+        assert!(
+            [
+                change.old_emitters.len(),
+                change.new_emitters.len(),
+                change.old_lights.len(),
+                change.new_lights.len(),
+            ]
+            .iter()
+            .all(|&k| k == n),
+            "one value per element"
+        );
+        let pi = std::f64::consts::PI;
+        let emitter_power = |emission: &dyn Fn(usize) -> DVec3| -> DVec3 {
+            self.discretization
+                .patches
+                .iter()
+                .map(|p| emission(p.surface as usize) * pi * p.area)
+                .sum()
+        };
+        let old_power = emitter_power(&|s| change.old_surface_emission[s]);
+        let new_power = emitter_power(&|s| scene.surfaces[s].emission);
+        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
+        let (mut landed_emitters, mut landed_lights) = (DVec3::ZERO, DVec3::ZERO);
+        for (j, element) in elements.iter().enumerate() {
+            let from_emitters = change.new_emitters[j] - change.old_emitters[j];
+            let from_lights = change.new_lights[j] - change.old_lights[j];
+            let e = from_emitters + from_lights;
+            if e == DVec3::ZERO {
+                continue;
+            }
+            let rho = self.element_albedo[j];
+            self.irradiance[j] += e;
+            self.direct_irradiance[j] += e;
+            self.radiosity[j] += rho * e;
+            self.element_unshot[j] += rho * e;
+            let p = element.patch as usize;
+            self.patch_unshot[p] += rho * e * (element.area / patches[p].area);
+            self.energy.unshot += rho * e * element.area;
+            self.energy.absorbed += (DVec3::ONE - rho) * e * element.area;
+            landed_emitters += from_emitters * element.area;
+            landed_lights += from_lights * element.area;
+        }
+        self.energy.emitted += (new_power - old_power) + landed_lights;
+        self.energy.escaped += (new_power - old_power) - landed_emitters;
+    }
+}

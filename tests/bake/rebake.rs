@@ -1,0 +1,228 @@
+//! Energy-delta re-bakes: a bake of an edited scene that resumes from the kept state of the
+//! first bake, shooting only the change of light, against a fresh bake of the edited scene.
+
+use crate::helpers::*;
+use bevy_radiosity::bake::{BakeSettings, BakeState, Baked, ReadOuts, bake_from};
+use bevy_radiosity::core::scene::Scene;
+use bevy_radiosity::io::gltf_export::ExportLight;
+use bevy_radiosity::io::gltf_import::ImportedScene;
+use glam::DVec3;
+use std::ops::ControlFlow;
+
+/// The Cornell box (its ceiling panel one light) with a point light in front of the tall block,
+/// a second light of another colour.
+fn scene() -> Scene {
+    bevy_radiosity::scenes::cornell::cornell_box()
+}
+
+fn bulb(intensity: f32, colour: [f32; 3], position: DVec3) -> ExportLight {
+    ExportLight {
+        name: "bulb".into(),
+        kind: "point",
+        colour,
+        intensity,
+        range: Some(10.0),
+        cone: None,
+        position,
+        direction: DVec3::NEG_Y,
+    }
+}
+
+const BULB_AT: DVec3 = DVec3::new(0.15, 0.4, 0.15);
+
+fn bake_it(imported: &ImportedScene, previous: Option<&BakeState>) -> Baked {
+    bake_from(
+        imported,
+        &BakeSettings::default(),
+        ReadOuts::default(),
+        previous,
+        |_| ControlFlow::Continue(()),
+    )
+    .unwrap()
+}
+
+/// Two bakes' texels, compared: the mean and the largest relative difference over covered
+/// texels, each against the larger of the two values and a floor of the mean covered texel
+/// (texels in the dark count for what they add, not for their ratio).
+fn difference(a: &Baked, b: &Baked) -> (f64, f64) {
+    let covered: Vec<f64> = a
+        .lightmaps
+        .iter()
+        .flat_map(|l| l.lightmap.texels.iter().zip(&l.lightmap.covered))
+        .filter(|(_, c)| **c)
+        .map(|(t, _)| t.element_sum())
+        .collect();
+    let floor = covered.iter().sum::<f64>() / covered.len() as f64;
+    let (mut sum, mut count, mut worst) = (0.0, 0usize, 0.0f64);
+    for (x, y) in a.lightmaps.iter().zip(&b.lightmaps) {
+        assert_eq!(x.lightmap.texels.len(), y.lightmap.texels.len());
+        for ((p, q), covered) in x
+            .lightmap
+            .texels
+            .iter()
+            .zip(&y.lightmap.texels)
+            .zip(&x.lightmap.covered)
+        {
+            if !covered {
+                continue;
+            }
+            let scale = p.element_sum().max(q.element_sum()).max(floor);
+            let e = (*p - *q).abs().element_sum() / scale;
+            sum += e;
+            count += 1;
+            worst = worst.max(e);
+        }
+    }
+    (sum / count as f64, worst)
+}
+
+/// A re-bake against a fresh bake of the edited scene (see [`difference`]), and the worst
+/// texel between the fresh bake and one with another seed.
+struct Difference {
+    mean: f64,
+    worst: f64,
+    seed_worst: f64,
+}
+
+/// Bakes `before`, then `after` twice: resumed from the first bake's state, and fresh. Returns
+/// how the resumed bake differs from the fresh one.
+fn rebake_against_fresh(name: &str, before: &[ExportLight], after: &[ExportLight]) -> Difference {
+    let scene = scene();
+    let first = bake_it(&import(&format!("{name}-before"), &scene, before), None);
+    let state = first.state.clone().expect("a uniform mesh keeps its state");
+    let edited = import(&format!("{name}-after"), &scene, after);
+    let resumed = bake_it(&edited, Some(&state));
+    assert!(
+        resumed.report.resumed_from_state,
+        "{:?}",
+        resumed.report.full_bake_reason
+    );
+    assert!(
+        resumed.report.energy_relative_error < 1e-9,
+        "{:?}",
+        resumed.report.energy
+    );
+    let fresh = bake_it(&edited, None);
+    assert!(!fresh.report.resumed_from_state);
+    let (mean, worst) = difference(&fresh, &resumed);
+    // Two fresh bakes differ too, by their form factors' noise: another seed's bake is the
+    // yardstick for the worst texel.
+    let mut other_seed = BakeSettings::default();
+    other_seed.solver.seed ^= 0x5eed;
+    let reseeded =
+        bevy_radiosity::bake::bake(&edited, &other_seed, &[], |_| ControlFlow::Continue(()))
+            .unwrap();
+    let (seed_mean, seed_worst) = difference(&fresh, &reseeded);
+    eprintln!(
+        "{name}: against a fresh bake, mean {:.3}% worst {:.2}% (another seed's fresh bake: \
+         {:.3}%, {:.2}%); shots {} resumed against {} fresh",
+        100.0 * mean,
+        100.0 * worst,
+        100.0 * seed_mean,
+        100.0 * seed_worst,
+        resumed.report.shots - first.report.shots,
+        fresh.report.shots
+    );
+    Difference {
+        mean,
+        worst,
+        seed_worst,
+    }
+}
+
+#[test]
+fn a_light_made_twice_as_bright_rebakes_to_the_fresh_bake_within_half_a_percent() {
+    let before = [bulb(0.5, [1.0, 0.9, 0.8], BULB_AT)];
+    let after = [bulb(1.0, [1.0, 0.9, 0.8], BULB_AT)];
+    let d = rebake_against_fresh("twice", &before, &after);
+    assert!(
+        d.mean < 0.005 && d.worst < 2.0 * d.seed_worst,
+        "{:?}",
+        (d.mean, d.worst, d.seed_worst)
+    );
+}
+
+#[test]
+fn a_recoloured_and_a_moved_light_rebake_to_the_fresh_bake_within_one_percent() {
+    let before = [bulb(0.5, [1.0, 0.9, 0.8], BULB_AT)];
+    let recoloured = [bulb(0.5, [0.3, 0.6, 1.0], BULB_AT)];
+    let d = rebake_against_fresh("recoloured", &before, &recoloured);
+    assert!(
+        d.mean < 0.01 && d.worst < 2.0 * d.seed_worst,
+        "{:?}",
+        (d.mean, d.worst, d.seed_worst)
+    );
+    // Moved: the old light's contribution is taken back (negative power), the new one's added.
+    let moved = [bulb(0.5, [1.0, 0.9, 0.8], DVec3::new(0.42, 0.25, 0.12))];
+    let d = rebake_against_fresh("moved", &before, &moved);
+    assert!(
+        d.mean < 0.01 && d.worst < 2.0 * d.seed_worst,
+        "{:?}",
+        (d.mean, d.worst, d.seed_worst)
+    );
+}
+
+#[test]
+fn an_edited_mesh_bakes_afresh_and_says_why() {
+    let scene = scene();
+    let first = bake_it(&import("mesh-before", &scene, &[]), None);
+    let state = first.state.clone().unwrap();
+    let mut moved = scene.clone();
+    for v in &mut moved.surfaces[0].vertices {
+        v.y -= 0.01;
+    }
+    let edited = import("mesh-after", &moved, &[]);
+    let baked = bake_it(&edited, Some(&state));
+    assert!(!baked.report.resumed_from_state);
+    let reason = baked.report.full_bake_reason.clone().unwrap();
+    assert!(reason.contains("element mesh differs"), "{reason}");
+    // A full bake: the same files as without a state.
+    let fresh = bake_it(&edited, None);
+    assert_eq!(difference(&fresh, &baked), (0.0, 0.0));
+}
+
+#[test]
+fn the_cli_rebakes_a_folder_from_its_kept_state() {
+    let scene = scene();
+    let dir = temp_dir("rebake-cli");
+    let write = |name: &str, lights: &[ExportLight]| {
+        let path = dir.join(format!("{name}.glb"));
+        std::fs::write(
+            &path,
+            bevy_radiosity::io::gltf_export::glb_bytes(
+                &bevy_radiosity::io::gltf_export::from_scene(&scene, lights),
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let before = write("before", &[bulb(0.5, [1.0, 1.0, 1.0], BULB_AT)]);
+    let after = write("after", &[bulb(1.0, [1.0, 1.0, 1.0], BULB_AT)]);
+    let out = dir.join("out");
+    let (out_s, before_s, after_s) = (
+        out.to_str().unwrap(),
+        before.to_str().unwrap(),
+        after.to_str().unwrap(),
+    );
+    let (code, _, stderr) = radiosity(&[
+        "bake",
+        before_s,
+        "--out",
+        out_s,
+        "--quiet",
+        "--final-gather",
+        "0",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(out.join("bake_state.bin").exists());
+    let (code, stdout, stderr) = radiosity(&["rebake", out_s, "--scene", after_s, "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(report["resumed_from_state"], true, "{stdout}");
+    // The first bake's settings: no final gather.
+    assert_eq!(report["settings"]["final_gather_rays"], 0);
+    // No state: a clear error, nothing written.
+    let (code, _, stderr) = radiosity(&["rebake", dir.to_str().unwrap(), "--scene", after_s]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("bake_state.bin"), "{stderr}");
+}
