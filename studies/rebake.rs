@@ -179,7 +179,7 @@ fn main() {
             fresh.report.shots,
             resumed_seconds,
             resumed.report.seconds.solve,
-            resumed.report.shots - first.report.shots,
+            resumed.report.shots,
             resumed_seconds / fresh_seconds,
             100.0 * mean,
             100.0 * worst,

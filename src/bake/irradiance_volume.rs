@@ -237,7 +237,7 @@ impl BakedVolume {
 }
 
 /// Voxels baked between two looks at the progress callback (a cancel waits for one batch:
-/// about 1.5 s at the default rays on two cores, from the bundled box's 125 voxels in 0.44 s).
+/// about 1.8 s at the default rays on two cores, from the bundled box's 125 voxels in 0.44 s).
 const VOXEL_BATCH: usize = 512;
 
 /// Bakes every box from the solved scene; `on_progress` may cancel between batches of voxels.

@@ -330,6 +330,10 @@ pub fn bake_from(
                 settings: asked,
                 volumes: read_outs.volumes.to_vec(),
                 mesh_hash: state::mesh_hash(solved.solver.discretization()),
+                resumes: match previous {
+                    Some(p) if report.resumed_from_state => p.resumes + 1,
+                    _ => 0,
+                },
                 from_emitters: solved.from_emitters.clone(),
                 from_lights: solved.from_lights.clone(),
                 solver,

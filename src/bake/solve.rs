@@ -125,6 +125,7 @@ pub(crate) fn solve(
         on_progress,
         direct_seconds: 0.0,
         solve_seconds: 0.0,
+        full_bake_reason: Default::default(),
     };
     let (solved, mesh) = match mesh {
         ElementMesh::Uniform(discretization) => {
@@ -168,9 +169,14 @@ pub(crate) fn solve(
     if let Some(mesh) = &mesh {
         report.skipped = mesh.skipped;
     }
+    if let Some(reason) = passes.full_bake_reason.take() {
+        report.resumed_from_state = false;
+        report.full_bake_reason = Some(reason);
+    }
     report.seconds.direct += passes.direct_seconds;
     report.seconds.solve = passes.solve_seconds;
-    report.shots = solution.shots;
+    // The shots this bake shot (a resumed solve counts on from its state's).
+    report.shots = solution.shots - solved.solver.resumed_shots();
     report.shots_by_resolution = solved.solver.shots_by_level().to_vec();
     report.weak_shot_resolution = solved.solver.settings().weak_shot_resolution;
     report.stop = Some(solution.stop);
@@ -279,6 +285,53 @@ fn refine(
 /// light from punctual lights and from emitters.
 type Started = (Solver, Option<Vec<f64>>, Vec<DVec3>, Vec<DVec3>);
 
+/// A re-bake resumes at most this many times in a row from resumed states: each resume keeps
+/// the old shots' noise and adds its own.
+pub const MAX_CHAINED_RESUMES: u32 = 8;
+
+/// A resumed solve's emitted power may fall to this share of the state's at least: below it the
+/// old shots' noise, and the tolerance set by the old power, would outweigh the new light.
+pub const LEAST_RESUMED_POWER: f64 = 0.1;
+
+/// Why `state` cannot be resumed for the new sources (`from_lights`, and `scene`'s emission),
+/// if it cannot.
+fn resume_refused(
+    state: &BakeState,
+    scene: &crate::core::scene::Scene,
+    discretization: &Discretization,
+    from_lights: &[DVec3],
+) -> Option<String> {
+    if state.resumes >= MAX_CHAINED_RESUMES {
+        return Some(format!(
+            "the kept state was itself resumed {} times in a row: a full bake, so old shots' \
+             noise does not pile up",
+            state.resumes
+        ));
+    }
+    let pi = std::f64::consts::PI;
+    let emitters: DVec3 = discretization
+        .patches
+        .iter()
+        .map(|p| scene.surfaces[p.surface as usize].emission * pi * p.area)
+        .sum();
+    let lights: DVec3 = from_lights
+        .iter()
+        .zip(&discretization.elements)
+        .map(|(e, element)| *e * element.area)
+        .sum();
+    let new = (emitters + lights).element_sum();
+    let old = state.solver.energy.emitted.element_sum();
+    // NaN (no light before or now) counts as fallen.
+    let kept = new >= LEAST_RESUMED_POWER * old;
+    (!kept).then(|| {
+        format!(
+            "the emitted power fell to {:.1}% of the kept state's (below {}%): a full bake",
+            100.0 * new / old,
+            100.0 * LEAST_RESUMED_POWER
+        )
+    })
+}
+
 /// The solves of one bake, and their seconds.
 struct Passes<'a, 'p> {
     ctx: &'a BakeContext<'a>,
@@ -286,6 +339,8 @@ struct Passes<'a, 'p> {
     on_progress: &'a mut OnProgress<'p>,
     direct_seconds: f64,
     solve_seconds: f64,
+    /// Why a state given to resume from was not used after all.
+    full_bake_reason: std::cell::RefCell<Option<String>>,
 }
 
 impl Passes<'_, '_> {
@@ -349,6 +404,14 @@ impl Passes<'_, '_> {
         let s = ctx.surfaces;
         let element_albedo =
             element_albedo(ctx.scene, &s.scene, &s.sources, &discretization, settings);
+        let (sealed, from_emitters, from_lights) = self.element_sources(&discretization);
+        let previous = previous.filter(|state| {
+            let reason = resume_refused(state, &s.scene, &discretization, &from_lights);
+            if let Some(reason) = &reason {
+                *self.full_bake_reason.borrow_mut() = Some(reason.clone());
+            }
+            reason.is_none()
+        });
         let mut solver = match previous {
             Some(state) => Solver::from_state(
                 &s.scene,
@@ -364,15 +427,42 @@ impl Passes<'_, '_> {
                 solver
             }
         };
+        match previous {
+            Some(state) => solver.change_sources(
+                &s.scene,
+                &SourceChange {
+                    old_surface_emission: &state.solver.surface_emission,
+                    old_emitters: &state.from_emitters,
+                    new_emitters: &from_emitters,
+                    old_lights: &state.from_lights,
+                    new_lights: &from_lights,
+                },
+            ),
+            None => {
+                solver.replace_emission_with(&from_emitters);
+                solver.add_direct_irradiance(&from_lights);
+            }
+        }
+        Ok((solver, sealed, from_lights, from_emitters))
+    }
+
+    /// Per element of `discretization`: the sealed fractions where previews or element-borne
+    /// direct light need them, and the direct light from emitters and from punctual lights.
+    #[allow(clippy::type_complexity)]
+    fn element_sources(
+        &self,
+        discretization: &Discretization,
+    ) -> (Option<Vec<f64>>, Vec<DVec3>, Vec<DVec3>) {
+        let (ctx, settings) = (self.ctx, self.ctx.settings);
+        let s = ctx.surfaces;
         let points = settings.solver.shooting_points.max(4);
         // Sealed fractions first where the elements carry direct light: the field shows an
         // element's value / (1 − sealed fraction), so its direct light must be the mean over
         // the same open part (kept for the previews' and the result's fields).
         let sealed = (settings.preview_every_shots > 0
             || settings.direct_light == DirectLighting::Elements)
-            .then(|| sealed_fractions(&solver.discretization().elements, &s.geometry, s.gap));
-        let (from_emitters, from_lights): (Vec<DVec3>, Vec<DVec3>) = solver
-            .discretization()
+            .then(|| sealed_fractions(&discretization.elements, &s.geometry, s.gap));
+        let (from_emitters, from_lights): (Vec<DVec3>, Vec<DVec3>) = discretization
             .elements
             .par_iter()
             .enumerate()
@@ -398,23 +488,7 @@ impl Passes<'_, '_> {
                 }
             })
             .unzip();
-        match previous {
-            Some(state) => solver.change_sources(
-                &s.scene,
-                &SourceChange {
-                    old_surface_emission: &state.solver.surface_emission,
-                    old_emitters: &state.from_emitters,
-                    new_emitters: &from_emitters,
-                    old_lights: &state.from_lights,
-                    new_lights: &from_lights,
-                },
-            ),
-            None => {
-                solver.replace_emission_with(&from_emitters);
-                solver.add_direct_irradiance(&from_lights);
-            }
-        }
-        Ok((solver, sealed, from_lights, from_emitters))
+        (sealed, from_emitters, from_lights)
     }
 
     /// Progressive refinement to the solver's tolerance, a preview every

@@ -24,10 +24,14 @@ use super::irradiance_volume::VolumeBox;
 use crate::core::patches::Discretization;
 use crate::core::solver::{EnergyBalance, SolverState};
 
-/// The state file's version: a re-bake refuses (and bakes afresh from) any other.
+/// The state file's version: a re-bake refuses any other, with an error naming both.
 pub const STATE_VERSION: u32 = 1;
 
 const MAGIC: &[u8; 8] = b"RADSTATE";
+
+/// The most a state's body may unpack to (a crafted file cannot make a reader allocate more):
+/// 4 GiB, some 20 M elements.
+const MAX_BODY_BYTES: u64 = 1 << 32;
 
 /// The arrays after the header, in file order: per element unless named per patch or surface.
 pub const ARRAYS: [&str; 9] = [
@@ -51,6 +55,8 @@ pub struct BakeState {
     pub volumes: Vec<VolumeBox>,
     /// blake3 of the element mesh ([`mesh_hash`]).
     pub mesh_hash: String,
+    /// How many resumed bakes in a row led to this state (0: a fresh bake's).
+    pub resumes: u32,
     /// Per element, the direct irradiance from emitting surfaces and from punctual lights.
     pub from_emitters: Vec<DVec3>,
     pub from_lights: Vec<DVec3>,
@@ -63,6 +69,8 @@ struct Header {
     #[serde(default)]
     volumes: Vec<VolumeBox>,
     mesh_hash: String,
+    #[serde(default)]
+    resumes: u32,
     elements: usize,
     patches: usize,
     surfaces: usize,
@@ -103,6 +111,7 @@ impl BakeState {
             settings: self.settings,
             volumes: self.volumes.clone(),
             mesh_hash: self.mesh_hash.clone(),
+            resumes: self.resumes,
             elements: s.radiosity.len(),
             patches: s.patch_unshot.len(),
             surfaces: s.surface_emission.len(),
@@ -147,13 +156,19 @@ impl BakeState {
         let mut body = Vec::new();
         ruzstd::decoding::StreamingDecoder::new(&bytes[12..])
             .map_err(|e| format!("zstd: {e}"))?
+            .take(MAX_BODY_BYTES + 1)
             .read_to_end(&mut body)
             .map_err(|e| format!("zstd: {e}"))?;
+        if body.len() as u64 > MAX_BODY_BYTES {
+            return Err("a bake state that unpacks to more than 4 GiB".into());
+        }
         let truncated = || "a truncated bake state".to_string();
         let length = u32::from_le_bytes(body.get(..4).ok_or_else(truncated)?.try_into().unwrap());
-        let json = body.get(4..4 + length as usize).ok_or_else(truncated)?;
-        let header: Header = serde_json::from_slice(json).map_err(|e| e.to_string())?;
-        let mut rest = &body[4 + length as usize..];
+        let end = (length as usize).checked_add(4).ok_or_else(truncated)?;
+        let json = body.get(4..end).ok_or_else(truncated)?;
+        let header: Header = serde_json::from_slice(json)
+            .map_err(|e| format!("its header: {e} (written by another build?)"))?;
+        let mut rest = &body[end..];
         let mut read = |count: usize| -> Result<Vec<DVec3>, String> {
             let bytes = count.checked_mul(24).ok_or_else(truncated)?;
             if rest.len() < bytes {
@@ -182,10 +197,28 @@ impl BakeState {
         if !rest.is_empty() {
             return Err("a bake state with bytes after its arrays".into());
         }
+        let finite = |a: &[DVec3]| a.iter().all(|v| v.is_finite());
+        if ![
+            &element_albedo,
+            &radiosity,
+            &irradiance,
+            &direct_irradiance,
+            &element_unshot,
+            &from_emitters,
+            &from_lights,
+            &patch_unshot,
+            &surface_emission,
+        ]
+        .iter()
+        .all(|a| finite(a))
+        {
+            return Err("a bake state with values that are not finite".into());
+        }
         Ok(BakeState {
             settings: header.settings,
             volumes: header.volumes,
             mesh_hash: header.mesh_hash,
+            resumes: header.resumes,
             from_emitters,
             from_lights,
             solver: SolverState {
@@ -248,6 +281,7 @@ mod tests {
             settings: BakeSettings::default(),
             volumes: vec![VolumeBox::axis_aligned("v", DVec3::ZERO, DVec3::ONE)],
             mesh_hash: "abc".into(),
+            resumes: 2,
             from_emitters: v(3),
             from_lights: v(3),
             solver: SolverState {

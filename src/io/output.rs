@@ -286,7 +286,9 @@ pub fn manifest_volume(volume: &crate::bake::BakedVolume, file: String) -> Manif
     }
 }
 
-/// Writes the rendered files under `dir`, each atomically.
+/// Writes the rendered files under `dir`, each atomically. A kept state of an earlier bake
+/// that this one does not replace (an adaptive bake keeps none) is removed last, so a re-bake
+/// never resumes from a bake older than the files beside it.
 pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for (relative, bytes) in &files.files {
@@ -296,6 +298,12 @@ pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<Pa
         }
         write_atomic(&path, bytes)?;
         written.push(path);
+    }
+    if !files.files.iter().any(|(p, _)| p == Path::new(STATE_FILE)) {
+        match std::fs::remove_file(dir.join(STATE_FILE)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+            _ => {}
+        }
     }
     Ok(written)
 }

@@ -120,7 +120,7 @@ fn rebake_against_fresh(name: &str, before: &[ExportLight], after: &[ExportLight
         100.0 * worst,
         100.0 * seed_mean,
         100.0 * seed_worst,
-        resumed.report.shots - first.report.shots,
+        resumed.report.shots,
         fresh.report.shots
     );
     Difference {
@@ -160,6 +160,69 @@ fn a_recoloured_and_a_moved_light_rebake_to_the_fresh_bake_within_one_percent() 
         "{:?}",
         (d.mean, d.worst, d.seed_worst)
     );
+}
+
+#[test]
+fn a_wall_of_another_colour_rebakes_to_the_fresh_bake() {
+    // The red wall made blue: its reflected light, (ρ' − ρ) H, becomes unshot, signed per
+    // channel.
+    let lights = [bulb(0.5, [1.0, 0.9, 0.8], BULB_AT)];
+    let scene = scene();
+    let first = bake_it(&import("albedo-before", &scene, &lights), None);
+    let mut blue = scene.clone();
+    for s in &mut blue.surfaces {
+        if s.name.starts_with("red_wall") {
+            s.albedo = DVec3::new(0.05, 0.1, 0.6);
+        }
+    }
+    let edited = import("albedo-after", &blue, &lights);
+    let resumed = bake_it(&edited, first.state.as_ref());
+    assert!(
+        resumed.report.resumed_from_state,
+        "{:?}",
+        resumed.report.full_bake_reason
+    );
+    assert!(resumed.report.energy_relative_error < 1e-9);
+    let fresh = bake_it(&edited, None);
+    let (mean, worst) = difference(&fresh, &resumed);
+    eprintln!(
+        "albedo: mean {:.3}%, worst {:.2}%",
+        100.0 * mean,
+        100.0 * worst
+    );
+    assert!(mean < 0.01, "{mean}");
+}
+
+#[test]
+fn a_light_switched_off_or_a_long_chain_of_resumes_bakes_afresh_and_says_why() {
+    let scene = scene();
+    let lit = import("off-before", &scene, &[bulb(0.5, [1.0; 3], BULB_AT)]);
+    let first = bake_it(&lit, None);
+    let mut dark = scene.clone();
+    for s in &mut dark.surfaces {
+        s.emission = DVec3::ZERO;
+    }
+    let off = import("off-after", &dark, &[bulb(0.0, [1.0; 3], BULB_AT)]);
+    let baked = bake_it(&off, first.state.as_ref());
+    assert!(!baked.report.resumed_from_state);
+    let reason = baked.report.full_bake_reason.clone().unwrap();
+    assert!(reason.contains("emitted power fell"), "{reason}");
+    // A state resumed many times in a row: its noise piles up, so the next bake is fresh.
+    let mut tired = first.state.clone().unwrap();
+    tired.resumes = 8;
+    let baked = bake_it(&lit, Some(&tired));
+    assert!(!baked.report.resumed_from_state);
+    assert!(
+        baked
+            .report
+            .full_bake_reason
+            .unwrap()
+            .contains("resumed 8 times")
+    );
+    // And a resumed bake's state counts one more resume.
+    let resumed = bake_it(&lit, first.state.as_ref());
+    assert!(resumed.report.resumed_from_state);
+    assert_eq!(resumed.state.unwrap().resumes, 1);
 }
 
 #[test]

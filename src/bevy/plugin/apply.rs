@@ -367,6 +367,7 @@ pub(super) fn poll_bake(
     *last = LastBake {
         state: baked.state.take(),
         sources: Some(sources),
+        entities: entities.clone(),
     };
     info!("radiosity: {}", status.message);
 }

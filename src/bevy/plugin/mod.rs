@@ -232,8 +232,8 @@ pub struct BakeStatus {
     pub previews: u32,
     /// Bakes finished and applied since the app started.
     pub completed: u32,
-    /// Whether the running (or last) bake resumed from the one before it (only the change of
-    /// light shot), rather than baking afresh.
+    /// Whether the last finished bake resumed from the one before it (only the change of light
+    /// shot), rather than baking afresh; false while a bake runs.
     pub resumed: bool,
     /// The last bake's outcome, for a UI or a log.
     pub message: String,
@@ -266,6 +266,9 @@ struct RunningBake {
 pub(crate) struct LastBake {
     state: Option<crate::bake::BakeState>,
     sources: Option<String>,
+    /// The entities it baked, in its order: a change is looked for in their materials only
+    /// (an entity the bake skipped would otherwise differ every frame).
+    entities: Vec<Entity>,
 }
 
 /// The lights and materials a bake of `scene` reads, as text to compare: a change of any of
@@ -340,9 +343,10 @@ fn rebake_on_change(
         return;
     }
     let mut scene = ImportedScene::default();
-    let mut targets: Vec<_> = targets.iter().collect();
-    targets.sort_by_key(|t| t.0);
-    for (entity, _, material, _, _, name) in targets {
+    for &entity in &last.entities {
+        let Ok((entity, _, material, _, _, name)) = targets.get(entity) else {
+            continue;
+        };
         let name = name.map_or_else(|| format!("entity{}", entity.index()), |n| n.to_string());
         scene.materials.push(
             materials

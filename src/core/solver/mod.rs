@@ -106,6 +106,9 @@ pub struct Solver {
     /// Whether unshot power may be negative (a solve resumed from another's state,
     /// [`resume`]): patches are then chosen, and convergence judged, by its magnitude.
     signed: bool,
+    /// The shots of the state this solve resumed from (0 for a fresh one): `max_shots` caps
+    /// the shots added since, and seeds keep counting on so no two shots share one.
+    resumed_shots: usize,
 }
 
 impl Solver {
@@ -161,6 +164,7 @@ impl Solver {
             shots: 0,
             sealing_gap: sealing_gap(scene),
             signed: false,
+            resumed_shots: 0,
             discretization,
         }
     }
@@ -265,6 +269,12 @@ impl Solver {
         self.settings.convergence = convergence;
     }
 
+    /// The shots of the state this solve resumed from ([`Solver::from_state`]; 0 for a fresh
+    /// solve): [`Solution::shots`] less this is what this solve added.
+    pub fn resumed_shots(&self) -> usize {
+        self.resumed_shots
+    }
+
     /// Shots so far at each resolution level: level k scales each side of the configured
     /// resolution by 2^(−k/2) (see the module docs).
     pub fn shots_by_level(&self) -> &[usize] {
@@ -280,7 +290,7 @@ impl Solver {
             if unshot <= self.settings.convergence * emitted {
                 break StopReason::Converged;
             }
-            if self.shots >= self.settings.max_shots {
+            if self.shots - self.resumed_shots >= self.settings.max_shots {
                 break StopReason::ShotCap;
             }
             let patch = self.brightest_patch();

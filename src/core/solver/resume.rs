@@ -121,6 +121,7 @@ impl Solver {
         solver.patch_unshot_emitted = vec![DVec3::ZERO; patches];
         solver.energy = state.energy;
         solver.shots = state.shots;
+        solver.resumed_shots = state.shots;
         solver.first_shot_power = state.first_shot_power;
         for (k, n) in state.shots_by_level.iter().enumerate() {
             if let Some(level) = solver.shots_by_level.get_mut(k) {
