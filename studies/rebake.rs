@@ -41,38 +41,6 @@ fn timed(
     (baked, clock.elapsed().as_secs_f64())
 }
 
-/// The mean and the largest relative difference over covered texels, each against the larger
-/// of the two values and a floor of the mean covered texel.
-fn difference(a: &Baked, b: &Baked) -> (f64, f64) {
-    let covered: Vec<f64> = a
-        .lightmaps
-        .iter()
-        .flat_map(|l| l.lightmap.texels.iter().zip(&l.lightmap.covered))
-        .filter(|(_, c)| **c)
-        .map(|(t, _)| t.element_sum())
-        .collect();
-    let floor = covered.iter().sum::<f64>() / covered.len() as f64;
-    let (mut sum, mut count, mut worst) = (0.0, 0usize, 0.0f64);
-    for (x, y) in a.lightmaps.iter().zip(&b.lightmaps) {
-        for ((p, q), c) in x
-            .lightmap
-            .texels
-            .iter()
-            .zip(&y.lightmap.texels)
-            .zip(&x.lightmap.covered)
-        {
-            if *c {
-                let e =
-                    (*p - *q).abs().element_sum() / p.element_sum().max(q.element_sum()).max(floor);
-                sum += e;
-                count += 1;
-                worst = worst.max(e);
-            }
-        }
-    }
-    (sum / count as f64, worst)
-}
-
 fn light(name: &str, intensity: f32, colour: [f32; 3], position: DVec3) -> ExportLight {
     ExportLight {
         name: name.into(),
@@ -169,8 +137,8 @@ fn main() {
         assert!(resumed.report.resumed_from_state);
         let (fresh, fresh_seconds) = timed(&edited, &settings, None);
         let (reseeded, _) = timed(&edited, &other_seed, None);
-        let (mean, worst) = difference(&fresh, &resumed);
-        let (seed_mean, seed_worst) = difference(&fresh, &reseeded);
+        let (mean, worst) = fresh.texel_difference(&resumed);
+        let (seed_mean, seed_worst) = fresh.texel_difference(&reseeded);
         let _ = writeln!(
             table,
             "| {name} | {:.2} ({:.2}, {}) | {:.2} ({:.2}, {}) | {:.2} | {:.2}%, {:.1}% | {:.2}%, {:.1}% |",

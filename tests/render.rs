@@ -283,17 +283,25 @@ fn a_baked_point_light_renders_like_bevys_realtime_point_light() {
     assert!(worst < 0.05, "worst relative difference {worst}");
 }
 
-#[test]
-fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
-    // Bake the Cornell box with the CLI's library path into assets/baked/…, then show it the way
-    // a game does: the runtime plugin alone, from lightmapped.glb and the manifest.
-    let folder = format!("baked/test_runtime_{}", std::process::id());
+/// The bundled Cornell box baked by the library (the CLI's path) at 1e-2 unshot, with the
+/// volumes `volumes`, into `assets/baked/<name>_<pid>/`; then a headless app (128², linear
+/// pixels) that shows it the way a game does, through the runtime plugin alone from
+/// lightmapped.glb and the manifest. Returns the app, its options and the bake's folder.
+fn shipped_cornell(
+    name: &str,
+    volumes: &[bevy_radiosity::bake::VolumeBox],
+) -> (App, DemoOptions, std::path::PathBuf) {
+    let folder = format!("baked/{name}_{}", std::process::id());
     let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
     let out = assets.join(&folder);
     let scene = bevy_radiosity::io::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
     let mut settings = bevy_radiosity::bake::BakeSettings::default();
     settings.solver.convergence = 1e-2;
-    let baked = bevy_radiosity::bake::bake(&scene, &settings, &[], |_| {
+    let read_outs = bevy_radiosity::bake::ReadOuts {
+        probes: &[],
+        volumes,
+    };
+    let baked = bevy_radiosity::bake::bake_with(&scene, &settings, read_outs, |_| {
         std::ops::ControlFlow::Continue(())
     })
     .unwrap();
@@ -305,14 +313,18 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
     )
     .unwrap();
     bevy_radiosity::io::output::write_bake_files(&out, &files).unwrap();
-
     let mut options = DemoOptions::cornell_box();
     options.scene = format!("{folder}/lightmapped.glb");
-    options.apply_bake = Some(folder.clone());
+    options.apply_bake = Some(folder);
     options.headless = true;
     options.size = (128, 128);
     options.tonemapping = Some(Tonemapping::None);
-    let mut app = start(options.clone());
+    (start(options.clone()), options, out)
+}
+
+#[test]
+fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
+    let (mut app, options, out) = shipped_cornell("test_runtime", &[]);
     let mut applied = app
         .world_mut()
         .query::<&bevy_radiosity::bevy::runtime::AppliedBakedLightmaps>();
@@ -631,12 +643,6 @@ fn a_sphere_moving_through_a_baked_irradiance_volume_takes_the_walls_colours() {
     // The Cornell box baked with an irradiance volume over its air (the library path the CLI's
     // `--irradiance-volume` takes), shipped and applied by the runtime plugin; a white sphere
     // with no lightmap, and no other light in the app, is lit by the volume alone.
-    let folder = format!("baked/test_volume_{}", std::process::id());
-    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
-    let out = assets.join(&folder);
-    let scene = bevy_radiosity::io::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
-    let mut settings = bevy_radiosity::bake::BakeSettings::default();
-    settings.solver.convergence = 1e-2;
     let volume = bevy_radiosity::bake::VolumeBox {
         rays: Some(256),
         ..bevy_radiosity::bake::VolumeBox::axis_aligned(
@@ -645,30 +651,7 @@ fn a_sphere_moving_through_a_baked_irradiance_volume_takes_the_walls_colours() {
             DVec3::new(0.545, 0.54, 0.55),
         )
     };
-    let read_outs = bevy_radiosity::bake::ReadOuts {
-        probes: &[],
-        volumes: std::slice::from_ref(&volume),
-    };
-    let baked = bevy_radiosity::bake::bake_with(&scene, &settings, read_outs, |_| {
-        std::ops::ControlFlow::Continue(())
-    })
-    .unwrap();
-    let files = bevy_radiosity::io::output::render_bake_files(
-        &scene,
-        &baked,
-        &settings,
-        Default::default(),
-    )
-    .unwrap();
-    bevy_radiosity::io::output::write_bake_files(&out, &files).unwrap();
-
-    let mut options = DemoOptions::cornell_box();
-    options.scene = format!("{folder}/lightmapped.glb");
-    options.apply_bake = Some(folder.clone());
-    options.headless = true;
-    options.size = (128, 128);
-    options.tonemapping = Some(Tonemapping::None);
-    let mut app = start(options.clone());
+    let (mut app, options, out) = shipped_cornell("test_volume", std::slice::from_ref(&volume));
     // Bevy's CPU clustering of light probes: on lavapipe, with Bevy 0.19's GPU clustering (its
     // default where compute shaders are available) no irradiance volume lit anything in this
     // test, the sphere staying black; with CPU clustering the same app shows the volume.

@@ -130,6 +130,43 @@ pub struct Baked {
     pub report: BakeReport,
 }
 
+impl Baked {
+    /// How far `other` (a bake of the same scene with the same unwrap) is from this bake: the
+    /// mean and the largest relative difference over this bake's covered texels, each texel's
+    /// channel-summed difference over the larger of the two values and a floor of this bake's
+    /// mean covered texel (texels in the dark count for what they add, not for their ratio).
+    /// For re-bakes against fresh bakes, and seeds against seeds.
+    pub fn texel_difference(&self, other: &Baked) -> (f64, f64) {
+        let covered: Vec<f64> = self
+            .lightmaps
+            .iter()
+            .flat_map(|l| l.lightmap.texels.iter().zip(&l.lightmap.covered))
+            .filter(|(_, c)| **c)
+            .map(|(t, _)| t.element_sum())
+            .collect();
+        let floor = covered.iter().sum::<f64>() / covered.len().max(1) as f64;
+        let (mut sum, mut count, mut worst) = (0.0, 0usize, 0.0f64);
+        for (x, y) in self.lightmaps.iter().zip(&other.lightmaps) {
+            let pairs = x.lightmap.texels.iter().zip(&y.lightmap.texels);
+            for ((p, q), covered) in pairs.zip(&x.lightmap.covered) {
+                if !covered {
+                    continue;
+                }
+                let scale = p.element_sum().max(q.element_sum()).max(floor);
+                let e = if scale > 0.0 {
+                    (*p - *q).abs().element_sum() / scale
+                } else {
+                    0.0
+                };
+                sum += e;
+                count += 1;
+                worst = worst.max(e);
+            }
+        }
+        (sum / count.max(1) as f64, worst)
+    }
+}
+
 /// What a bake reads from its solution besides the lightmaps: irradiance at probe points, and
 /// irradiance volumes for objects that move.
 #[derive(Clone, Copy, Debug, Default)]

@@ -41,41 +41,6 @@ fn bake_it(imported: &ImportedScene, previous: Option<&BakeState>) -> Baked {
     .unwrap()
 }
 
-/// Two bakes' texels, compared: the mean and the largest relative difference over covered
-/// texels, each against the larger of the two values and a floor of the mean covered texel
-/// (texels in the dark count for what they add, not for their ratio).
-fn difference(a: &Baked, b: &Baked) -> (f64, f64) {
-    let covered: Vec<f64> = a
-        .lightmaps
-        .iter()
-        .flat_map(|l| l.lightmap.texels.iter().zip(&l.lightmap.covered))
-        .filter(|(_, c)| **c)
-        .map(|(t, _)| t.element_sum())
-        .collect();
-    let floor = covered.iter().sum::<f64>() / covered.len() as f64;
-    let (mut sum, mut count, mut worst) = (0.0, 0usize, 0.0f64);
-    for (x, y) in a.lightmaps.iter().zip(&b.lightmaps) {
-        assert_eq!(x.lightmap.texels.len(), y.lightmap.texels.len());
-        for ((p, q), covered) in x
-            .lightmap
-            .texels
-            .iter()
-            .zip(&y.lightmap.texels)
-            .zip(&x.lightmap.covered)
-        {
-            if !covered {
-                continue;
-            }
-            let scale = p.element_sum().max(q.element_sum()).max(floor);
-            let e = (*p - *q).abs().element_sum() / scale;
-            sum += e;
-            count += 1;
-            worst = worst.max(e);
-        }
-    }
-    (sum / count as f64, worst)
-}
-
 /// A re-bake against a fresh bake of the edited scene (see [`difference`]), and the worst
 /// texel between the fresh bake and one with another seed.
 struct Difference {
@@ -104,7 +69,7 @@ fn rebake_against_fresh(name: &str, before: &[ExportLight], after: &[ExportLight
     );
     let fresh = bake_it(&edited, None);
     assert!(!fresh.report.resumed_from_state);
-    let (mean, worst) = difference(&fresh, &resumed);
+    let (mean, worst) = fresh.texel_difference(&resumed);
     // Two fresh bakes differ too, by their form factors' noise: another seed's bake is the
     // yardstick for the worst texel.
     let mut other_seed = BakeSettings::default();
@@ -112,7 +77,7 @@ fn rebake_against_fresh(name: &str, before: &[ExportLight], after: &[ExportLight
     let reseeded =
         bevy_radiosity::bake::bake(&edited, &other_seed, &[], |_| ControlFlow::Continue(()))
             .unwrap();
-    let (seed_mean, seed_worst) = difference(&fresh, &reseeded);
+    let (seed_mean, seed_worst) = fresh.texel_difference(&reseeded);
     eprintln!(
         "{name}: against a fresh bake, mean {:.3}% worst {:.2}% (another seed's fresh bake: \
          {:.3}%, {:.2}%); shots {} resumed against {} fresh",
@@ -184,7 +149,7 @@ fn a_wall_of_another_colour_rebakes_to_the_fresh_bake() {
     );
     assert!(resumed.report.energy_relative_error < 1e-9);
     let fresh = bake_it(&edited, None);
-    let (mean, worst) = difference(&fresh, &resumed);
+    let (mean, worst) = fresh.texel_difference(&resumed);
     eprintln!(
         "albedo: mean {:.3}%, worst {:.2}%",
         100.0 * mean,
@@ -241,7 +206,7 @@ fn an_edited_mesh_bakes_afresh_and_says_why() {
     assert!(reason.contains("element mesh differs"), "{reason}");
     // A full bake: the same files as without a state.
     let fresh = bake_it(&edited, None);
-    assert_eq!(difference(&fresh, &baked), (0.0, 0.0));
+    assert_eq!(fresh.texel_difference(&baked), (0.0, 0.0));
 }
 
 #[test]
