@@ -322,16 +322,21 @@ fn shipped_cornell(
     (start(options.clone()), options, out)
 }
 
-#[test]
-fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
-    let (mut app, options, out) = shipped_cornell("test_runtime", &[]);
+/// Steps a shipped app until the runtime plugin has applied its manifest; what it applied.
+fn applied_report(app: &mut App) -> bevy_radiosity::bevy::runtime::AppliedBakedLightmaps {
     let mut applied = app
         .world_mut()
         .query::<&bevy_radiosity::bevy::runtime::AppliedBakedLightmaps>();
-    run_until(&mut app, Duration::from_secs(120), "the manifest", |w| {
+    run_until(app, Duration::from_secs(120), "the manifest", |w| {
         applied.iter(w).count() > 0
     });
-    let report = applied.iter(app.world()).next().unwrap().clone();
+    applied.iter(app.world()).next().unwrap().clone()
+}
+
+#[test]
+fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
+    let (mut app, options, out) = shipped_cornell("test_runtime", &[]);
+    let report = applied_report(&mut app);
     assert_eq!(report.applied, 8, "{report:?}");
     assert!(
         report.missing_nodes.is_empty() && report.stale.is_empty(),
@@ -658,13 +663,7 @@ fn a_sphere_moving_through_a_baked_irradiance_volume_takes_the_walls_colours() {
     app.world_mut()
         .resource_mut::<bevy::light::cluster::GlobalClusterSettings>()
         .gpu_clustering = None;
-    let mut applied = app
-        .world_mut()
-        .query::<&bevy_radiosity::bevy::runtime::AppliedBakedLightmaps>();
-    run_until(&mut app, Duration::from_secs(120), "the manifest", |w| {
-        applied.iter(w).count() > 0
-    });
-    let report = applied.iter(app.world()).next().unwrap().clone();
+    let report = applied_report(&mut app);
     assert_eq!(report.volumes, 1, "{report:?}");
     let radius = 0.06;
     let near_red = Vec3::new(0.42, 0.30, 0.15);
