@@ -13,7 +13,8 @@
 //!   ([`core::formfactor`]), the progressive-refinement [`core::solver`], and the element field
 //!   ([`core::field`]) that makes the solution continuous;
 //! - [`bake`]: the lightmap bake as named phases over the core (unwrap → subdivide → direct →
-//!   solve → gather → texels), shared by the CLI and the Bevy plugin;
+//!   solve → gather → texels → irradiance volumes), shared by the CLI and the Bevy plugin; a bake
+//!   keeps its solve ([`bake::state`]), and a re-bake of edited lights resumes from it;
 //! - `bevy`: the Bevy layer, a thin adapter — the runtime plugin a game ships, the in-app bake,
 //!   its remote methods and a demo.
 //!
