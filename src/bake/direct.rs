@@ -507,10 +507,13 @@ mod tests {
         assert_eq!(calls.load(Ordering::Relaxed), 4);
     }
 
-    /// A 4 m floor (z = 0, facing up) under a 1 m emitting panel at z = 2 (facing down) cut
-    /// into patches of `patch_size`, and a blocker at z = 1 over x < 0 (facing down), so that
-    /// the floor's origin sees the panel's half x > 0 and a point at x = 2.5 all of it.
-    fn half_shadowed_floor(patch_size: f64) -> (Scene, Discretization, ReceiverSet) {
+    /// A 4 m floor (z = 0, facing up) under a 1 m panel at z = 2 (facing down) emitting
+    /// `emission`, and `third` between them, cut into patches of `patch_size`, one element each.
+    fn floor_under_panel(
+        emission: DVec3,
+        third: Surface,
+        patch_size: f64,
+    ) -> (Scene, Discretization, ReceiverSet) {
         let grey = DVec3::splat(0.5);
         let scene = Scene::new(vec![
             Surface::new(
@@ -523,14 +526,9 @@ mod tests {
                 "panel",
                 quad(DVec3::new(-0.5, -0.5, 2.0), DVec3::Y, DVec3::X),
                 grey,
-                DVec3::new(3.0, 2.0, 1.0),
+                emission,
             ),
-            Surface::new(
-                "blocker",
-                quad(DVec3::new(-3.0, -3.0, 1.0), 6.0 * DVec3::Y, 3.0 * DVec3::X),
-                grey,
-                DVec3::ZERO,
-            ),
+            third,
         ]);
         scene.validate().expect("a valid scene");
         let d = Discretization::uniform(
@@ -544,6 +542,18 @@ mod tests {
         .expect("valid");
         let geometry = ReceiverSet::from_elements(&d.elements);
         (scene, d, geometry)
+    }
+
+    /// [`floor_under_panel`] with a blocker at z = 1 over x < 0 (facing down), so that the
+    /// floor's origin sees the panel's half x > 0 and a point at x = 2.5 all of it.
+    fn half_shadowed_floor(patch_size: f64) -> (Scene, Discretization, ReceiverSet) {
+        let blocker = Surface::new(
+            "blocker",
+            quad(DVec3::new(-3.0, -3.0, 1.0), 6.0 * DVec3::Y, 3.0 * DVec3::X),
+            DVec3::splat(0.5),
+            DVec3::ZERO,
+        );
+        floor_under_panel(DVec3::new(3.0, 2.0, 1.0), blocker, patch_size)
     }
 
     #[test]
@@ -626,35 +636,13 @@ mod tests {
         // A fin standing on the panel cuts it into patches of 85% and 15% of its area and
         // shadows the small one from the floor's origin: the sampled light's mean must be the
         // large patch's light, as the full test finds, not the mean of two patches weighed alike.
-        let grey = DVec3::splat(0.5);
-        let scene = Scene::new(vec![
-            Surface::new(
-                "floor",
-                quad(DVec3::new(-2.0, -2.0, 0.0), 4.0 * DVec3::X, 4.0 * DVec3::Y),
-                grey,
-                DVec3::ZERO,
-            ),
-            Surface::new(
-                "panel",
-                quad(DVec3::new(-0.5, -0.5, 2.0), DVec3::Y, DVec3::X),
-                grey,
-                DVec3::ONE,
-            ),
-            Surface::new(
-                "fin",
-                quad(DVec3::new(0.35, -1.0, 1.0), 2.0 * DVec3::Y, DVec3::Z),
-                grey,
-                DVec3::ZERO,
-            ),
-        ]);
-        scene.validate().expect("a valid scene");
-        let settings = SubdivisionSettings {
-            patch_size: Some(2.0),
-            elements_per_patch_edge: 1,
-            ..SubdivisionSettings::default()
-        };
-        let d = Discretization::uniform(&scene, &settings).expect("valid");
-        let geometry = ReceiverSet::from_elements(&d.elements);
+        let fin = Surface::new(
+            "fin",
+            quad(DVec3::new(0.35, -1.0, 1.0), 2.0 * DVec3::Y, DVec3::Z),
+            DVec3::splat(0.5),
+            DVec3::ZERO,
+        );
+        let (scene, d, geometry) = floor_under_panel(DVec3::ONE, fin, 2.0);
         let direct = DirectLight::new(&scene, &d, &[], &geometry, 16);
         assert_eq!(direct.emitters.len(), 2, "the panel cut at the fin's foot");
         let (point, normal) = (DVec3::ZERO, DVec3::Z);

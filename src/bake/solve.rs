@@ -31,7 +31,9 @@ use crate::core::geometry::{Placement, stratified_points};
 use crate::core::patches::Discretization;
 use crate::core::refine::{AdaptiveMesh, DirectCheck, Reason};
 use crate::core::sealing::{point_is_sealed, sealed_fractions};
-use crate::core::solver::{Solution, Solver, SolverSettings, SourceChange, StopReason};
+use crate::core::solver::{
+    Solution, Solver, SolverSettings, SourceChange, StopReason, emitter_power,
+};
 
 /// The progress callback, as the phases share it.
 pub(crate) type OnProgress<'p> = dyn FnMut(BakeProgress) -> ControlFlow<()> + 'p;
@@ -125,7 +127,7 @@ pub(crate) fn solve(
         on_progress,
         direct_seconds: 0.0,
         solve_seconds: 0.0,
-        full_bake_reason: Default::default(),
+        full_bake_reason: None,
     };
     let (solved, mesh) = match mesh {
         ElementMesh::Uniform(discretization) => {
@@ -308,12 +310,7 @@ fn resume_refused(
             state.resumes
         ));
     }
-    let pi = std::f64::consts::PI;
-    let emitters: DVec3 = discretization
-        .patches
-        .iter()
-        .map(|p| scene.surfaces[p.surface as usize].emission * pi * p.area)
-        .sum();
+    let emitters = emitter_power(discretization, |s| scene.surfaces[s].emission);
     let lights: DVec3 = from_lights
         .iter()
         .zip(&discretization.elements)
@@ -340,7 +337,7 @@ struct Passes<'a, 'p> {
     direct_seconds: f64,
     solve_seconds: f64,
     /// Why a state given to resume from was not used after all.
-    full_bake_reason: std::cell::RefCell<Option<String>>,
+    full_bake_reason: Option<String>,
 }
 
 impl Passes<'_, '_> {
@@ -395,7 +392,7 @@ impl Passes<'_, '_> {
     /// mesh) it resumes that solve and takes only the change of albedo and direct light
     /// ([`crate::core::solver::SolverState`]).
     fn start(
-        &self,
+        &mut self,
         discretization: Discretization,
         solver_settings: SolverSettings,
         previous: Option<&BakeState>,
@@ -405,13 +402,12 @@ impl Passes<'_, '_> {
         let element_albedo =
             element_albedo(ctx.scene, &s.scene, &s.sources, &discretization, settings);
         let (sealed, from_emitters, from_lights) = self.element_sources(&discretization);
-        let previous = previous.filter(|state| {
-            let reason = resume_refused(state, &s.scene, &discretization, &from_lights);
-            if let Some(reason) = &reason {
-                *self.full_bake_reason.borrow_mut() = Some(reason.clone());
-            }
-            reason.is_none()
-        });
+        let refused = previous
+            .and_then(|state| resume_refused(state, &s.scene, &discretization, &from_lights));
+        let previous = previous.filter(|_| refused.is_none());
+        if refused.is_some() {
+            self.full_bake_reason = refused;
+        }
         let mut solver = match previous {
             Some(state) => Solver::from_state(
                 &s.scene,

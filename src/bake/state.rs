@@ -239,20 +239,10 @@ impl BakeState {
 
     /// Whether the arrays have the sizes of `discretization` and a scene of `surfaces`.
     pub fn fits(&self, discretization: &Discretization, surfaces: usize) -> bool {
-        let (n, s) = (discretization.elements.len(), &self.solver);
-        [
-            s.element_albedo.len(),
-            s.radiosity.len(),
-            s.irradiance.len(),
-            s.direct_irradiance.len(),
-            s.element_unshot.len(),
-            self.from_emitters.len(),
-            self.from_lights.len(),
-        ]
-        .iter()
-        .all(|&k| k == n)
-            && s.patch_unshot.len() == discretization.patches.len()
-            && s.surface_emission.len() == surfaces
+        let n = discretization.elements.len();
+        self.solver.fits(discretization, surfaces)
+            && self.from_emitters.len() == n
+            && self.from_lights.len() == n
     }
 
     fn arrays(&self) -> [&[DVec3]; 9] {

@@ -68,7 +68,7 @@ mod resume;
 mod settings;
 
 pub use books::{EnergyBalance, Progress, Solution, StopReason};
-pub use resume::{SolverState, SourceChange};
+pub use resume::{SolverState, SourceChange, emitter_power};
 pub use settings::SolverSettings;
 pub(crate) use settings::yes;
 
@@ -353,14 +353,12 @@ impl Solver {
         if !self.signed {
             return self.energy.unshot.element_sum();
         }
+        // In patch order, so the sum does not depend on the thread count.
         self.discretization
             .patches
-            .par_iter()
-            .zip(&self.patch_unshot)
-            .with_min_len(PATCHES_PER_TASK)
-            .map(|(patch, unshot)| unshot.abs().element_sum() * patch.area)
-            .collect::<Vec<f64>>()
             .iter()
+            .zip(&self.patch_unshot)
+            .map(|(patch, unshot)| unshot.abs().element_sum() * patch.area)
             .sum()
     }
 

@@ -94,18 +94,7 @@ impl Solver {
         element_albedo: Vec<DVec3>,
     ) -> Result<Self, String> {
         let (elements, patches) = (discretization.elements.len(), discretization.patches.len());
-        let per_element = [
-            state.element_albedo.len(),
-            state.radiosity.len(),
-            state.irradiance.len(),
-            state.direct_irradiance.len(),
-            state.element_unshot.len(),
-            element_albedo.len(),
-        ];
-        if per_element.iter().any(|&n| n != elements)
-            || state.patch_unshot.len() != patches
-            || state.surface_emission.len() != scene.surfaces.len()
-        {
+        if !state.fits(&discretization, scene.surfaces.len()) || element_albedo.len() != elements {
             return Err(format!(
                 "the saved solve does not fit this element mesh ({elements} elements, {patches} \
                  patches, {} surfaces)",
@@ -173,16 +162,8 @@ impl Solver {
             .all(|&k| k == n),
             "one value per element"
         );
-        let pi = std::f64::consts::PI;
-        let emitter_power = |emission: &dyn Fn(usize) -> DVec3| -> DVec3 {
-            self.discretization
-                .patches
-                .iter()
-                .map(|p| emission(p.surface as usize) * pi * p.area)
-                .sum()
-        };
-        let old_power = emitter_power(&|s| change.old_surface_emission[s]);
-        let new_power = emitter_power(&|s| scene.surfaces[s].emission);
+        let old_power = emitter_power(&self.discretization, |s| change.old_surface_emission[s]);
+        let new_power = emitter_power(&self.discretization, |s| scene.surfaces[s].emission);
         let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
         let (mut landed_emitters, mut landed_lights) = (DVec3::ZERO, DVec3::ZERO);
         for (j, element) in elements.iter().enumerate() {
@@ -206,5 +187,35 @@ impl Solver {
         }
         self.energy.emitted += (new_power - old_power) + landed_lights;
         self.energy.escaped += (new_power - old_power) - landed_emitters;
+    }
+}
+
+/// The power the emitting surfaces emit over `discretization`'s patches, Σ π L A, with
+/// `emission` the radiance of each surface.
+pub fn emitter_power(discretization: &Discretization, emission: impl Fn(usize) -> DVec3) -> DVec3 {
+    let pi = std::f64::consts::PI;
+    discretization
+        .patches
+        .iter()
+        .map(|p| emission(p.surface as usize) * pi * p.area)
+        .sum()
+}
+
+impl SolverState {
+    /// Whether the state's arrays have the sizes of `discretization` and of a scene of
+    /// `surfaces` surfaces.
+    pub fn fits(&self, discretization: &Discretization, surfaces: usize) -> bool {
+        let n = discretization.elements.len();
+        [
+            self.element_albedo.len(),
+            self.radiosity.len(),
+            self.irradiance.len(),
+            self.direct_irradiance.len(),
+            self.element_unshot.len(),
+        ]
+        .iter()
+        .all(|&k| k == n)
+            && self.patch_unshot.len() == discretization.patches.len()
+            && self.surface_emission.len() == surfaces
     }
 }
