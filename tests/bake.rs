@@ -19,6 +19,8 @@ mod gather_and_probes;
 mod hard_cases;
 #[path = "bake/irradiance_volumes.rs"]
 mod irradiance_volumes;
+#[path = "bake/layers.rs"]
+mod layers;
 #[path = "bake/limits.rs"]
 mod limits;
 #[path = "bake/meshes.rs"]

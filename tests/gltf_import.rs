@@ -51,6 +51,7 @@ fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
         meshes: vec![
             ExportMesh {
                 occluder_only: false,
+                light_layer: None,
                 node_name: "floor".into(),
                 mesh_name: "floor_mesh".into(),
                 world_from_local: DMat4::from_translation(DVec3::new(0.0, 2.0, 0.0)),
@@ -58,6 +59,7 @@ fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
             },
             ExportMesh {
                 occluder_only: false,
+                light_layer: None,
                 node_name: "mirrored".into(),
                 mesh_name: "m".into(),
                 world_from_local: DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0)),
@@ -179,6 +181,7 @@ fn a_mirrored_instance_keeps_its_front_face() {
         meshes: vec![
             ExportMesh {
                 occluder_only: false,
+                light_layer: None,
                 node_name: "floor".into(),
                 mesh_name: "floor".into(),
                 world_from_local: DMat4::from_scale(DVec3::new(-1.0, 1.0, 1.0)),
@@ -186,6 +189,7 @@ fn a_mirrored_instance_keeps_its_front_face() {
             },
             ExportMesh {
                 occluder_only: false,
+                light_layer: None,
                 node_name: "lamp".into(),
                 mesh_name: "lamp".into(),
                 world_from_local: DMat4::IDENTITY,

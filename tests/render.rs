@@ -291,27 +291,41 @@ fn shipped_cornell(
     name: &str,
     volumes: &[bevy_radiosity::bake::VolumeBox],
 ) -> (App, DemoOptions, std::path::PathBuf) {
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let scene = bevy_radiosity::io::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
+    let settings = bevy_radiosity::bake::BakeSettings::default();
+    let (app, options, out, _) = shipped(name, &scene, settings, volumes);
+    (app, options, out)
+}
+
+/// [`shipped_cornell`] for any scene framed like the Cornell box, with `settings` (at 1e-2
+/// unshot); also returns the bake.
+fn shipped(
+    name: &str,
+    scene: &bevy_radiosity::io::gltf_import::ImportedScene,
+    mut settings: bevy_radiosity::bake::BakeSettings,
+    volumes: &[bevy_radiosity::bake::VolumeBox],
+) -> (
+    App,
+    DemoOptions,
+    std::path::PathBuf,
+    bevy_radiosity::bake::Baked,
+) {
     let folder = format!("baked/{name}_{}", std::process::id());
     let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
     let out = assets.join(&folder);
-    let scene = bevy_radiosity::io::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
-    let mut settings = bevy_radiosity::bake::BakeSettings::default();
     settings.solver.convergence = 1e-2;
     let read_outs = bevy_radiosity::bake::ReadOuts {
         probes: &[],
         volumes,
     };
-    let baked = bevy_radiosity::bake::bake_with(&scene, &settings, read_outs, |_| {
+    let baked = bevy_radiosity::bake::bake_with(scene, &settings, read_outs, |_| {
         std::ops::ControlFlow::Continue(())
     })
     .unwrap();
-    let files = bevy_radiosity::io::output::render_bake_files(
-        &scene,
-        &baked,
-        &settings,
-        Default::default(),
-    )
-    .unwrap();
+    let files =
+        bevy_radiosity::io::output::render_bake_files(scene, &baked, &settings, Default::default())
+            .unwrap();
     bevy_radiosity::io::output::write_bake_files(&out, &files).unwrap();
     let mut options = DemoOptions::cornell_box();
     options.scene = format!("{folder}/lightmapped.glb");
@@ -319,7 +333,7 @@ fn shipped_cornell(
     options.headless = true;
     options.size = (128, 128);
     options.tonemapping = Some(Tonemapping::None);
-    (start(options.clone()), options, out)
+    (start(options.clone()), options, out, baked)
 }
 
 /// Steps a shipped app until the runtime plugin has applied its manifest; what it applied.
@@ -844,4 +858,133 @@ fn an_edited_light_rebakes_by_itself_from_the_last_bakes_solve() {
         let ratio = (a - 0.25) / (b - 0.25);
         assert!((ratio - 2.0).abs() < 0.1, "{b} → {a}: {ratio}");
     }
+}
+
+#[test]
+fn switching_a_lights_layer_off_takes_its_share_out_of_the_walls_it_lit() {
+    // The Cornell box with a blue bulb in front of the tall block, baked with per-light layers
+    // (the ceiling panel's and the bulb's) and shipped; the runtime plugin gives the bulb's
+    // light entity its layer's weight.
+    let dir = temp_dir("layers-scene");
+    let bulb = ExportLight {
+        name: "bulb".into(),
+        kind: "point",
+        colour: [0.2, 0.4, 1.0],
+        // Dim enough that no channel of the lit walls clips at 1 (linear pixels).
+        intensity: 0.25,
+        range: Some(10.0),
+        cone: None,
+        position: DVec3::new(0.15, 0.4, 0.15),
+        direction: DVec3::NEG_Y,
+    };
+    let glb = dir.join("cornell_bulb.glb");
+    let cornell = bevy_radiosity::scenes::cornell::cornell_box();
+    std::fs::write(&glb, glb_bytes(&from_scene(&cornell, &[bulb]))).unwrap();
+    let scene = bevy_radiosity::io::gltf_import::load(&glb).unwrap();
+    let settings = bevy_radiosity::bake::BakeSettings {
+        layers: bevy_radiosity::bake::LightLayers::PerLight,
+        ..Default::default()
+    };
+    let (mut app, options, out, baked) = shipped("test_layers", &scene, settings, &[]);
+    assert_eq!(baked.layers.len(), 2);
+    let report = applied_report(&mut app);
+    assert!(report.missing_nodes.is_empty(), "{report:?}");
+    // Only the baked light is measured: the bulb's realtime light (which in full mode lights
+    // no lightmapped diffuse) would add its specular highlight.
+    for mut light in app
+        .world_mut()
+        .query::<&mut PointLight>()
+        .iter_mut(app.world_mut())
+    {
+        light.intensity = 0.0;
+    }
+    settle(&mut app, 3.0);
+    let before = capture(&mut app);
+    // The back wall behind the bulb, and the floor before the short block.
+    let (instance_of, points) = (
+        |node: &str| {
+            baked
+                .lightmaps
+                .iter()
+                .position(|l| scene.instances[l.instance].node_name.starts_with(node))
+                .unwrap()
+        },
+        [
+            ("back_wall", Vec3::new(0.15, 0.38, 0.5589)),
+            ("floor", Vec3::new(0.33, 0.0, 0.1)),
+        ],
+    );
+    let bulb = {
+        let world = app.world_mut();
+        let mut lights = world.query::<(
+            Entity,
+            &Name,
+            &bevy_radiosity::bevy::light_layers::BakedLightLayer,
+        )>();
+        let found: Vec<(Entity, String)> = lights
+            .iter(world)
+            .map(|(e, n, _)| (e, n.to_string()))
+            .collect();
+        assert_eq!(
+            found.len(),
+            2,
+            "the panel and the bulb carry layers: {found:?}"
+        );
+        found.iter().find(|(_, n)| n == "bulb").unwrap().0
+    };
+    app.world_mut()
+        .entity_mut(bulb)
+        .insert(bevy_radiosity::bevy::light_layers::BakedLightLayer {
+            weight: 0.0,
+            ..Default::default()
+        });
+    frames(&mut app, 10);
+    let after = capture(&mut app);
+    for (node, p) in points {
+        let k = instance_of(node);
+        // The layers' values at the texel nearest the point.
+        let lightmap = &baked.lightmaps[k];
+        let (texel, _) = lightmap
+            .texel_points(&scene.instances[lightmap.instance])
+            .into_iter()
+            .min_by(|a, b| {
+                let d = |q: DVec3| (q - p.as_dvec3()).length();
+                d(a.1).total_cmp(&d(b.1))
+            })
+            .unwrap();
+        let panel = baked.layers[0].lightmaps[k].texels[texel].as_vec3();
+        let bulb_share = baked.layers[1].lightmaps[k].texels[texel].as_vec3();
+        let expected = panel / (panel + bulb_share);
+        let (a, b) = (
+            pixel_at(&before, &options, p),
+            pixel_at(&after, &options, p),
+        );
+        let ratio = b / a;
+        eprintln!(
+            "{node}: {a} → {b}, ratio {ratio} against the layers' {expected} (bulb's share {})",
+            Vec3::ONE - expected
+        );
+        assert!(a.max_element() > 0.01, "{node} is lit: {a}");
+        for c in 0..3 {
+            assert!(
+                // 8-bit pixels and RGB9E5 layers: a few thousandths.
+                (ratio[c] - expected[c]).abs() < 0.02,
+                "{node} channel {c}: {ratio} against {expected}"
+            );
+        }
+    }
+    // The bulb is a real share of the back wall's blue.
+    let wall_share: f32 = {
+        let (a, b) = (
+            pixel_at(&before, &options, points[0].1),
+            pixel_at(&after, &options, points[0].1),
+        );
+        1.0 - b.z / a.z
+    };
+    assert!(
+        wall_share > 0.2,
+        "the bulb's share of the wall's blue: {wall_share}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&dir);
 }

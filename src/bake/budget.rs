@@ -147,6 +147,7 @@ mod tests {
                     material: Some(usize::from(k == 1)),
                 }],
                 occluder_only: false,
+                light_layer: None,
             })
             .collect();
         let emitter = Material {

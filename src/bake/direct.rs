@@ -27,21 +27,34 @@ use crate::core::scene::Scene;
 
 /// Exact direct irradiance at points: emitting patches (Lambert × shadow-ray visibility) and
 /// punctual lights (one shadow ray each).
+///
+/// Layers ([`super::layers`]): each emitting surface and punctual light belongs to one layer
+/// ([`Self::assign_layers`], all to layer 0 until then), and [`Self::only_layer`] is a view that
+/// adds up one layer's sources only. Every choice a point's light depends on (the penumbra pass
+/// of an emitter, the emitter a sampled estimate draws) is made per source or from all of them,
+/// never from the layer, so the layers' views sum to the whole at every point.
+#[derive(Clone)]
 pub struct DirectLight<'a> {
     emitters: Vec<Emitter>,
     /// The emitting surfaces, each with its patches' indices in `emitters`: a sampled estimate
     /// ([`Self::at_sampled`]) weighs whole surfaces, one Lambert formula each.
     emitting_surfaces: Vec<EmittingSurface>,
     lights: &'a [PunctualLight],
+    /// Per punctual light, its layer.
+    light_layers: Vec<u32>,
+    /// The one layer this view adds up; `None`: all of them.
+    only: Option<u32>,
     receivers: &'a ReceiverSet,
 }
 
+#[derive(Clone)]
 struct Emitter {
     vertices: Vec<DVec3>,
     /// Unit normal of the emitting side.
     normal: DVec3,
     radiance: DVec3,
     surface: u32,
+    layer: u32,
     /// Shadow-ray targets: stratum centroids and their area shares (of this patch).
     samples: Vec<(DVec3, f64)>,
     /// The patch's area over the largest of its surface's patches: what turns its targets'
@@ -65,10 +78,12 @@ impl Emitter {
 }
 
 /// An emitting surface: its polygon (the union of its patches), its radiance and its patches.
+#[derive(Clone)]
 struct EmittingSurface {
     vertices: Vec<DVec3>,
     radiance: DVec3,
     surface: u32,
+    layer: u32,
     emitters: Vec<usize>,
 }
 
@@ -114,6 +129,7 @@ impl<'a> DirectLight<'a> {
                 normal: scene.surfaces[p.surface as usize].normal(),
                 radiance: scene.surfaces[p.surface as usize].emission,
                 surface: p.surface,
+                layer: 0,
                 // Jittered within their strata (with a fixed seed: the same targets for every
                 // point): on a regular grid a blocker's edge parallel to its rows would uncover
                 // a whole row at a time, so a penumbra would fall in √N steps instead of N.
@@ -141,6 +157,7 @@ impl<'a> DirectLight<'a> {
                     vertices: surface.vertices.clone(),
                     radiance: surface.emission,
                     surface: emitter.surface,
+                    layer: 0,
                     emitters: Vec::new(),
                 });
                 emitting_surfaces.len() - 1
@@ -162,9 +179,37 @@ impl<'a> DirectLight<'a> {
         Self {
             emitters,
             emitting_surfaces,
+            light_layers: vec![0; lights.len()],
             lights,
+            only: None,
             receivers,
         }
+    }
+
+    /// Puts each emitting surface in the layer `surface_layer` gives it and each punctual light
+    /// in `light_layers`'s (one per light, in order).
+    pub fn assign_layers(&mut self, surface_layer: &dyn Fn(u32) -> u32, light_layers: Vec<u32>) {
+        assert_eq!(light_layers.len(), self.lights.len(), "one layer per light");
+        for emitter in &mut self.emitters {
+            emitter.layer = surface_layer(emitter.surface);
+        }
+        for surface in &mut self.emitting_surfaces {
+            surface.layer = surface_layer(surface.surface);
+        }
+        self.light_layers = light_layers;
+    }
+
+    /// A view of this direct light that adds up `layer`'s sources only (see the type's docs).
+    pub fn only_layer(&self, layer: u32) -> DirectLight<'a> {
+        DirectLight {
+            only: Some(layer),
+            ..self.clone()
+        }
+    }
+
+    /// Whether this view adds up a source of `layer`.
+    fn counts(&self, layer: u32) -> bool {
+        self.only.is_none_or(|only| only == layer)
     }
 
     /// Shadow rays [`Self::at_sampled`] casts at a point: one for the emitting surfaces (where
@@ -180,7 +225,7 @@ impl<'a> DirectLight<'a> {
             lights: self.punctual(point, normal, surface),
         };
         for emitter in &self.emitters {
-            if emitter.surface == surface {
+            if emitter.surface == surface || !self.counts(emitter.layer) {
                 continue;
             }
             let f = point_to_polygon_form_factor(point, normal, &emitter.vertices);
@@ -296,6 +341,10 @@ impl<'a> DirectLight<'a> {
             return out;
         };
         let emitting = &self.emitting_surfaces[index];
+        // Drawn from all the layers' emitters: the layers' estimates then sum to the whole's.
+        if !self.counts(emitting.layer) {
+            return out;
+        }
         let targets: Vec<(DVec3, f64)> = emitting
             .emitters
             .iter()
@@ -336,7 +385,10 @@ impl<'a> DirectLight<'a> {
     /// falloffs, one shadow ray each.
     fn punctual(&self, point: DVec3, normal: DVec3, surface: u32) -> DVec3 {
         let mut sum = DVec3::ZERO;
-        for light in self.lights {
+        for (light, layer) in self.lights.iter().zip(&self.light_layers) {
+            if !self.counts(*layer) {
+                continue;
+            }
             let Some((e, target)) = light.irradiance(point, normal) else {
                 continue;
             };

@@ -15,6 +15,12 @@
 //! in the report's `peak_memory_mib`): about 1,170 bytes per element and 188 per texel, which the
 //! constants below round up by about a third and a fifth.
 //!
+//! Light layers ([`super::layers`]) add, per layer, the solver's books and the solution of each
+//! element and, per texel, its direct light and the layer's lightmap: measured on the furnished
+//! room with its three layers (`radiosity bake assets/furnished_room.glb --layers per-light`),
+//! 156 MiB more than without, some 52 MiB a layer, which [`BYTES_PER_LAYER_TEXEL`] and
+//! [`BYTES_PER_LAYER_ELEMENT`] round up.
+//!
 //! Limits: an estimate, not an accounting: xatlas's own working memory, bounded by
 //! `max_atlas_size` per instance, is not counted, nor is a final gather's per-thread state.
 
@@ -24,6 +30,11 @@ use super::{BakeError, BakeSettings};
 pub const BYTES_PER_ELEMENT: u64 = 1_536;
 /// Peak bytes the bake holds per lightmap texel.
 pub const BYTES_PER_TEXEL: u64 = 224;
+/// Peak bytes each light layer adds per element (six arrays of books, the layer's solution and
+/// field).
+pub const BYTES_PER_LAYER_ELEMENT: u64 = 320;
+/// Peak bytes each light layer adds per texel (its direct light, its lightmap, its file).
+pub const BYTES_PER_LAYER_TEXEL: u64 = 64;
 /// The process before any scene: code, the dome, the thread pool.
 pub const BASE_BYTES: u64 = 32 << 20;
 /// The share of the machine's memory a bake may use when no limit is given.
@@ -34,6 +45,8 @@ pub const DEFAULT_SHARE: f64 = 0.75;
 pub struct Estimate {
     pub elements: u64,
     pub texels: u64,
+    /// Light layers kept apart (0 without layers).
+    pub layers: u64,
 }
 
 impl Estimate {
@@ -42,6 +55,12 @@ impl Estimate {
         BASE_BYTES
             .saturating_add(self.elements.saturating_mul(BYTES_PER_ELEMENT))
             .saturating_add(self.texels.saturating_mul(BYTES_PER_TEXEL))
+            .saturating_add(
+                self.layers.saturating_mul(
+                    (self.elements.saturating_mul(BYTES_PER_LAYER_ELEMENT))
+                        .saturating_add(self.texels.saturating_mul(BYTES_PER_LAYER_TEXEL)),
+                ),
+            )
     }
 
     /// An error if the estimate is over `limit` bytes, naming what to change.
@@ -147,6 +166,7 @@ mod tests {
         let estimate = Estimate {
             elements: 20_000_000,
             texels: 50_000_000,
+            layers: 0,
         };
         assert!(estimate.bytes() > 32 << 30);
         let error = estimate.check(8 << 30).unwrap_err().to_string();

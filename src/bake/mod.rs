@@ -38,6 +38,7 @@ pub mod final_gather;
 pub mod gather;
 pub mod irradiance_cache;
 pub mod irradiance_volume;
+pub mod layers;
 pub mod lightmap;
 pub mod memory;
 pub mod probes;
@@ -61,9 +62,10 @@ use lightmap::Lightmap;
 
 pub use crate::io::manifest::BakeMode;
 pub use irradiance_volume::{BakedVolume, VolumeBox};
+pub use layers::BakedLayer;
 pub use probes::{Probe, ProbeResult};
 pub use report::{BakeError, BakeProgress, BakeReport, Phase, PhaseSeconds, RefinementPass};
-pub use settings::{BakeSettings, DirectLighting, GatherScope, Quality};
+pub use settings::{BakeSettings, DirectLighting, GatherScope, LightLayers, Quality};
 pub use state::BakeState;
 pub use subdivide::radiosity_scene;
 pub use unwrap::UnwrappedPrimitive;
@@ -121,6 +123,11 @@ impl InstanceLightmap {
 /// The bake's result, in memory.
 pub struct Baked {
     pub lightmaps: Vec<InstanceLightmap>,
+    /// With [`LightLayers::PerLight`], each light's layer ([`layers`]): `lightmaps` is their sum.
+    pub layers: Vec<BakedLayer>,
+    /// With layers, what a later change of the lights' brightness reweighs them by
+    /// ([`reweigh`]).
+    pub layer_record: Option<layers::LayerRecord>,
     pub probes: Vec<ProbeResult>,
     /// One per [`ReadOuts::volumes`] box, in its order.
     pub volumes: Vec<BakedVolume>,
@@ -131,6 +138,34 @@ pub struct Baked {
 }
 
 impl Baked {
+    /// This bake with its lightmaps as its layers make them at `weights` (linear RGB, one per
+    /// layer): Σ weight ⊙ layer (× the layer's scale), texel by texel — what the runtime shows
+    /// at those weights. For tests and studies of layered bakes; a bake without layers keeps
+    /// its lightmaps.
+    pub fn at_layer_weights(&self, weights: &[DVec3]) -> Baked {
+        let mut lightmaps = self.lightmaps.clone();
+        if !self.layers.is_empty() {
+            for (k, lightmap) in lightmaps.iter_mut().enumerate() {
+                lightmap.lightmap.texels = layers::weighted_texels(
+                    self.layers
+                        .iter()
+                        .zip(weights)
+                        .map(|(layer, w)| (&layer.lightmaps[k], *w * layer.scale)),
+                    lightmap.lightmap.texels.len(),
+                );
+            }
+        }
+        Baked {
+            lightmaps,
+            layers: Vec::new(),
+            layer_record: None,
+            probes: Vec::new(),
+            volumes: Vec::new(),
+            state: None,
+            report: self.report.clone(),
+        }
+    }
+
     /// How far `other` (a bake of the same scene with the same unwrap) is from this bake: the
     /// mean and the largest relative difference over this bake's covered texels, each texel's
     /// channel-summed difference over the larger of the two values and a floor of this bake's
@@ -192,20 +227,59 @@ pub fn geometry_hash(instance: &MeshInstance) -> String {
 
 /// What every phase after subdivision reads: the bake's inputs, the radiosity scene cut from
 /// them, and the exact direct light.
+#[derive(Clone, Copy)]
 pub(crate) struct BakeContext<'a> {
     pub scene: &'a ImportedScene,
     pub settings: &'a BakeSettings,
     pub surfaces: &'a subdivide::Surfaces,
     pub direct: &'a DirectLight<'a>,
+    /// In a layered bake ([`layers`]), per layer the view of `direct` that adds up its sources;
+    /// empty otherwise.
+    pub layer_direct: &'a [DirectLight<'a>],
+    /// In a layered bake, which layer each source is in.
+    pub layer_plan: Option<&'a layers::LayerPlan>,
 }
 
-impl BakeContext<'_> {
+impl<'a> BakeContext<'a> {
     /// The direct light the mode bakes at a point: punctual lights' only in full mode.
     pub fn direct_in_mode(&self, point: DVec3, normal: DVec3, surface: u32) -> DVec3 {
-        let d = self.direct.at(point, normal, surface);
+        self.in_mode(self.direct, point, normal, surface)
+    }
+
+    fn in_mode(&self, direct: &DirectLight, point: DVec3, normal: DVec3, surface: u32) -> DVec3 {
+        let d = direct.at(point, normal, surface);
         match self.settings.mode {
             BakeMode::Full => d.emitters + d.lights,
             BakeMode::Indirect => d.emitters,
+        }
+    }
+
+    /// [`Self::direct_in_mode`], and in a layered bake each layer's part of it (the whole is
+    /// then their sum, in layer order).
+    pub fn direct_by_layer(
+        &self,
+        point: DVec3,
+        normal: DVec3,
+        surface: u32,
+    ) -> (DVec3, Box<[DVec3]>) {
+        if self.layer_direct.is_empty() {
+            return (self.direct_in_mode(point, normal, surface), Box::default());
+        }
+        let parts: Box<[DVec3]> = self
+            .layer_direct
+            .iter()
+            .map(|view| self.in_mode(view, point, normal, surface))
+            .collect();
+        (parts.iter().sum(), parts)
+    }
+
+    /// This context with layer `layer`'s direct light in place of all of it.
+    pub fn for_layer(&self, layer: usize) -> BakeContext<'a> {
+        BakeContext {
+            direct: &self.layer_direct[layer],
+            layer_direct: &[],
+            layer_plan: None,
+            ..*self
         }
     }
 
@@ -221,6 +295,9 @@ impl BakeContext<'_> {
 fn validate(settings: &BakeSettings, read_outs: &ReadOuts) -> Result<(), BakeError> {
     for volume in read_outs.volumes {
         volume.validate().map_err(BakeError::Settings)?;
+    }
+    if let Some(refused) = layers::refused(settings) {
+        return Err(BakeError::Settings(refused));
     }
     // A budgeted (default) gather gives way to direct light on the elements instead
     // (`FinalGather`, with a warning); an explicit one is refused.
@@ -266,6 +343,187 @@ pub fn bake_with(
     bake_from(scene, settings, read_outs, None, on_progress)
 }
 
+/// The phases every bake starts with: the radiosity scene built (not cut), the sizes left to
+/// the scene resolved, the memory checked, the unwrap.
+struct Unwrapped {
+    settings: BakeSettings,
+    built: subdivide::Built,
+    atlases: Vec<Option<unwrap::Atlas>>,
+    built_seconds: f64,
+}
+
+fn unwrapped(
+    scene: &ImportedScene,
+    settings: &BakeSettings,
+    report: &mut BakeReport,
+    on_progress: &mut dyn FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<Unwrapped, BakeError> {
+    // The radiosity scene first (cheap): its element count and the atlases' area tell the
+    // memory the bake needs before either is allocated.
+    let clock = Instant::now();
+    let built = subdivide::Built::new(scene, settings, report)?;
+    // Sizes the user left to the scene follow its units from here on.
+    let unit_scale = built.scene().unit_scale();
+    report.unit_scale = unit_scale;
+    // And its size: within the texel and element budgets where the user gave no size.
+    let settings = budget::fit(
+        settings,
+        settings.for_unit(unit_scale),
+        scene,
+        &built,
+        report,
+    );
+    report.texels_per_unit = settings.texel_density();
+    report.patch_size = settings.subdivision.patch_size_in(unit_scale);
+    let limit = memory::limit(&settings);
+    let elements = built.element_estimate(&settings);
+    let layers = layers::count(scene, settings.layers);
+    memory::Estimate {
+        elements,
+        texels: unwrap::texel_estimate(scene, &settings),
+        layers,
+    }
+    .check(limit)?;
+    let built_seconds = clock.elapsed().as_secs_f64();
+
+    let _ = on_progress(BakeProgress::Phase(Phase::Unwrap));
+    let clock = Instant::now();
+    let atlases = unwrap::unwrap_scene(scene, &settings)?;
+    report
+        .warnings
+        .extend(unwrap::lowered_densities(scene, &settings, &atlases));
+    report.warnings.extend(unwrap::refused_uv1(scene, &atlases));
+    let texels: u64 = atlases
+        .iter()
+        .flatten()
+        .map(|a| a.width as u64 * a.height as u64)
+        .sum();
+    let estimate = memory::Estimate {
+        elements,
+        texels,
+        layers,
+    };
+    report.memory_estimate_bytes = estimate.bytes();
+    report.memory_limit_bytes = limit;
+    estimate.check(limit)?;
+    report.seconds.unwrap = clock.elapsed().as_secs_f64();
+    Ok(Unwrapped {
+        settings,
+        built,
+        atlases,
+        built_seconds,
+    })
+}
+
+/// Re-bakes a layered bake of `scene` before an edit of its lights' brightness by reweighting
+/// its layers ([`layers`]): `record` is that bake's, `layer_lightmaps` its layers' lightmaps
+/// (per layer, per lightmap in [`Baked::lightmaps`]' order, as its manifest lists them) and
+/// `scales` what [`layers::scales`] found for `scene`. The unwrap runs again (to give the
+/// lightmaps their UVs); nothing is solved. The layers stay as baked, each shown at its scale
+/// ([`BakedLayer::scale`]). An error where the unwrap no longer matches.
+pub fn reweigh(
+    scene: &ImportedScene,
+    record: &layers::LayerRecord,
+    scales: &[DVec3],
+    layer_lightmaps: &[Vec<Lightmap>],
+) -> Result<Baked, BakeError> {
+    let clock = Instant::now();
+    let mut report = BakeReport {
+        meshes: scene.instances.len(),
+        triangles: scene.triangle_count(),
+        lights: scene.lights.len(),
+        reweighed_layers: true,
+        ..Default::default()
+    };
+    let mismatch = |what: String| {
+        BakeError::Settings(format!(
+            "the kept layers do not fit this scene's unwrap ({what}): bake it afresh"
+        ))
+    };
+    if scales.len() != record.layers.len() || layer_lightmaps.len() != record.layers.len() {
+        return Err(mismatch("another number of layers".into()));
+    }
+    let Unwrapped { atlases, built, .. } =
+        unwrapped(scene, &record.settings, &mut report, &mut |_| {
+            ControlFlow::Continue(())
+        })?;
+    let mut lightmaps = Vec::new();
+    let mut layers: Vec<BakedLayer> = record
+        .layers
+        .iter()
+        .zip(scales)
+        .map(|(l, scale)| BakedLayer {
+            name: l.name.clone(),
+            lights: l
+                .sources
+                .lights
+                .iter()
+                .filter_map(|&i| Some(scene.lights.get(i)?.name.clone()))
+                .collect(),
+            emissive_nodes: l
+                .sources
+                .instances
+                .iter()
+                .filter_map(|&i| Some(scene.instances.get(i)?.node_name.clone()))
+                .collect(),
+            lightmaps: Vec::new(),
+            scale: *scale,
+        })
+        .collect();
+    for (index, atlas) in atlases.iter().enumerate() {
+        let Some(atlas) = atlas else {
+            continue;
+        };
+        let k = lightmaps.len();
+        let kept: Vec<&Lightmap> = layer_lightmaps
+            .iter()
+            .map(|layer| {
+                layer
+                    .get(k)
+                    .filter(|m| m.width == atlas.width && m.height == atlas.height)
+                    .ok_or_else(|| mismatch(format!("lightmap {k}'s size")))
+            })
+            .collect::<Result<_, _>>()?;
+        let texels = layers::weighted_texels(
+            kept.iter().copied().zip(scales.iter().copied()),
+            atlas.width as usize * atlas.height as usize,
+        );
+        // Kept as baked, shown at its scale: reweighs do not compound the files' rounding.
+        for (layer, kept) in layers.iter_mut().zip(kept) {
+            layer.lightmaps.push(kept.clone());
+        }
+        let covered = atlas.covered_texels(&built.triangle_surface()[index]);
+        report.covered_texels += covered.iter().filter(|c| **c).count();
+        report.texels += texels.len();
+        lightmaps.push(InstanceLightmap {
+            instance: index,
+            lightmap: Lightmap {
+                width: atlas.width,
+                height: atlas.height,
+                texels,
+                covered,
+            },
+            primitives: atlas.primitives.clone(),
+            geometry_hash: geometry_hash(&scene.instances[index]),
+        });
+    }
+    if layer_lightmaps.iter().any(|l| l.len() != lightmaps.len()) {
+        return Err(mismatch("another number of lightmaps".into()));
+    }
+    // The brightness as baked stays the reference of the next reweigh.
+    let record = record.clone();
+    report.seconds.texels = clock.elapsed().as_secs_f64() - report.seconds.unwrap;
+    Ok(Baked {
+        lightmaps,
+        layers,
+        layer_record: Some(record),
+        probes: Vec::new(),
+        volumes: Vec::new(),
+        state: None,
+        report,
+    })
+}
+
 /// [`bake_with`], resuming from `previous` — the kept state of a bake of this scene before an
 /// edit of its lights, emission or albedos — when its element mesh is this bake's: only the
 /// change of light is shot (an energy-delta re-bake, [`state`]). Otherwise, or without one, a
@@ -285,50 +543,13 @@ pub fn bake_from(
         ..Default::default()
     };
     validate(settings, &read_outs)?;
-
-    // The radiosity scene first (cheap): its element count and the atlases' area tell the
-    // memory the bake needs before either is allocated.
-    let clock = Instant::now();
-    let built = subdivide::Built::new(scene, settings, &mut report)?;
-    // Sizes the user left to the scene follow its units from here on.
-    let unit_scale = built.scene().unit_scale();
-    report.unit_scale = unit_scale;
-    // And its size: within the texel and element budgets where the user gave no size.
-    let settings = &budget::fit(
+    let Unwrapped {
         settings,
-        settings.for_unit(unit_scale),
-        scene,
-        &built,
-        &mut report,
-    );
-    report.texels_per_unit = settings.texel_density();
-    report.patch_size = settings.subdivision.patch_size_in(unit_scale);
-    let limit = memory::limit(settings);
-    let elements = built.element_estimate(settings);
-    memory::Estimate {
-        elements,
-        texels: unwrap::texel_estimate(scene, settings),
-    }
-    .check(limit)?;
-    let built_seconds = clock.elapsed().as_secs_f64();
-
-    let _ = on_progress(BakeProgress::Phase(Phase::Unwrap));
-    let clock = Instant::now();
-    let atlases = unwrap::unwrap_scene(scene, settings)?;
-    report
-        .warnings
-        .extend(unwrap::lowered_densities(scene, settings, &atlases));
-    report.warnings.extend(unwrap::refused_uv1(scene, &atlases));
-    let texels: u64 = atlases
-        .iter()
-        .flatten()
-        .map(|a| a.width as u64 * a.height as u64)
-        .sum();
-    let estimate = memory::Estimate { elements, texels };
-    report.memory_estimate_bytes = estimate.bytes();
-    report.memory_limit_bytes = limit;
-    estimate.check(limit)?;
-    report.seconds.unwrap = clock.elapsed().as_secs_f64();
+        built,
+        atlases,
+        built_seconds,
+    } = unwrapped(scene, settings, &mut report, &mut on_progress)?;
+    let settings = &settings;
 
     let _ = on_progress(BakeProgress::Phase(Phase::Subdivide));
     let clock = Instant::now();
@@ -339,25 +560,36 @@ pub fn bake_from(
     let _ = on_progress(BakeProgress::Phase(Phase::Direct));
     let clock = Instant::now();
     // Only the patches are read, and refinement leaves them as they are.
-    let direct = DirectLight::new(
+    let mut direct = DirectLight::new(
         &surfaces.scene,
         mesh.discretization(),
         &scene.lights,
         &surfaces.geometry,
         settings.visibility_points,
     );
+    let layer_plan = layers::LayerPlan::new(scene, &surfaces, settings.layers);
+    if settings.layers != LightLayers::Single && layer_plan.is_none() {
+        report
+            .warnings
+            .push("per-light layers asked for, but the scene has no light: one layer".into());
+    }
+    let layer_direct = layer_plan
+        .as_ref()
+        .map_or_else(Vec::new, |plan| plan.views(&mut direct));
     let ctx = BakeContext {
         scene,
         settings,
         surfaces: &surfaces,
         direct: &direct,
+        layer_direct: &layer_direct,
+        layer_plan: layer_plan.as_ref(),
     };
     let texels = texels::TexelPlans::new(&ctx, atlases);
     report.seconds.direct = clock.elapsed().as_secs_f64();
 
     let adaptive = matches!(mesh, subdivide::ElementMesh::Adaptive(_));
     let mut solved = solve::solve(&ctx, mesh, &texels, previous, &mut on_progress, &mut report)?;
-    let state = if adaptive {
+    let state = if adaptive || layer_plan.is_some() {
         None
     } else {
         solved
@@ -384,34 +616,69 @@ pub fn bake_from(
 
     let clock = Instant::now();
     let mut gather = final_gather::FinalGather::new(&ctx, &solved, &field);
-    let gathered = gather.gather_texels(&texels, &mut on_progress, &mut report)?;
-    report.seconds.gather = clock.elapsed().as_secs_f64();
-
-    let _ = on_progress(BakeProgress::Phase(Phase::Texels));
-    let clock = Instant::now();
-    let lightmaps = match &gathered {
-        // Every plan that has a lightmap was gathered.
-        Some(gathered) => texels.lightmaps(
-            &|instance, texel, _| {
-                gathered[instance]
-                    .as_ref()
-                    .map_or(DVec3::ZERO, |g| g[texel])
-            },
-            settings.padding,
-        ),
-        None => texels.lightmaps(
-            &|_, _, t| field.sample(t.surface as usize, t.point),
-            settings.padding,
-        ),
+    let mut texel_seconds = 0.0;
+    let (lightmaps, layers) = match &layer_plan {
+        None => {
+            let gathered = gather.gather_texels(&texels, &mut on_progress, &mut report)?;
+            report.seconds.gather = clock.elapsed().as_secs_f64();
+            let _ = on_progress(BakeProgress::Phase(Phase::Texels));
+            let clock = Instant::now();
+            let lightmaps = texel_lightmaps(&texels, None, gathered.as_deref(), &field, settings);
+            texel_seconds += clock.elapsed().as_secs_f64();
+            (lightmaps, Vec::new())
+        }
+        Some(plan) => {
+            let mut per_layer = Vec::with_capacity(plan.layers.len());
+            for layer in 0..plan.layers.len() {
+                let ctx = ctx.for_layer(layer);
+                let field = solved.layer_field(&ctx, layer);
+                let mut layer_gather = final_gather::FinalGather::new(&ctx, &solved, &field);
+                // The counts and warnings once: every layer gathers the same texels.
+                let mut scratch = BakeReport::default();
+                let layer_report = if layer == 0 {
+                    &mut report
+                } else {
+                    &mut scratch
+                };
+                let gathered =
+                    layer_gather.gather_texels(&texels, &mut on_progress, layer_report)?;
+                // Probes and volumes gather at the rays the budget left the texels.
+                gather.rays = layer_gather.rays;
+                let texel_clock = Instant::now();
+                per_layer.push(texel_lightmaps(
+                    &texels,
+                    Some(layer),
+                    gathered.as_deref(),
+                    &field,
+                    settings,
+                ));
+                texel_seconds += texel_clock.elapsed().as_secs_f64();
+            }
+            report.seconds.gather = clock.elapsed().as_secs_f64() - texel_seconds;
+            let _ = on_progress(BakeProgress::Phase(Phase::Texels));
+            let clock = Instant::now();
+            let lightmaps = layers::sum_of(&per_layer);
+            texel_seconds += clock.elapsed().as_secs_f64();
+            let layers = plan
+                .layers
+                .iter()
+                .zip(per_layer)
+                .map(|(layer, maps)| BakedLayer {
+                    lightmaps: maps.into_iter().map(|l| l.lightmap).collect(),
+                    ..layer.clone()
+                })
+                .collect();
+            (lightmaps, layers)
+        }
     };
+    let clock = Instant::now();
     for lightmap in &lightmaps {
         report.covered_texels += lightmap.lightmap.covered.iter().filter(|c| **c).count();
         report.texels += lightmap.lightmap.texels.len();
     }
-    drop(gathered);
     drop(texels);
     let probes = probes::evaluate_all(&ctx, &solved, &field, &gather, read_outs.probes);
-    report.seconds.texels = field_seconds + clock.elapsed().as_secs_f64();
+    report.seconds.texels = field_seconds + texel_seconds + clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();
     let volumes = irradiance_volume::bake_volumes(
@@ -428,11 +695,44 @@ pub fn bake_from(
         report.volume_voxels_inside_solids += volume.inside_solid;
     }
     report.seconds.volumes = clock.elapsed().as_secs_f64();
+    let layer_record = layer_plan
+        .as_ref()
+        .map(|plan| layers::LayerRecord::new(scene, &asked, plan, read_outs.volumes));
     Ok(Baked {
         lightmaps,
+        layers,
+        layer_record,
         probes,
         volumes,
         state,
         report,
     })
+}
+
+/// The lightmaps (of all the light, or of `layer`'s) from each open texel's reflected light:
+/// `gathered`'s where the final gather ran (every plan with a lightmap was gathered), the
+/// field's otherwise.
+fn texel_lightmaps(
+    texels: &texels::TexelPlans,
+    layer: Option<usize>,
+    gathered: Option<&[Option<Vec<DVec3>>]>,
+    field: &crate::core::field::ElementField,
+    settings: &BakeSettings,
+) -> Vec<InstanceLightmap> {
+    match gathered {
+        Some(gathered) => texels.lightmaps(
+            layer,
+            &|instance, texel, _| {
+                gathered[instance]
+                    .as_ref()
+                    .map_or(DVec3::ZERO, |g| g[texel])
+            },
+            settings.padding,
+        ),
+        None => texels.lightmaps(
+            layer,
+            &|_, _, t| field.sample(t.surface as usize, t.point),
+            settings.padding,
+        ),
+    }
 }

@@ -86,6 +86,10 @@ pub struct BakeReport {
     /// and where a state was given but could not be used, why.
     #[serde(default)]
     pub resumed_from_state: bool,
+    /// Whether this re-bake reweighed a layered bake's layers instead of solving
+    /// ([`crate::bake::reweigh`]).
+    #[serde(default)]
+    pub reweighed_layers: bool,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub full_bake_reason: Option<String>,
     /// Voxels of the irradiance volumes baked, and of them those found inside a solid (filled

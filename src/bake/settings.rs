@@ -95,6 +95,23 @@ pub struct BakeSettings {
     /// the machine's memory.
     #[serde(default)]
     pub memory_limit: Option<u64>,
+    /// Whether the lights are baked together or each into its own layer
+    /// ([`super::layers`]), for a game to weigh at runtime.
+    #[serde(default)]
+    pub layers: LightLayers,
+}
+
+/// Which lights a bake keeps apart ([`super::layers`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[cfg_attr(feature = "bevy", derive(bevy::reflect::Reflect))]
+#[serde(rename_all = "snake_case")]
+pub enum LightLayers {
+    /// All lights in one lightmap.
+    #[default]
+    Single,
+    /// Each punctual light, and each mesh instance with emissive surfaces, in its own layer;
+    /// the lightmaps are their sum.
+    PerLight,
 }
 
 /// Which texels a final gather ([`BakeSettings::final_gather_rays`]) gathers.
@@ -255,6 +272,7 @@ impl Default for BakeSettings {
             final_gather_budget: default_gather_budget(),
             weak_shots_follow_elements: true,
             memory_limit: None,
+            layers: LightLayers::Single,
         }
     }
 }

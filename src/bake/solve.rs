@@ -56,6 +56,8 @@ pub(crate) struct SolvedPass {
     pub from_lights: Vec<DVec3>,
     /// Each element's direct irradiance from emitting surfaces (what a re-bake compares).
     pub from_emitters: Vec<DVec3>,
+    /// In a layered bake, per layer its part of `from_lights`; empty otherwise.
+    pub layer_lights: Vec<Vec<DVec3>>,
 }
 
 /// Per element, what the texels interpolate: the reflected light when direct light is exact
@@ -104,6 +106,25 @@ impl SolvedPass {
             ctx.surfaces.scene.surfaces.len(),
             &field_values(&self.solution, &self.from_lights, ctx.settings),
             sealed,
+            ctx.settings.field_rule(),
+        )
+    }
+
+    /// Layer `layer`'s field ([`super::layers`]), after [`Self::field`] (whose sealed fractions
+    /// it shares).
+    pub fn layer_field(&self, ctx: &BakeContext, layer: usize) -> ElementField {
+        // Guided by the whole's values, so the layers' fields sum to the whole's.
+        let solution = self.solver.layer_solution(layer, self.solution.stop);
+        ElementField::guided(
+            self.solver.discretization(),
+            ctx.surfaces.scene.surfaces.len(),
+            &field_values(&solution, &self.layer_lights[layer], ctx.settings),
+            Some(&field_values(
+                &self.solution,
+                &self.from_lights,
+                ctx.settings,
+            )),
+            self.sealed.as_deref().unwrap_or_default(),
             ctx.settings.field_rule(),
         )
     }
@@ -283,9 +304,16 @@ fn refine(
     }
 }
 
-/// A solver ready to shoot, the elements' sealed fractions (where computed) and their direct
-/// light from punctual lights and from emitters.
-type Started = (Solver, Option<Vec<f64>>, Vec<DVec3>, Vec<DVec3>);
+/// A solver ready to shoot, the elements' sealed fractions (where computed), their direct
+/// light from punctual lights and from emitters, and in a layered bake each layer's light from
+/// punctual lights.
+type Started = (
+    Solver,
+    Option<Vec<f64>>,
+    Vec<DVec3>,
+    Vec<DVec3>,
+    Vec<Vec<DVec3>>,
+);
 
 /// A re-bake resumes at most this many times in a row from resumed states: each resume keeps
 /// the old shots' noise and adds its own.
@@ -348,7 +376,7 @@ impl Passes<'_, '_> {
         start: PassStart,
         solver_settings: SolverSettings,
     ) -> Result<SolvedPass, BakeError> {
-        let (mut solver, sealed, from_lights, from_emitters) = match start {
+        let (mut solver, sealed, from_lights, from_emitters, layer_lights) = match start {
             PassStart::Mesh(discretization) => {
                 let clock = Instant::now();
                 let solved = self.start(discretization, solver_settings, None)?;
@@ -367,10 +395,11 @@ impl Passes<'_, '_> {
                     sealed,
                     from_lights,
                     from_emitters,
+                    layer_lights,
                     ..
                 } = *pass;
                 solver.set_convergence(solver_settings.convergence);
-                (solver, sealed, from_lights, from_emitters)
+                (solver, sealed, from_lights, from_emitters, layer_lights)
             }
         };
         let _ = (self.on_progress)(BakeProgress::Phase(Phase::Solve));
@@ -383,6 +412,7 @@ impl Passes<'_, '_> {
             sealed,
             from_lights,
             from_emitters,
+            layer_lights,
         })
     }
 
@@ -401,7 +431,16 @@ impl Passes<'_, '_> {
         let s = ctx.surfaces;
         let element_albedo =
             element_albedo(ctx.scene, &s.scene, &s.sources, &discretization, settings);
-        let (sealed, from_emitters, from_lights) = self.element_sources(&discretization);
+        let sealed = self.element_sealed(&discretization);
+        if !ctx.layer_direct.is_empty() {
+            if previous.is_some() && self.full_bake_reason.is_none() {
+                self.full_bake_reason =
+                    Some("a layered bake keeps no state to resume from: a full bake".into());
+            }
+            return Ok(self.start_layered(discretization, solver_settings, element_albedo, sealed));
+        }
+        let (from_emitters, from_lights) =
+            self.element_sources(&discretization, sealed.as_deref(), ctx.direct);
         let refused = previous
             .and_then(|state| resume_refused(state, &s.scene, &discretization, &from_lights));
         let previous = previous.filter(|_| refused.is_none());
@@ -439,35 +478,73 @@ impl Passes<'_, '_> {
                 solver.add_direct_irradiance(&from_lights);
             }
         }
-        Ok((solver, sealed, from_lights, from_emitters))
+        Ok((solver, sealed, from_lights, from_emitters, Vec::new()))
     }
 
-    /// Per element of `discretization`: the sealed fractions where previews or element-borne
-    /// direct light need them, and the direct light from emitters and from punctual lights.
-    #[allow(clippy::type_complexity)]
+    /// [`Self::start`] for a layered bake ([`super::layers`]): each layer's direct light on the
+    /// elements from its own view of the direct light, the whole their sum; never resumed
+    /// from a kept state (a change of brightness reweighs the layers instead,
+    /// [`super::reweigh`]).
+    fn start_layered(
+        &mut self,
+        discretization: Discretization,
+        solver_settings: SolverSettings,
+        element_albedo: Vec<DVec3>,
+        sealed: Option<Vec<f64>>,
+    ) -> Started {
+        let ctx = self.ctx;
+        let s = ctx.surfaces;
+        let (layer_emitters, layer_lights): (Vec<Vec<DVec3>>, Vec<Vec<DVec3>>) = ctx
+            .layer_direct
+            .iter()
+            .map(|view| self.element_sources(&discretization, sealed.as_deref(), view))
+            .unzip();
+        let sum = |parts: &[Vec<DVec3>]| -> Vec<DVec3> {
+            (0..discretization.elements.len())
+                .map(|j| parts.iter().map(|p| p[j]).sum())
+                .collect()
+        };
+        let (from_emitters, from_lights) = (sum(&layer_emitters), sum(&layer_lights));
+        let layers = ctx.layer_direct.len();
+        let mut solver = Solver::new(&s.scene, discretization, solver_settings);
+        solver.set_element_albedo(element_albedo);
+        let plan = ctx.layer_plan.expect("a layered bake has its plan");
+        solver.split_into_layers(&s.scene, layers, &|surface| plan.surface_layer(surface));
+        solver.replace_emission_with_layers(&layer_emitters);
+        solver.add_direct_irradiance_layers(&layer_lights);
+        (solver, sealed, from_lights, from_emitters, layer_lights)
+    }
+
+    /// The elements' sealed fractions where previews or element-borne direct light need them:
+    /// the field shows an element's value / (1 − sealed fraction), so its direct light must be
+    /// the mean over the same open part (kept for the previews' and the result's fields).
+    fn element_sealed(&self, discretization: &Discretization) -> Option<Vec<f64>> {
+        let (s, settings) = (self.ctx.surfaces, self.ctx.settings);
+        (settings.preview_every_shots > 0 || settings.direct_light == DirectLighting::Elements)
+            .then(|| sealed_fractions(&discretization.elements, &s.geometry, s.gap))
+    }
+
+    /// Per element of `discretization`, the light `direct` gives it from emitters and from
+    /// punctual lights (`sealed`: its sealed fractions, where computed).
     fn element_sources(
         &self,
         discretization: &Discretization,
-    ) -> (Option<Vec<f64>>, Vec<DVec3>, Vec<DVec3>) {
+        sealed: Option<&[f64]>,
+        direct: &super::direct::DirectLight,
+    ) -> (Vec<DVec3>, Vec<DVec3>) {
         let (ctx, settings) = (self.ctx, self.ctx.settings);
         let s = ctx.surfaces;
         let points = settings.solver.shooting_points.max(4);
-        // Sealed fractions first where the elements carry direct light: the field shows an
-        // element's value / (1 − sealed fraction), so its direct light must be the mean over
-        // the same open part (kept for the previews' and the result's fields).
-        let sealed = (settings.preview_every_shots > 0
-            || settings.direct_light == DirectLighting::Elements)
-            .then(|| sealed_fractions(&discretization.elements, &s.geometry, s.gap));
-        let (from_emitters, from_lights): (Vec<DVec3>, Vec<DVec3>) = discretization
+        discretization
             .elements
             .par_iter()
             .enumerate()
             .map(|(j, e)| {
                 let at = |point: DVec3| {
-                    let d = ctx.direct.at(point, e.normal, e.surface);
+                    let d = direct.at(point, e.normal, e.surface);
                     (d.emitters, d.lights)
                 };
-                match (&sealed, settings.direct_light) {
+                match (sealed, settings.direct_light) {
                     (Some(sealed), DirectLighting::Elements) => {
                         element_direct_mean(e.vertices(), points, sealed[j], &at, &|point| {
                             point_is_sealed(point, e.normal, e.surface, &s.geometry, s.gap)
@@ -483,8 +560,7 @@ impl Passes<'_, '_> {
                         }),
                 }
             })
-            .unzip();
-        (sealed, from_emitters, from_lights)
+            .unzip()
     }
 
     /// Progressive refinement to the solver's tolerance, a preview every
@@ -545,7 +621,7 @@ impl Passes<'_, '_> {
             settings.field_rule(),
         );
         let from_field = |_, _, t: &PlannedTexel| field.sample(t.surface as usize, t.point);
-        let lightmaps = self.texels.lightmaps(&from_field, settings.padding);
+        let lightmaps = self.texels.lightmaps(None, &from_field, settings.padding);
         let _ = (self.on_progress)(BakeProgress::Preview(&lightmaps));
     }
 }

@@ -97,6 +97,11 @@ impl Built {
         &self.scene
     }
 
+    /// Per instance, primitive and triangle, the surface it became (none if degenerate).
+    pub fn triangle_surface(&self) -> &TriangleSurfaces {
+        &self.triangle_surface
+    }
+
     /// The scene's contact cuts under `subdivision` ([`SubdivisionSettings::contact_cuts`]),
     /// found on the first call; a bake does not change `cut_at_contacts` between calls.
     pub fn contact_cuts(&self, subdivision: &SubdivisionSettings) -> &ContactCuts {

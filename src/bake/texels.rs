@@ -7,7 +7,7 @@
 //! gather's) → E / π per texel, dilated into the padding and the sealed texels → one
 //! [`InstanceLightmap`] per instance with an atlas.
 
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 use rayon::prelude::*;
 
 use super::lightmap::{Lightmap, cover, dilate};
@@ -43,8 +43,8 @@ impl TexelPlans {
                     &|surface, point| s.lit_as(surface, point),
                     &s.normals,
                     &|point, normal, surface| match ctx.settings.direct_light {
-                        DirectLighting::Elements => DVec3::ZERO,
-                        DirectLighting::Texels => ctx.direct_in_mode(point, normal, surface),
+                        DirectLighting::Elements => (DVec3::ZERO, Box::default()),
+                        DirectLighting::Texels => ctx.direct_by_layer(point, normal, surface),
                     },
                     &|point, normal, surface| ctx.is_sealed(point, normal, surface),
                 ))
@@ -57,8 +57,14 @@ impl TexelPlans {
         }
     }
 
-    /// The lightmaps, given each open texel's reflected light.
-    pub fn lightmaps(&self, indirect: &Indirect, padding: u32) -> Vec<InstanceLightmap> {
+    /// The lightmaps, given each open texel's reflected light: of all the light, or with
+    /// `layer` of that layer's ([`super::layers`]; `indirect` is then that layer's too).
+    pub fn lightmaps(
+        &self,
+        layer: Option<usize>,
+        indirect: &Indirect,
+        padding: u32,
+    ) -> Vec<InstanceLightmap> {
         self.plans
             .iter()
             .zip(&self.atlases)
@@ -66,9 +72,11 @@ impl TexelPlans {
             .filter_map(|(index, (plan, atlas))| {
                 Some(InstanceLightmap {
                     instance: index,
-                    lightmap: plan
-                        .as_ref()?
-                        .lightmap(&|texel, t| indirect(index, texel, t), padding),
+                    lightmap: plan.as_ref()?.lightmap(
+                        layer,
+                        &|texel, t| indirect(index, texel, t),
+                        padding,
+                    ),
                     primitives: atlas.as_ref()?.primitives.clone(),
                     geometry_hash: self.hashes[index].clone(),
                 })
@@ -77,12 +85,14 @@ impl TexelPlans {
     }
 }
 
-/// One covered texel: the surface and world point it samples, its exact direct irradiance,
-/// and whether another surface lies against it (then it gets no indirect light either).
+/// One covered texel: the surface and world point it samples, its exact direct irradiance
+/// (and in a layered bake each layer's, which sum to it), and whether another surface lies
+/// against it (then it gets no indirect light either).
 pub(crate) struct PlannedTexel {
     pub surface: u32,
     pub point: DVec3,
     pub direct: DVec3,
+    pub layer_direct: Box<[DVec3]>,
     pub sealed: bool,
 }
 
@@ -102,6 +112,7 @@ impl TexelPlan {
     /// texel's reflected light (the field's, or the final gather's).
     fn lightmap(
         &self,
+        layer: Option<usize>,
         indirect: &(dyn Fn(usize, &PlannedTexel) -> DVec3 + Sync),
         padding: u32,
     ) -> Lightmap {
@@ -116,7 +127,10 @@ impl TexelPlan {
                     } else {
                         indirect(index, t)
                     };
-                    (t.direct + indirect) / std::f64::consts::PI
+                    let direct = layer.map_or(t.direct, |l| {
+                        t.layer_direct.get(l).copied().unwrap_or_default()
+                    });
+                    (direct + indirect) / std::f64::consts::PI
                 })
             })
             .collect();
@@ -140,31 +154,17 @@ impl TexelPlan {
 }
 
 /// Which texels of `atlas` the instance's triangles cover, where they land in the world, and
-/// their direct irradiance `direct(point, normal, surface)`.
+/// their direct irradiance `direct(point, normal, surface)` (the whole, and per layer).
 fn plan_texels(
     instance: &MeshInstance,
     atlas: &Atlas,
     triangle_surface: &[Vec<Option<u32>>],
     lit_as: &(dyn Fn(u32, DVec3) -> u32 + Sync),
     normals: &[DVec3],
-    direct: &(dyn Fn(DVec3, DVec3, u32) -> DVec3 + Sync),
+    direct: &(dyn Fn(DVec3, DVec3, u32) -> (DVec3, Box<[DVec3]>) + Sync),
     sealed: &(dyn Fn(DVec3, DVec3, u32) -> bool + Sync),
 ) -> TexelPlan {
-    let mut triangles = Vec::new();
-    let mut owners = Vec::new();
-    for (p, primitive) in atlas.primitives.iter().enumerate() {
-        for (t, corners) in primitive.indices.chunks_exact(3).enumerate() {
-            let uv = |k: usize| {
-                let [u, v] = primitive.uv1[corners[k] as usize];
-                DVec2::new(
-                    u as f64 * atlas.width as f64,
-                    v as f64 * atlas.height as f64,
-                )
-            };
-            triangles.push([uv(0), uv(1), uv(2)]);
-            owners.push((p, t));
-        }
-    }
+    let (triangles, owners) = atlas.texel_triangles();
     let samples = cover(atlas.width, atlas.height, &triangles);
     let texels = samples
         .par_iter()
@@ -184,10 +184,12 @@ fn plan_texels(
             // Under a coincident face, the point is lit as that face's.
             let surface = lit_as(surface, point);
             let normal = normals[surface as usize];
+            let (direct, layer_direct) = direct(point, normal, surface);
             Some(PlannedTexel {
                 surface,
                 point,
-                direct: direct(point, normal, surface),
+                direct,
+                layer_direct,
                 sealed: sealed(point, normal, surface),
             })
         })

@@ -135,6 +135,41 @@ pub(crate) struct Atlas {
     refused_uv1: Option<Uv1Refused>,
 }
 
+impl Atlas {
+    /// Every unwrapped triangle in texel coordinates, with its (primitive, triangle) indices.
+    pub fn texel_triangles(&self) -> (Vec<[DVec2; 3]>, Vec<(usize, usize)>) {
+        let mut triangles = Vec::new();
+        let mut owners = Vec::new();
+        for (p, primitive) in self.primitives.iter().enumerate() {
+            for (t, corners) in primitive.indices.chunks_exact(3).enumerate() {
+                let uv = |k: usize| {
+                    let [u, v] = primitive.uv1[corners[k] as usize];
+                    DVec2::new(u as f64 * self.width as f64, v as f64 * self.height as f64)
+                };
+                triangles.push([uv(0), uv(1), uv(2)]);
+                owners.push((p, t));
+            }
+        }
+        (triangles, owners)
+    }
+
+    /// Per texel, whether a triangle that became a radiosity surface covers it
+    /// ([`super::lightmap::cover`]; `triangle_surface`: per primitive and triangle, its
+    /// surface), as the texel plans have it.
+    pub fn covered_texels(&self, triangle_surface: &[Vec<Option<u32>>]) -> Vec<bool> {
+        let (triangles, owners) = self.texel_triangles();
+        super::lightmap::cover(self.width, self.height, &triangles)
+            .iter()
+            .map(|sample| {
+                sample.is_some_and(|s| {
+                    let (p, t) = owners[s.triangle as usize];
+                    triangle_surface[p][t].is_some()
+                })
+            })
+            .collect()
+    }
+}
+
 /// Why an instance's own TEXCOORD_1 was not kept under `keep_uv1` (it is unwrapped anew).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Uv1Refused {
@@ -387,6 +422,7 @@ mod tests {
                 material: None,
             }],
             occluder_only: false,
+            light_layer: None,
         }
     }
 

@@ -15,6 +15,9 @@
 //! way, so it hot-reloads too), at the manifest's transform (the glTF's world space, the root's),
 //! lighting what moves through it and not the lightmapped meshes.
 //!
+//! Light layers: a manifest with per-light layers gives each light it names a
+//! [`super::light_layers::BakedLightLayer`], whose weight and colour the lightmaps follow.
+//!
 //! Checks: an entry whose node is missing, or whose geometry hash differs from the mesh the app
 //! loaded (the bake is stale), is reported with a warning; the lightmap is still applied.
 //!
@@ -136,8 +139,15 @@ impl Plugin for BakedLightmapsPlugin {
         }
         app.register_type::<ApplyBakedLightmaps>()
             .register_type::<AppliedBakedLightmaps>()
+            .register_type::<super::light_layers::BakedLightLayer>()
             .add_observer(apply_on_ready)
-            .add_systems(Update, follow_resizes.after(LightmapSwaps));
+            .add_systems(
+                Update,
+                (
+                    follow_resizes.after(LightmapSwaps),
+                    super::light_layers::recombine_light_layers,
+                ),
+            );
     }
 }
 
@@ -195,18 +205,23 @@ fn apply_on_ready(
         }
     };
     let descendants: Vec<Entity> = children.iter_descendants(ready.entity).collect();
-    let mut report = AppliedBakedLightmaps::default();
-    for entry in &manifest.lightmaps {
-        let Some(node) = descendants
+    let named = |name: &str| {
+        descendants
             .iter()
             .copied()
-            .find(|e| names.get(*e).is_ok_and(|(_, n)| n.as_str() == entry.node))
-        else {
+            .find(|e| names.get(*e).is_ok_and(|(_, n)| n.as_str() == name))
+    };
+    let mut report = AppliedBakedLightmaps::default();
+    // Per entry, the image it applied: what a layered bake's weights rewrite.
+    let mut applied_images = Vec::with_capacity(manifest.lightmaps.len());
+    for entry in &manifest.lightmaps {
+        let Some(node) = named(&entry.node) else {
             warn!(
                 "baked lightmaps: no node named {:?} in the scene",
                 entry.node
             );
             report.missing_nodes.push(entry.node.clone());
+            applied_images.push(None);
             continue;
         };
         let targets: Vec<Entity> = std::iter::once(node)
@@ -228,7 +243,8 @@ fn apply_on_ready(
         // The KTX2 (RGB9E5: a quarter of an EXR's GPU memory): `file`, or in an older
         // manifest `ktx2` beside the EXR in `file`.
         let file = entry.ktx2.as_ref().unwrap_or(&entry.file);
-        let image = asset_server.load(format!("{}/{}", apply.folder, file));
+        let image: Handle<Image> = asset_server.load(format!("{}/{}", apply.folder, file));
+        applied_images.push(Some(image.clone()));
         let [x0, y0, x1, y1] = entry.uv_rect;
         for target in targets {
             commands.entity(target).insert((
@@ -267,6 +283,15 @@ fn apply_on_ready(
         ));
         report.volumes += 1;
     }
+    super::light_layers::set_up(
+        &mut commands,
+        ready.entity,
+        &manifest,
+        &apply.folder,
+        applied_images,
+        &asset_server,
+        &named,
+    );
     let realtime_diffuse = manifest.mode == BakeMode::Indirect;
     for mut l in &mut points {
         l.affects_lightmapped_mesh_diffuse = realtime_diffuse;

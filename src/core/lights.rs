@@ -48,6 +48,10 @@ pub struct PunctualLight {
     pub kind: LightKind,
     /// Linear RGB × intensity.
     pub intensity: DVec3,
+    /// The light layer group it was given (glTF node extras `{"radiosity": {"layer": NAME}}`):
+    /// a bake with per-light layers keeps the lights of one group in one layer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layer: Option<String>,
 }
 
 /// Where a shadow ray from a receiving point must reach unblocked.
@@ -135,6 +139,7 @@ mod tests {
                 range: 1e6,
             },
             intensity: DVec3::splat(10.0),
+            layer: None,
         };
         let (e, _) = light.irradiance(DVec3::ZERO, DVec3::Y).unwrap();
         assert!((e.x - 2.5).abs() < 1e-9);
@@ -166,6 +171,7 @@ mod tests {
                 outer_angle: 0.5,
             },
             intensity: DVec3::ONE,
+            layer: None,
         };
         let (e, _) = light.irradiance(DVec3::ZERO, DVec3::Y).unwrap();
         assert!((e.x - 1.0).abs() < 1e-9);

@@ -31,6 +31,8 @@ pub struct ExportMesh {
     pub primitives: Vec<ExportPrimitive>,
     /// Written as the node extras `{"radiosity": {"occluder_only": true}}`.
     pub occluder_only: bool,
+    /// Written as the node extras `{"radiosity": {"layer": NAME}}`.
+    pub light_layer: Option<String>,
 }
 
 /// A primitive to write: the same data [`crate::io::gltf_import`] reads (local space, triangle list).
@@ -166,8 +168,15 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
         if mesh.world_from_local != DMat4::IDENTITY {
             node["matrix"] = json!(matrix);
         }
+        let mut radiosity = serde_json::Map::new();
         if mesh.occluder_only {
-            node["extras"] = json!({"radiosity": {"occluder_only": true}});
+            radiosity.insert("occluder_only".into(), json!(true));
+        }
+        if let Some(layer) = &mesh.light_layer {
+            radiosity.insert("layer".into(), json!(layer));
+        }
+        if !radiosity.is_empty() {
+            node["extras"] = json!({ "radiosity": radiosity });
         }
         nodes.push(node);
     }
@@ -342,6 +351,7 @@ pub fn from_scene(scene: &crate::core::scene::Scene, lights: &[ExportLight]) -> 
                     world_from_local: DMat4::IDENTITY,
                     primitives: Vec::new(),
                     occluder_only: false,
+                    light_layer: None,
                 });
                 out.meshes.len() - 1
             }

@@ -124,15 +124,30 @@ pub struct MeshInstance {
     /// The node's extras say `{"radiosity": {"occluder_only": true}}`: it blocks and reflects
     /// light in the bake but gets no lightmap (a dynamic prop's stand-in, a hidden blocker).
     pub occluder_only: bool,
+    /// The node's extras say `{"radiosity": {"layer": NAME}}`: with per-light layers its
+    /// emissive surfaces' light goes into the layer NAME, with every light and node so named
+    /// (a room's lamps switched as one); otherwise the instance's light is a layer of its own.
+    pub light_layer: Option<String>,
 }
 
 /// Whether a node's glTF extras mark it occluder-only (see [`MeshInstance::occluder_only`]).
 pub fn is_occluder_only(extras: &gltf::json::Extras) -> bool {
-    extras
-        .as_ref()
-        .and_then(|raw| serde_json::from_str::<serde_json::Value>(raw.get()).ok())
-        .and_then(|v| v.get("radiosity")?.get("occluder_only")?.as_bool())
+    radiosity_extra(extras, "occluder_only")
+        .and_then(|v| v.as_bool())
         .unwrap_or(false)
+}
+
+/// The light layer group a node's glTF extras name: `{"radiosity": {"layer": NAME}}` (see
+/// [`MeshInstance::light_layer`]).
+pub fn light_layer(extras: &gltf::json::Extras) -> Option<String> {
+    radiosity_extra(extras, "layer").and_then(|v| v.as_str().map(str::to_owned))
+}
+
+/// `key` of the `radiosity` object of a node's glTF extras.
+fn radiosity_extra(extras: &gltf::json::Extras, key: &str) -> Option<serde_json::Value> {
+    let raw = extras.as_ref()?;
+    let value = serde_json::from_str::<serde_json::Value>(raw.get()).ok()?;
+    value.get("radiosity")?.get(key).cloned()
 }
 
 impl MeshInstance {
@@ -297,6 +312,7 @@ pub fn load(path: &Path) -> Result<ImportedScene, ImportError> {
                 world_from_local: world,
                 primitives,
                 occluder_only: is_occluder_only(node.extras()),
+                light_layer: light_layer(node.extras()),
             });
         }
         if let Some(light) = node.light() {
@@ -341,6 +357,7 @@ fn convert_light(
             .unwrap_or_else(|| format!("light{}", light.index())),
         kind,
         intensity,
+        layer: light_layer(node.extras()),
     }
 }
 

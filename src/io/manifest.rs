@@ -6,7 +6,8 @@
 //!
 //! Data flow: the baker fills a [`Manifest`] (`output::render_bake_files`) → `manifest.json` →
 //! the runtime plugin applies each [`ManifestEntry`] to the entity with its node's name, and
-//! spawns each [`ManifestVolume`] as a light probe under the scene's root.
+//! spawns each [`ManifestVolume`] as a light probe under the scene's root; with
+//! [`ManifestLayer`]s it recombines the lightmaps when a light's layer weight changes.
 
 use serde::{Deserialize, Serialize};
 
@@ -74,6 +75,32 @@ pub struct Manifest {
     /// The irradiance volumes baked with the lightmaps, for objects that move.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub irradiance_volumes: Vec<ManifestVolume>,
+    /// With per-light layers, each light's share of the lightmaps: `lightmaps` is their sum,
+    /// and a game shows Σ weight × colour × layer.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub layers: Vec<ManifestLayer>,
+}
+
+/// One light layer of the manifest: the light of its sources alone, for every lightmap.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ManifestLayer {
+    /// Unique in the manifest.
+    pub name: String,
+    /// Its punctual lights' names (the glTF nodes Bevy names their entities after).
+    pub lights: Vec<String>,
+    /// The nodes whose emissive surfaces are in it.
+    pub emissive_nodes: Vec<String>,
+    /// Per entry of [`Manifest::lightmaps`], in its order, the layer's lightmap (KTX2 like the
+    /// entry's), relative to the manifest.
+    pub files: Vec<String>,
+    /// Linear RGB: the lightmaps hold the layer times this (1 as baked; a re-bake that
+    /// reweighed the layers for an edit of brightness keeps the files and changes this).
+    #[serde(default = "unit_scale")]
+    pub scale: [f32; 3],
+}
+
+fn unit_scale() -> [f32; 3] {
+    [1.0; 3]
 }
 
 /// One irradiance volume of the manifest: a Bevy `IrradianceVolume` light probe, its box the

@@ -16,3 +16,4 @@ pub mod ktx2;
 pub mod manifest;
 #[cfg(feature = "baker")]
 pub mod output;
+pub mod rgb9e5;

@@ -154,7 +154,7 @@ pub struct BakeFiles {
     pub files: Vec<(PathBuf, Vec<u8>)>,
 }
 
-pub use crate::io::manifest::{Manifest, ManifestEntry, ManifestVolume};
+pub use crate::io::manifest::{Manifest, ManifestEntry, ManifestLayer, ManifestVolume};
 
 /// File-name-safe: letters, digits, `-` and `_`; anything else becomes `_`.
 pub fn safe_name(name: &str) -> String {
@@ -192,7 +192,8 @@ pub fn read_lightmap(path: &Path) -> Result<Lightmap, String> {
 }
 
 /// Everything a bake writes: per instance a KTX2 and a PNG (and with `formats.exr` an EXR) under
-/// `lightmaps/`, per irradiance volume a 3D KTX2 under `volumes/`, the unwrapped scene
+/// `lightmaps/`, per light layer its KTX2s under `layers/NNN_name/`, per irradiance volume a 3D
+/// KTX2 under `volumes/`, the unwrapped scene
 /// `lightmapped.glb`, and `manifest.json`.
 pub fn render_bake_files(
     scene: &crate::io::gltf_import::ImportedScene,
@@ -235,6 +236,27 @@ pub fn render_bake_files(
             geometry_hash: lm.geometry_hash.clone(),
         });
     }
+    let mut layers = Vec::new();
+    for (l, layer) in baked.layers.iter().enumerate() {
+        let mut layer_files = Vec::new();
+        for (entry, lightmap) in entries.iter().zip(&layer.lightmaps) {
+            let stem = Path::new(&entry.file).file_name().unwrap_or_default();
+            let file = format!(
+                "layers/{l:03}_{}/{}",
+                safe_name(&layer.name),
+                stem.to_string_lossy()
+            );
+            files.push((PathBuf::from(&file), crate::io::ktx2::ktx2_bytes(lightmap)?));
+            layer_files.push(file);
+        }
+        layers.push(ManifestLayer {
+            name: layer.name.clone(),
+            lights: layer.lights.clone(),
+            emissive_nodes: layer.emissive_nodes.clone(),
+            files: layer_files,
+            scale: layer.scale.as_vec3().to_array(),
+        });
+    }
     let mut volumes = Vec::new();
     for (k, volume) in baked.volumes.iter().enumerate() {
         let file = format!("volumes/{k:03}_{}.ktx2", safe_name(&volume.name));
@@ -247,6 +269,11 @@ pub fn render_bake_files(
     }
     if let Some(state) = &baked.state {
         files.push((PathBuf::from(STATE_FILE), state.to_bytes()?));
+    }
+    if let Some(record) = &baked.layer_record {
+        let mut json = serde_json::to_vec_pretty(record).map_err(|e| e.to_string())?;
+        json.push(b'\n');
+        files.push((PathBuf::from(LAYER_RECORD_FILE), json));
     }
     let glb = crate::io::gltf_export::glb_bytes(&export_scene(scene, baked)?);
     files.push((PathBuf::from("lightmapped.glb"), glb));
@@ -261,6 +288,7 @@ pub fn render_bake_files(
         scene: "lightmapped.glb".into(),
         lightmaps: entries,
         irradiance_volumes: volumes,
+        layers,
     };
     let mut json = serde_json::to_vec_pretty(&manifest).map_err(|e| e.to_string())?;
     json.push(b'\n');
@@ -271,6 +299,8 @@ pub fn render_bake_files(
 /// The kept state of a bake (`bake::state`), beside the manifest: what `radiosity rebake`
 /// resumes from.
 pub const STATE_FILE: &str = "bake_state.bin";
+
+pub use crate::bake::layers::LAYER_RECORD_FILE;
 
 /// A baked volume's manifest entry, its voxels in `file`.
 pub fn manifest_volume(volume: &crate::bake::BakedVolume, file: String) -> ManifestVolume {
@@ -286,9 +316,10 @@ pub fn manifest_volume(volume: &crate::bake::BakedVolume, file: String) -> Manif
     }
 }
 
-/// Writes the rendered files under `dir`, each atomically. A kept state of an earlier bake
-/// that this one does not replace (an adaptive bake keeps none) is removed last, so a re-bake
-/// never resumes from a bake older than the files beside it.
+/// Writes the rendered files under `dir`, each atomically. A kept state or layer record of an
+/// earlier bake that this one does not replace (an adaptive bake keeps no state, a bake
+/// without layers no record) is removed last, so a re-bake never starts from a bake older
+/// than the files beside it.
 pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for (relative, bytes) in &files.files {
@@ -299,13 +330,42 @@ pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<Pa
         write_atomic(&path, bytes)?;
         written.push(path);
     }
-    if !files.files.iter().any(|(p, _)| p == Path::new(STATE_FILE)) {
-        match std::fs::remove_file(dir.join(STATE_FILE)) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
-            _ => {}
+    for kept in [STATE_FILE, LAYER_RECORD_FILE] {
+        if !files.files.iter().any(|(p, _)| p == Path::new(kept)) {
+            match std::fs::remove_file(dir.join(kept)) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+                _ => {}
+            }
         }
     }
+    // Layers and volumes an earlier bake wrote and this one did not (renumbered, or none now)
+    // would otherwise ship with it.
+    for folder in ["layers", "volumes"] {
+        remove_unwritten(&dir.join(folder), &written)?;
+    }
     Ok(written)
+}
+
+/// Removes every KTX2 under `folder` not in `written` (only what a bake writes there: a
+/// user's other files stay), and the folders (`folder` too) that leaves empty.
+fn remove_unwritten(folder: &Path, written: &[PathBuf]) -> std::io::Result<()> {
+    let entries = match std::fs::read_dir(folder) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e),
+    };
+    for entry in entries {
+        let path = entry?.path();
+        if path.is_dir() {
+            remove_unwritten(&path, written)?;
+        } else if path.extension().is_some_and(|e| e == "ktx2") && !written.contains(&path) {
+            std::fs::remove_file(&path)?;
+        }
+    }
+    if std::fs::read_dir(folder)?.next().is_none() {
+        std::fs::remove_dir(folder)?;
+    }
+    Ok(())
 }
 
 /// The imported scene with each instance's unwrapped vertices and TEXCOORD_1, as a glb model.
@@ -353,6 +413,7 @@ pub fn export_scene(
                     world_from_local: instance.world_from_local,
                     primitives: instance.primitives.clone(),
                     occluder_only: true,
+                    light_layer: None,
                 };
             };
             let primitives = instance
@@ -387,6 +448,7 @@ pub fn export_scene(
                 world_from_local: instance.world_from_local,
                 primitives,
                 occluder_only: instance.occluder_only,
+                light_layer: instance.light_layer.clone(),
             }
         })
         .collect();

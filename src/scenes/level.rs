@@ -179,6 +179,7 @@ impl Builder {
             world_from_local: DMat4::IDENTITY,
             primitives: vec![primitive],
             occluder_only: false,
+            light_layer: None,
         }
     }
 }

@@ -15,7 +15,7 @@ fn scene() -> Scene {
     bevy_radiosity::scenes::cornell::cornell_box()
 }
 
-fn bulb(intensity: f32, colour: [f32; 3], position: DVec3) -> ExportLight {
+pub(crate) fn bulb(intensity: f32, colour: [f32; 3], position: DVec3) -> ExportLight {
     ExportLight {
         name: "bulb".into(),
         kind: "point",
@@ -28,7 +28,7 @@ fn bulb(intensity: f32, colour: [f32; 3], position: DVec3) -> ExportLight {
     }
 }
 
-const BULB_AT: DVec3 = DVec3::new(0.15, 0.4, 0.15);
+pub(crate) const BULB_AT: DVec3 = DVec3::new(0.15, 0.4, 0.15);
 
 fn bake_it(imported: &ImportedScene, previous: Option<&BakeState>) -> Baked {
     bake_from(

@@ -439,6 +439,7 @@ fn start_bake(
             world_from_local: world_matrix(transform),
             primitives: vec![primitive],
             occluder_only: false,
+            light_layer: None,
         });
         entities.push(entity);
         densities.push(marker.texel_density_scale);

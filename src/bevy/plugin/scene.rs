@@ -95,6 +95,7 @@ pub(super) fn lights_from_world(
             },
             // Bevy's lumens back to candela: its renderer divides by 4π too.
             intensity: linear(light.color) * (light.intensity as f64 / four_pi),
+            layer: None,
         });
     }
     for (light, transform, n) in spots {
@@ -108,6 +109,7 @@ pub(super) fn lights_from_world(
                 outer_angle: light.outer_angle as f64,
             },
             intensity: linear(light.color) * (light.intensity as f64 / four_pi),
+            layer: None,
         });
     }
     for (light, transform, n) in suns {
@@ -117,6 +119,7 @@ pub(super) fn lights_from_world(
                 direction: transform.forward().as_vec3().as_dvec3(),
             },
             intensity: linear(light.color) * light.illuminance as f64,
+            layer: None,
         });
     }
     lights
@@ -152,6 +155,7 @@ mod tests {
                 world_from_local: world_matrix(&transform),
                 primitives: vec![primitive],
                 occluder_only: false,
+                light_layer: None,
             }],
             materials: vec![material_from_standard("white", &white)],
             ..Default::default()

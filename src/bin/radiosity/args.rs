@@ -6,7 +6,9 @@
 
 use std::path::PathBuf;
 
-use bevy_radiosity::bake::{BakeMode, BakeSettings, DirectLighting, GatherScope, Quality};
+use bevy_radiosity::bake::{
+    BakeMode, BakeSettings, DirectLighting, GatherScope, LightLayers, Quality,
+};
 use bevy_radiosity::core::dome::DeltaRule;
 use bevy_radiosity::core::field::NodalRule;
 use bevy_radiosity::core::formfactor::{DomeRotation, DomeVisibility, Method};
@@ -152,6 +154,11 @@ pub struct BakeArgs {
     /// full: direct + indirect; indirect: without punctual lights' direct light.
     #[arg(long, value_enum, default_value_t = BakeMode::Full)]
     pub mode: BakeMode,
+    /// single: all lights in one lightmap; per-light: also each light (a punctual light, or
+    /// a node with emissive surfaces) in its own layer under `layers/`, named in the manifest,
+    /// for the game to dim, recolour or switch off at runtime with its bounce light.
+    #[arg(long, value_enum, default_value_t = LightLayers::Single)]
+    pub layers: LightLayers,
     /// Also write the report to this file.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -421,6 +428,7 @@ impl BakeArgs {
             },
             weak_shots_follow_elements: !k.fixed_weak_shots && base.weak_shots_follow_elements,
             memory_limit: self.memory_limit.or(base.memory_limit),
+            layers: self.layers,
             ..base
         }
     }

@@ -36,7 +36,7 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
         &settings,
         formats,
         read_outs,
-        None,
+        Start::Fresh,
         args.quiet,
     )?;
     if let Some(path) = &args.probes_out {
@@ -60,39 +60,104 @@ pub struct Rebake<'a> {
     pub quiet: bool,
 }
 
-/// Runs `radiosity rebake`: the kept state of `dir`'s bake, the edited scene, the first bake's
-/// settings and volumes; its report as JSON.
+/// Runs `radiosity rebake`: a layered bake's layers reweighed where only its lights'
+/// brightness changed (`bake::reweigh`), otherwise the kept state of `dir`'s bake resumed
+/// with the first bake's settings and volumes; its report as JSON.
 pub fn rebake(args: &Rebake) -> Result<String, String> {
-    let path = args.dir.join(bevy_radiosity::io::output::STATE_FILE);
-    let bytes = std::fs::read(&path).map_err(|e| {
-        format!(
-            "{}: {e} (a bake written by `radiosity bake` keeps its state there)",
-            path.display()
-        )
-    })?;
-    let state = bevy_radiosity::bake::BakeState::from_bytes(&bytes)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    let settings = state.settings;
-    let volumes = state.volumes.clone();
-    let read_outs = bevy_radiosity::bake::ReadOuts {
-        probes: &[],
-        volumes: &volumes,
-    };
+    use bevy_radiosity::io::output::{LAYER_RECORD_FILE, Manifest, STATE_FILE, read_lightmap};
     let formats = bevy_radiosity::io::output::OutputFormats { exr: args.exr };
-    let result = bake_command(
-        args.scene,
-        args.out,
-        &settings,
-        formats,
-        read_outs,
-        Some(&state),
-        args.quiet,
-    )?;
+    let record_path = args.dir.join(LAYER_RECORD_FILE);
+    let result = if record_path.exists() {
+        let read =
+            |path: &Path| std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()));
+        let record: bevy_radiosity::bake::layers::LayerRecord =
+            serde_json::from_slice(&read(&record_path)?)
+                .map_err(|e| format!("{}: {e}", record_path.display()))?;
+        // The layers as the manifest lists them; where they cannot be read, or are not the
+        // record's, the re-bake is a full one (and says why).
+        let manifest_path = args.dir.join("manifest.json");
+        let layers = read(&manifest_path)
+            .and_then(|bytes| {
+                serde_json::from_slice::<Manifest>(&bytes)
+                    .map_err(|e| format!("{}: {e}", manifest_path.display()))
+            })
+            .and_then(|manifest| {
+                let names = manifest.layers.iter().map(|l| &l.name);
+                if !names.eq(record.layers.iter().map(|l| &l.name)) {
+                    return Err(format!(
+                        "{}'s layers are not those of {LAYER_RECORD_FILE}",
+                        manifest_path.display()
+                    ));
+                }
+                manifest
+                    .layers
+                    .iter()
+                    .map(|layer| {
+                        layer
+                            .files
+                            .iter()
+                            .map(|file| read_lightmap(&args.dir.join(file)))
+                            .collect::<Result<Vec<_>, _>>()
+                    })
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .map_err(|e| format!("the kept layers cannot be read ({e}): a full bake"));
+        let read_outs = bevy_radiosity::bake::ReadOuts {
+            probes: &[],
+            volumes: &record.volumes,
+        };
+        bake_command(
+            args.scene,
+            args.out,
+            &record.settings,
+            formats,
+            read_outs,
+            Start::Layers(&record, layers),
+            args.quiet,
+        )?
+    } else {
+        let path = args.dir.join(STATE_FILE);
+        let bytes = std::fs::read(&path).map_err(|e| {
+            format!(
+                "{}: {e} (a bake written by `radiosity bake` keeps its state there, or with \
+                 --layers per-light its layers' record in {LAYER_RECORD_FILE})",
+                path.display()
+            )
+        })?;
+        let state = bevy_radiosity::bake::BakeState::from_bytes(&bytes)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let settings = state.settings;
+        let volumes = state.volumes.clone();
+        let read_outs = bevy_radiosity::bake::ReadOuts {
+            probes: &[],
+            volumes: &volumes,
+        };
+        bake_command(
+            args.scene,
+            args.out,
+            &settings,
+            formats,
+            read_outs,
+            Start::State(&state),
+            args.quiet,
+        )?
+    };
     let json = serde_json::to_string_pretty(&result.report).map_err(|e| e.to_string())?;
     if let Some(path) = args.report {
         write_atomically(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(json)
+}
+
+/// What a bake starts from: nothing, an earlier bake's kept state, or a layered bake's record
+/// and layers (per layer, per lightmap; or why they could not be read).
+enum Start<'a> {
+    Fresh,
+    State(&'a bevy_radiosity::bake::BakeState),
+    Layers(
+        &'a bevy_radiosity::bake::layers::LayerRecord,
+        Result<Vec<Vec<bevy_radiosity::bake::lightmap::Lightmap>>, String>,
+    ),
 }
 
 #[derive(Serialize)]
@@ -129,7 +194,7 @@ fn bake_command(
     settings: &BakeSettings,
     formats: bevy_radiosity::io::output::OutputFormats,
     read_outs: bevy_radiosity::bake::ReadOuts,
-    previous: Option<&bevy_radiosity::bake::BakeState>,
+    start_from: Start,
     quiet: bool,
 ) -> Result<BakeCommandResult, String> {
     let start = Instant::now();
@@ -137,7 +202,36 @@ fn bake_command(
     let load_seconds = start.elapsed().as_secs_f64();
     let bar = progress_bar(quiet);
     let convergence = settings.solver.convergence.max(1e-300);
-    let baked =
+    let (previous, full_bake_reason) = match start_from {
+        Start::Fresh => (None, None),
+        Start::State(state) => (Some(state), None),
+        Start::Layers(record, layers) => {
+            match layers
+                .and_then(|l| Ok((bevy_radiosity::bake::layers::scales(record, &scene)?, l)))
+            {
+                Ok((scales, layers)) => {
+                    let baked = bevy_radiosity::bake::reweigh(&scene, record, &scales, &layers)
+                        .map_err(|e| format!("{}: {e}", scene_path.display()))?;
+                    return write_command_files(
+                        &scene,
+                        scene_path,
+                        out,
+                        &baked,
+                        settings,
+                        formats,
+                        start,
+                        load_seconds,
+                    )
+                    .map(|report| BakeCommandResult {
+                        report,
+                        probes: Vec::new(),
+                    });
+                }
+                Err(reason) => (None, Some(reason)),
+            }
+        }
+    };
+    let mut baked =
         bevy_radiosity::bake::bake_from(&scene, settings, read_outs, previous, |progress| {
             match progress {
                 BakeProgress::Phase(phase) => {
@@ -160,25 +254,52 @@ fn bake_command(
             ControlFlow::Continue(())
         })
         .map_err(|e| format!("{}: {e}", scene_path.display()))?;
+    if full_bake_reason.is_some() {
+        baked.report.full_bake_reason = full_bake_reason;
+    }
     bar.set_prefix("write");
+    let report = write_command_files(
+        &scene,
+        scene_path,
+        out,
+        &baked,
+        settings,
+        formats,
+        start,
+        load_seconds,
+    );
+    bar.finish_and_clear();
+    Ok(BakeCommandResult {
+        report: report?,
+        probes: baked.probes,
+    })
+}
+
+/// Renders and writes `baked`'s files under `out`; the command's report.
+#[allow(clippy::too_many_arguments)]
+fn write_command_files(
+    scene: &bevy_radiosity::io::gltf_import::ImportedScene,
+    scene_path: &Path,
+    out: &Path,
+    baked: &bevy_radiosity::bake::Baked,
+    settings: &BakeSettings,
+    formats: bevy_radiosity::io::output::OutputFormats,
+    start: Instant,
+    load_seconds: f64,
+) -> Result<BakeCommandReport, String> {
     let write_start = Instant::now();
-    let files = bevy_radiosity::io::output::render_bake_files(&scene, &baked, settings, formats)?;
+    let files = bevy_radiosity::io::output::render_bake_files(scene, baked, settings, formats)?;
     let written = bevy_radiosity::io::output::write_bake_files(out, &files)
         .map_err(|e| format!("{}: {e}", out.display()))?;
-    bar.finish_and_clear();
-    let write_seconds = write_start.elapsed().as_secs_f64();
-    Ok(BakeCommandResult {
-        report: BakeCommandReport {
-            scene: scene_path.display().to_string(),
-            out: out.display().to_string(),
-            bake: baked.report,
-            load_seconds,
-            write_seconds,
-            total_seconds: start.elapsed().as_secs_f64(),
-            peak_memory_mib: peak_memory_mib(),
-            files: written.iter().map(|p| p.display().to_string()).collect(),
-            settings: *settings,
-        },
-        probes: baked.probes,
+    Ok(BakeCommandReport {
+        scene: scene_path.display().to_string(),
+        out: out.display().to_string(),
+        bake: baked.report.clone(),
+        load_seconds,
+        write_seconds: write_start.elapsed().as_secs_f64(),
+        total_seconds: start.elapsed().as_secs_f64(),
+        peak_memory_mib: peak_memory_mib(),
+        files: written.iter().map(|p| p.display().to_string()).collect(),
+        settings: *settings,
     })
 }

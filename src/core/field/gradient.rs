@@ -44,33 +44,51 @@ pub(crate) fn least_squares_gradient(
     offsets: &[(DVec3, DVec3)],
     fit: GradientFit,
 ) -> [DVec3; 3] {
+    guided_gradient(normal, offsets, None, fit)
+}
+
+/// [`least_squares_gradient`] of the differences in `offsets`, shrunk as `guide`'s differences
+/// (one per offset, at the same offsets) would be: the fit is linear in the differences and
+/// the shrinkage is the guide's, so the gradients of parts (a bake's light layers) guided by
+/// their sum add up to the sum's gradient. `None`: the differences guide themselves.
+pub(crate) fn guided_gradient(
+    normal: DVec3,
+    offsets: &[(DVec3, DVec3)],
+    guide: Option<&[DVec3]>,
+    fit: GradientFit,
+) -> [DVec3; 3] {
     let frame = Frame::from_normal(normal);
-    // The points: each neighbour at its in-plane offset, and for a free intercept the element
-    // itself at the origin with difference zero, all centred on their means.
-    let mut points: Vec<(DVec2, DVec3)> = offsets
+    // The points: each neighbour at its in-plane offset with its difference and the guide's,
+    // and for a free intercept the element itself at the origin with difference zero, all
+    // centred on their means.
+    let mut points: Vec<(DVec2, DVec3, DVec3)> = offsets
         .iter()
-        .map(|(d, delta)| {
+        .enumerate()
+        .map(|(k, (d, delta))| {
             let l = frame.to_local(*d);
-            (DVec2::new(l.x, l.y), *delta)
+            (DVec2::new(l.x, l.y), *delta, guide.map_or(*delta, |g| g[k]))
         })
         .collect();
     if fit == GradientFit::Smoothed {
-        points.push((DVec2::ZERO, DVec3::ZERO));
+        points.push((DVec2::ZERO, DVec3::ZERO, DVec3::ZERO));
         let n = points.len() as f64;
         let q_mean = points.iter().map(|p| p.0).sum::<DVec2>() / n;
         let delta_mean = points.iter().map(|p| p.1).sum::<DVec3>() / n;
+        let guide_mean = points.iter().map(|p| p.2).sum::<DVec3>() / n;
         for p in &mut points {
             p.0 -= q_mean;
             p.1 -= delta_mean;
+            p.2 -= guide_mean;
         }
     }
-    let (mut m, mut rhs) = ([0.0f64; 3], [DVec2::ZERO; 3]);
-    for (q, delta) in &points {
+    let (mut m, mut rhs, mut guide_rhs) = ([0.0f64; 3], [DVec2::ZERO; 3], [DVec2::ZERO; 3]);
+    for (q, delta, guide) in &points {
         m[0] += q.x * q.x;
         m[1] += q.x * q.y;
         m[2] += q.y * q.y;
-        for (c, r) in rhs.iter_mut().enumerate() {
-            *r += *q * delta[c];
+        for c in 0..3 {
+            rhs[c] += *q * delta[c];
+            guide_rhs[c] += *q * guide[c];
         }
     }
     // Points on (nearly) one line fix no gradient across it: a strip of elements, or the ring
@@ -90,7 +108,7 @@ pub(crate) fn least_squares_gradient(
         } else {
             DVec2::new(m[1], largest - m[0]).normalize()
         };
-        let spread: f64 = points.iter().map(|(q, _)| q.dot(axis).powi(2)).sum();
+        let spread: f64 = points.iter().map(|(q, ..)| q.dot(axis).powi(2)).sum();
         (axis, spread)
     });
     let ridge = 1e-6 * (m[0] + m[2]);
@@ -100,31 +118,34 @@ pub(crate) fn least_squares_gradient(
         return [DVec3::ZERO; 3];
     }
     let mut out = [DVec3::ZERO; 3];
-    for (c, r) in rhs.iter().enumerate() {
-        // The fit, tr(M⁻¹) (along a line: 1 / Σ (q·e)²) and the degrees of freedom: n + 1
-        // points (with the element), three parameters in 2-D, two along a line.
-        let (g, inverse_spread, dof) = match line {
-            Some((axis, spread)) => {
-                let along: f64 = points.iter().map(|(q, delta)| q.dot(axis) * delta[c]).sum();
-                (
-                    axis * (along / spread),
-                    1.0 / spread,
-                    points.len() as f64 - 2.0,
-                )
-            }
-            None => (
-                DVec2::new((d * r.x - b * r.y) / det, (a * r.y - b * r.x) / det),
-                (a + d) / det,
-                points.len() as f64 - 3.0,
-            ),
-        };
+    // The fit of channel c of the differences (`pick` 1) or of the guide's (2), tr(M⁻¹)
+    // (along a line: 1 / Σ (q·e)²) and the degrees of freedom: n + 1 points (with the
+    // element), three parameters in 2-D, two along a line.
+    let fitted = |c: usize, r: DVec2, pick: fn(&(DVec2, DVec3, DVec3)) -> DVec3| match line {
+        Some((axis, spread)) => {
+            let along: f64 = points.iter().map(|p| p.0.dot(axis) * pick(p)[c]).sum();
+            (
+                axis * (along / spread),
+                1.0 / spread,
+                points.len() as f64 - 2.0,
+            )
+        }
+        None => (
+            DVec2::new((d * r.x - b * r.y) / det, (a * r.y - b * r.x) / det),
+            (a + d) / det,
+            points.len() as f64 - 3.0,
+        ),
+    };
+    for c in 0..3 {
+        let (g, ..) = fitted(c, rhs[c], |p| p.1);
+        let (guide_g, inverse_spread, dof) = fitted(c, guide_rhs[c], |p| p.2);
         let scale = if fit == GradientFit::Smoothed && dof > 0.0 {
             let rss: f64 = points
                 .iter()
-                .map(|(q, delta)| (delta[c] - g.dot(*q)).powi(2))
+                .map(|p| (p.2[c] - guide_g.dot(p.0)).powi(2))
                 .sum();
             let variance = rss / dof * inverse_spread;
-            let size = g.length_squared();
+            let size = guide_g.length_squared();
             if size > 0.0 {
                 (1.0 - GRADIENT_SIGNIFICANCE * variance / size).max(0.0)
             } else {

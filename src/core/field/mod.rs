@@ -47,7 +47,7 @@ mod gradient;
 mod nodes;
 
 pub use gradient::{GRADIENT_SIGNIFICANCE, ONE_LINE_SPREAD};
-pub(crate) use gradient::{GradientFit, least_squares_gradient};
+pub(crate) use gradient::{GradientFit, guided_gradient, least_squares_gradient};
 use nodes::Nodes;
 
 /// A per-element quantity made continuous over each plane.
@@ -181,22 +181,41 @@ impl ElementField {
         sealed: &[f64],
         rule: NodalRule,
     ) -> Self {
+        Self::guided(discretization, surfaces, per_element, None, sealed, rule)
+    }
+
+    /// [`Self::new`] with every choice the nodal rule makes by value taken from `guide`'s values
+    /// (one per element) instead: the field is then linear in `per_element`, and fields of
+    /// parts of a sum guided by the sum add up to the sum's field (a bake's light layers,
+    /// `crate::bake::layers`). `None`: [`Self::new`].
+    pub fn guided(
+        discretization: &Discretization,
+        surfaces: usize,
+        per_element: &[DVec3],
+        guide: Option<&[DVec3]>,
+        sealed: &[f64],
+        rule: NodalRule,
+    ) -> Self {
         let elements = &discretization.elements;
-        let open: Vec<DVec3> = per_element
-            .iter()
-            .enumerate()
-            .map(|(j, v)| match sealed.get(j) {
-                Some(&f) if f > 0.0 && f < 1.0 - 1e-9 => *v / (1.0 - f),
-                _ => *v,
-            })
-            .collect();
+        let open_part = |values: &[DVec3]| -> Vec<DVec3> {
+            values
+                .iter()
+                .enumerate()
+                .map(|(j, v)| match sealed.get(j) {
+                    Some(&f) if f > 0.0 && f < 1.0 - 1e-9 => *v / (1.0 - f),
+                    _ => *v,
+                })
+                .collect()
+        };
+        let open = open_part(per_element);
+        let guide = guide.map(open_part);
         let extent = elements
             .iter()
             .flat_map(|e| e.vertices())
             .fold(0.0f64, |m, v| m.max(v.abs().max_element()))
             .max(1e-9);
         let quantum = extent * 1e-7;
-        let nodes = Nodes::new(elements, &open, sealed, quantum, rule);
+        let nodes = Nodes::new(elements, &open, guide.as_deref(), sealed, quantum, rule);
         let shapes: Vec<ElementShape> = elements
             .iter()
             .enumerate()

@@ -15,7 +15,11 @@ pub(super) struct Nodes {
 }
 
 impl Nodes {
-    /// Nodes for `per_element`'s values by `rule`.
+    /// Nodes for `per_element`'s values by `rule`; with `guide` (one value per element) every
+    /// choice the rule makes by value — a gradient's shrinkage, a node clamped to its elements'
+    /// range or to zero — is the guide's, so the nodes are linear in `per_element`: parts of a
+    /// sum guided by the sum add up to the sum's nodes (a bake's light layers). `None`: the
+    /// values guide themselves.
     ///
     /// One function, long: grouping vertices into nodes, valuing them and making T-junctions
     /// conform are three passes over the same position-keyed maps, which would otherwise have
@@ -23,10 +27,13 @@ impl Nodes {
     pub fn new(
         elements: &[crate::core::patches::Element],
         per_element: &[DVec3],
+        guide: Option<&[DVec3]>,
         sealed: &[f64],
         quantum: f64,
         rule: NodalRule,
     ) -> Self {
+        let guided = guide.is_some();
+        let guide = guide.unwrap_or(per_element);
         let key = |p: DVec3| {
             let q = (p / quantum).round();
             [q.x as i64, q.y as i64, q.z as i64]
@@ -59,11 +66,12 @@ impl Nodes {
             }
         }
         let wholly_sealed = |j: usize| sealed.get(j).is_some_and(|f| *f >= 1.0 - 1e-9);
-        let gradients: Vec<[DVec3; 3]> = match rule {
+        let element_gradients: Vec<[DVec3; 3]> = match rule {
             NodalRule::Mean => vec![[DVec3::ZERO; 3]; elements.len()],
             NodalRule::Gradient | NodalRule::Conserving => gradients(
                 elements,
                 per_element,
+                guided.then_some(guide),
                 &of_vertex,
                 node_count,
                 &wholly_sealed,
@@ -76,61 +84,90 @@ impl Nodes {
         // surface's outline, where a plain mean of the elements there would stop half an
         // element short of the light's change. Weights 1 / |v − c_j|: the nearer centroid is
         // the better witness of the vertex.
-        let mut sums = vec![(DVec3::ZERO, 0.0, DVec3::ZERO, 0.0); node_count as usize];
-        // Per node: the range of its open elements' values and the angle they fill around it.
-        let mut range = vec![(DVec3::INFINITY, DVec3::NEG_INFINITY, 0.0f64); node_count as usize];
-        for (j, (e, value)) in elements.iter().zip(per_element).enumerate() {
-            let g = gradients[j];
+        // The guide's estimates are summed alongside (the same sums where it is the values).
+        let gradients_of_guide = match (rule, guided) {
+            (NodalRule::Gradient | NodalRule::Conserving, true) => gradients(
+                elements,
+                guide,
+                None,
+                &of_vertex,
+                node_count,
+                &wholly_sealed,
+            ),
+            _ => element_gradients.clone(),
+        };
+        let mut sums = vec![NodeSums::default(); node_count as usize];
+        let mut range = vec![NodeRange::default(); node_count as usize];
+        for (j, e) in elements.iter().enumerate() {
+            let (g, guide_g) = (element_gradients[j], gradients_of_guide[j]);
             let vertices = e.vertices();
             for (k, v) in vertices.iter().enumerate() {
+                let node = of_vertex[j][k] as usize;
                 // Only the gradient rule extrapolates; a mean stays in its range anyway.
                 if rule != NodalRule::Mean && !wholly_sealed(j) {
                     let n = vertices.len();
                     let (a, b) = (vertices[(k + 1) % n] - *v, vertices[(k + n - 1) % n] - *v);
-                    let r = &mut range[of_vertex[j][k] as usize];
-                    r.0 = r.0.min(*value);
-                    r.1 = r.1.max(*value);
-                    r.2 += a.angle_between(b);
+                    range[node].take(guide[j], per_element[j], a.angle_between(b));
                 }
                 let d = *v - e.centroid;
-                let estimate = *value + DVec3::new(g[0].dot(d), g[1].dot(d), g[2].dot(d));
+                let carried = |value: DVec3, g: [DVec3; 3]| {
+                    value + DVec3::new(g[0].dot(d), g[1].dot(d), g[2].dot(d))
+                };
                 let weight = 1.0 / d.length().max(1e-12);
-                let sum = &mut sums[of_vertex[j][k] as usize];
-                if wholly_sealed(j) {
-                    sum.2 += estimate * weight;
-                    sum.3 += weight;
-                } else {
-                    sum.0 += estimate * weight;
-                    sum.1 += weight;
-                }
+                sums[node].add(
+                    wholly_sealed(j),
+                    carried(per_element[j], g),
+                    carried(guide[j], guide_g),
+                    weight,
+                );
             }
         }
         let full_turn = 2.0 * std::f64::consts::PI - 1e-6;
-        let mut value: Vec<DVec3> = sums
+        let (mut value, mut guide_value): (Vec<DVec3>, Vec<DVec3>) = sums
             .iter()
             .zip(&range)
-            .map(|(&(open, w, closed, v), &(lo, hi, turn))| {
-                if w > 0.0 {
-                    let estimate = open / w;
-                    // Inside a surface — elements all around the node — a linear function's
-                    // value there lies between its elements' values: keeping it there stops
-                    // the gradients overshooting across a penumbra's steep edge. On the outline
-                    // the extrapolation is the point, and only negative light is ruled out.
-                    if turn >= full_turn {
-                        estimate.clamp(lo, hi)
-                    } else {
-                        estimate.max(DVec3::ZERO)
+            .map(|(sums, range)| {
+                let pick = |estimate: DVec3, guide: DVec3, bounds: Option<&NodeRange>| {
+                    let (mut value, mut guided) = (estimate, guide);
+                    for c in 0..3 {
+                        // Inside a surface — elements all around the node — a linear
+                        // function's value there lies between its elements' values: keeping
+                        // it there stops the gradients overshooting across a penumbra's steep
+                        // edge. On the outline the extrapolation is the point, and only
+                        // negative light is ruled out.
+                        let (floor, ceiling) = match bounds {
+                            Some(r) => ((r.lo[c], r.lo_value[c]), (r.hi[c], r.hi_value[c])),
+                            None => ((0.0, 0.0), (f64::INFINITY, f64::INFINITY)),
+                        };
+                        if guide[c] < floor.0 || guide[c].is_nan() {
+                            (value[c], guided[c]) = (floor.1, floor.0);
+                        } else if guide[c] > ceiling.0 {
+                            (value[c], guided[c]) = (ceiling.1, ceiling.0);
+                        }
                     }
-                } else if v > 0.0 {
-                    (closed / v).max(DVec3::ZERO)
+                    (value, guided)
+                };
+                if sums.open_weight > 0.0 {
+                    let w = sums.open_weight;
+                    let inside = (range.turn >= full_turn).then_some(range);
+                    pick(sums.open / w, sums.open_guide / w, inside)
+                } else if sums.sealed_weight > 0.0 {
+                    let w = sums.sealed_weight;
+                    pick(sums.sealed / w, sums.sealed_guide / w, None)
                 } else {
-                    DVec3::ZERO
+                    (DVec3::ZERO, DVec3::ZERO)
                 }
             })
-            .collect();
+            .unzip();
 
         if rule == NodalRule::Conserving {
-            conserve_means(elements, per_element, sealed, &of_vertex, &mut value);
+            conserve_means(
+                elements,
+                (per_element, guide),
+                sealed,
+                &of_vertex,
+                (&mut value, &mut guide_value),
+            );
         }
 
         // T-junctions: a node inside a coarser element's edge (where refinement stopped on one
@@ -228,36 +265,113 @@ impl Nodes {
     }
 }
 
+/// A node's sums of its elements' carried estimates and their weights, open and wholly
+/// sealed apart, of the values and of the guide.
+#[derive(Clone, Copy, Default)]
+struct NodeSums {
+    open: DVec3,
+    open_guide: DVec3,
+    open_weight: f64,
+    sealed: DVec3,
+    sealed_guide: DVec3,
+    sealed_weight: f64,
+}
+
+impl NodeSums {
+    fn add(&mut self, sealed: bool, estimate: DVec3, guide: DVec3, weight: f64) {
+        if sealed {
+            self.sealed += estimate * weight;
+            self.sealed_guide += guide * weight;
+            self.sealed_weight += weight;
+        } else {
+            self.open += estimate * weight;
+            self.open_guide += guide * weight;
+            self.open_weight += weight;
+        }
+    }
+}
+
+/// A node's open elements: per channel the guide's least and largest value and the values of
+/// the elements that hold them, and the angle they fill around it.
+#[derive(Clone, Copy)]
+struct NodeRange {
+    lo: DVec3,
+    lo_value: DVec3,
+    hi: DVec3,
+    hi_value: DVec3,
+    turn: f64,
+}
+
+impl Default for NodeRange {
+    fn default() -> Self {
+        Self {
+            lo: DVec3::INFINITY,
+            lo_value: DVec3::ZERO,
+            hi: DVec3::NEG_INFINITY,
+            hi_value: DVec3::ZERO,
+            turn: 0.0,
+        }
+    }
+}
+
+impl NodeRange {
+    fn take(&mut self, guide: DVec3, value: DVec3, angle: f64) {
+        for c in 0..3 {
+            if guide[c] < self.lo[c] {
+                (self.lo[c], self.lo_value[c]) = (guide[c], value[c]);
+            }
+            if guide[c] > self.hi[c] {
+                (self.hi[c], self.hi_value[c]) = (guide[c], value[c]);
+            }
+        }
+        self.turn += angle;
+    }
+}
+
 /// [`NodalRule::Conserving`]'s relaxation: [`CONSERVING_SWEEPS`] Jacobi sweeps, each moving
 /// every node by Σ_j A_j (E_j − Ē_j) / Σ_j A_j over the open elements j that share it (Ē_j the
 /// mean of j's nodal values, its interpolant's mean), never below zero. Partly sealed elements
 /// take no part: their value belongs to their open part, not to their whole interpolant.
 fn conserve_means(
     elements: &[crate::core::patches::Element],
-    per_element: &[DVec3],
+    (per_element, guide): (&[DVec3], &[DVec3]),
     sealed: &[f64],
     of_vertex: &[[u32; 4]],
-    value: &mut [DVec3],
+    (value, guide_value): (&mut [DVec3], &mut [DVec3]),
 ) {
     let open = |j: usize| sealed.get(j).is_none_or(|f| *f <= 0.0);
     for _ in 0..CONSERVING_SWEEPS {
-        let mut shift = vec![(DVec3::ZERO, 0.0f64); value.len()];
+        let mut shift = vec![(DVec3::ZERO, DVec3::ZERO, 0.0f64); value.len()];
         for (j, e) in elements.iter().enumerate() {
             if !open(j) {
                 continue;
             }
             let nodes = &of_vertex[j][..e.vertices().len()];
-            let mean = nodes.iter().map(|&n| value[n as usize]).sum::<DVec3>() / nodes.len() as f64;
-            let residual = per_element[j] - mean;
+            let mean = |of: &[DVec3]| {
+                nodes.iter().map(|&n| of[n as usize]).sum::<DVec3>() / nodes.len() as f64
+            };
+            let residual = per_element[j] - mean(value);
+            let guide_residual = guide[j] - mean(guide_value);
             for &n in nodes {
                 let s = &mut shift[n as usize];
                 s.0 += residual * e.area;
-                s.1 += e.area;
+                s.1 += guide_residual * e.area;
+                s.2 += e.area;
             }
         }
-        for (v, (sum, area)) in value.iter_mut().zip(shift) {
+        for ((v, g), (sum, guide_sum, area)) in
+            value.iter_mut().zip(guide_value.iter_mut()).zip(shift)
+        {
             if area > 0.0 {
-                *v = (*v + sum / area).max(DVec3::ZERO);
+                // Never below zero, as the guide says.
+                let (moved, guide_moved) = (*v + sum / area, *g + guide_sum / area);
+                for c in 0..3 {
+                    (v[c], g[c]) = if guide_moved[c] < 0.0 || guide_moved[c].is_nan() {
+                        (0.0, 0.0)
+                    } else {
+                        (moved[c], guide_moved[c])
+                    };
+                }
             }
         }
     }
@@ -270,6 +384,7 @@ fn conserve_means(
 fn gradients(
     elements: &[crate::core::patches::Element],
     per_element: &[DVec3],
+    guide: Option<&[DVec3]>,
     of_vertex: &[[u32; 4]],
     node_count: u32,
     wholly_sealed: &dyn Fn(usize) -> bool,
@@ -301,7 +416,18 @@ fn gradients(
                     )
                 })
                 .collect();
-            least_squares_gradient(e.normal, &offsets, GradientFit::Smoothed)
+            let guide_offsets: Option<Vec<DVec3>> = guide.map(|guide| {
+                neighbours
+                    .iter()
+                    .map(|&k| guide[k as usize] - guide[j])
+                    .collect()
+            });
+            guided_gradient(
+                e.normal,
+                &offsets,
+                guide_offsets.as_deref(),
+                GradientFit::Smoothed,
+            )
         })
         .collect()
 }

@@ -64,6 +64,7 @@ use crate::core::scene::Scene;
 use crate::core::sealing::{point_is_sealed, sealing_gap};
 
 mod books;
+mod layers;
 mod resume;
 mod settings;
 
@@ -109,6 +110,8 @@ pub struct Solver {
     /// The shots of the state this solve resumed from (0 for a fresh one): `max_shots` caps
     /// the shots added since, and seeds keep counting on so no two shots share one.
     resumed_shots: usize,
+    /// Per layer, its share of the books ([`layers`]); empty: one solution.
+    layers: Vec<layers::LayerBooks>,
 }
 
 impl Solver {
@@ -165,6 +168,7 @@ impl Solver {
             sealing_gap: sealing_gap(scene),
             signed: false,
             resumed_shots: 0,
+            layers: Vec::new(),
             discretization,
         }
     }
@@ -503,6 +507,7 @@ impl Solver {
         }
         self.energy.escaped += shot_power * loss.escaped;
         self.energy.back_face += shot_power * loss.back_face;
+        self.shoot_layers(patch_index, &form_factors);
         self.shots += 1;
     }
 }

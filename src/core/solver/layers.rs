@@ -1,0 +1,248 @@
+//! Per-light layers of one solve: the light of each group of sources (a lamp, a window's sun)
+//! kept apart, so that a game can weigh each group at runtime and the baked bounce light
+//! follows.
+//!
+//! The solution is linear in the emitted power: with sources split into layers l, the radiosity
+//! is B = Σ_l B_l, each B_l what the sources of layer l alone would give. Each layer keeps its
+//! own books (radiosity, irradiance, direct irradiance, unshot radiosity per element and per
+//! patch); the solve chooses its patches, and computes each shot's form factors, from the sum
+//! of the layers as it would without them, and every shot moves each layer's unshot power
+//! from the shooter along those same form factors:
+//!   ΔB_j,l += ρ_j ΔB_i,l F_ij A_i / A_j          (the solver's own update, per layer).
+//! So the layers add up to the single-layer solve to rounding, shot for shot, whatever the
+//! weights a game later puts on them. A shot's element distribution
+//! ([`super::SolverSettings::shoot_element_distribution`]) is the total's: each layer is shot
+//! as the sum's power is spread over the patch, which is exact for the sum and, for one layer
+//! whose light falls on the patch unlike the others', an approximation of the order of that
+//! refinement itself.
+//!
+//! Cost: the form factors are computed once per shot, as without layers; each layer adds one
+//! multiply-add per receiver a shot reaches, and six arrays of one value per element.
+//!
+//! Limits: a layered solve does not resume from a kept state ([`super::SolverState`] has one
+//! layer): its sources are not signed deltas of one light.
+
+use glam::DVec3;
+
+use super::{Solution, Solver, StopReason};
+use crate::core::formfactor::SparseFormFactors;
+use crate::core::patches::Discretization;
+use crate::core::scene::Scene;
+
+/// One layer's share of the solver's books, element by element and patch by patch.
+#[derive(Clone, Debug, Default)]
+pub(super) struct LayerBooks {
+    radiosity: Vec<DVec3>,
+    irradiance: Vec<DVec3>,
+    direct_irradiance: Vec<DVec3>,
+    element_unshot: Vec<DVec3>,
+    patch_unshot: Vec<DVec3>,
+    patch_unshot_emitted: Vec<DVec3>,
+}
+
+impl LayerBooks {
+    /// The layer's emission: each surface's `π L_e` where it is in `layer`, nothing elsewhere.
+    fn emitting(
+        scene: &Scene,
+        discretization: &Discretization,
+        in_layer: &dyn Fn(u32) -> bool,
+    ) -> Self {
+        let pi = std::f64::consts::PI;
+        let emitted = |surface: u32| {
+            if in_layer(surface) {
+                scene.surfaces[surface as usize].emission * pi
+            } else {
+                DVec3::ZERO
+            }
+        };
+        let patch_unshot: Vec<DVec3> = discretization
+            .patches
+            .iter()
+            .map(|p| emitted(p.surface))
+            .collect();
+        let elements = &discretization.elements;
+        Self {
+            radiosity: elements.iter().map(|e| emitted(e.surface)).collect(),
+            irradiance: vec![DVec3::ZERO; elements.len()],
+            direct_irradiance: vec![DVec3::ZERO; elements.len()],
+            element_unshot: elements
+                .iter()
+                .map(|e| patch_unshot[e.patch as usize])
+                .collect(),
+            patch_unshot_emitted: patch_unshot.clone(),
+            patch_unshot,
+        }
+    }
+
+    /// Irradiance `per_element` received straight from this layer's sources (see
+    /// [`Solver::add_direct_irradiance`]).
+    fn receive_direct(
+        &mut self,
+        discretization: &Discretization,
+        albedo: &[DVec3],
+        per_element: &[DVec3],
+    ) {
+        let (elements, patches) = (&discretization.elements, &discretization.patches);
+        for (j, e) in per_element.iter().enumerate() {
+            if *e == DVec3::ZERO {
+                continue;
+            }
+            let element = &elements[j];
+            let reflected = albedo[j] * *e;
+            self.irradiance[j] += *e;
+            self.direct_irradiance[j] += *e;
+            self.radiosity[j] += reflected;
+            self.element_unshot[j] += reflected;
+            let p = element.patch as usize;
+            self.patch_unshot[p] += reflected * (element.area / patches[p].area);
+        }
+    }
+
+    /// Takes every patch's own emission out of the unshot radiosity (see
+    /// [`Solver::replace_emission_with`]).
+    fn take_emission(&mut self, discretization: &Discretization) {
+        for (i, patch) in discretization.patches.iter().enumerate() {
+            let own = std::mem::take(&mut self.patch_unshot_emitted[i]);
+            self.patch_unshot[i] -= own;
+            let first = patch.first_element as usize;
+            for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
+                *unshot -= own;
+            }
+        }
+    }
+
+    /// This layer's part of a shot from `patch_index` along `form_factors` (the solver's own
+    /// update, [`Solver::shoot`], with the layer's unshot radiosity).
+    fn shoot(
+        &mut self,
+        discretization: &Discretization,
+        albedo: &[DVec3],
+        patch_index: usize,
+        form_factors: &SparseFormFactors,
+    ) {
+        let (elements, patches) = (&discretization.elements, &discretization.patches);
+        let patch = &patches[patch_index];
+        let shot_radiosity = std::mem::take(&mut self.patch_unshot[patch_index]);
+        let emitted = std::mem::take(&mut self.patch_unshot_emitted[patch_index]);
+        let first = patch.first_element as usize;
+        for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
+            *unshot = DVec3::ZERO;
+        }
+        if shot_radiosity == DVec3::ZERO {
+            return;
+        }
+        let shot_power = shot_radiosity * patch.area;
+        let emitted_share = (emitted / shot_radiosity).map(|x| {
+            if x.is_finite() {
+                x.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        });
+        for (j, f) in form_factors.iter() {
+            if f == 0.0 {
+                continue;
+            }
+            let j = j as usize;
+            let element = &elements[j];
+            let gained_irradiance = shot_power * f / element.area;
+            let gained_radiosity = albedo[j] * gained_irradiance;
+            self.irradiance[j] += gained_irradiance;
+            self.direct_irradiance[j] += gained_irradiance * emitted_share;
+            self.radiosity[j] += gained_radiosity;
+            self.element_unshot[j] += gained_radiosity;
+            let receiving_patch = element.patch as usize;
+            self.patch_unshot[receiving_patch] +=
+                gained_radiosity * (element.area / patches[receiving_patch].area);
+        }
+    }
+}
+
+/// Per element, the sum over layers, in layer order.
+fn layer_sum(per_layer: &[Vec<DVec3>], elements: usize) -> Vec<DVec3> {
+    let mut sum = vec![DVec3::ZERO; elements];
+    for layer in per_layer {
+        assert_eq!(layer.len(), elements, "one value per element");
+        for (s, v) in sum.iter_mut().zip(layer) {
+            *s += *v;
+        }
+    }
+    sum
+}
+
+impl Solver {
+    /// Splits the solve into `layers` layers, before any light is added or shot: each emitting
+    /// surface's emission goes to the layer `surface_layer` gives it (see the module docs).
+    pub fn split_into_layers(
+        &mut self,
+        scene: &Scene,
+        layers: usize,
+        surface_layer: &dyn Fn(u32) -> u32,
+    ) {
+        assert_eq!(self.shots, 0, "layers must be split before shooting");
+        assert!(
+            !self.signed,
+            "a resumed solve has one layer (its sources are deltas)"
+        );
+        self.layers = (0..layers as u32)
+            .map(|l| {
+                LayerBooks::emitting(scene, &self.discretization, &|surface| {
+                    surface_layer(surface) == l
+                })
+            })
+            .collect();
+    }
+
+    /// How many layers the solve keeps apart (0: none, one solution).
+    pub fn layer_count(&self) -> usize {
+        self.layers.len()
+    }
+
+    /// [`Solver::replace_emission_with`] with each layer's direct irradiance (`per_layer[l]`,
+    /// one value per element); the whole receives their sum.
+    pub fn replace_emission_with_layers(&mut self, per_layer: &[Vec<DVec3>]) {
+        assert_eq!(per_layer.len(), self.layers.len(), "one list per layer");
+        self.replace_emission_with(&layer_sum(per_layer, self.radiosity.len()));
+        for (books, direct) in self.layers.iter_mut().zip(per_layer) {
+            books.take_emission(&self.discretization);
+            books.receive_direct(&self.discretization, &self.element_albedo, direct);
+        }
+    }
+
+    /// [`Solver::add_direct_irradiance`] with each layer's irradiance (`per_layer[l]`, one
+    /// value per element); the whole receives their sum.
+    pub fn add_direct_irradiance_layers(&mut self, per_layer: &[Vec<DVec3>]) {
+        assert_eq!(per_layer.len(), self.layers.len(), "one list per layer");
+        self.add_direct_irradiance(&layer_sum(per_layer, self.radiosity.len()));
+        for (books, direct) in self.layers.iter_mut().zip(per_layer) {
+            books.receive_direct(&self.discretization, &self.element_albedo, direct);
+        }
+    }
+
+    /// Every layer's part of a shot whose form factors the whole computed.
+    pub(super) fn shoot_layers(&mut self, patch_index: usize, form_factors: &SparseFormFactors) {
+        for books in &mut self.layers {
+            books.shoot(
+                &self.discretization,
+                &self.element_albedo,
+                patch_index,
+                form_factors,
+            );
+        }
+    }
+
+    /// Layer `layer`'s solution: its radiosity and irradiance, the shots and books of the
+    /// whole, and no ambient term (a layer is read converged).
+    pub fn layer_solution(&self, layer: usize, stop: StopReason) -> Solution {
+        let books = &self.layers[layer];
+        Solution {
+            radiosity: books.radiosity.clone(),
+            irradiance: books.irradiance.clone(),
+            direct_irradiance: books.direct_irradiance.clone(),
+            ambient: vec![DVec3::ZERO; books.radiosity.len()],
+            shots: self.shots,
+            stop,
+            energy: self.energy,
+        }
+    }
+}
