@@ -158,10 +158,13 @@ impl LayerPlan {
         // Names are the layers' handles in the manifest and the app: one each.
         let mut seen = std::collections::HashSet::new();
         for (index, layer) in layers.iter_mut().enumerate() {
-            if !seen.insert(layer.name.clone()) {
-                layer.name = format!("{}_{index}", layer.name);
-                seen.insert(layer.name.clone());
+            let mut name = layer.name.clone();
+            let mut suffix = index;
+            while !seen.insert(name.clone()) {
+                name = format!("{}_{suffix}", layer.name);
+                suffix += 1;
             }
+            layer.name = name;
         }
         (!layers.is_empty()).then_some(Self {
             layers,
@@ -339,8 +342,8 @@ pub fn brightness(scene: &ImportedScene, sources: &LayerSources) -> Vec<[f64; 3]
 }
 
 /// blake3 (hex) of everything in `scene` a bake depends on but how bright its lights are:
-/// every instance's node, transform, geometry and materials, every texture, and every light
-/// but its intensity; of each brightness only which channels are lit.
+/// every instance's node, transform, geometry, materials and layer group, every texture, and
+/// every light but its intensity; of each brightness only which channels are lit.
 pub fn scene_hash(scene: &ImportedScene) -> String {
     let mut hasher = blake3::Hasher::new();
     let lit = |v: DVec3| v.to_array().map(|c| c > 0.0);
@@ -351,6 +354,7 @@ pub fn scene_hash(scene: &ImportedScene) -> String {
             hasher.update(&c.to_le_bytes());
         }
         hasher.update(&[u8::from(instance.occluder_only)]);
+        hasher.update(format!("{:?}", instance.light_layer).as_bytes());
         for p in &instance.primitives {
             hasher.update(format!("{:?}", p.material).as_bytes());
             for uvs in [&p.uv0, &p.uv1] {
@@ -382,7 +386,14 @@ pub fn scene_hash(scene: &ImportedScene) -> String {
     }
     for light in &scene.lights {
         hasher.update(
-            format!("{}|{:?}|{:?}", light.name, light.kind, lit(light.intensity)).as_bytes(),
+            format!(
+                "{}|{:?}|{:?}|{:?}",
+                light.name,
+                light.kind,
+                lit(light.intensity),
+                light.layer
+            )
+            .as_bytes(),
         );
     }
     hasher.finalize().to_hex().to_string()

@@ -17,9 +17,10 @@
 //!
 //! Light layers ([`super::layers`]) add, per layer, the solver's books and the solution of each
 //! element and, per texel, its direct light and the layer's lightmap: measured on the furnished
-//! room with its three layers (`radiosity bake assets/furnished_room.glb --layers per-light`),
-//! 156 MiB more than without, some 52 MiB a layer, which [`BYTES_PER_LAYER_TEXEL`] and
-//! [`BYTES_PER_LAYER_ELEMENT`] round up.
+//! room with its three layers (`radiosity bake assets/furnished_room.glb --layers per-light`,
+//! 55,008 elements, 1,270,707 texels), a peak of 521 MiB against 366 without: some 52 MiB a
+//! layer, which [`BYTES_PER_LAYER_TEXEL`] and [`BYTES_PER_LAYER_ELEMENT`] round up (the
+//! estimate: 667 MiB).
 //!
 //! Limits: an estimate, not an accounting: xatlas's own working memory, bounded by
 //! `max_atlas_size` per instance, is not counted, nor is a final gather's per-thread state.

@@ -145,6 +145,7 @@ impl Baked {
     pub fn at_layer_weights(&self, weights: &[DVec3]) -> Baked {
         let mut lightmaps = self.lightmaps.clone();
         if !self.layers.is_empty() {
+            assert_eq!(weights.len(), self.layers.len(), "one weight per layer");
             for (k, lightmap) in lightmaps.iter_mut().enumerate() {
                 lightmap.lightmap.texels = layers::weighted_texels(
                     self.layers
@@ -443,10 +444,14 @@ pub fn reweigh(
     if scales.len() != record.layers.len() || layer_lightmaps.len() != record.layers.len() {
         return Err(mismatch("another number of layers".into()));
     }
-    let Unwrapped { atlases, built, .. } =
-        unwrapped(scene, &record.settings, &mut report, &mut |_| {
-            ControlFlow::Continue(())
-        })?;
+    let Unwrapped {
+        atlases,
+        built,
+        built_seconds,
+        ..
+    } = unwrapped(scene, &record.settings, &mut report, &mut |_| {
+        ControlFlow::Continue(())
+    })?;
     let mut lightmaps = Vec::new();
     let mut layers: Vec<BakedLayer> = record
         .layers
@@ -512,7 +517,8 @@ pub fn reweigh(
     }
     // The brightness as baked stays the reference of the next reweigh.
     let record = record.clone();
-    report.seconds.texels = clock.elapsed().as_secs_f64() - report.seconds.unwrap;
+    report.seconds.subdivide = built_seconds;
+    report.seconds.texels = clock.elapsed().as_secs_f64() - report.seconds.unwrap - built_seconds;
     Ok(Baked {
         lightmaps,
         layers,

@@ -97,8 +97,15 @@ pub struct BakeSettings {
     pub memory_limit: Option<u64>,
     /// Whether the lights are baked together or each into its own layer
     /// ([`super::layers`]), for a game to weigh at runtime.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "LightLayers::is_single")]
     pub layers: LightLayers,
+}
+
+impl LightLayers {
+    /// All lights in one lightmap (settings written without the field read back so).
+    pub fn is_single(&self) -> bool {
+        *self == LightLayers::Single
+    }
 }
 
 /// Which lights a bake keeps apart ([`super::layers`]).

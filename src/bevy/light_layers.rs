@@ -14,8 +14,8 @@
 //! Cost: one pass over the layers' texels per change, on the CPU (the furnished room's 26
 //! lightmaps and three layers: see docs/bevy.md); nothing while the weights hold.
 //!
-//! Limits: a layer's weight is its first entity's (a group of lights named by one layer shares
-//! it); the realtime light itself is the game's to change (in `full` mode it does not light
+//! Limits: a layer of several sources (a glTF group) has its [`BakedLightLayer`] on the first
+//! of them, in the manifest's order; the realtime light itself is the game's to change (in `full` mode it does not light
 //! lightmapped surfaces; moving objects still see it); two scene roots of one bake share its
 //! lightmap images, and so their weights.
 
@@ -24,8 +24,8 @@ use bevy::prelude::*;
 use crate::io::manifest::Manifest;
 use crate::io::rgb9e5::weighted_sum;
 
-/// On a light or emissive node whose light a layered bake keeps in its own layer: how much of
-/// that layer the lightmaps show, `weight` × `colour` per channel.
+/// On a light or emissive node whose light a layered bake keeps in its own layer (on the first
+/// of a group's): how much of that layer the lightmaps show, `weight` × `colour` per channel.
 #[derive(Component, Reflect, Clone, Copy, Debug, PartialEq)]
 #[reflect(Component)]
 pub struct BakedLightLayer {
@@ -114,9 +114,10 @@ pub(crate) fn set_up(
                     found
                 })
                 .collect();
-            for entity in &entities {
+            // One handle per layer: a group's weight is on its first source.
+            if let Some(first) = entities.first() {
                 commands
-                    .entity(*entity)
+                    .entity(*first)
                     .insert_if_new(BakedLightLayer::default());
             }
             // For the CPU only: the GPU never samples a layer.
@@ -215,6 +216,18 @@ pub(crate) fn recombine_light_layers(
                 })
                 .collect();
             let Some(loaded) = loaded else {
+                // Still loading; or loaded in another format than the bake writes.
+                let foreign = set.layers.iter().flat_map(|l| &l.images).any(|h| {
+                    images
+                        .get(h)
+                        .is_some_and(|image| rgb9e5_texels(image).is_none())
+                });
+                if foreign {
+                    warn!(
+                        "baked lightmaps: a light layer's image is not RGB9E5: weights not shown"
+                    );
+                    set.shown = wanted;
+                }
                 continue;
             };
             set.texels = Some(loaded);

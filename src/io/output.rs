@@ -319,8 +319,12 @@ pub fn manifest_volume(volume: &crate::bake::BakedVolume, file: String) -> Manif
 /// Writes the rendered files under `dir`, each atomically. A kept state or layer record of an
 /// earlier bake that this one does not replace (an adaptive bake keeps no state, a bake
 /// without layers no record) is removed last, so a re-bake never starts from a bake older
-/// than the files beside it.
+/// than the files beside it; so is every file the earlier bake's manifest listed that this one
+/// does not write (an instance, a layer or a volume fewer, an EXR no longer asked for), which
+/// would otherwise ship with it.
 pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<PathBuf>> {
+    // Read before the new manifest replaces it.
+    let listed_before = listed_files(dir);
     let mut written = Vec::new();
     for (relative, bytes) in &files.files {
         let path = dir.join(relative);
@@ -338,34 +342,65 @@ pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<Pa
             }
         }
     }
-    // Layers and volumes an earlier bake wrote and this one did not (renumbered, or none now)
-    // would otherwise ship with it.
-    for folder in ["layers", "volumes"] {
-        remove_unwritten(&dir.join(folder), &written)?;
+    // Compared without case: on a case-insensitive file system a name that changed only in
+    // case is the file just written.
+    let now: Vec<String> = files
+        .files
+        .iter()
+        .map(|(p, _)| p.to_string_lossy().to_lowercase())
+        .collect();
+    for old in listed_before {
+        if now.contains(&old.to_string_lossy().to_lowercase()) {
+            continue;
+        }
+        let path = dir.join(&old);
+        // Regular files only, never through a link.
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file()) {
+            std::fs::remove_file(&path)?;
+        }
+        // The folders it leaves empty (a layer's, then `layers/`), never `dir` itself.
+        let mut folder = path.parent();
+        while let Some(f) = folder.filter(|f| *f != dir && f.starts_with(dir)) {
+            if !std::fs::read_dir(f).is_ok_and(|mut d| d.next().is_none()) {
+                break;
+            }
+            let _ = std::fs::remove_dir(f);
+            folder = f.parent();
+        }
     }
     Ok(written)
 }
 
-/// Removes every KTX2 under `folder` not in `written` (only what a bake writes there: a
-/// user's other files stay), and the folders (`folder` too) that leaves empty.
-fn remove_unwritten(folder: &Path, written: &[PathBuf]) -> std::io::Result<()> {
-    let entries = match std::fs::read_dir(folder) {
-        Ok(entries) => entries,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(e),
+/// The files the manifest in `dir` lists (none where there is none, or it does not parse),
+/// relative to `dir`: only paths that stay inside it.
+fn listed_files(dir: &Path) -> Vec<PathBuf> {
+    let Some(manifest) = std::fs::read(dir.join("manifest.json"))
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<Manifest>(&bytes).ok())
+    else {
+        return Vec::new();
     };
-    for entry in entries {
-        let path = entry?.path();
-        if path.is_dir() {
-            remove_unwritten(&path, written)?;
-        } else if path.extension().is_some_and(|e| e == "ktx2") && !written.contains(&path) {
-            std::fs::remove_file(&path)?;
-        }
-    }
-    if std::fs::read_dir(folder)?.next().is_none() {
-        std::fs::remove_dir(folder)?;
-    }
-    Ok(())
+    let entries = manifest.lightmaps.iter().flat_map(|e| {
+        [
+            Some(&e.file),
+            e.exr.as_ref(),
+            e.ktx2.as_ref(),
+            Some(&e.preview),
+        ]
+        .into_iter()
+        .flatten()
+    });
+    let volumes = manifest.irradiance_volumes.iter().map(|v| &v.file);
+    let layers = manifest.layers.iter().flat_map(|l| &l.files);
+    entries
+        .chain(volumes)
+        .chain(layers)
+        .map(PathBuf::from)
+        .filter(|p| {
+            p.components()
+                .all(|c| matches!(c, std::path::Component::Normal(_)))
+        })
+        .collect()
 }
 
 /// The imported scene with each instance's unwrapped vertices and TEXCOORD_1, as a glb model.

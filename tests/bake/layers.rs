@@ -313,10 +313,13 @@ fn sources_of_one_group_share_a_layer_named_after_it() {
     assert_eq!(room.emissive_nodes.len(), 1);
     let (_, worst) = single.texel_difference(&grouped);
     assert!(worst < 1e-4, "{worst}");
-    // Without the bulbs' group: the room (the panel), then each bulb.
+    // Without the bulbs' group: the room (the panel), then each bulb; a regrouped scene is
+    // no change of brightness.
     for light in &mut imported.lights {
         light.layer = None;
     }
+    let record = grouped.layer_record.as_ref().unwrap();
+    assert!(layers::scales(record, &imported).is_err());
     let apart = bake_it(&imported, &per_light());
     let names: Vec<&str> = apart.layers.iter().map(|l| l.name.as_str()).collect();
     assert_eq!(names, ["room", "bulb", "bulb_b"]);

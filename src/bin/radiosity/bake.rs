@@ -71,8 +71,13 @@ pub fn rebake(args: &Rebake) -> Result<String, String> {
         let read =
             |path: &Path| std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()));
         let record: bevy_radiosity::bake::layers::LayerRecord =
-            serde_json::from_slice(&read(&record_path)?)
-                .map_err(|e| format!("{}: {e}", record_path.display()))?;
+            serde_json::from_slice(&read(&record_path)?).map_err(|e| {
+                format!(
+                    "{}: {e} (a layer record this baker cannot read: bake the scene afresh with \
+                     `radiosity bake`)",
+                    record_path.display()
+                )
+            })?;
         // The layers as the manifest lists them; where they cannot be read, or are not the
         // record's, the re-bake is a full one (and says why).
         let manifest_path = args.dir.join("manifest.json");
