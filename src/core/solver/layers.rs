@@ -24,139 +24,10 @@
 
 use glam::DVec3;
 
+use super::element_books::ElementBooks;
 use super::{Solution, Solver, StopReason};
 use crate::core::formfactor::SparseFormFactors;
-use crate::core::patches::Discretization;
 use crate::core::scene::Scene;
-
-/// One layer's share of the solver's books, element by element and patch by patch.
-#[derive(Clone, Debug, Default)]
-pub(super) struct LayerBooks {
-    radiosity: Vec<DVec3>,
-    irradiance: Vec<DVec3>,
-    direct_irradiance: Vec<DVec3>,
-    element_unshot: Vec<DVec3>,
-    patch_unshot: Vec<DVec3>,
-    patch_unshot_emitted: Vec<DVec3>,
-}
-
-impl LayerBooks {
-    /// The layer's emission: each surface's `π L_e` where it is in `layer`, nothing elsewhere.
-    fn emitting(
-        scene: &Scene,
-        discretization: &Discretization,
-        in_layer: &dyn Fn(u32) -> bool,
-    ) -> Self {
-        let pi = std::f64::consts::PI;
-        let emitted = |surface: u32| {
-            if in_layer(surface) {
-                scene.surfaces[surface as usize].emission * pi
-            } else {
-                DVec3::ZERO
-            }
-        };
-        let patch_unshot: Vec<DVec3> = discretization
-            .patches
-            .iter()
-            .map(|p| emitted(p.surface))
-            .collect();
-        let elements = &discretization.elements;
-        Self {
-            radiosity: elements.iter().map(|e| emitted(e.surface)).collect(),
-            irradiance: vec![DVec3::ZERO; elements.len()],
-            direct_irradiance: vec![DVec3::ZERO; elements.len()],
-            element_unshot: elements
-                .iter()
-                .map(|e| patch_unshot[e.patch as usize])
-                .collect(),
-            patch_unshot_emitted: patch_unshot.clone(),
-            patch_unshot,
-        }
-    }
-
-    /// Irradiance `per_element` received straight from this layer's sources (see
-    /// [`Solver::add_direct_irradiance`]).
-    fn receive_direct(
-        &mut self,
-        discretization: &Discretization,
-        albedo: &[DVec3],
-        per_element: &[DVec3],
-    ) {
-        let (elements, patches) = (&discretization.elements, &discretization.patches);
-        for (j, e) in per_element.iter().enumerate() {
-            if *e == DVec3::ZERO {
-                continue;
-            }
-            let element = &elements[j];
-            let reflected = albedo[j] * *e;
-            self.irradiance[j] += *e;
-            self.direct_irradiance[j] += *e;
-            self.radiosity[j] += reflected;
-            self.element_unshot[j] += reflected;
-            let p = element.patch as usize;
-            self.patch_unshot[p] += reflected * (element.area / patches[p].area);
-        }
-    }
-
-    /// Takes every patch's own emission out of the unshot radiosity (see
-    /// [`Solver::replace_emission_with`]).
-    fn take_emission(&mut self, discretization: &Discretization) {
-        for (i, patch) in discretization.patches.iter().enumerate() {
-            let own = std::mem::take(&mut self.patch_unshot_emitted[i]);
-            self.patch_unshot[i] -= own;
-            let first = patch.first_element as usize;
-            for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
-                *unshot -= own;
-            }
-        }
-    }
-
-    /// This layer's part of a shot from `patch_index` along `form_factors` (the solver's own
-    /// update, [`Solver::shoot`], with the layer's unshot radiosity).
-    fn shoot(
-        &mut self,
-        discretization: &Discretization,
-        albedo: &[DVec3],
-        patch_index: usize,
-        form_factors: &SparseFormFactors,
-    ) {
-        let (elements, patches) = (&discretization.elements, &discretization.patches);
-        let patch = &patches[patch_index];
-        let shot_radiosity = std::mem::take(&mut self.patch_unshot[patch_index]);
-        let emitted = std::mem::take(&mut self.patch_unshot_emitted[patch_index]);
-        let first = patch.first_element as usize;
-        for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
-            *unshot = DVec3::ZERO;
-        }
-        if shot_radiosity == DVec3::ZERO {
-            return;
-        }
-        let shot_power = shot_radiosity * patch.area;
-        let emitted_share = (emitted / shot_radiosity).map(|x| {
-            if x.is_finite() {
-                x.clamp(0.0, 1.0)
-            } else {
-                0.0
-            }
-        });
-        for (j, f) in form_factors.iter() {
-            if f == 0.0 {
-                continue;
-            }
-            let j = j as usize;
-            let element = &elements[j];
-            let gained_irradiance = shot_power * f / element.area;
-            let gained_radiosity = albedo[j] * gained_irradiance;
-            self.irradiance[j] += gained_irradiance;
-            self.direct_irradiance[j] += gained_irradiance * emitted_share;
-            self.radiosity[j] += gained_radiosity;
-            self.element_unshot[j] += gained_radiosity;
-            let receiving_patch = element.patch as usize;
-            self.patch_unshot[receiving_patch] +=
-                gained_radiosity * (element.area / patches[receiving_patch].area);
-        }
-    }
-}
 
 /// Per element, the sum over layers, in layer order.
 fn layer_sum(per_layer: &[Vec<DVec3>], elements: usize) -> Vec<DVec3> {
@@ -186,7 +57,7 @@ impl Solver {
         );
         self.layers = (0..layers as u32)
             .map(|l| {
-                LayerBooks::emitting(scene, &self.discretization, &|surface| {
+                ElementBooks::emitting(scene, &self.discretization, &|surface| {
                     surface_layer(surface) == l
                 })
             })
@@ -202,7 +73,7 @@ impl Solver {
     /// one value per element); the whole receives their sum.
     pub fn replace_emission_with_layers(&mut self, per_layer: &[Vec<DVec3>]) {
         assert_eq!(per_layer.len(), self.layers.len(), "one list per layer");
-        self.replace_emission_with(&layer_sum(per_layer, self.radiosity.len()));
+        self.replace_emission_with(&layer_sum(per_layer, self.books.radiosity.len()));
         for (books, direct) in self.layers.iter_mut().zip(per_layer) {
             books.take_emission(&self.discretization);
             books.receive_direct(&self.discretization, &self.element_albedo, direct);
@@ -213,7 +84,7 @@ impl Solver {
     /// value per element); the whole receives their sum.
     pub fn add_direct_irradiance_layers(&mut self, per_layer: &[Vec<DVec3>]) {
         assert_eq!(per_layer.len(), self.layers.len(), "one list per layer");
-        self.add_direct_irradiance(&layer_sum(per_layer, self.radiosity.len()));
+        self.add_direct_irradiance(&layer_sum(per_layer, self.books.radiosity.len()));
         for (books, direct) in self.layers.iter_mut().zip(per_layer) {
             books.receive_direct(&self.discretization, &self.element_albedo, direct);
         }

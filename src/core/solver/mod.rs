@@ -62,8 +62,10 @@ use crate::core::geometry::Placement;
 use crate::core::patches::Discretization;
 use crate::core::scene::Scene;
 use crate::core::sealing::{point_is_sealed, sealing_gap};
+use element_books::ElementBooks;
 
 mod books;
+mod element_books;
 mod layers;
 mod resume;
 mod settings;
@@ -88,18 +90,8 @@ pub struct Solver {
     shots_by_level: Vec<usize>,
     settings: SolverSettings,
     element_albedo: Vec<DVec3>,
-    /// Element radiosity B_j (emitted + reflected), W/m² per channel.
-    radiosity: Vec<DVec3>,
-    /// Element irradiance H_j (incident power per area), W/m² per channel.
-    irradiance: Vec<DVec3>,
-    /// The part of H_j that came straight from emitters (their emitted, not reflected, power).
-    direct_irradiance: Vec<DVec3>,
-    patch_unshot: Vec<DVec3>,
-    /// Per element, its share of its patch's unshot radiosity: patch_unshot_p = Σ_{j∈p} ΔB_j
-    /// A_j / A_p. A shot spreads the patch's power over its area as these are spread.
-    element_unshot: Vec<DVec3>,
-    /// The part of each patch's unshot radiosity that is its own emission, not yet shot.
-    patch_unshot_emitted: Vec<DVec3>,
+    /// The light per element and patch: radiosity, irradiance, unshot radiosity.
+    books: ElementBooks,
     energy: EnergyBalance,
     shots: usize,
     /// The scene's sealing tolerance ([`sealing_gap`]).
@@ -111,7 +103,7 @@ pub struct Solver {
     /// the shots added since, and seeds keep counting on so no two shots share one.
     resumed_shots: usize,
     /// Per layer, its share of the books ([`layers`]); empty: one solution.
-    layers: Vec<layers::LayerBooks>,
+    layers: Vec<ElementBooks>,
 }
 
 impl Solver {
@@ -123,25 +115,13 @@ impl Solver {
             .iter()
             .map(|e| scene.surfaces[e.surface as usize].albedo)
             .collect();
-        let pi = std::f64::consts::PI;
-        // Emitters are Lambertian: radiosity B = π L.
-        let radiosity: Vec<DVec3> = discretization
-            .elements
-            .iter()
-            .map(|e| scene.surfaces[e.surface as usize].emission * pi)
-            .collect();
-        let patch_unshot: Vec<DVec3> = discretization
-            .patches
-            .iter()
-            .map(|p| scene.surfaces[p.surface as usize].emission * pi)
-            .collect();
+        let books = ElementBooks::emitting(scene, &discretization, &|_| true);
         let emitted: DVec3 = discretization
             .patches
             .iter()
-            .zip(&patch_unshot)
+            .zip(&books.patch_unshot)
             .map(|(p, b)| *b * p.area)
             .sum();
-        let element_count = discretization.elements.len();
         Self {
             projectors: (0..=settings.coarsest_level()).map(|_| None).collect(),
             first_shot_power: None,
@@ -149,16 +129,7 @@ impl Solver {
             receivers,
             settings,
             element_albedo,
-            radiosity,
-            irradiance: vec![DVec3::ZERO; element_count],
-            direct_irradiance: vec![DVec3::ZERO; element_count],
-            element_unshot: discretization
-                .elements
-                .iter()
-                .map(|e| patch_unshot[e.patch as usize])
-                .collect(),
-            patch_unshot_emitted: patch_unshot.clone(),
-            patch_unshot,
+            books,
             energy: EnergyBalance {
                 emitted,
                 unshot: emitted,
@@ -197,23 +168,17 @@ impl Solver {
     pub fn add_direct_irradiance(&mut self, per_element: &[DVec3]) {
         assert_eq!(
             per_element.len(),
-            self.irradiance.len(),
+            self.books.irradiance.len(),
             "one value per element"
         );
-        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
         for (j, e) in per_element.iter().enumerate() {
             if *e == DVec3::ZERO {
                 continue;
             }
-            let element = &elements[j];
             let rho = self.element_albedo[j];
-            let incident = *e * element.area;
-            self.irradiance[j] += *e;
-            self.direct_irradiance[j] += *e;
-            self.radiosity[j] += rho * *e;
-            self.element_unshot[j] += rho * *e;
-            let p = element.patch as usize;
-            self.patch_unshot[p] += rho * *e * (element.area / patches[p].area);
+            let incident = *e * self.discretization.elements[j].area;
+            self.books
+                .receive_direct_at(&self.discretization, j, *e, rho);
             self.energy.emitted += incident;
             self.energy.unshot += rho * incident;
             self.energy.absorbed += (DVec3::ONE - rho) * incident;
@@ -230,17 +195,7 @@ impl Solver {
             self.shots, 0,
             "emission can be replaced only before shooting"
         );
-        let mut emitted = DVec3::ZERO;
-        for (i, patch) in self.discretization.patches.iter().enumerate() {
-            let own = self.patch_unshot_emitted[i];
-            emitted += own * patch.area;
-            self.patch_unshot[i] -= own;
-            self.patch_unshot_emitted[i] = DVec3::ZERO;
-            let first = patch.first_element as usize;
-            for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
-                *unshot -= own;
-            }
-        }
+        let emitted = self.books.take_emission(&self.discretization);
         self.energy.unshot -= emitted;
         let landed: DVec3 = per_element
             .iter()
@@ -315,9 +270,9 @@ impl Solver {
     /// The current state as a solution (with the ambient term for display).
     pub fn solution(&self, stop: StopReason) -> Solution {
         Solution {
-            radiosity: self.radiosity.clone(),
-            irradiance: self.irradiance.clone(),
-            direct_irradiance: self.direct_irradiance.clone(),
+            radiosity: self.books.radiosity.clone(),
+            irradiance: self.books.irradiance.clone(),
+            direct_irradiance: self.books.direct_irradiance.clone(),
             ambient: self.ambient(),
             shots: self.shots,
             stop,
@@ -361,7 +316,7 @@ impl Solver {
         self.discretization
             .patches
             .iter()
-            .zip(&self.patch_unshot)
+            .zip(&self.books.patch_unshot)
             .map(|(patch, unshot)| unshot.abs().element_sum() * patch.area)
             .sum()
     }
@@ -380,7 +335,7 @@ impl Solver {
         self.discretization
             .patches
             .par_iter()
-            .zip(&self.patch_unshot)
+            .zip(&self.books.patch_unshot)
             .enumerate()
             .with_min_len(PATCHES_PER_TASK)
             .map(|(i, (patch, unshot))| {
@@ -397,7 +352,7 @@ impl Solver {
 
     fn shoot(&mut self, patch_index: usize) {
         let patch = &self.discretization.patches[patch_index];
-        let shot_radiosity = self.patch_unshot[patch_index];
+        let shot_radiosity = self.books.patch_unshot[patch_index];
         let shot_power = shot_radiosity * patch.area;
         let seed = mix_seed(self.settings.seed, self.shots as u64);
         // A signed shot's resolution follows the power it moves, whichever its sign.
@@ -420,7 +375,7 @@ impl Solver {
         let members =
             patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
         let elements = &self.discretization.elements[members.clone()];
-        let unshot = &self.element_unshot[members.clone()];
+        let unshot = &self.books.element_unshot[members.clone()];
         // A signed shot is spread by its elements' shares of its sign; one whose channels
         // disagree in sign (a recoloured light) has no one density and shoots uniformly.
         let sign = if shot_radiosity.cmpge(DVec3::ZERO).all() {
@@ -469,39 +424,20 @@ impl Solver {
             density,
             seed,
         );
-        for unshot in &mut self.element_unshot[members] {
-            *unshot = DVec3::ZERO;
-        }
-        // Per channel, the share of this shot that is emission rather than reflected light.
-        let emitted_share = (self.patch_unshot_emitted[patch_index] / shot_radiosity).map(|x| {
-            if x.is_finite() {
-                x.clamp(0.0, 1.0)
-            } else {
-                0.0
-            }
-        });
-        self.patch_unshot[patch_index] = DVec3::ZERO;
-        self.patch_unshot_emitted[patch_index] = DVec3::ZERO;
+        let shot_power = self.books.shoot(
+            &self.discretization,
+            &self.element_albedo,
+            patch_index,
+            &form_factors,
+        );
+        // The books follow each receiver: what it absorbs, and what it reflects (now unshot).
         self.energy.unshot -= shot_power;
-        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
         for (j, f) in form_factors.iter() {
             if f == 0.0 {
                 continue;
             }
-            let j = j as usize;
-            let element = &elements[j];
-            let rho = self.element_albedo[j];
-            // Incident power on j: ΔB_i A_i F_ij; per unit area of j: ΔB_i F_ij A_i / A_j.
+            let rho = self.element_albedo[j as usize];
             let incident = shot_power * f;
-            let gained_irradiance = incident / element.area;
-            let gained_radiosity = rho * gained_irradiance;
-            self.irradiance[j] += gained_irradiance;
-            self.direct_irradiance[j] += gained_irradiance * emitted_share;
-            self.radiosity[j] += gained_radiosity;
-            self.element_unshot[j] += gained_radiosity;
-            let receiving_patch = element.patch as usize;
-            self.patch_unshot[receiving_patch] +=
-                gained_radiosity * (element.area / patches[receiving_patch].area);
             self.energy.unshot += rho * incident;
             self.energy.absorbed += (DVec3::ONE - rho) * incident;
         }

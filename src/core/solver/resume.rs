@@ -64,16 +64,21 @@ impl Solver {
     /// emission is still to be shot (a resumed solve would not know it), which never holds
     /// once [`Solver::replace_emission_with`] took it.
     pub fn state(&self, scene: &Scene) -> Option<SolverState> {
-        if self.patch_unshot_emitted.iter().any(|e| *e != DVec3::ZERO) {
+        if self
+            .books
+            .patch_unshot_emitted
+            .iter()
+            .any(|e| *e != DVec3::ZERO)
+        {
             return None;
         }
         Some(SolverState {
             element_albedo: self.element_albedo.clone(),
-            radiosity: self.radiosity.clone(),
-            irradiance: self.irradiance.clone(),
-            direct_irradiance: self.direct_irradiance.clone(),
-            element_unshot: self.element_unshot.clone(),
-            patch_unshot: self.patch_unshot.clone(),
+            radiosity: self.books.radiosity.clone(),
+            irradiance: self.books.irradiance.clone(),
+            direct_irradiance: self.books.direct_irradiance.clone(),
+            element_unshot: self.books.element_unshot.clone(),
+            patch_unshot: self.books.patch_unshot.clone(),
             surface_emission: scene.surfaces.iter().map(|s| s.emission).collect(),
             energy: self.energy,
             shots: self.shots,
@@ -102,12 +107,12 @@ impl Solver {
             ));
         }
         let mut solver = Solver::new(scene, discretization, settings);
-        solver.radiosity = state.radiosity.clone();
-        solver.irradiance = state.irradiance.clone();
-        solver.direct_irradiance = state.direct_irradiance.clone();
-        solver.element_unshot = state.element_unshot.clone();
-        solver.patch_unshot = state.patch_unshot.clone();
-        solver.patch_unshot_emitted = vec![DVec3::ZERO; patches];
+        solver.books.radiosity = state.radiosity.clone();
+        solver.books.irradiance = state.irradiance.clone();
+        solver.books.direct_irradiance = state.direct_irradiance.clone();
+        solver.books.element_unshot = state.element_unshot.clone();
+        solver.books.patch_unshot = state.patch_unshot.clone();
+        solver.books.patch_unshot_emitted = vec![DVec3::ZERO; patches];
         solver.energy = state.energy;
         solver.shots = state.shots;
         solver.resumed_shots = state.shots;
@@ -129,14 +134,14 @@ impl Solver {
             let (old_rho, new_rho) = (solver.element_albedo[j], element_albedo[j]);
             // An emitter's own radiosity, πL, follows its new radiance (it is displayed, never
             // shot: exact direct light took its place).
-            solver.radiosity[j] +=
+            solver.books.radiosity[j] +=
                 (scene.surfaces[surface].emission - state.surface_emission[surface]) * pi;
             if old_rho != new_rho {
-                let change = (new_rho - old_rho) * solver.irradiance[j];
-                solver.radiosity[j] += change;
-                solver.element_unshot[j] += change;
+                let change = (new_rho - old_rho) * solver.books.irradiance[j];
+                solver.books.radiosity[j] += change;
+                solver.books.element_unshot[j] += change;
                 let p = element.patch as usize;
-                solver.patch_unshot[p] += change * (element.area / patches[p].area);
+                solver.books.patch_unshot[p] += change * (element.area / patches[p].area);
                 solver.energy.unshot += change * element.area;
                 solver.energy.absorbed -= change * element.area;
             }
@@ -150,7 +155,7 @@ impl Solver {
     /// emitters' emitted power is the new scene's, what of it lands nowhere escaped, and the
     /// punctual lights' landed power counts as emitted, as in a fresh solve.
     pub fn change_sources(&mut self, scene: &Scene, change: &SourceChange) {
-        let n = self.irradiance.len();
+        let n = self.books.irradiance.len();
         assert!(
             [
                 change.old_emitters.len(),
@@ -164,9 +169,9 @@ impl Solver {
         );
         let old_power = emitter_power(&self.discretization, |s| change.old_surface_emission[s]);
         let new_power = emitter_power(&self.discretization, |s| scene.surfaces[s].emission);
-        let (elements, patches) = (&self.discretization.elements, &self.discretization.patches);
         let (mut landed_emitters, mut landed_lights) = (DVec3::ZERO, DVec3::ZERO);
-        for (j, element) in elements.iter().enumerate() {
+        for j in 0..n {
+            let element = &self.discretization.elements[j];
             let from_emitters = change.new_emitters[j] - change.old_emitters[j];
             let from_lights = change.new_lights[j] - change.old_lights[j];
             let e = from_emitters + from_lights;
@@ -174,12 +179,8 @@ impl Solver {
                 continue;
             }
             let rho = self.element_albedo[j];
-            self.irradiance[j] += e;
-            self.direct_irradiance[j] += e;
-            self.radiosity[j] += rho * e;
-            self.element_unshot[j] += rho * e;
-            let p = element.patch as usize;
-            self.patch_unshot[p] += rho * e * (element.area / patches[p].area);
+            self.books
+                .receive_direct_at(&self.discretization, j, e, rho);
             self.energy.unshot += rho * e * element.area;
             self.energy.absorbed += (DVec3::ONE - rho) * e * element.area;
             landed_emitters += from_emitters * element.area;
