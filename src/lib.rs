@@ -14,14 +14,16 @@
 //!   ([`core::field`]) that makes the solution continuous;
 //! - [`bake`]: the lightmap bake as named phases over the core (unwrap → subdivide → direct →
 //!   solve → gather → texels → irradiance volumes), shared by the CLI and the Bevy plugin; a bake
-//!   keeps its solve ([`bake::state`]), and a re-bake of edited lights resumes from it;
+//!   keeps its solve ([`bake::state`]), and a re-bake of edited lights resumes from it; with
+//!   per-light layers ([`bake::layers`]) each light is baked apart on one solve, for a game to
+//!   weigh at runtime and a re-bake of their brightness to reweigh;
 //! - `bevy`: the Bevy layer, a thin adapter — the runtime plugin a game ships, the in-app bake,
 //!   its remote methods and a demo.
 //!
 //! Features: `baker` (default) — `core`, `bake`, `io` and the `radiosity` CLI, plain Rust with
 //! `glam` (the same 0.32 as Bevy 0.19), no Bevy; `bevy` (default) — the runtime plugin
-//! (`bevy::runtime`) a game ships, which with `baker` off compiles none of the baking code (only
-//! [`io::manifest`]); `bake` (default) — baking inside a Bevy app (`bevy::plugin`, `bevy::demo`);
+//! (`bevy::runtime`, `bevy::light_layers`) a game ships, which with `baker` off compiles none of
+//! the baking code (only [`io::manifest`] and [`io::rgb9e5`]); `bake` (default) — baking inside a Bevy app (`bevy::plugin`, `bevy::demo`);
 //! `remote` (default) — Bevy Remote Protocol methods for it (`bevy::remote`); `scenes` — the
 //! generated test scenes ([`scenes`]) that tests, benchmarks and studies measure, and the CLI's
 //! `bench` command.
