@@ -10,46 +10,18 @@
 //! (about three minutes on 2 cores) writes docs/light_layers.md and prints it.
 
 use std::fmt::Write as _;
-use std::ops::ControlFlow;
 use std::time::Instant;
 
-use bevy_radiosity::bake::{BakeSettings, Baked, LightLayers, bake, layers, reweigh};
+use bevy_radiosity::bake::{BakeSettings, Baked, LightLayers, layers, reweigh};
 use bevy_radiosity::core::scene::Scene;
-use bevy_radiosity::io::gltf_export::{ExportLight, from_scene, glb_bytes};
-use bevy_radiosity::io::gltf_import::{ImportedScene, load};
+use bevy_radiosity::io::gltf_export::ExportLight;
 use bevy_radiosity::io::ktx2::ktx2_bytes;
 use bevy_radiosity::io::rgb9e5::{encode_rgb9e5, weighted_sum};
 use glam::DVec3;
 
-fn import(
-    dir: &std::path::Path,
-    name: &str,
-    scene: &Scene,
-    lights: &[ExportLight],
-) -> ImportedScene {
-    let path = dir.join(format!("{name}.glb"));
-    std::fs::write(&path, glb_bytes(&from_scene(scene, lights))).expect("write the glb");
-    load(&path).expect("read the glb back")
-}
-
-fn timed(scene: &ImportedScene, settings: &BakeSettings) -> (Baked, f64) {
-    let clock = Instant::now();
-    let baked = bake(scene, settings, &[], |_| ControlFlow::Continue(())).expect("the bake");
-    (baked, clock.elapsed().as_secs_f64())
-}
-
-fn light(name: &str, intensity: f32, colour: [f32; 3], position: DVec3) -> ExportLight {
-    ExportLight {
-        name: name.into(),
-        kind: "point",
-        colour,
-        intensity,
-        range: Some(20.0),
-        cone: None,
-        position,
-        direction: DVec3::NEG_Y,
-    }
-}
+#[path = "common/lit_scenes.rs"]
+mod lit_scenes;
+use lit_scenes::{import, light, timed};
 
 /// Seconds the runtime takes to show `weights`: the weighted sum of the shipped (RGB9E5)
 /// layers into every lightmap, the best of five.
@@ -151,8 +123,8 @@ fn main() {
             case.scene,
             std::slice::from_ref(&case.light),
         );
-        let (plain, plain_seconds) = timed(&scene, &single);
-        let (layers, layered_seconds) = timed(&scene, &layered);
+        let (plain, plain_seconds) = timed(&scene, &single, None);
+        let (layers, layered_seconds) = timed(&scene, &layered, None);
         // The lamp is the last layer; every emissive node keeps weight 1.
         let weights = if case.weights.is_empty() {
             let mut w = vec![1.0; layers.layers.len()];
@@ -175,8 +147,8 @@ fn main() {
             case.scaled_scene,
             std::slice::from_ref(&case.scaled_light),
         );
-        let (fresh, fresh_seconds) = timed(&scaled, &single);
-        let (reseeded, _) = timed(&scaled, &other_seed);
+        let (fresh, fresh_seconds) = timed(&scaled, &single, None);
+        let (reseeded, _) = timed(&scaled, &other_seed, None);
         let clock = Instant::now();
         let record = layers
             .layer_record

@@ -8,51 +8,15 @@
 //! ten minutes on 2 cores) writes docs/rebake.md and prints it.
 
 use std::fmt::Write as _;
-use std::ops::ControlFlow;
-use std::time::Instant;
 
-use bevy_radiosity::bake::{BakeSettings, BakeState, Baked, ReadOuts, bake_from};
+use bevy_radiosity::bake::BakeSettings;
 use bevy_radiosity::core::scene::Scene;
-use bevy_radiosity::io::gltf_export::{ExportLight, from_scene, glb_bytes};
-use bevy_radiosity::io::gltf_import::{ImportedScene, load};
+use bevy_radiosity::io::gltf_export::ExportLight;
 use glam::DVec3;
 
-fn import(
-    dir: &std::path::Path,
-    name: &str,
-    scene: &Scene,
-    lights: &[ExportLight],
-) -> ImportedScene {
-    let path = dir.join(format!("{name}.glb"));
-    std::fs::write(&path, glb_bytes(&from_scene(scene, lights))).expect("write the glb");
-    load(&path).expect("read the glb back")
-}
-
-fn timed(
-    scene: &ImportedScene,
-    settings: &BakeSettings,
-    previous: Option<&BakeState>,
-) -> (Baked, f64) {
-    let clock = Instant::now();
-    let baked = bake_from(scene, settings, ReadOuts::default(), previous, |_| {
-        ControlFlow::Continue(())
-    })
-    .expect("the bake");
-    (baked, clock.elapsed().as_secs_f64())
-}
-
-fn light(name: &str, intensity: f32, colour: [f32; 3], position: DVec3) -> ExportLight {
-    ExportLight {
-        name: name.into(),
-        kind: "point",
-        colour,
-        intensity,
-        range: Some(20.0),
-        cone: None,
-        position,
-        direction: DVec3::NEG_Y,
-    }
-}
+#[path = "common/lit_scenes.rs"]
+mod lit_scenes;
+use lit_scenes::{import, light, timed};
 
 fn main() {
     let dir = std::env::temp_dir().join(format!("radiosity-rebake-{}", std::process::id()));

@@ -213,12 +213,11 @@ pub(crate) fn refused(settings: &BakeSettings) -> Option<String> {
 /// in layer order.
 pub(crate) fn sum_of(layers: &[Vec<InstanceLightmap>]) -> Vec<InstanceLightmap> {
     let mut sum = layers[0].clone();
-    for layer in &layers[1..] {
-        for (total, part) in sum.iter_mut().zip(layer) {
-            for (t, p) in total.lightmap.texels.iter_mut().zip(&part.lightmap.texels) {
-                *t += *p;
-            }
-        }
+    for (k, total) in sum.iter_mut().enumerate() {
+        total.lightmap.texels = weighted_texels(
+            layers.iter().map(|layer| (&layer[k].lightmap, DVec3::ONE)),
+            total.lightmap.texels.len(),
+        );
     }
     sum
 }

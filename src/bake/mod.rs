@@ -430,11 +430,8 @@ pub fn reweigh(
 ) -> Result<Baked, BakeError> {
     let clock = Instant::now();
     let mut report = BakeReport {
-        meshes: scene.instances.len(),
-        triangles: scene.triangle_count(),
-        lights: scene.lights.len(),
         reweighed_layers: true,
-        ..Default::default()
+        ..BakeReport::of_scene(scene)
     };
     let mismatch = |what: String| {
         BakeError::Settings(format!(
@@ -542,12 +539,7 @@ pub fn bake_from(
     mut on_progress: impl FnMut(BakeProgress) -> ControlFlow<()>,
 ) -> Result<Baked, BakeError> {
     let asked = *settings;
-    let mut report = BakeReport {
-        meshes: scene.instances.len(),
-        triangles: scene.triangle_count(),
-        lights: scene.lights.len(),
-        ..Default::default()
-    };
+    let mut report = BakeReport::of_scene(scene);
     validate(settings, &read_outs)?;
     let Unwrapped {
         settings,

@@ -149,6 +149,18 @@ pub struct BakeReport {
     pub seconds: PhaseSeconds,
 }
 
+impl BakeReport {
+    /// A report of a bake of `scene` before any phase: its meshes, triangles and lights.
+    pub fn of_scene(scene: &crate::io::gltf_import::ImportedScene) -> Self {
+        Self {
+            meshes: scene.instances.len(),
+            triangles: scene.triangle_count(),
+            lights: scene.lights.len(),
+            ..Default::default()
+        }
+    }
+}
+
 /// One refinement step of an adaptive bake.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RefinementPass {

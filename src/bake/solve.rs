@@ -32,7 +32,7 @@ use crate::core::patches::Discretization;
 use crate::core::refine::{AdaptiveMesh, DirectCheck, Reason};
 use crate::core::sealing::{point_is_sealed, sealed_fractions};
 use crate::core::solver::{
-    Solution, Solver, SolverSettings, SourceChange, StopReason, emitter_power,
+    Solution, Solver, SolverSettings, SourceChange, StopReason, emitter_power, layer_sum,
 };
 
 /// The progress callback, as the phases share it.
@@ -499,12 +499,9 @@ impl Passes<'_, '_> {
             .iter()
             .map(|view| self.element_sources(&discretization, sealed.as_deref(), view))
             .unzip();
-        let sum = |parts: &[Vec<DVec3>]| -> Vec<DVec3> {
-            (0..discretization.elements.len())
-                .map(|j| parts.iter().map(|p| p[j]).sum())
-                .collect()
-        };
-        let (from_emitters, from_lights) = (sum(&layer_emitters), sum(&layer_lights));
+        let n = discretization.elements.len();
+        let (from_emitters, from_lights) =
+            (layer_sum(&layer_emitters, n), layer_sum(&layer_lights, n));
         let layers = ctx.layer_direct.len();
         let mut solver = Solver::new(&s.scene, discretization, solver_settings);
         solver.set_element_albedo(element_albedo);

@@ -207,104 +207,70 @@ fn bake_command(
     let load_seconds = start.elapsed().as_secs_f64();
     let bar = progress_bar(quiet);
     let convergence = settings.solver.convergence.max(1e-300);
-    let (previous, full_bake_reason) = match start_from {
-        Start::Fresh => (None, None),
-        Start::State(state) => (Some(state), None),
+    // A layered bake whose lights changed only in brightness is reweighed; anything else bakes.
+    let (previous, full_bake_reason, reweighable) = match start_from {
+        Start::Fresh => (None, None, None),
+        Start::State(state) => (Some(state), None, None),
         Start::Layers(record, layers) => {
             match layers
                 .and_then(|l| Ok((bevy_radiosity::bake::layers::scales(record, &scene)?, l)))
             {
-                Ok((scales, layers)) => {
-                    let baked = bevy_radiosity::bake::reweigh(&scene, record, &scales, &layers)
-                        .map_err(|e| format!("{}: {e}", scene_path.display()))?;
-                    return write_command_files(
-                        &scene,
-                        scene_path,
-                        out,
-                        &baked,
-                        settings,
-                        formats,
-                        start,
-                        load_seconds,
-                    )
-                    .map(|report| BakeCommandResult {
-                        report,
-                        probes: Vec::new(),
-                    });
-                }
-                Err(reason) => (None, Some(reason)),
+                Ok((scales, layers)) => (None, None, Some((record, scales, layers))),
+                Err(reason) => (None, Some(reason), None),
             }
         }
     };
-    let mut baked =
-        bevy_radiosity::bake::bake_from(&scene, settings, read_outs, previous, |progress| {
-            match progress {
-                BakeProgress::Phase(phase) => {
-                    bar.set_prefix(phase.name());
-                    bar.set_message("");
+    let baked = match reweighable {
+        Some((record, scales, layers)) => {
+            bevy_radiosity::bake::reweigh(&scene, record, &scales, &layers)
+        }
+        None => {
+            bevy_radiosity::bake::bake_from(&scene, settings, read_outs, previous, |progress| {
+                match progress {
+                    BakeProgress::Phase(phase) => {
+                        bar.set_prefix(phase.name());
+                        bar.set_message("");
+                    }
+                    BakeProgress::Shot(p) => {
+                        bar.set_position(solve_position(p.unshot_fraction, convergence));
+                        bar.set_message(format!(
+                            "{} shots, unshot {:.2e}",
+                            p.shots, p.unshot_fraction
+                        ));
+                    }
+                    BakeProgress::Preview(_) => {}
+                    BakeProgress::Gather { done, total } => {
+                        bar.set_position((1000 * done / total.max(1)) as u64);
+                        bar.set_message(format!("{done} of {total} texels"));
+                    }
                 }
-                BakeProgress::Shot(p) => {
-                    bar.set_position(solve_position(p.unshot_fraction, convergence));
-                    bar.set_message(format!(
-                        "{} shots, unshot {:.2e}",
-                        p.shots, p.unshot_fraction
-                    ));
-                }
-                BakeProgress::Preview(_) => {}
-                BakeProgress::Gather { done, total } => {
-                    bar.set_position((1000 * done / total.max(1)) as u64);
-                    bar.set_message(format!("{done} of {total} texels"));
-                }
-            }
-            ControlFlow::Continue(())
-        })
-        .map_err(|e| format!("{}: {e}", scene_path.display()))?;
+                ControlFlow::Continue(())
+            })
+        }
+    };
+    let mut baked = baked.map_err(|e| format!("{}: {e}", scene_path.display()))?;
     if full_bake_reason.is_some() {
         baked.report.full_bake_reason = full_bake_reason;
     }
     bar.set_prefix("write");
-    let report = write_command_files(
-        &scene,
-        scene_path,
-        out,
-        &baked,
-        settings,
-        formats,
-        start,
-        load_seconds,
-    );
-    bar.finish_and_clear();
-    Ok(BakeCommandResult {
-        report: report?,
-        probes: baked.probes,
-    })
-}
-
-/// Renders and writes `baked`'s files under `out`; the command's report.
-#[allow(clippy::too_many_arguments)]
-fn write_command_files(
-    scene: &bevy_radiosity::io::gltf_import::ImportedScene,
-    scene_path: &Path,
-    out: &Path,
-    baked: &bevy_radiosity::bake::Baked,
-    settings: &BakeSettings,
-    formats: bevy_radiosity::io::output::OutputFormats,
-    start: Instant,
-    load_seconds: f64,
-) -> Result<BakeCommandReport, String> {
     let write_start = Instant::now();
-    let files = bevy_radiosity::io::output::render_bake_files(scene, baked, settings, formats)?;
+    let files = bevy_radiosity::io::output::render_bake_files(&scene, &baked, settings, formats)?;
     let written = bevy_radiosity::io::output::write_bake_files(out, &files)
         .map_err(|e| format!("{}: {e}", out.display()))?;
-    Ok(BakeCommandReport {
-        scene: scene_path.display().to_string(),
-        out: out.display().to_string(),
-        bake: baked.report.clone(),
-        load_seconds,
-        write_seconds: write_start.elapsed().as_secs_f64(),
-        total_seconds: start.elapsed().as_secs_f64(),
-        peak_memory_mib: peak_memory_mib(),
-        files: written.iter().map(|p| p.display().to_string()).collect(),
-        settings: *settings,
+    bar.finish_and_clear();
+    let write_seconds = write_start.elapsed().as_secs_f64();
+    Ok(BakeCommandResult {
+        report: BakeCommandReport {
+            scene: scene_path.display().to_string(),
+            out: out.display().to_string(),
+            bake: baked.report,
+            load_seconds,
+            write_seconds,
+            total_seconds: start.elapsed().as_secs_f64(),
+            peak_memory_mib: peak_memory_mib(),
+            files: written.iter().map(|p| p.display().to_string()).collect(),
+            settings: *settings,
+        },
+        probes: baked.probes,
     })
 }

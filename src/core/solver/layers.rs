@@ -29,8 +29,8 @@ use super::{Solution, Solver, StopReason};
 use crate::core::formfactor::SparseFormFactors;
 use crate::core::scene::Scene;
 
-/// Per element, the sum over layers, in layer order.
-fn layer_sum(per_layer: &[Vec<DVec3>], elements: usize) -> Vec<DVec3> {
+/// Per element, the sum over layers (`per_layer[l]`, one value per element), in layer order.
+pub fn layer_sum(per_layer: &[Vec<DVec3>], elements: usize) -> Vec<DVec3> {
     let mut sum = vec![DVec3::ZERO; elements];
     for layer in per_layer {
         assert_eq!(layer.len(), elements, "one value per element");

@@ -71,6 +71,7 @@ mod resume;
 mod settings;
 
 pub use books::{EnergyBalance, Progress, Solution, StopReason};
+pub use layers::layer_sum;
 pub use resume::{SolverState, SourceChange, emitter_power};
 pub use settings::SolverSettings;
 pub(crate) use settings::yes;
