@@ -13,29 +13,30 @@ fn main() -> Result<(), String> {
     let [_, reference, candidate] = &args[..] else {
         return Err("usage: compare_bakes REFERENCE_DIR DIR".into());
     };
-    let manifest = |dir: &str| -> Result<serde_json::Value, String> {
-        let text = std::fs::read_to_string(Path::new(dir).join("manifest.json"))
+    use bevy_radiosity::io::output::{Manifest, read_entry_lightmaps};
+    let read = |dir: &str| -> Result<(Manifest, Vec<_>), String> {
+        let bytes = std::fs::read(Path::new(dir).join("manifest.json"))
             .map_err(|e| format!("{dir}: {e}"))?;
-        serde_json::from_str(&text).map_err(|e| format!("{dir}: {e}"))
+        let manifest: Manifest =
+            serde_json::from_slice(&bytes).map_err(|e| format!("{dir}: {e}"))?;
+        let files: Vec<String> = manifest.lightmaps.iter().map(|e| e.file.clone()).collect();
+        let maps = read_entry_lightmaps(Path::new(dir), &manifest.lightmaps, &files)
+            .map_err(|e| format!("{dir}: {e}"))?;
+        Ok((manifest, maps))
     };
-    let (a, b) = (manifest(reference)?, manifest(candidate)?);
-    let files = |m: &serde_json::Value| -> Vec<String> {
-        m["lightmaps"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|mesh| mesh["file"].as_str().map(str::to_string))
-            .collect()
+    let ((a, maps_a), (b, maps_b)) = (read(reference)?, read(candidate)?);
+    let nodes = |m: &Manifest| {
+        m.lightmaps
+            .iter()
+            .map(|e| e.node.clone())
+            .collect::<Vec<_>>()
     };
-    let (files_a, files_b) = (files(&a), files(&b));
-    if files_a != files_b {
-        return Err("the two bakes have different lightmap files".into());
+    if nodes(&a) != nodes(&b) {
+        return Err("the two bakes have lightmaps for different nodes".into());
     }
     let (mut squares, mut absolute, mut sum, mut count) = (0.0, 0.0, 0.0, 0usize);
     let mut per_file = Vec::new();
-    for file in &files_a {
-        let la = bevy_radiosity::io::output::read_lightmap(&Path::new(reference).join(file))?;
-        let lb = bevy_radiosity::io::output::read_lightmap(&Path::new(candidate).join(file))?;
+    for ((la, lb), file) in maps_a.iter().zip(&maps_b).zip(nodes(&a)) {
         if (la.width, la.height) != (lb.width, lb.height) {
             return Err(format!("{file}: sizes differ"));
         }

@@ -8,7 +8,7 @@
 //! (default: Cornell's published camera, in metres).
 
 use bevy_radiosity::core::formfactor::{Receiver, ReceiverSet};
-use bevy_radiosity::io::output::{Manifest, read_lightmap};
+use bevy_radiosity::io::output::{Manifest, read_entry_lightmaps};
 use glam::{DVec2, DVec3};
 
 fn main() {
@@ -34,11 +34,8 @@ fn main() {
     let manifest: Manifest =
         serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
     let scene = bevy_radiosity::io::gltf_import::load(&dir.join(&manifest.scene)).unwrap();
-    let lightmaps: Vec<_> = manifest
-        .lightmaps
-        .iter()
-        .map(|e| read_lightmap(&dir.join(&e.file)).unwrap())
-        .collect();
+    let files: Vec<String> = manifest.lightmaps.iter().map(|e| e.file.clone()).collect();
+    let lightmaps = read_entry_lightmaps(&dir, &manifest.lightmaps, &files).unwrap();
     // Every triangle, with what shading needs.
     let mut receivers = Vec::new();
     let mut shading = Vec::new();

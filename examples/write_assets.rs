@@ -35,6 +35,7 @@ fn main() -> std::io::Result<()> {
         cone: None,
         position: DVec3::new(4.2, 1.4, 2.9),
         direction: DVec3::NEG_Y,
+        layer: None,
     };
     let glb = glb_bytes(&from_scene(&room, &[lamp]));
     std::fs::write("assets/furnished_room.glb", glb)?;

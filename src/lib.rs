@@ -5,8 +5,9 @@
 //! Monte Carlo ray casting as the reference.
 //!
 //! The crate is four wings, and data flows one way through them:
-//! - [`io`]: glTF scenes in ([`io::gltf_import`]), lightmaps and the lightmapped glTF out
-//!   ([`io::output`], [`io::gltf_export`]), and the [`io::manifest`] a game loads;
+//! - [`io`]: glTF scenes in ([`io::gltf_import`]), lightmaps packed into atlas pages
+//!   ([`io::pages`]) and the lightmapped glTF out ([`io::output`], [`io::gltf_export`]), and the
+//!   [`io::manifest`] a game loads;
 //! - [`core`]: the engine-independent radiosity method — validated polygons ([`core::scene`]),
 //!   patches that shoot and elements that receive ([`core::patches`], split where light changes by
 //!   [`core::refine`]), the dome and its 2D tree ([`core::dome`], [`core::kdtree`]), form factors

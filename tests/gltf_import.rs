@@ -71,6 +71,7 @@ fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
             base_colour_factor: [0.5, 0.5, 0.5, 1.0],
             base_colour_texture: Some((0, 0)),
             emissive_factor: [1.0, 0.5, 0.25],
+            emissive_texture: None,
             emissive_strength: 8.0,
             metallic: 0.0,
             roughness: 1.0,
@@ -86,6 +87,7 @@ fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
                 cone: None,
                 position: DVec3::ZERO,
                 direction: DVec3::new(0.0, -1.0, 0.0),
+                layer: None,
             },
             ExportLight {
                 name: "spot".into(),
@@ -96,6 +98,7 @@ fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
                 cone: Some((0.2, 0.4)),
                 position: DVec3::new(1.0, 3.0, 0.0),
                 direction: DVec3::new(0.0, 0.0, 1.0),
+                layer: None,
             },
         ],
     };
@@ -201,6 +204,7 @@ fn a_mirrored_instance_keeps_its_front_face() {
             base_colour_factor: [0.0, 0.0, 0.0, 1.0],
             base_colour_texture: None,
             emissive_factor: [1.0, 1.0, 1.0],
+            emissive_texture: None,
             emissive_strength: 1.0,
             metallic: 0.0,
             roughness: 1.0,
@@ -221,4 +225,88 @@ fn a_mirrored_instance_keeps_its_front_face() {
         .count();
     let covered = floor.covered.iter().filter(|c| **c).count();
     assert_eq!(lit, covered);
+}
+
+#[test]
+fn an_emissive_texture_is_a_light_source_where_it_is_bright() {
+    // One mesh of two quads side by side (x from 0 to 1 and 1 to 2), u = x / 2: the left half of
+    // a 64 × 64 texture, white in every third column (11 of its 32: a period no sampling grid
+    // of the quad lines up with), covers the first; its black right half the second.
+    let x_and_z = [
+        [0.0, 0.0],
+        [1.0, 0.0],
+        [1.0, -1.0],
+        [0.0, -1.0],
+        [1.0, 0.0],
+        [2.0, 0.0],
+        [2.0, -1.0],
+        [1.0, -1.0],
+    ];
+    let panel = ExportPrimitive {
+        positions: x_and_z.map(|[x, z]| [x, 0.0, z]).to_vec(),
+        normals: Some(vec![[0.0, 1.0, 0.0]; 8]),
+        uv0: Some(x_and_z.map(|[x, z]| [x / 2.0, -z]).to_vec()),
+        uv1: None,
+        indices: vec![0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7],
+        material: Some(0),
+    };
+    let halves: Vec<[u8; 3]> = (0..64 * 64)
+        .map(|i| {
+            let x = i % 64;
+            if x < 32 && x % 3 == 0 {
+                [255; 3]
+            } else {
+                [0; 3]
+            }
+        })
+        .collect();
+    let scene = ExportScene {
+        meshes: vec![ExportMesh {
+            occluder_only: false,
+            light_layer: None,
+            node_name: "sign".into(),
+            mesh_name: "sign".into(),
+            world_from_local: DMat4::IDENTITY,
+            primitives: vec![panel],
+        }],
+        materials: vec![ExportMaterial {
+            name: "sign".into(),
+            base_colour_factor: [0.5, 0.5, 0.5, 1.0],
+            base_colour_texture: None,
+            emissive_factor: [1.0, 0.5, 0.25],
+            emissive_texture: Some((0, 0)),
+            emissive_strength: 4.0,
+            metallic: 0.0,
+            roughness: 1.0,
+        }],
+        images: vec![png(64, 64, &halves)],
+        ..Default::default()
+    };
+    let imported = load(&write("emissive_texture.glb", &scene)).unwrap();
+    assert_eq!(imported.materials[0].emissive_texture, Some((0, 0)));
+    let settings = bevy_radiosity::bake::BakeSettings::default();
+    let surfaces = bevy_radiosity::bake::radiosity_scene(&imported, &settings).surfaces;
+    assert_eq!(surfaces.len(), 2);
+    // The factor × strength × the texture's mean over each quad: 11/32 of it white on the
+    // first, none on the second.
+    let full = DVec3::new(4.0, 2.0, 1.0) * (11.0 / 32.0);
+    let lit = surfaces[0].emission;
+    assert!(
+        (lit - full).abs().max_element() < 0.02 * full.x,
+        "{lit} against {full}"
+    );
+    assert!(
+        surfaces[1].emission.max_element() < 0.02 * 4.0,
+        "{}",
+        surfaces[1].emission
+    );
+    // The lightmapped scene a bake writes keeps the texture on its material.
+    let baked = bevy_radiosity::bake::bake(&imported, &settings, &[], |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let exported = bevy_radiosity::io::output::export_scene(&imported, &baked).unwrap();
+    let back = load(&write("emissive_texture_back.glb", &exported)).unwrap();
+    assert_eq!(back.materials[0].emissive_texture, Some((0, 0)));
+    assert_eq!(back.textures.len(), 1);
 }

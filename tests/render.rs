@@ -234,6 +234,7 @@ fn a_baked_point_light_renders_like_bevys_realtime_point_light() {
         cone: None,
         position: DVec3::new(0.1, 1.0, 0.0),
         direction: DVec3::NEG_Y,
+        layer: None,
     };
     let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
     let name = format!("test_parity_{}.glb", std::process::id());
@@ -323,17 +324,31 @@ fn shipped(
         std::ops::ControlFlow::Continue(())
     })
     .unwrap();
+    let (app, options) = ship(&folder, scene, &baked, &settings, Default::default());
+    (app, options, out, baked)
+}
+
+/// Writes `baked` in `formats` under `assets/{folder}` and starts an app that ships it.
+fn ship(
+    folder: &str,
+    scene: &bevy_radiosity::io::gltf_import::ImportedScene,
+    baked: &bevy_radiosity::bake::Baked,
+    settings: &bevy_radiosity::bake::BakeSettings,
+    formats: bevy_radiosity::io::output::OutputFormats,
+) -> (App, DemoOptions) {
+    let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(folder);
     let files =
-        bevy_radiosity::io::output::render_bake_files(scene, &baked, &settings, Default::default())
-            .unwrap();
+        bevy_radiosity::io::output::render_bake_files(scene, baked, settings, formats).unwrap();
     bevy_radiosity::io::output::write_bake_files(&out, &files).unwrap();
     let mut options = DemoOptions::cornell_box();
     options.scene = format!("{folder}/lightmapped.glb");
-    options.apply_bake = Some(folder);
+    options.apply_bake = Some(folder.to_string());
     options.headless = true;
     options.size = (128, 128);
     options.tonemapping = Some(Tonemapping::None);
-    (start(options.clone()), options, out, baked)
+    (start(options.clone()), options)
 }
 
 /// Steps a shipped app until the runtime plugin has applied its manifest; what it applied.
@@ -403,6 +418,167 @@ fn a_shipped_bake_applies_by_name_and_hot_reloads_when_its_ktx2_is_rewritten() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+#[test]
+fn atlas_pages_render_like_one_lightmap_per_mesh() {
+    use bevy_radiosity::io::output::{LightmapPages, OutputFormats};
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let scene = bevy_radiosity::io::gltf_import::load(&assets.join("cornell_box.glb")).unwrap();
+    let mut settings = bevy_radiosity::bake::BakeSettings::default();
+    settings.solver.convergence = 1e-2;
+    let baked = bevy_radiosity::bake::bake(&scene, &settings, &[], |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let mut shown = Vec::new();
+    for pages in [LightmapPages::Shared, LightmapPages::PerInstance] {
+        let folder = format!("baked/test_pages_{pages:?}_{}", std::process::id());
+        let formats = OutputFormats { exr: false, pages };
+        let (mut app, _) = ship(&folder, &scene, &baked, &settings, formats);
+        let report = applied_report(&mut app);
+        assert_eq!(report.applied, 8, "{report:?}");
+        let manifest: bevy_radiosity::io::output::Manifest = serde_json::from_slice(
+            &std::fs::read(assets.join(&folder).join("manifest.json")).unwrap(),
+        )
+        .unwrap();
+        let mut files: Vec<&str> = manifest.lightmaps.iter().map(|e| e.file.as_str()).collect();
+        files.sort_unstable();
+        files.dedup();
+        // The Cornell box's eight maps fit one page.
+        assert_eq!(
+            files.len(),
+            if pages == LightmapPages::Shared { 1 } else { 8 }
+        );
+        settle(&mut app, 3.0);
+        shown.push(capture(&mut app));
+        drop(app);
+        let _ = std::fs::remove_dir_all(assets.join(&folder));
+    }
+    // Every pixel the same, to what moving a rectangle by Bevy's 16-bit uv_rect does to a
+    // bilinear read (thousandths of a texel here) and the 8-bit capture's rounding.
+    let (width, height) = (shown[0].width(), shown[0].height());
+    let (mut worst, mut lit, mut off) = (0u8, 0usize, 0usize);
+    for y in 0..height {
+        for x in 0..width {
+            let [a, b] = [&shown[0], &shown[1]].map(|image| {
+                let c = image.get_color_at(x, y).unwrap().to_srgba();
+                [c.red, c.green, c.blue].map(|v| (v * 255.0).round() as u8)
+            });
+            let d = (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap();
+            worst = worst.max(d);
+            off += usize::from(d > 0);
+            lit += usize::from(b.iter().any(|v| *v > 25));
+        }
+    }
+    eprintln!(
+        "pages against per-instance maps: {lit} lit pixels, {off} differ, by at most {worst}"
+    );
+    assert!(lit > (width * height / 2) as usize, "{lit} lit pixels");
+    assert!(
+        worst <= 1 && off * 100 < lit,
+        "{off} pixels differ, by up to {worst} of 255"
+    );
+}
+
+#[test]
+fn a_rebake_that_packs_the_pages_anew_moves_each_mesh_to_its_new_rectangle() {
+    use bevy_radiosity::io::output::{Manifest, read_entry_lightmaps, write_atomic};
+    use bevy_radiosity::io::pages::PageLayout;
+    let (mut app, options, out) = shipped_cornell("test_repack", &[]);
+    applied_report(&mut app);
+    settle(&mut app, 3.0);
+    let floor = Vec3::new(0.28, 0.0, 0.1);
+    let before = pixel_at(&capture(&mut app), &options, floor);
+    // The same lightmaps packed in the reverse order: the five 39 × 39 maps (floor, ceiling and
+    // walls) trade places, so the floor's rectangle now holds another wall's light. The page
+    // first, then the manifest, as a bake writes them.
+    let mut manifest: Manifest =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let floor_before = manifest
+        .lightmaps
+        .iter()
+        .find(|e| e.node == "floor")
+        .unwrap()
+        .uv_rect;
+    let files: Vec<String> = manifest.lightmaps.iter().map(|e| e.file.clone()).collect();
+    let maps = read_entry_lightmaps(&out, &manifest.lightmaps, &files).unwrap();
+    let reversed: Vec<_> = maps.iter().rev().collect();
+    let sizes: Vec<[u32; 2]> = reversed.iter().map(|m| [m.width, m.height]).collect();
+    let layout = PageLayout::pack(&sizes, 4096);
+    assert_eq!(layout.pages.len(), 1);
+    let n = maps.len();
+    let moved =
+        (0..n).filter(|&k| layout.placements[n - 1 - k].offset != manifest.lightmaps[k].offset);
+    assert!(moved.count() >= 2, "the repack moves some maps");
+    for (k, entry) in manifest.lightmaps.iter_mut().enumerate() {
+        entry.offset = layout.placements[n - 1 - k].offset;
+        entry.uv_rect = layout.uv_rect(n - 1 - k);
+    }
+    let page = layout.compose(0, &reversed);
+    write_atomic(
+        &out.join(&files[0]),
+        &bevy_radiosity::io::ktx2::ktx2_bytes(&page).unwrap(),
+    )
+    .unwrap();
+    write_atomic(
+        &out.join("manifest.json"),
+        &serde_json::to_vec_pretty(&manifest).unwrap(),
+    )
+    .unwrap();
+    // Wait for the page's reload and the floor's new rectangle (its mesh entity is a child of
+    // the node entity named after it)...
+    let floor_rect = manifest
+        .lightmaps
+        .iter()
+        .find(|e| e.node == "floor")
+        .unwrap()
+        .uv_rect;
+    assert_ne!(floor_rect, floor_before, "the floor moved");
+    let want: Vec<u8> = page
+        .texels
+        .iter()
+        .flat_map(|t| bevy_radiosity::io::ktx2::encode_rgb9e5(*t).to_le_bytes())
+        .collect();
+    run_until(
+        &mut app,
+        Duration::from_secs(90),
+        "the repacked page",
+        |world| {
+            let mut query = world.query::<(&bevy::pbr::Lightmap, &ChildOf)>();
+            let floor: Vec<_> = query
+                .iter(world)
+                .filter(|(_, parent)| {
+                    world
+                        .get::<Name>(parent.parent())
+                        .is_some_and(|n| n.as_str() == "floor")
+                })
+                .map(|(l, _)| l.clone())
+                .collect();
+            let Some(lightmap) = floor.first() else {
+                return false;
+            };
+            let r = lightmap.uv_rect;
+            let moved = [r.min.x, r.min.y, r.max.x, r.max.y]
+                .iter()
+                .zip(floor_rect)
+                .all(|(a, b)| (a - b).abs() < 1e-6);
+            let reloaded = world
+                .resource::<Assets<Image>>()
+                .get(&lightmap.image)
+                .and_then(|i| i.data.as_ref())
+                .is_some_and(|d| *d == want);
+            moved && reloaded
+        },
+    );
+    // ...and it shows its own light again.
+    settle(&mut app, 2.0);
+    let after = pixel_at(&capture(&mut app), &options, floor);
+    assert!(
+        (after - before).abs().max_element() <= 0.02 * before.max_element() + 2.0 / 255.0,
+        "the floor shows {after}, not its own {before}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 /// The lightmap images the baked entities show now, by entity.
 fn shown_lightmaps(app: &mut App) -> Vec<(Entity, Vec<u8>)> {
     let mut query = app
@@ -429,17 +605,24 @@ fn shown_lightmaps(app: &mut App) -> Vec<(Entity, Vec<u8>)> {
     shown
 }
 
-/// A headless Cornell-box app (128², linear pixels, files into a fresh `name` folder) that has
-/// finished one bake at 1e-2 unshot, without previews.
-fn baked_cornell(name: &str) -> (App, DemoOptions, std::path::PathBuf) {
-    let dir = temp_dir(name);
+/// A headless Cornell-box app's options: 128², linear pixels, files into `dir`, bakes at 1e-2
+/// unshot without previews.
+fn cornell_options(dir: &std::path::Path) -> DemoOptions {
     let mut options = DemoOptions::cornell_box();
     options.headless = true;
     options.size = (128, 128);
     options.tonemapping = Some(Tonemapping::None);
-    options.settings.output_dir = Some(dir.clone());
+    options.settings.output_dir = Some(dir.to_path_buf());
     options.settings.convergence = 1e-2;
     options.settings.preview_every_shots = 0;
+    options
+}
+
+/// A headless Cornell-box app (128², linear pixels, files into a fresh `name` folder) that has
+/// finished one bake at 1e-2 unshot, without previews.
+fn baked_cornell(name: &str) -> (App, DemoOptions, std::path::PathBuf) {
+    let dir = temp_dir(name);
+    let options = cornell_options(&dir);
     let mut app = start(options.clone());
     run_until(&mut app, Duration::from_secs(600), "the first bake", |w| {
         w.resource::<BakeStatus>().completed > 0
@@ -861,6 +1044,113 @@ fn an_edited_light_rebakes_by_itself_from_the_last_bakes_solve() {
 }
 
 #[test]
+fn an_in_app_bake_with_layers_shows_each_lights_share_by_its_weight() {
+    use bevy_radiosity::bevy::light_layers::BakedLightLayer;
+    // The Cornell box baked in the app with per-light layers, a blue bulb added beside its
+    // ceiling panel: two layers, each weighed on its first source.
+    let dir = temp_dir("in-app-layers");
+    let mut options = cornell_options(&dir);
+    options.settings.layers = bevy_radiosity::bake::LightLayers::PerLight;
+    let mut app = start(options);
+    app.world_mut().spawn((
+        PointLight {
+            color: Color::srgb(0.2, 0.4, 1.0),
+            intensity: 3.0,
+            range: 10.0,
+            ..Default::default()
+        },
+        Transform::from_xyz(0.15, 0.4, 0.15),
+        Name::new("bulb"),
+    ));
+    run_until(
+        &mut app,
+        Duration::from_secs(600),
+        "the layered bake",
+        |w| w.resource::<BakeStatus>().completed > 0,
+    );
+    frames(&mut app, 3);
+    let layers = app
+        .world()
+        .resource::<bevy_radiosity::bevy::plugin::InAppLightLayers>()
+        .len();
+    assert_eq!(layers, 2);
+    let weighed: Vec<(Entity, Option<String>)> = app
+        .world_mut()
+        .query::<(Entity, &BakedLightLayer, Option<&Name>)>()
+        .iter(app.world())
+        .map(|(e, _, n)| (e, n.map(|n| n.to_string())))
+        .collect();
+    assert_eq!(weighed.len(), 2, "{weighed:?}");
+    let bulb = weighed
+        .iter()
+        .find(|(_, n)| n.as_deref() == Some("bulb"))
+        .unwrap()
+        .0;
+    let panel = weighed.iter().find(|(e, _)| *e != bulb).unwrap().0;
+    // Written beside the lightmaps too.
+    let manifest: bevy_radiosity::io::output::Manifest =
+        serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest.layers.len(), 2);
+    let shown_at = |app: &mut App, bulb_weight: f32, panel_weight: f32| {
+        for (entity, weight) in [(bulb, bulb_weight), (panel, panel_weight)] {
+            app.world_mut()
+                .get_mut::<BakedLightLayer>(entity)
+                .unwrap()
+                .weight = weight;
+        }
+        frames(app, 2);
+        shown_lightmaps(app)
+            .into_iter()
+            .map(|(_, bytes)| {
+                bytes
+                    .chunks_exact(2)
+                    .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
+                    .collect::<Vec<f32>>()
+            })
+            .collect::<Vec<_>>()
+    };
+    let both = shown_at(&mut app, 1.0, 1.0);
+    let panel_only = shown_at(&mut app, 0.0, 1.0);
+    let bulb_only = shown_at(&mut app, 1.0, 0.0);
+    let again = shown_at(&mut app, 1.0, 1.0);
+    // Each layer's share adds up to what the bake showed, to half floats' rounding; the bulb
+    // lit the walls, and weight 1 gives the bake back.
+    let (mut worst, mut bulb_light) = (0.0f32, 0.0f32);
+    for (m, whole) in both.iter().enumerate() {
+        for (t, value) in whole.iter().enumerate() {
+            if t % 4 == 3 {
+                continue;
+            }
+            let sum = panel_only[m][t] + bulb_only[m][t];
+            worst = worst.max((sum - value).abs() / value.abs().max(1e-3));
+            bulb_light = bulb_light.max(bulb_only[m][t]);
+            assert!((again[m][t] - value).abs() <= 2e-3 * value.abs() + 1e-6);
+        }
+    }
+    // And each weight drives its own layer: the bulb's is blue, the panel's warm.
+    let channel_sums = |maps: &[Vec<f32>]| {
+        let mut sums = [0.0f64; 3];
+        for map in maps {
+            for (t, v) in map.iter().enumerate() {
+                if t % 4 < 3 {
+                    sums[t % 4] += *v as f64;
+                }
+            }
+        }
+        sums
+    };
+    let (bulb_rgb, panel_rgb) = (channel_sums(&bulb_only), channel_sums(&panel_only));
+    assert!(bulb_rgb[2] > 2.0 * bulb_rgb[0], "{bulb_rgb:?}");
+    assert!(panel_rgb[0] > panel_rgb[2], "{panel_rgb:?}");
+    eprintln!(
+        "in-app layers: sum against the bake {worst:.2e} at worst; bulb's brightest {bulb_light}"
+    );
+    assert!(worst < 3e-3, "{worst}");
+    assert!(bulb_light > 1e-3, "the bulb lit nothing: {bulb_light}");
+    assert_ne!(panel_only, both);
+}
+
+#[test]
 fn switching_a_lights_layer_off_takes_its_share_out_of_the_walls_it_lit() {
     // The Cornell box with a blue bulb in front of the tall block, baked with per-light layers
     // (the ceiling panel's and the bulb's) and shipped; the runtime plugin gives the bulb's
@@ -876,6 +1166,7 @@ fn switching_a_lights_layer_off_takes_its_share_out_of_the_walls_it_lit() {
         cone: None,
         position: DVec3::new(0.15, 0.4, 0.15),
         direction: DVec3::NEG_Y,
+        layer: None,
     };
     let glb = dir.join("cornell_bulb.glb");
     let cornell = bevy_radiosity::scenes::cornell::cornell_box();

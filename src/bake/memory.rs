@@ -22,6 +22,10 @@
 //! layer, which [`BYTES_PER_LAYER_TEXEL`] and [`BYTES_PER_LAYER_ELEMENT`] round up (the
 //! estimate: 667 MiB).
 //!
+//! Writing the files: each atlas page is encoded straight from the instances' lightmaps
+//! ([`crate::io::pages::PageView`]: 4 bytes a page texel for which map owns it), never
+//! assembled, so the files cost their encoded bytes, inside [`BYTES_PER_TEXEL`].
+//!
 //! Limits: an estimate, not an accounting: xatlas's own working memory, bounded by
 //! `max_atlas_size` per instance, is not counted, nor is a final gather's per-thread state.
 

@@ -345,7 +345,8 @@ pub fn bake_with(
 }
 
 /// The phases every bake starts with: the radiosity scene built (not cut), the sizes left to
-/// the scene resolved, the memory checked, the unwrap.
+/// the scene resolved, the memory checked (with `solves` false, a bake that cuts no elements:
+/// a reweigh), the unwrap.
 struct Unwrapped {
     settings: BakeSettings,
     built: subdivide::Built,
@@ -356,6 +357,7 @@ struct Unwrapped {
 fn unwrapped(
     scene: &ImportedScene,
     settings: &BakeSettings,
+    solves: bool,
     report: &mut BakeReport,
     on_progress: &mut dyn FnMut(BakeProgress) -> ControlFlow<()>,
 ) -> Result<Unwrapped, BakeError> {
@@ -377,7 +379,11 @@ fn unwrapped(
     report.texels_per_unit = settings.texel_density();
     report.patch_size = settings.subdivision.patch_size_in(unit_scale);
     let limit = memory::limit(&settings);
-    let elements = built.element_estimate(&settings);
+    let elements = if solves {
+        built.element_estimate(&settings)
+    } else {
+        0
+    };
     let layers = layers::count(scene, settings.layers);
     memory::Estimate {
         elements,
@@ -446,7 +452,7 @@ pub fn reweigh(
         built,
         built_seconds,
         ..
-    } = unwrapped(scene, &record.settings, &mut report, &mut |_| {
+    } = unwrapped(scene, &record.settings, false, &mut report, &mut |_| {
         ControlFlow::Continue(())
     })?;
     let mut lightmaps = Vec::new();
@@ -546,7 +552,7 @@ pub fn bake_from(
         built,
         atlases,
         built_seconds,
-    } = unwrapped(scene, settings, &mut report, &mut on_progress)?;
+    } = unwrapped(scene, settings, true, &mut report, &mut on_progress)?;
     let settings = &settings;
 
     let _ = on_progress(BakeProgress::Phase(Phase::Subdivide));

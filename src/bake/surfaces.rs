@@ -1,14 +1,16 @@
 //! From the glTF's triangles to the radiosity scene the core subdivides: one surface per
 //! triangle, or per pair of coplanar triangles that form a convex quad (so a wall is one quad, not
 //! two slivers), albedo = baseColor × (1 − metallic) capped at `max_albedo`, and per element the
-//! base-colour texture averaged over its footprint.
+//! base-colour texture averaged over its footprint; emission = emissive factor × strength, × the
+//! emissive texture averaged over the surface.
 //!
 //! Data flow: [`ImportedScene`] → [`build_surfaces`] (surfaces, where each came from, which
 //! surface each triangle became) → the subdivide phase; later [`element_albedo`] reads the
 //! textures back through the same sources.
 //!
 //! Limits: degenerate triangles (no normal) are dropped and counted; only a triangle and the
-//! next one of its primitive are merged.
+//! next one of its primitive are merged; an emissive texture's detail within one surface (a
+//! triangle, or a merged quad) is averaged away: the surface emits uniformly.
 
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
@@ -83,31 +85,35 @@ pub(crate) fn build_surfaces(
                 if albedo != albedo_raw {
                     stats.capped += 1;
                 }
-                match merged {
-                    Some(quad) => {
-                        surfaces.push(Surface::new(name, quad.to_vec(), albedo, material.emission));
-                        sources.push(SurfaceSource {
-                            instance: i as u32,
-                            primitive: p as u32,
-                            triangles: [t as u32, t as u32 + 1],
-                            count: 2,
-                        });
-                        assigned[t] = Some(index);
-                        assigned[t + 1] = Some(index);
-                        t += 2;
+                let (polygon, taken) = match merged {
+                    Some(quad) => (quad.to_vec(), 2),
+                    None => (a.to_vec(), 1),
+                };
+                let source = SurfaceSource {
+                    instance: i as u32,
+                    primitive: p as u32,
+                    triangles: [t as u32, t as u32 + taken - 1],
+                    count: taken as u8,
+                };
+                // An emissive texture emits its mean over the surface: the emitters' light is
+                // uniform across each surface (the direct light samples surfaces so). The mean
+                // takes four points a texel the surface covers (at least 16, at most 16,384),
+                // so a detailed texture on a big quad emits its mean, not a few texels' value.
+                let emission = match material.emissive_texture {
+                    Some(texture) if material.emission != DVec3::ZERO => {
+                        let points = (4.0 * texels_covered(scene, &source, texture))
+                            .clamp(16.0, 16_384.0) as usize;
+                        texture_mean(scene, &source, &polygon, texture, points)
+                            .map_or(material.emission, |mean| material.emission * mean)
                     }
-                    None => {
-                        surfaces.push(Surface::new(name, a.to_vec(), albedo, material.emission));
-                        sources.push(SurfaceSource {
-                            instance: i as u32,
-                            primitive: p as u32,
-                            triangles: [t as u32, t as u32],
-                            count: 1,
-                        });
-                        assigned[t] = Some(index);
-                        t += 1;
-                    }
+                    _ => material.emission,
+                };
+                surfaces.push(Surface::new(name, polygon, albedo, emission));
+                sources.push(source);
+                for k in 0..taken as usize {
+                    assigned[t + k] = Some(index);
                 }
+                t += taken as usize;
             }
             per_primitive.push(assigned);
         }
@@ -191,43 +197,95 @@ pub(crate) fn element_albedo(
             let instance = &scene.instances[source.instance as usize];
             let primitive = &instance.primitives[source.primitive as usize];
             let material = scene.material(primitive.material);
-            let Some((texture, set)) = material.base_colour_texture else {
+            let Some(mean) = material
+                .base_colour_texture
+                .and_then(|texture| texture_mean(scene, &source, element.vertices(), texture, 16))
+            else {
                 return surface.albedo;
             };
-            let uvs = match set {
-                0 => primitive.uv0.as_ref(),
-                1 => primitive.uv1.as_ref(),
-                _ => None,
-            };
-            let (Some(uvs), Some(texture)) = (uvs, scene.textures.get(texture)) else {
-                return surface.albedo;
-            };
-            let corners = |t: u32| {
-                let c: [u32; 3] = primitive.indices[3 * t as usize..3 * t as usize + 3]
-                    .try_into()
-                    .expect("three corners");
-                let world = c.map(|k| instance.world_position(primitive.positions[k as usize]));
-                let uv = c.map(|k| DVec2::from(uvs[k as usize].map(f64::from)));
-                (world, uv)
-            };
-            let points = stratified_points(element.vertices(), 16, Placement::Centroid);
-            let mut sum = DVec3::ZERO;
-            for w in &points {
-                // The source triangle holding the point (of a merged quad's two).
-                let mut best: Option<(f64, DVec2)> = None;
-                for &t in &source.triangles[..source.count as usize] {
-                    let (world, uv) = corners(t);
-                    let b = barycentric(w.position, world[0], world[1], world[2]);
-                    let outside = (-b.min_element()).max(0.0);
-                    if best.is_none_or(|(o, _)| outside < o) {
-                        best = Some((outside, uv[0] * b.x + uv[1] * b.y + uv[2] * b.z));
-                    }
-                }
-                let uv = best.expect("one triangle at least").1;
-                sum += texture.sample(uv) * w.weight;
-            }
             let base = material.base_colour * (1.0 - material.metallic as f64).clamp(0.0, 1.0);
-            (base * sum).clamp(DVec3::ZERO, DVec3::splat(settings.max_albedo))
+            (base * mean).clamp(DVec3::ZERO, DVec3::splat(settings.max_albedo))
         })
         .collect()
+}
+
+/// The UV set `set` of the primitive surface `source` came from.
+fn uv_set<'a>(
+    scene: &'a ImportedScene,
+    source: &SurfaceSource,
+    set: u32,
+) -> Option<&'a Vec<[f32; 2]>> {
+    let primitive =
+        &scene.instances[source.instance as usize].primitives[source.primitive as usize];
+    match set {
+        0 => primitive.uv0.as_ref(),
+        1 => primitive.uv1.as_ref(),
+        _ => None,
+    }
+}
+
+/// The texels of texture `texture` (its index and UV set) the surface `source` made covers:
+/// its triangles' UV area times the texture's size (0 without that UV set or texture).
+fn texels_covered(
+    scene: &ImportedScene,
+    source: &SurfaceSource,
+    (texture, set): (usize, u32),
+) -> f64 {
+    let (Some(uvs), Some(texture)) = (uv_set(scene, source, set), scene.textures.get(texture))
+    else {
+        return 0.0;
+    };
+    let primitive =
+        &scene.instances[source.instance as usize].primitives[source.primitive as usize];
+    let uv_area: f64 = source.triangles[..source.count as usize]
+        .iter()
+        .map(|&t| {
+            let [a, b, c] = [0, 1, 2].map(|k| {
+                DVec2::from(uvs[primitive.indices[3 * t as usize + k] as usize].map(f64::from))
+            });
+            (b - a).perp_dot(c - a).abs() / 2.0
+        })
+        .sum();
+    uv_area * texture.width as f64 * texture.height as f64
+}
+
+/// The mean of texture `texture` (its index and the UV set it reads) over about `points`
+/// stratified points of `polygon`, a part of the surface `source` made; `None` where the
+/// primitive lacks that UV set or the scene that texture.
+fn texture_mean(
+    scene: &ImportedScene,
+    source: &SurfaceSource,
+    polygon: &[DVec3],
+    (texture, set): (usize, u32),
+    points: usize,
+) -> Option<DVec3> {
+    let instance = &scene.instances[source.instance as usize];
+    let primitive = &instance.primitives[source.primitive as usize];
+    let uvs = uv_set(scene, source, set)?;
+    let texture = scene.textures.get(texture)?;
+    let corners = |t: u32| {
+        let c: [u32; 3] = primitive.indices[3 * t as usize..3 * t as usize + 3]
+            .try_into()
+            .expect("three corners");
+        let world = c.map(|k| instance.world_position(primitive.positions[k as usize]));
+        let uv = c.map(|k| DVec2::from(uvs[k as usize].map(f64::from)));
+        (world, uv)
+    };
+    let points = stratified_points(polygon, points, Placement::Centroid);
+    let mut sum = DVec3::ZERO;
+    for w in &points {
+        // The source triangle holding the point (of a merged quad's two).
+        let mut best: Option<(f64, DVec2)> = None;
+        for &t in &source.triangles[..source.count as usize] {
+            let (world, uv) = corners(t);
+            let b = barycentric(w.position, world[0], world[1], world[2]);
+            let outside = (-b.min_element()).max(0.0);
+            if best.is_none_or(|(o, _)| outside < o) {
+                best = Some((outside, uv[0] * b.x + uv[1] * b.y + uv[2] * b.z));
+            }
+        }
+        let uv = best.expect("one triangle at least").1;
+        sum += texture.sample(uv) * w.weight;
+    }
+    Some(sum)
 }

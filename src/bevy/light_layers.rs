@@ -7,7 +7,8 @@
 //! light (by its `Name`, the glTF node's) and emissive node a layer names gets a
 //! [`BakedLightLayer`] (weight 1, white: the shipped lightmaps as baked), and the scene root a
 //! [`BakedLayerSet`] with the layers' KTX2 images, loaded for the CPU only → when a weight or
-//! colour changes, each lightmap image is rewritten in place with the weighted sum
+//! colour changes, each lightmap image (an atlas page, once however many meshes share it) is
+//! rewritten in place with the weighted sum
 //! ([`crate::io::rgb9e5::weighted_sum`]), which Bevy uploads as it does a hot reload of the
 //! same size.
 //!
@@ -56,9 +57,10 @@ impl BakedLightLayer {
 #[derive(Component, Debug)]
 pub struct BakedLayerSet {
     layers: Vec<LayerImages>,
-    /// Per manifest entry, the image of the lightmap it applied (`None`: its node is missing).
-    targets: Vec<Option<Handle<Image>>>,
-    /// Per layer and entry, its texels (RGB9E5), once every layer image has loaded.
+    /// The lightmap images the manifest's entries applied, each once (entries share an atlas
+    /// page's).
+    targets: Vec<Handle<Image>>,
+    /// Per layer and target, its texels (RGB9E5), once every layer image has loaded.
     texels: Option<Vec<Vec<Vec<u32>>>>,
     shown: Vec<[f32; 3]>,
 }
@@ -94,6 +96,29 @@ pub(crate) fn set_up(
     if manifest.layers.is_empty() {
         return;
     }
+    if let Some(layer) = manifest
+        .layers
+        .iter()
+        .find(|l| l.files.len() != manifest.lightmaps.len())
+    {
+        warn!(
+            "baked lightmaps: layer {:?} has {} files for {} lightmaps: layers not shown",
+            layer.name,
+            layer.files.len(),
+            manifest.lightmaps.len()
+        );
+        return;
+    }
+    // Each applied image once, with the first entry that applied it: its layer files are the
+    // layers' pages of that image.
+    let mut images_of: Vec<(usize, Handle<Image>)> = Vec::new();
+    for (k, target) in targets.into_iter().enumerate() {
+        if let Some(target) = target
+            && !images_of.iter().any(|(_, h)| *h == target)
+        {
+            images_of.push((k, target));
+        }
+    }
     let layers: Vec<LayerImages> = manifest
         .layers
         .iter()
@@ -121,9 +146,9 @@ pub(crate) fn set_up(
                     .insert_if_new(BakedLightLayer::default());
             }
             // For the CPU only: the GPU never samples a layer.
-            let images = layer
-                .files
+            let images = images_of
                 .iter()
+                .map(|(k, _)| &layer.files[*k])
                 .map(|file| {
                     asset_server
                         .load_builder()
@@ -144,7 +169,7 @@ pub(crate) fn set_up(
     let shown = layers.iter().map(|l| l.scale).collect();
     commands.entity(root).insert(BakedLayerSet {
         layers,
-        targets,
+        targets: images_of.into_iter().map(|(_, h)| h).collect(),
         texels: None,
         shown,
     });
@@ -239,9 +264,6 @@ pub(crate) fn recombine_light_layers(
         let texels = set.texels.as_ref().expect("loaded above");
         let mut done = true;
         for (k, target) in set.targets.iter().enumerate() {
-            let Some(target) = target else {
-                continue;
-            };
             let Some(parts) = texels
                 .iter()
                 .map(|layer| layer.get(k).map(Vec::as_slice))

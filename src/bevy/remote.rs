@@ -93,6 +93,9 @@ fn apply_params(
         })?;
         out = RadiositySettings {
             output_dir: out.output_dir,
+            write_exr: out.write_exr,
+            lightmap_pages: out.lightmap_pages,
+            layers: out.layers,
             hotkey: out.hotkey,
             preview_every_shots: out.preview_every_shots,
             ..RadiositySettings::from_quality(quality)

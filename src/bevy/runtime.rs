@@ -21,7 +21,11 @@
 //! Checks: an entry whose node is missing, or whose geometry hash differs from the mesh the app
 //! loaded (the bake is stale), is reported with a warning; the lightmap is still applied.
 //!
-//! Hot reload: with `file_watcher`, a rewritten lightmap reloads into the same image. Of the same size,
+//! Hot reload: with `file_watcher`, a rewritten lightmap reloads into the same image; a rewritten
+//! manifest (a re-bake whose atlas pages were packed anew, a mesh's lightmap having changed
+//! size) moves each entity's `uv_rect` to its entry's new rectangle (the bake writes the
+//! manifest last, so for the frames between the pages' reload and the manifest's the meshes
+//! show the new pages through the old rectangles). Of the same size,
 //! Bevy updates the GPU texture in place and the lightmap shows it. Of a new size it would not:
 //! the lightmap slab keeps the texture view it took when the entity was first extracted
 //! (extraction skips entities already extracted, bevy#20299). So a reload that changes the size
@@ -61,6 +65,18 @@ pub struct AppliedBakedLightmaps {
     pub volumes: usize,
     pub missing_nodes: Vec<String>,
     pub stale: Vec<String>,
+}
+
+/// On a scene root a manifest was applied to: where the manifest is, when it was last read, and
+/// the entities each entry's lightmap went onto (by the entry's node), so a re-bake that moves
+/// the entries' rectangles on their pages (a mesh's lightmap changed size, and the pages were
+/// packed anew) moves the entities' `uv_rect`s with them.
+#[derive(Component, Clone, Debug)]
+pub struct AppliedManifest {
+    path: std::path::PathBuf,
+    folder: String,
+    stamp: Option<(std::time::SystemTime, u64, u64)>,
+    targets: Vec<(String, Vec<Entity>)>,
 }
 
 /// On an entity whose `Lightmap` came from a manifest: the image's size when last seen, to tell a
@@ -145,6 +161,7 @@ impl Plugin for BakedLightmapsPlugin {
                 Update,
                 (
                     follow_resizes.after(LightmapSwaps),
+                    follow_manifests.after(follow_resizes),
                     super::light_layers::recombine_light_layers,
                 ),
             );
@@ -194,6 +211,8 @@ fn apply_on_ready(
     let path = std::path::Path::new("assets")
         .join(&apply.folder)
         .join("manifest.json");
+    // Before the read: a rewrite between the two is then seen as a change.
+    let stamp = manifest_stamp(&path);
     let manifest: Manifest = match std::fs::read(&path)
         .map_err(|e| e.to_string())
         .and_then(|bytes| serde_json::from_slice(&bytes).map_err(|e| e.to_string()))
@@ -212,6 +231,7 @@ fn apply_on_ready(
             .find(|e| names.get(*e).is_ok_and(|(_, n)| n.as_str() == name))
     };
     let mut report = AppliedBakedLightmaps::default();
+    let mut applied_targets = Vec::with_capacity(manifest.lightmaps.len());
     // Per entry, the image it applied: what a layered bake's weights rewrite.
     let mut applied_images = Vec::with_capacity(manifest.lightmaps.len());
     for entry in &manifest.lightmaps {
@@ -246,6 +266,7 @@ fn apply_on_ready(
         let image: Handle<Image> = asset_server.load(format!("{}/{}", apply.folder, file));
         applied_images.push(Some(image.clone()));
         let [x0, y0, x1, y1] = entry.uv_rect;
+        applied_targets.push((entry.node.clone(), targets.clone()));
         for target in targets {
             commands.entity(target).insert((
                 Lightmap {
@@ -307,20 +328,155 @@ fn apply_on_ready(
         report.applied,
         path.display()
     );
-    commands.entity(ready.entity).insert(report);
+    commands.entity(ready.entity).insert((
+        report,
+        AppliedManifest {
+            stamp,
+            path,
+            folder: apply.folder.clone(),
+            targets: applied_targets,
+        },
+    ));
 }
+
+/// What tells one write of a manifest from the next: its modification time, its length and
+/// (on Unix) its inode, which each atomic rename of a bake changes even within one clock tick.
+fn manifest_stamp(path: &std::path::Path) -> Option<(std::time::SystemTime, u64, u64)> {
+    let metadata = std::fs::metadata(path).ok()?;
+    #[cfg(unix)]
+    let inode = std::os::unix::fs::MetadataExt::ino(&metadata);
+    #[cfg(not(unix))]
+    let inode = 0;
+    Some((metadata.modified().ok()?, metadata.len(), inode))
+}
+
+/// The visibility an entity returns to once the swap it may be in is done.
+fn visibility_to_keep(visibility: Option<&Visibility>, swap: Option<&LightmapSwap>) -> Visibility {
+    swap.map_or_else(|| visibility.copied().unwrap_or_default(), |s| s.visibility)
+}
+
+/// A manifest rewritten since it was applied (a re-bake), where the asset server watches files
+/// (without `file_watcher` the pages never reload, and moving the rectangles would show other
+/// meshes' light): each entity whose entry now names another rectangle or file gets its
+/// `Lightmap` anew (the renderer keeps the first one it extracted, bevy#20299), and a layered
+/// bake's layers are set up again from the new manifest. Checked once a frame by the file's
+/// [`manifest_stamp`].
+#[allow(clippy::too_many_arguments)]
+fn follow_manifests(
+    mut commands: Commands,
+    mut roots: Query<(
+        Entity,
+        &mut AppliedManifest,
+        Has<super::light_layers::BakedLayerSet>,
+    )>,
+    mut lightmaps: Query<(
+        Option<&Lightmap>,
+        Option<&mut LightmapSwap>,
+        Option<&Visibility>,
+    )>,
+    children: Query<&Children>,
+    names: Query<&Name>,
+    asset_server: Res<AssetServer>,
+) {
+    if !asset_server.watching_for_changes() {
+        return;
+    }
+    for (root, mut applied, layered) in &mut roots {
+        let stamp = manifest_stamp(&applied.path);
+        if stamp.is_none() || stamp == applied.stamp {
+            continue;
+        }
+        applied.stamp = stamp;
+        let manifest: Manifest = match std::fs::read(&applied.path)
+            .map_err(|e| e.to_string())
+            .and_then(|bytes| serde_json::from_slice(&bytes).map_err(|e| e.to_string()))
+        {
+            Ok(m) => m,
+            // Half written or broken: tried again when it changes.
+            Err(e) => {
+                warn!("baked lightmaps: {}: {e}", applied.path.display());
+                continue;
+            }
+        };
+        let mut images = Vec::with_capacity(manifest.lightmaps.len());
+        for entry in &manifest.lightmaps {
+            let Some((_, targets)) = applied.targets.iter().find(|(n, _)| *n == entry.node) else {
+                images.push(None);
+                continue;
+            };
+            let file = entry.ktx2.as_ref().unwrap_or(&entry.file);
+            let image: Handle<Image> = asset_server.load(format!("{}/{}", applied.folder, file));
+            images.push(Some(image.clone()));
+            let [x0, y0, x1, y1] = entry.uv_rect;
+            let uv_rect = Rect::new(x0, y0, x1, y1);
+            for &target in targets {
+                let Ok((current, swap, visibility)) = lightmaps.get_mut(target) else {
+                    continue;
+                };
+                let new = |bicubic_sampling| Lightmap {
+                    image: image.clone(),
+                    uv_rect,
+                    bicubic_sampling,
+                };
+                match (current, swap) {
+                    // A swap that has not put its lightmap on yet puts the new one on instead.
+                    (_, Some(mut swap)) if !swap.lightmap_inserted => {
+                        if let Some(pending) = &mut swap.lightmap {
+                            *pending = new(pending.bicubic_sampling);
+                        }
+                    }
+                    (Some(current), swap) => {
+                        if current.uv_rect == uv_rect && current.image == image {
+                            continue;
+                        }
+                        let keep = visibility_to_keep(visibility, swap.as_deref());
+                        let lightmap = new(current.bicubic_sampling);
+                        swap_lightmap(&mut commands.entity(target), Some(lightmap), keep);
+                    }
+                    (None, _) => {}
+                }
+            }
+        }
+        // The layers' texels were read from the pages as packed before: read them again.
+        if layered {
+            commands
+                .entity(root)
+                .remove::<super::light_layers::BakedLayerSet>();
+            let descendants: Vec<Entity> = children.iter_descendants(root).collect();
+            let named = |name: &str| {
+                descendants
+                    .iter()
+                    .copied()
+                    .find(|e| names.get(*e).is_ok_and(|n| n.as_str() == name))
+            };
+            super::light_layers::set_up(
+                &mut commands,
+                root,
+                &manifest,
+                &applied.folder,
+                images,
+                &asset_server,
+                &named,
+            );
+        }
+    }
+}
+
+/// An entity showing a shipped lightmap, as [`follow_resizes`] reads it.
+type ShippedLightmap = (
+    Entity,
+    &'static Lightmap,
+    &'static mut BakedLightmapSize,
+    Option<&'static Visibility>,
+    Option<&'static LightmapSwap>,
+);
 
 /// A reloaded lightmap image of a new size: take the `Lightmap` off for this frame.
 fn follow_resizes(
     mut commands: Commands,
     mut events: MessageReader<AssetEvent<Image>>,
     images: Res<Assets<Image>>,
-    mut lightmaps: Query<(
-        Entity,
-        &Lightmap,
-        &mut BakedLightmapSize,
-        Option<&Visibility>,
-    )>,
+    mut lightmaps: Query<ShippedLightmap>,
 ) {
     let changed: Vec<AssetId<Image>> = events
         .read()
@@ -332,7 +488,7 @@ fn follow_resizes(
     if changed.is_empty() {
         return;
     }
-    for (entity, lightmap, mut size, visibility) in &mut lightmaps {
+    for (entity, lightmap, mut size, visibility, swap) in &mut lightmaps {
         if !changed.contains(&lightmap.image.id()) {
             continue;
         }
@@ -344,7 +500,7 @@ fn follow_resizes(
             swap_lightmap(
                 &mut commands.entity(entity),
                 Some(lightmap.clone()),
-                visibility.copied().unwrap_or_default(),
+                visibility_to_keep(visibility, swap),
             );
         }
         size.0 = Some(now);

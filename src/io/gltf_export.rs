@@ -45,6 +45,8 @@ pub struct ExportMaterial {
     /// (image index, TEXCOORD set).
     pub base_colour_texture: Option<(usize, u32)>,
     pub emissive_factor: [f32; 3],
+    /// (image index, TEXCOORD set).
+    pub emissive_texture: Option<(usize, u32)>,
     pub emissive_strength: f32,
     pub metallic: f32,
     pub roughness: f32,
@@ -66,6 +68,8 @@ pub struct ExportLight {
     pub position: DVec3,
     /// Where the light shines (its node's −Z).
     pub direction: DVec3,
+    /// Its light layer group, written as its node's extras `{"radiosity": {"layer": NAME}}`.
+    pub layer: Option<String>,
 }
 
 struct Binary {
@@ -192,12 +196,16 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
         lights.push(l);
         let d = light.direction.as_vec3().normalize_or(Vec3::NEG_Z);
         let rotation = Quat::from_rotation_arc(Vec3::NEG_Z, d);
-        nodes.push(json!({
+        let mut node = json!({
             "name": light.name,
             "translation": light.position.as_vec3().to_array(),
             "rotation": rotation.to_array(),
             "extensions": {"KHR_lights_punctual": {"light": lights.len() - 1}},
-        }));
+        });
+        if let Some(layer) = &light.layer {
+            node["extras"] = json!({"radiosity": {"layer": layer}});
+        }
+        nodes.push(node);
     }
     let images: Vec<Value> = scene
         .images
@@ -216,6 +224,9 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
                 pbr["baseColorTexture"] = json!({"index": image, "texCoord": set});
             }
             let mut material = json!({"name": m.name, "pbrMetallicRoughness": pbr, "emissiveFactor": m.emissive_factor});
+            if let Some((image, set)) = m.emissive_texture {
+                material["emissiveTexture"] = json!({"index": image, "texCoord": set});
+            }
             if m.emissive_strength != 1.0 {
                 material["extensions"] = json!({"KHR_materials_emissive_strength": {"emissiveStrength": m.emissive_strength}});
             }
@@ -332,6 +343,7 @@ pub fn from_scene(scene: &crate::core::scene::Scene, lights: &[ExportLight]) -> 
                         1.0,
                     ],
                     base_colour_texture: None,
+                    emissive_texture: None,
                     emissive_factor: factor.as_vec3().to_array(),
                     emissive_strength: strength as f32,
                     metallic: 0.0,

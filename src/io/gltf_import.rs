@@ -70,8 +70,11 @@ pub struct Material {
     pub base_colour: DVec3,
     /// Index into [`ImportedScene::textures`], with the UV set it reads.
     pub base_colour_texture: Option<(usize, u32)>,
-    /// Emitted radiance: emissiveFactor × emissive strength.
+    /// Emitted radiance: emissiveFactor × emissive strength (the bake multiplies in the emissive
+    /// texture, per surface).
     pub emission: DVec3,
+    /// Index into [`ImportedScene::textures`], with the UV set it reads.
+    pub emissive_texture: Option<(usize, u32)>,
     /// The glTF's own values, kept for writing the scene back out.
     pub emissive_factor: [f32; 3],
     pub emissive_strength: f32,
@@ -89,6 +92,7 @@ impl Default for Material {
             base_colour: DVec3::ONE,
             base_colour_texture: None,
             emission: DVec3::ZERO,
+            emissive_texture: None,
             emissive_factor: [0.0; 3],
             emissive_strength: 1.0,
             base_colour_factor: [1.0; 4],
@@ -232,6 +236,9 @@ pub fn load(path: &Path) -> Result<ImportedScene, ImportError> {
                     .map(|info| (info.texture().index(), info.tex_coord())),
                 emission: DVec3::new(emissive[0] as f64, emissive[1] as f64, emissive[2] as f64)
                     * strength as f64,
+                emissive_texture: m
+                    .emissive_texture()
+                    .map(|info| (info.texture().index(), info.tex_coord())),
                 emissive_factor: emissive,
                 emissive_strength: strength,
                 base_colour_factor: factor,

@@ -20,7 +20,18 @@ pub use super::rgb9e5::{RGB9E5_MAX, decode_rgb9e5, encode_rgb9e5, rgb9e5_toleran
 
 /// A lightmap as a KTX2 file in memory (rows top to bottom, as the EXR's).
 pub fn ktx2_bytes(lightmap: &Lightmap) -> Result<Vec<u8>, String> {
-    rgb9e5_ktx2_bytes([lightmap.width, lightmap.height, 0], &lightmap.texels)
+    let size = [lightmap.width, lightmap.height, 0];
+    rgb9e5_ktx2_bytes(size, lightmap.texels.len(), |i| lightmap.texels[i])
+}
+
+/// A `width` × `height` lightmap given texel by texel (row by row, top row first: an atlas
+/// page read through [`crate::io::pages::PageView`]) as a KTX2 file in memory.
+pub fn ktx2_bytes_of(
+    width: u32,
+    height: u32,
+    texel: impl Fn(usize) -> DVec3,
+) -> Result<Vec<u8>, String> {
+    rgb9e5_ktx2_bytes([width, height, 0], width as usize * height as usize, texel)
 }
 
 /// A 3D texture (an irradiance volume's, [`crate::bake::irradiance_volume`]) as a KTX2 file in
@@ -29,25 +40,29 @@ pub fn ktx2_bytes_3d(size: [u32; 3], texels: &[DVec3]) -> Result<Vec<u8>, String
     if size[2] == 0 {
         return Err("a 3D texture needs a depth of at least 1".into());
     }
-    rgb9e5_ktx2_bytes(size, texels)
+    rgb9e5_ktx2_bytes(size, texels.len(), |i| texels[i])
 }
 
-/// The KTX2 file of an RGB9E5 image of `size` (a depth of 0: a 2D image).
-fn rgb9e5_ktx2_bytes(size: [u32; 3], values: &[DVec3]) -> Result<Vec<u8>, String> {
+/// The KTX2 file of an RGB9E5 image of `size` (a depth of 0: a 2D image) whose `count`
+/// texels `value` gives.
+fn rgb9e5_ktx2_bytes(
+    size: [u32; 3],
+    count: usize,
+    value: impl Fn(usize) -> DVec3,
+) -> Result<Vec<u8>, String> {
     use ktx2::{Format, Header, Index, LevelIndex, SupercompressionScheme, dfd};
     let [width, height, depth] = size;
-    let count = width as usize * height as usize * depth.max(1) as usize;
-    if width == 0 || height == 0 || values.len() != count {
+    let expected = width as usize * height as usize * depth.max(1) as usize;
+    if width == 0 || height == 0 || count != expected {
         return Err(format!(
-            "a {width} × {height} × {} image with {} texels cannot be written",
+            "a {width} × {height} × {} image with {count} texels cannot be written",
             depth.max(1),
-            values.len()
         ));
     }
     let format = Format::E5B9G9R9_UFLOAT_PACK32;
-    let mut texels = Vec::with_capacity(values.len() * 4);
-    for t in values {
-        texels.extend_from_slice(&encode_rgb9e5(*t).to_le_bytes());
+    let mut texels = Vec::with_capacity(count * 4);
+    for i in 0..count {
+        texels.extend_from_slice(&encode_rgb9e5(value(i)).to_le_bytes());
     }
     let compressed = ruzstd::encoding::compress_to_vec(
         texels.as_slice(),

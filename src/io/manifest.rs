@@ -33,8 +33,9 @@ pub struct ManifestEntry {
     pub mesh: String,
     pub mesh_index: usize,
     /// The lightmap the game loads, relative to the manifest: a KTX2 (RGB9E5, zstd; 4 bytes a
-    /// texel on the GPU, filterable everywhere). Manifests written before KTX2 was the game's
-    /// format name an EXR here and the KTX2 in `ktx2`.
+    /// texel on the GPU, filterable everywhere), by default an atlas page that other entries
+    /// share (see `offset`). Manifests written before KTX2 was the game's format name an EXR
+    /// here and the KTX2 in `ktx2`.
     pub file: String,
     /// The same lightmap as a half-float EXR, where the bake was asked for one (`--exr`): for
     /// Blender and inspection.
@@ -47,8 +48,12 @@ pub struct ManifestEntry {
     pub preview: String,
     /// Bevy's `Lightmap::uv_rect`: the part of the image this mesh's TEXCOORD_1 spans.
     pub uv_rect: [f32; 4],
+    /// The instance's own lightmap: `width` × `height` texels of `file` from texel `offset`
+    /// (x, y; [0, 0] where it has the file to itself), the rectangle `uv_rect` names.
     pub width: u32,
     pub height: u32,
+    #[serde(default)]
+    pub offset: [u32; 2],
     /// blake3 over the instance's local-space triangle corners, in triangle order (the
     /// baker's `bake::geometry_hash`, the runtime's `runtime::mesh_geometry_hash`).
     pub geometry_hash: String,
@@ -91,7 +96,8 @@ pub struct ManifestLayer {
     /// The nodes whose emissive surfaces are in it.
     pub emissive_nodes: Vec<String>,
     /// Per entry of [`Manifest::lightmaps`], in its order, the layer's lightmap (KTX2 like the
-    /// entry's), relative to the manifest.
+    /// entry's, in the same place of a page laid out like the entry's), relative to the
+    /// manifest.
     pub files: Vec<String>,
     /// Linear RGB: the lightmaps hold the layer times this (1 as baked; a re-bake that
     /// reweighed the layers for an edit of brightness keeps the files and changes this).

@@ -13,6 +13,7 @@ use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};
 
 use crate::bake::lightmap::Lightmap;
+use crate::io::pages::PageLayout;
 
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, fsync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
@@ -51,8 +52,31 @@ const HALF_MAX: f64 = 65504.0;
 /// A lightmap as an RGB half-float EXR, in memory. NaN or negative values (which the baker never
 /// produces) become 0; values above the half range are clamped to it.
 pub fn exr_bytes(lightmap: &Lightmap) -> Result<Vec<u8>, String> {
+    check_size(lightmap)?;
+    exr_bytes_of(lightmap.width, lightmap.height, |i| lightmap.texels[i])
+}
+
+/// A lightmap whose texels are not its width × height is refused, not read past.
+fn check_size(lightmap: &Lightmap) -> Result<(), String> {
+    if lightmap.texels.len() != lightmap.width as usize * lightmap.height as usize {
+        return Err(format!(
+            "a {} × {} lightmap with {} texels cannot be written",
+            lightmap.width,
+            lightmap.height,
+            lightmap.texels.len()
+        ));
+    }
+    Ok(())
+}
+
+/// [`exr_bytes`] of a `width` × `height` lightmap given texel by texel (row by row).
+pub fn exr_bytes_of(
+    width: u32,
+    height: u32,
+    texel: impl Fn(usize) -> DVec3 + Sync,
+) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
-    let width = lightmap.width as usize;
+    let (width, height) = (width as usize, height as usize);
     let to_half = |v: f64| {
         let v = if v.is_finite() {
             v.clamp(0.0, HALF_MAX)
@@ -62,10 +86,10 @@ pub fn exr_bytes(lightmap: &Lightmap) -> Result<Vec<u8>, String> {
         half::f16::from_f64(v)
     };
     let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
-        let t = lightmap.texels[y * width + x];
+        let t = texel(y * width + x);
         (to_half(t.x), to_half(t.y), to_half(t.z))
     });
-    let image = Image::from_channels((width, lightmap.height as usize), channels);
+    let image = Image::from_channels((width, height), channels);
     let mut bytes = Vec::new();
     image
         .write()
@@ -103,6 +127,22 @@ pub fn read_exr(path: &Path) -> Result<Lightmap, String> {
 
 /// A PNG preview: `exposure` × value, Reinhard-tonemapped per channel (x / (1 + x)), sRGB-encoded.
 pub fn preview_png_bytes(lightmap: &Lightmap, exposure: f64) -> Result<Vec<u8>, String> {
+    check_size(lightmap)?;
+    preview_png_bytes_of(
+        lightmap.width,
+        lightmap.height,
+        |i| lightmap.texels[i],
+        exposure,
+    )
+}
+
+/// [`preview_png_bytes`] of a `width` × `height` lightmap given texel by texel (row by row).
+pub fn preview_png_bytes_of(
+    width: u32,
+    height: u32,
+    texel: impl Fn(usize) -> DVec3,
+    exposure: f64,
+) -> Result<Vec<u8>, String> {
     let encode = |v: f64| {
         let v = (v * exposure).max(0.0);
         let v = if v.is_finite() { v / (1.0 + v) } else { 0.0 };
@@ -113,12 +153,13 @@ pub fn preview_png_bytes(lightmap: &Lightmap, exposure: f64) -> Result<Vec<u8>, 
         };
         (s * 255.0).round().clamp(0.0, 255.0) as u8
     };
-    let mut pixels = Vec::with_capacity(lightmap.texels.len() * 3);
-    for t in &lightmap.texels {
+    let count = width as usize * height as usize;
+    let mut pixels = Vec::with_capacity(count * 3);
+    for i in 0..count {
+        let t = texel(i);
         pixels.extend([encode(t.x), encode(t.y), encode(t.z)]);
     }
-    let image = image::RgbImage::from_raw(lightmap.width, lightmap.height, pixels)
-        .ok_or("preview size mismatch")?;
+    let image = image::RgbImage::from_raw(width, height, pixels).ok_or("preview size mismatch")?;
     let mut bytes = Vec::new();
     image
         .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
@@ -172,11 +213,63 @@ pub fn safe_name(name: &str) -> String {
     if s.is_empty() { "mesh".into() } else { s }
 }
 
-/// Which lightmap files a bake writes besides the game's KTX2 and the PNG previews.
+/// Which lightmap files a bake writes besides the game's KTX2 and the PNG previews, and how the
+/// instances' lightmaps are laid out in them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct OutputFormats {
-    /// A half-float EXR per instance (for Blender and inspection; the game loads the KTX2).
+    /// A half-float EXR per lightmap file (for Blender and inspection; the game loads the KTX2).
     pub exr: bool,
+    pub pages: LightmapPages,
+}
+
+/// How the instances' lightmaps go into files.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "baker", derive(clap::ValueEnum))]
+#[cfg_attr(feature = "bevy", derive(bevy::reflect::Reflect))]
+pub enum LightmapPages {
+    /// Packed into shared atlas pages no side of which exceeds the bake's `max_atlas_size`,
+    /// each instance through its `uv_rect` ([`crate::io::pages`]): a few textures for a level.
+    #[default]
+    Shared,
+    /// One file per instance, its `uv_rect` the whole image.
+    PerInstance,
+}
+
+/// The lightmaps of the manifest's `entries` read back from `files` (one per entry, relative to
+/// `dir`: the entries' own files, or a layer's), each file read once however many entries
+/// share it.
+pub fn read_entry_lightmaps(
+    dir: &Path,
+    entries: &[ManifestEntry],
+    files: &[String],
+) -> Result<Vec<Lightmap>, String> {
+    if files.len() != entries.len() {
+        return Err(format!(
+            "{} files for {} lightmaps",
+            files.len(),
+            entries.len()
+        ));
+    }
+    let mut pages: Vec<(&str, Lightmap)> = Vec::new();
+    entries
+        .iter()
+        .zip(files)
+        .map(|(entry, file)| {
+            let at = match pages.iter().position(|(f, _)| f == file) {
+                Some(at) => at,
+                None => {
+                    pages.push((file, read_lightmap(&dir.join(file))?));
+                    pages.len() - 1
+                }
+            };
+            let page = &pages[at].1;
+            if [page.width, page.height] == [entry.width, entry.height] {
+                return Ok(page.clone());
+            }
+            crate::io::pages::cut_out(page, entry.offset, [entry.width, entry.height])
+                .map_err(|e| format!("{file}: {e}"))
+        })
+        .collect()
 }
 
 /// A lightmap file read back by its extension: `.ktx2` ([`crate::io::ktx2::read_ktx2`]) or
@@ -191,9 +284,9 @@ pub fn read_lightmap(path: &Path) -> Result<Lightmap, String> {
     }
 }
 
-/// Everything a bake writes: per instance a KTX2 and a PNG (and with `formats.exr` an EXR) under
-/// `lightmaps/`, per light layer its KTX2s under `layers/NNN_name/`, per irradiance volume a 3D
-/// KTX2 under `volumes/`, the unwrapped scene
+/// Everything a bake writes: per atlas page (or per instance, `formats.pages`) a KTX2 and a PNG
+/// (and with `formats.exr` an EXR) under `lightmaps/`, per light layer its pages under
+/// `layers/NNN_name/`, per irradiance volume a 3D KTX2 under `volumes/`, the unwrapped scene
 /// `lightmapped.glb`, and `manifest.json`.
 pub fn render_bake_files(
     scene: &crate::io::gltf_import::ImportedScene,
@@ -202,58 +295,95 @@ pub fn render_bake_files(
     formats: OutputFormats,
 ) -> Result<BakeFiles, String> {
     let exposure = preview_exposure(baked.lightmaps.iter().map(|l| &l.lightmap));
+    let sizes: Vec<[u32; 2]> = baked
+        .lightmaps
+        .iter()
+        .map(|l| [l.lightmap.width, l.lightmap.height])
+        .collect();
+    let (layout, stems): (PageLayout, Vec<String>) = match formats.pages {
+        LightmapPages::Shared => {
+            let layout = PageLayout::pack(&sizes, settings.max_atlas_size);
+            let stems = (0..layout.pages.len())
+                .map(|p| format!("page_{p:03}"))
+                .collect();
+            (layout, stems)
+        }
+        LightmapPages::PerInstance => {
+            let stems = baked
+                .lightmaps
+                .iter()
+                .enumerate()
+                .map(|(k, lm)| {
+                    format!(
+                        "{k:03}_{}",
+                        safe_name(&scene.instances[lm.instance].node_name)
+                    )
+                })
+                .collect();
+            (PageLayout::one_per_map(&sizes), stems)
+        }
+    };
     let mut files = Vec::new();
+    let maps: Vec<&Lightmap> = baked.lightmaps.iter().map(|l| &l.lightmap).collect();
+    for (p, stem) in stems.iter().enumerate() {
+        let page = layout.view(p, &maps);
+        let (width, height, texel) = (page.width, page.height, |i| page.texel(i));
+        files.push((
+            PathBuf::from(format!("lightmaps/{stem}.ktx2")),
+            crate::io::ktx2::ktx2_bytes_of(width, height, texel)?,
+        ));
+        if formats.exr {
+            files.push((
+                PathBuf::from(format!("lightmaps/{stem}.exr")),
+                exr_bytes_of(width, height, texel)?,
+            ));
+        }
+        files.push((
+            PathBuf::from(format!("lightmaps/{stem}.png")),
+            preview_png_bytes_of(width, height, texel, exposure)?,
+        ));
+    }
     let mut entries = Vec::new();
     for (k, lm) in baked.lightmaps.iter().enumerate() {
         let instance = &scene.instances[lm.instance];
-        let stem = format!("{k:03}_{}", safe_name(&instance.node_name));
-        let file = format!("lightmaps/{stem}.ktx2");
-        let preview = format!("lightmaps/{stem}.png");
-        files.push((
-            PathBuf::from(&file),
-            crate::io::ktx2::ktx2_bytes(&lm.lightmap)?,
-        ));
-        let exr = formats.exr.then(|| format!("lightmaps/{stem}.exr"));
-        if let Some(exr) = &exr {
-            files.push((PathBuf::from(exr), exr_bytes(&lm.lightmap)?));
-        }
-        files.push((
-            PathBuf::from(&preview),
-            preview_png_bytes(&lm.lightmap, exposure)?,
-        ));
+        let placement = layout.placements[k];
+        let stem = &stems[placement.page];
         entries.push(ManifestEntry {
             node: instance.node_name.clone(),
             node_index: instance.node_index,
             mesh: instance.mesh_name.clone(),
             mesh_index: instance.mesh_index,
-            file,
-            exr,
+            file: format!("lightmaps/{stem}.ktx2"),
+            exr: formats.exr.then(|| format!("lightmaps/{stem}.exr")),
             ktx2: None,
-            preview,
-            uv_rect: [0.0, 0.0, 1.0, 1.0],
+            preview: format!("lightmaps/{stem}.png"),
+            uv_rect: layout.uv_rect(k),
             width: lm.lightmap.width,
             height: lm.lightmap.height,
+            offset: placement.offset,
             geometry_hash: lm.geometry_hash.clone(),
         });
     }
     let mut layers = Vec::new();
     for (l, layer) in baked.layers.iter().enumerate() {
-        let mut layer_files = Vec::new();
-        for (entry, lightmap) in entries.iter().zip(&layer.lightmaps) {
-            let stem = Path::new(&entry.file).file_name().unwrap_or_default();
-            let file = format!(
-                "layers/{l:03}_{}/{}",
-                safe_name(&layer.name),
-                stem.to_string_lossy()
-            );
-            files.push((PathBuf::from(&file), crate::io::ktx2::ktx2_bytes(lightmap)?));
-            layer_files.push(file);
+        let folder = format!("layers/{l:03}_{}", safe_name(&layer.name));
+        let maps: Vec<&Lightmap> = layer.lightmaps.iter().collect();
+        for (p, stem) in stems.iter().enumerate() {
+            let page = layout.view(p, &maps);
+            files.push((
+                PathBuf::from(format!("{folder}/{stem}.ktx2")),
+                crate::io::ktx2::ktx2_bytes_of(page.width, page.height, |i| page.texel(i))?,
+            ));
         }
         layers.push(ManifestLayer {
             name: layer.name.clone(),
             lights: layer.lights.clone(),
             emissive_nodes: layer.emissive_nodes.clone(),
-            files: layer_files,
+            files: layout
+                .placements
+                .iter()
+                .map(|at| format!("{folder}/{}.ktx2", stems[at.page]))
+                .collect(),
             scale: layer.scale.as_vec3().to_array(),
         });
     }
@@ -429,6 +559,7 @@ pub fn export_scene(
             name: m.name.clone(),
             base_colour_factor: m.base_colour_factor,
             base_colour_texture: m.base_colour_texture,
+            emissive_texture: m.emissive_texture,
             emissive_factor: m.emissive_factor,
             emissive_strength: m.emissive_strength,
             metallic: m.metallic,
@@ -536,6 +667,7 @@ pub fn export_light(
         cone,
         position,
         direction,
+        layer: light.layer.clone(),
     }
 }
 

@@ -199,6 +199,7 @@ impl Sun {
             cone: None,
             position: DVec3::new(0.0, 10.0, 0.0),
             direction: -self.to_sun,
+            layer: None,
         }
     }
 }

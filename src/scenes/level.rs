@@ -54,6 +54,7 @@ pub fn level(rooms_x: usize, rooms_z: usize) -> ExportScene {
             cone: None,
             position: DVec3::new(0.0, 50.0, 0.0),
             direction: DVec3::new(0.25, -1.0, 0.15).normalize(),
+            layer: None,
         }],
         ..Default::default()
     };
@@ -104,6 +105,7 @@ fn materials() -> Vec<ExportMaterial> {
         base_colour_factor: [colour[0], colour[1], colour[2], 1.0],
         base_colour_texture: texture,
         emissive_factor: [0.0; 3],
+        emissive_texture: None,
         emissive_strength: 1.0,
         metallic: 0.0,
         roughness: 1.0,

@@ -47,5 +47,6 @@ pub fn light(name: &str, intensity: f32, colour: [f32; 3], position: DVec3) -> E
         cone: None,
         position,
         direction: DVec3::NEG_Y,
+        layer: None,
     }
 }

@@ -112,11 +112,8 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     assert_ne!(gathered[0], listings[0]);
     assert_eq!(cached[0], cached[1]);
     assert_ne!(cached[0], gathered[0]);
-    assert!(
-        listings[0].len() >= 2 * 8 + 2,
-        "{} files",
-        listings[0].len()
-    );
+    // A page's KTX2 and PNG, the glb and the manifest at least.
+    assert!(listings[0].len() >= 2 + 2, "{} files", listings[0].len());
     assert!(listings[0].iter().all(|(name, _)| !name.contains(".tmp")));
     assert_eq!(listings[0], listings[1]);
     // The manifest names every lightmap, and the glb carries TEXCOORD_1.
@@ -124,10 +121,24 @@ fn two_bakes_write_byte_identical_files_whatever_the_thread_count() {
     let manifest: bevy_radiosity::io::output::Manifest =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.lightmaps.len(), 8);
+    // Packed into one atlas page, each entry its own rectangle of it.
+    let page = bevy_radiosity::io::output::read_lightmap(&out.join(&manifest.lightmaps[0].file));
+    let page = page.unwrap();
     for entry in &manifest.lightmaps {
-        let map = bevy_radiosity::io::output::read_lightmap(&out.join(&entry.file)).unwrap();
-        assert_eq!((map.width, map.height), (entry.width, entry.height));
-        assert!(out.join(&entry.preview).exists());
+        assert_eq!(entry.file, manifest.lightmaps[0].file);
+        let [x, y] = entry.offset;
+        assert!(x + entry.width <= page.width && y + entry.height <= page.height);
+        let [u0, v0, u1, v1] = entry.uv_rect;
+        assert!(
+            (u0 * page.width as f32 - x as f32).abs() < 1e-3,
+            "{entry:?}"
+        );
+        assert!(
+            (v0 * page.height as f32 - y as f32).abs() < 1e-3,
+            "{entry:?}"
+        );
+        assert!((v1 * page.height as f32 - (y + entry.height) as f32).abs() < 1e-3);
+        assert!(u1 > u0 && out.join(&entry.preview).exists());
     }
     let glb = load(&out.join("lightmapped.glb")).unwrap();
     assert_eq!(glb.instances.len(), 8);
@@ -235,8 +246,9 @@ fn a_generated_level_bakes_to_byte_identical_files_on_one_and_two_threads() {
             snapshot(&out)
         })
         .collect();
-    // A KTX2 and a PNG per mesh, the glb, the manifest and the kept state.
-    assert_eq!(listings[0].len(), 2 * 16 + 3, "{} files", listings[0].len());
+    // The 16 meshes' lightmaps on one atlas page: its KTX2 and PNG, the glb, the manifest and
+    // the kept state.
+    assert_eq!(listings[0].len(), 2 + 3, "{} files", listings[0].len());
     assert_eq!(listings[0], listings[1]);
 }
 
@@ -262,6 +274,9 @@ fn exr_lightmaps_are_written_where_asked_and_hold_the_ktx2s_light() {
         assert_eq!(code, 0, "{stderr}");
         let manifest: bevy_radiosity::io::output::Manifest =
             serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+        let mut pages: Vec<&str> = manifest.lightmaps.iter().map(|e| e.file.as_str()).collect();
+        pages.sort_unstable();
+        pages.dedup();
         for entry in &manifest.lightmaps {
             // The game's lightmap is the KTX2 whatever was asked.
             assert!(entry.file.ends_with(".ktx2"), "{}", entry.file);
@@ -292,6 +307,6 @@ fn exr_lightmaps_are_written_where_asked_and_hold_the_ktx2s_light() {
                     .is_some_and(|x| x == "exr")
             })
             .count();
-        assert_eq!(exrs, if exr { manifest.lightmaps.len() } else { 0 });
+        assert_eq!(exrs, if exr { pages.len() } else { 0 });
     }
 }

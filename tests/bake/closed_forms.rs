@@ -185,6 +185,7 @@ fn a_point_light_bakes_bevys_inverse_square_law() {
         cone: None,
         position: DVec3::new(0.0, 1.0, 0.0),
         direction: DVec3::NEG_Y,
+        layer: None,
     };
     let imported = import("point", &scene, &[light]);
     assert_eq!(imported.lights.len(), 1);

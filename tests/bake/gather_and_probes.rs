@@ -214,6 +214,7 @@ fn the_gather_budget_counts_the_scopes_texels_and_each_hits_shadow_rays() {
         cone: None,
         position: DVec3::new(0.5, 0.7, 0.5),
         direction: DVec3::NEG_Y,
+        layer: None,
     };
     let lit = import("budget-room-bulb", &room, &[bulb]);
     let bulb_scope = run(&lit, &BakeSettings::default(), &[])

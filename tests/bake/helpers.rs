@@ -144,6 +144,7 @@ pub(crate) fn room_with_seams() -> (Scene, ExportLight) {
         cone: None,
         position: DVec3::new(0.9, 1.4, 0.6),
         direction: DVec3::NEG_Y,
+        layer: None,
     };
     (Scene::new(surfaces), bulb)
 }

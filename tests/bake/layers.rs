@@ -185,13 +185,20 @@ fn the_cli_writes_the_layers_and_rebakes_a_brighter_light_by_reweighing_them() {
     assert_eq!(manifest.layers[1].lights, ["bulb"]);
     assert!(!out.join("bake_state.bin").exists());
     assert!(out.join(layers::LAYER_RECORD_FILE).exists());
-    // Each layer has one file per lightmap, and the lightmaps are their sum (to RGB9E5's step).
-    let read = |file: &str| bevy_radiosity::io::output::read_lightmap(&out.join(file)).unwrap();
-    for (k, entry) in manifest.lightmaps.iter().enumerate() {
-        let whole = read(&entry.file);
-        let parts: Vec<_> = manifest.layers.iter().map(|l| read(&l.files[k])).collect();
+    // Each layer has one file per lightmap (a page laid out like the lightmaps'), and the
+    // lightmaps are their sum (to RGB9E5's step).
+    let read = |manifest: &bevy_radiosity::io::output::Manifest, files: Vec<String>| {
+        bevy_radiosity::io::output::read_entry_lightmaps(&out, &manifest.lightmaps, &files).unwrap()
+    };
+    let lightmaps = |m: &bevy_radiosity::io::output::Manifest| {
+        read(m, m.lightmaps.iter().map(|e| e.file.clone()).collect())
+    };
+    let layer =
+        |m: &bevy_radiosity::io::output::Manifest, l: usize| read(m, m.layers[l].files.clone());
+    let parts: Vec<_> = (0..2).map(|l| layer(&manifest, l)).collect();
+    for (k, whole) in lightmaps(&manifest).iter().enumerate() {
         for (t, texel) in whole.texels.iter().enumerate() {
-            let sum: DVec3 = parts.iter().map(|p| p.texels[t]).sum();
+            let sum: DVec3 = parts.iter().map(|p| p[k].texels[t]).sum();
             let step = bevy_radiosity::io::rgb9e5::rgb9e5_tolerance(*texel);
             assert!(
                 (*texel - sum).abs().max_element() <= 4.0 * step,
@@ -200,9 +207,8 @@ fn the_cli_writes_the_layers_and_rebakes_a_brighter_light_by_reweighing_them() {
         }
     }
     let bulb_layer = || -> Vec<DVec3> {
-        (0..manifest.lightmaps.len())
-            .flat_map(|k| read(&manifest.layers[1].files[k]).texels)
-            .collect()
+        let bulb = std::fs::read(out.join(&manifest.layers[1].files[0])).unwrap();
+        bevy_radiosity::io::ktx2::read_ktx2(&bulb).unwrap().texels
     };
     let bulb_before = bulb_layer();
     let (code, stdout, stderr) = radiosity(&[
@@ -225,12 +231,10 @@ fn the_cli_writes_the_layers_and_rebakes_a_brighter_light_by_reweighing_them() {
     for c in rebaked.layers[1].scale {
         assert!((c - 3.0).abs() < 1e-5, "{:?}", rebaked.layers[1].scale);
     }
-    for (k, entry) in rebaked.lightmaps.iter().enumerate() {
-        let whole = read(&entry.file);
-        let panel = read(&rebaked.layers[0].files[k]);
-        let bulb = read(&rebaked.layers[1].files[k]);
+    let (panel, bulb) = (layer(&rebaked, 0), layer(&rebaked, 1));
+    for (k, whole) in lightmaps(&rebaked).iter().enumerate() {
         for t in 0..whole.texels.len() {
-            let want = panel.texels[t] + bulb.texels[t] * 3.0;
+            let want = panel[k].texels[t] + bulb[k].texels[t] * 3.0;
             let step = bevy_radiosity::io::rgb9e5::rgb9e5_tolerance(want);
             assert!((whole.texels[t] - want).abs().max_element() <= 8.0 * step);
         }
@@ -273,13 +277,17 @@ fn a_scene_lit_by_one_panel_has_one_layer_equal_to_the_bake_and_the_cache_is_ref
 
 #[test]
 fn sources_of_one_group_share_a_layer_named_after_it() {
-    // Two bulbs and the ceiling panel, all in the group "room": the panel's node through its
-    // glTF extras, the bulbs as the importer would give them theirs.
+    // Two bulbs and the ceiling panel, all in the group "room", each through its node's glTF
+    // extras.
     let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let lights = [
-        bulb(0.5, [1.0, 0.9, 0.8], BULB_AT),
+        bevy_radiosity::io::gltf_export::ExportLight {
+            layer: Some("room".into()),
+            ..bulb(0.5, [1.0, 0.9, 0.8], BULB_AT)
+        },
         bevy_radiosity::io::gltf_export::ExportLight {
             name: "bulb_b".into(),
+            layer: Some("room".into()),
             ..bulb(0.3, [0.3, 0.5, 1.0], BULB_AT + DVec3::X * 0.2)
         },
     ];
@@ -301,9 +309,12 @@ fn sources_of_one_group_share_a_layer_named_after_it() {
         Some("room"),
         "read from the extras"
     );
-    for light in &mut imported.lights {
-        light.layer = Some("room".into());
-    }
+    assert!(
+        imported
+            .lights
+            .iter()
+            .all(|l| l.layer.as_deref() == Some("room"))
+    );
     let single = bake_it(&imported, &BakeSettings::default());
     let grouped = bake_it(&imported, &per_light());
     assert_eq!(grouped.layers.len(), 1);
@@ -313,6 +324,21 @@ fn sources_of_one_group_share_a_layer_named_after_it() {
     assert_eq!(room.emissive_nodes.len(), 1);
     let (_, worst) = single.texel_difference(&grouped);
     assert!(worst < 1e-4, "{worst}");
+    // The lightmapped scene a bake writes keeps the groups, of lights and of meshes.
+    let written = bevy_radiosity::io::output::export_scene(&imported, &grouped).unwrap();
+    let back =
+        bevy_radiosity::io::gltf_import::load(&write_glb("layers-group-back", &written)).unwrap();
+    assert!(
+        back.lights
+            .iter()
+            .all(|l| l.layer.as_deref() == Some("room"))
+    );
+    assert!(
+        back.instances
+            .iter()
+            .filter(|i| i.node_name.starts_with("light"))
+            .all(|i| i.light_layer.as_deref() == Some("room"))
+    );
     // Without the bulbs' group: the room (the panel), then each bulb; a regrouped scene is
     // no change of brightness.
     for light in &mut imported.lights {

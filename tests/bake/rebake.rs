@@ -25,6 +25,7 @@ pub(crate) fn bulb(intensity: f32, colour: [f32; 3], position: DVec3) -> ExportL
         cone: None,
         position,
         direction: DVec3::NEG_Y,
+        layer: None,
     }
 }
 

@@ -190,16 +190,27 @@ impl Shows<'_, '_> {
     /// Shows `lightmaps` on `entities`: with `new_meshes`, each gets a mesh with UV_1 made from
     /// its current mesh (only once per bake: the unwrap refers to the mesh the bake read), then
     /// the lightmap, in place when an image of the same size is there (see the module docs on
-    /// bevy#20299).
-    fn show(&mut self, entities: &[Entity], lightmaps: &[InstanceLightmap], new_meshes: bool) {
+    /// bevy#20299). Per lightmap, the image it went into (`None`: its entity is gone, or its
+    /// mesh not loaded).
+    fn show(
+        &mut self,
+        entities: &[Entity],
+        lightmaps: &[InstanceLightmap],
+        new_meshes: bool,
+    ) -> Vec<Option<Handle<Image>>> {
+        let mut shown = Vec::with_capacity(lightmaps.len());
         for lm in lightmaps {
+            shown.push(None);
             let entity = entities[lm.instance];
             let Ok((mesh3d, existing, visibility, pending)) = self.targets.get(entity) else {
                 continue;
             };
             let visible = visibility_after_swaps(visibility, pending);
             let image = lightmap_image(&lm.lightmap);
+            // In place only into an image of its own (not a shipped atlas page another
+            // plugin put on it, which other meshes share).
             let same_size = existing
+                .filter(|l| l.uv_rect == Rect::new(0.0, 0.0, 1.0, 1.0))
                 .and_then(|l| self.images.get(&l.image))
                 .is_some_and(|i| i.width() == image.width() && i.height() == image.height());
             if new_meshes {
@@ -213,12 +224,14 @@ impl Shows<'_, '_> {
             if same_size {
                 let existing = existing.expect("checked above");
                 let _ = self.images.insert(existing.image.id(), image);
+                *shown.last_mut().expect("pushed above") = Some(existing.image.clone());
             } else {
                 let lightmap = Lightmap {
                     image: self.images.add(image),
                     uv_rect: Rect::new(0.0, 0.0, 1.0, 1.0),
                     bicubic_sampling: false,
                 };
+                *shown.last_mut().expect("pushed above") = Some(lightmap.image.clone());
                 let mut e = self.commands.entity(entity);
                 if existing.is_some() {
                     swap_lightmap(&mut e, Some(lightmap), visible);
@@ -228,6 +241,7 @@ impl Shows<'_, '_> {
                 }
             }
         }
+        shown
     }
 
     /// With direct light baked in, realtime lights must not add it again to lightmapped diffuse.
@@ -324,6 +338,7 @@ pub(super) fn poll_bake(
     let volume_entities = std::mem::take(&mut running.volume_entities);
     let (mode, before) = (running.mode, running.before.take());
     let sources = std::mem::take(&mut running.sources);
+    let light_entities = std::mem::take(&mut running.light_entities);
     shows.commands.remove_resource::<RunningBake>();
     status.running = false;
     status.phase.clear();
@@ -338,8 +353,19 @@ pub(super) fn poll_bake(
             return;
         }
     };
-    shows.show(&entities, &baked.lightmaps, before.is_none());
+    let images = shows.show(&entities, &baked.lightmaps, before.is_none());
     shows.set_realtime_diffuse(mode);
+    match InAppLightLayers::of(&baked, images, &entities, &light_entities) {
+        Some((layers, sources)) => {
+            for source in sources {
+                if let Ok(mut e) = shows.commands.get_entity(source) {
+                    e.insert_if_new(crate::bevy::light_layers::BakedLightLayer::default());
+                }
+            }
+            shows.commands.insert_resource(layers);
+        }
+        None => shows.commands.remove_resource::<InAppLightLayers>(),
+    }
     for (entity, volume) in volume_entities.iter().zip(&baked.volumes) {
         let voxels = shows.images.add(volume_image(volume));
         if let Ok(mut e) = shows.commands.get_entity(*entity) {
@@ -378,4 +404,163 @@ fn visibility_after_swaps(
     swap: Option<&LightmapSwap>,
 ) -> Visibility {
     swap.map_or_else(|| visibility.copied().unwrap_or_default(), |s| s.visibility)
+}
+
+/// One layer's linear RGB texels, per lightmap.
+type LayerTexels = Vec<Vec<[f32; 3]>>;
+
+/// The last in-app bake's light layers (with [`RadiositySettings::layers`] per light): each
+/// layer's lightmaps, kept on the CPU, and the images the app shows, which
+/// [`recombine_in_app_layers`] rewrites as Σ weight × colour ⊙ layer when a
+/// [`BakedLightLayer`](crate::bevy::light_layers::BakedLightLayer) changes.
+#[derive(Resource)]
+pub struct InAppLightLayers {
+    /// Per layer: the entity whose `BakedLightLayer` weighs it (its first light, else its first
+    /// emissive mesh; `None`: its sources are gone) and its linear RGB texels per lightmap.
+    layers: Vec<(Option<Entity>, LayerTexels)>,
+    /// Per layer, what the bake's lightmaps hold of it ([`crate::bake::layers::BakedLayer::scale`]).
+    scales: Vec<[f32; 3]>,
+    /// Per lightmap, the image the app shows it in.
+    targets: Vec<Option<Handle<Image>>>,
+    /// The factors last shown, per layer.
+    shown: Vec<[f32; 3]>,
+}
+
+impl InAppLightLayers {
+    /// The layers of `baked` (none without), shown in `targets`, with the entities that weigh
+    /// them (the bake's instances are `entities`, its lights `lights`, in the bake's order).
+    fn of(
+        baked: &Baked,
+        targets: Vec<Option<Handle<Image>>>,
+        entities: &[Entity],
+        lights: &[Entity],
+    ) -> Option<(Self, Vec<Entity>)> {
+        let record = baked.layer_record.as_ref()?;
+        if baked.layers.is_empty() || record.layers.len() != baked.layers.len() {
+            return None;
+        }
+        let mut sources = Vec::new();
+        let layers = baked
+            .layers
+            .iter()
+            .zip(&record.layers)
+            .map(|(layer, recorded)| {
+                // As the shipping runtime: the first light, else the first emissive mesh.
+                let source = recorded
+                    .sources
+                    .lights
+                    .iter()
+                    .filter_map(|&i| lights.get(i))
+                    .chain(
+                        recorded
+                            .sources
+                            .instances
+                            .iter()
+                            .filter_map(|&i| entities.get(i)),
+                    )
+                    .next()
+                    .copied();
+                sources.extend(source);
+                let texels = layer
+                    .lightmaps
+                    .iter()
+                    .map(|m| m.texels.iter().map(|t| t.as_vec3().to_array()).collect())
+                    .collect();
+                (source, texels)
+            })
+            .collect();
+        let scales: Vec<[f32; 3]> = baked
+            .layers
+            .iter()
+            .map(|l| l.scale.as_vec3().to_array())
+            .collect();
+        Some((
+            Self {
+                layers,
+                targets,
+                shown: scales.clone(),
+                scales,
+            },
+            sources,
+        ))
+    }
+
+    /// The layers' count.
+    pub fn len(&self) -> usize {
+        self.layers.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.layers.is_empty()
+    }
+}
+
+/// Rewrites the in-app lightmaps where a layer's weight or colour changed (not while a bake
+/// runs: its previews own the images then).
+pub(super) fn recombine_in_app_layers(
+    layers: Option<ResMut<InAppLightLayers>>,
+    running: Option<Res<RunningBake>>,
+    weights: Query<&crate::bevy::light_layers::BakedLightLayer>,
+    mut images: ResMut<Assets<Image>>,
+) {
+    let (Some(mut layers), None) = (layers, running) else {
+        return;
+    };
+    let wanted: Vec<[f32; 3]> = layers
+        .layers
+        .iter()
+        .zip(&layers.scales)
+        .map(|((source, _), scale)| {
+            let weight = source
+                .and_then(|e| weights.get(e).ok())
+                .map_or([1.0; 3], |w| w.scale());
+            [0, 1, 2].map(|c| weight[c] * scale[c])
+        })
+        .collect();
+    if wanted == layers.shown {
+        return;
+    }
+    for (k, target) in layers.targets.iter().enumerate() {
+        let Some(mut image) = target.as_ref().and_then(|t| images.get_mut(t)) else {
+            continue;
+        };
+        let Some(data) = image.data.as_mut() else {
+            continue;
+        };
+        let parts: Vec<&[[f32; 3]]> = layers
+            .layers
+            .iter()
+            .filter_map(|(_, maps)| maps.get(k).map(Vec::as_slice))
+            .collect();
+        if parts.len() != wanted.len() || parts.iter().any(|p| p.len() * 8 != data.len()) {
+            continue;
+        }
+        weighted_sum_rgba16f(&parts, &wanted, data);
+    }
+    layers.shown = wanted;
+}
+
+/// `out` (`Rgba16Float` texels, little-endian) = Σ_l weights_l ⊙ parts_l per texel, alpha 1:
+/// the in-app bake's lightmap images, which hold half floats where the shipped ones hold
+/// RGB9E5 ([`crate::io::rgb9e5::weighted_sum`]). Values are clamped to the half range.
+pub(super) fn weighted_sum_rgba16f(parts: &[&[[f32; 3]]], weights: &[[f32; 3]], out: &mut [u8]) {
+    let one = half::f16::ONE.to_le_bytes();
+    for (t, texel) in out.chunks_exact_mut(8).enumerate() {
+        let mut sum = [0.0f32; 3];
+        for (part, w) in parts.iter().zip(weights) {
+            for c in 0..3 {
+                sum[c] += w[c] * part[t][c];
+            }
+        }
+        for c in 0..3 {
+            let v = if sum[c].is_finite() {
+                sum[c].clamp(0.0, 65504.0)
+            } else {
+                0.0
+            };
+            texel[2 * c..2 * c + 2].copy_from_slice(&half::f16::from_f32(v).to_le_bytes());
+        }
+        texel[6..8].copy_from_slice(&one);
+    }
 }

@@ -2,8 +2,9 @@
 //!
 //! Data flow: entities with [`BakeLightmap`], a `Mesh3d` and a `MeshMaterial3d<StandardMaterial>`,
 //! and Bevy's point, spot and directional lights, are read from the `World` into the core's
-//! [`ImportedScene`] (meshes under their `GlobalTransform`; albedo = base colour × (1 − metallic);
-//! emitted radiance = `emissive`, in Bevy's units, nits; lights converted back to glTF's units:
+//! [`ImportedScene`] (meshes under their `GlobalTransform`; albedo = base colour × base colour
+//! texture × (1 − metallic);
+//! emitted radiance = `emissive` × emissive texture, in Bevy's units, nits; lights converted back to glTF's units:
 //! candela = lumens / 4π, lux as is, colours linear) → [`crate::bake::bake`] runs on a thread of
 //! its own (its inner loops on rayon's pool), so frames keep rendering → the files are written
 //! atomically under
@@ -36,8 +37,14 @@
 //! lightmaps, lights), so only a finished bake replaces the last good lightmaps, on screen and on
 //! disk.
 //!
-//! Limits: base colour textures are not sampled here (the glTF path of `radiosity bake` does
-//! that); a re-bake whose lightmap changes size
+//! Textures: a `StandardMaterial`'s `base_color_texture` and `emissive_texture` (any format
+//! `Image::get_color_at` reads, on the UV sets their channels name, after `uv_transform`) are
+//! sampled as the glTF path of `radiosity bake` samples glTF's: the base colour per element,
+//! the emission per surface (an emissive texture is a light source); one that is not loaded or
+//! not readable (block-compressed) is warned about and left out.
+//!
+//! Limits: an emissive texture's detail within one triangle (or merged quad) is averaged away;
+//! a re-bake whose lightmap changes size
 //! re-inserts the `Lightmap` a frame later (bevy#20299: extraction skips entities already
 //! extracted), one of the same size is written into the existing image in place.
 
@@ -63,15 +70,15 @@ use crate::bevy::runtime::{LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap
 use crate::core::formfactor::Method;
 use crate::core::lights::{LightKind, PunctualLight};
 use crate::core::refine::SubdivisionMode;
-use crate::io::gltf_import::{ImportedScene, Material, MeshInstance, Primitive};
+use crate::io::gltf_import::{ImportedScene, Material, MeshInstance, Primitive, Texture};
 
 mod apply;
 mod scene;
 
 use apply::poll_bake;
-pub use apply::{lightmap_image, mesh_with_uv1, volume_image};
-use scene::{lights_from_world, world_matrix};
-pub use scene::{material_from_standard, primitive_from_mesh};
+pub use apply::{InAppLightLayers, lightmap_image, mesh_with_uv1, volume_image};
+use scene::{attach_textures, lights_from_world, world_matrix};
+pub use scene::{material_from_standard, primitive_from_mesh, texture_from_image};
 
 /// Bakes and applies lightmaps; see the module docs.
 pub struct RadiosityPlugin;
@@ -91,6 +98,27 @@ impl Default for BakeLightmap {
         }
     }
 }
+
+/// On a light or a [`BakeLightmap`] entity: with per-light layers
+/// ([`RadiositySettings::layers`]), its light goes into the layer of this name, with every
+/// light and mesh so named (a room's lamps switched as one) — the glTF node extras
+/// `{"radiosity": {"layer": NAME}}` of the CLI's scenes.
+#[derive(Component, Reflect, Clone, Debug, PartialEq, Eq)]
+#[reflect(Component)]
+pub struct LightLayerGroup(pub String);
+
+/// A light kind's entities as the bake reads them.
+pub(crate) type BakedLights<'w, 's, L> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static L,
+        &'static GlobalTransform,
+        Option<&'static Name>,
+        Option<&'static LightLayerGroup>,
+    ),
+>;
 
 /// On an entity with a `Transform`: bake an irradiance volume over its light-probe box (the
 /// unit cube [−½, ½]³ under the entity's `GlobalTransform`) with the lightmaps, and give the
@@ -131,6 +159,9 @@ pub struct RadiositySettings {
     pub output_dir: Option<PathBuf>,
     /// Also write each lightmap as a half-float EXR there (for Blender and inspection).
     pub write_exr: bool,
+    /// The written lightmaps packed into shared atlas pages (default), or one file per mesh.
+    /// The running app shows each mesh's own image either way.
+    pub lightmap_pages: crate::io::output::LightmapPages,
     /// Key that starts a bake; `None` turns the hotkey off.
     pub hotkey: Option<KeyCode>,
     /// Show the solution so far every this many shots (live preview); 0 turns previews off.
@@ -158,6 +189,12 @@ pub struct RadiositySettings {
     /// re-bake resumes from the last one's solve. Off by default: an app that animates its
     /// lights would re-bake every frame it changes them.
     pub rebake_on_change: bool,
+    /// Per-light layers: each light (or [`LightLayerGroup`]) and emissive mesh baked into a
+    /// layer of its own as well, and the lightmaps shown as Σ weight × colour × layer, each
+    /// weight on its first source's [`crate::bevy::light_layers::BakedLightLayer`] (the
+    /// shipping runtime's, for the same weights live); written beside the lightmaps where
+    /// there is an `output_dir`. Off (one layer) by default.
+    pub layers: crate::bake::LightLayers,
 }
 
 impl Default for RadiositySettings {
@@ -179,6 +216,7 @@ impl RadiositySettings {
             mode: core.mode,
             output_dir: Some(PathBuf::from("assets/lightmaps")),
             write_exr: false,
+            lightmap_pages: Default::default(),
             hotkey: Some(KeyCode::F9),
             preview_every_shots: 25,
             subdivision: core.refinement.mode,
@@ -187,6 +225,7 @@ impl RadiositySettings {
             final_gather_scope: core.final_gather_scope,
             memory_limit: core.memory_limit,
             rebake_on_change: false,
+            layers: Default::default(),
         }
     }
 
@@ -206,6 +245,7 @@ impl RadiositySettings {
         settings.solver.convergence = self.convergence;
         settings.refinement.mode = self.subdivision;
         settings.refinement.max_elements = self.max_elements;
+        settings.layers = self.layers;
         settings
     }
 }
@@ -258,6 +298,8 @@ struct RunningBake {
     before: Option<Shown>,
     /// The lights and materials this bake reads ([`sources_fingerprint`]).
     sources: String,
+    /// The light entities, in the order of the bake's scene's lights.
+    light_entities: Vec<Entity>,
 }
 
 /// What the last finished bake leaves for the next: its solve's state, which a re-bake of the
@@ -297,6 +339,8 @@ impl Plugin for RadiosityPlugin {
         }
         app.register_type::<BakeLightmap>()
             .register_type::<BakeIrradianceVolume>()
+            .register_type::<LightLayerGroup>()
+            .register_type::<crate::bevy::light_layers::BakedLightLayer>()
             .register_type::<RadiositySettings>()
             .register_type::<BakeStatus>()
             .init_resource::<RadiositySettings>()
@@ -306,7 +350,12 @@ impl Plugin for RadiosityPlugin {
             .add_observer(cancel_bake)
             .add_systems(
                 Update,
-                (bake_hotkey, rebake_on_change, poll_bake)
+                (
+                    bake_hotkey,
+                    rebake_on_change,
+                    poll_bake,
+                    apply::recombine_in_app_layers,
+                )
                     .chain()
                     .after(LightmapSwaps),
             );
@@ -334,9 +383,9 @@ fn rebake_on_change(
     mut last: ResMut<LastBake>,
     targets: Query<BakeTarget>,
     materials: Res<Assets<StandardMaterial>>,
-    points: Query<(&PointLight, &GlobalTransform, Option<&Name>)>,
-    spots: Query<(&SpotLight, &GlobalTransform, Option<&Name>)>,
-    suns: Query<(&DirectionalLight, &GlobalTransform, Option<&Name>)>,
+    points: BakedLights<PointLight>,
+    spots: BakedLights<SpotLight>,
+    suns: BakedLights<DirectionalLight>,
     mut commands: Commands,
 ) {
     if !settings.rebake_on_change || running.is_some() || last.sources.is_none() {
@@ -344,7 +393,7 @@ fn rebake_on_change(
     }
     let mut scene = ImportedScene::default();
     for &entity in &last.entities {
-        let Ok((entity, _, material, _, _, name)) = targets.get(entity) else {
+        let Ok((entity, _, material, _, _, name, _)) = targets.get(entity) else {
             continue;
         };
         let name = name.map_or_else(|| format!("entity{}", entity.index()), |n| n.to_string());
@@ -355,7 +404,7 @@ fn rebake_on_change(
                 .unwrap_or_default(),
         );
     }
-    scene.lights = lights_from_world(&points, &spots, &suns);
+    scene.lights = lights_from_world(&points, &spots, &suns).0;
     let sources = sources_fingerprint(&scene);
     if last.sources.as_ref() != Some(&sources) {
         // Once per change: a failed re-bake is not retried every frame.
@@ -378,6 +427,7 @@ type BakeTarget = (
     &'static GlobalTransform,
     &'static BakeLightmap,
     Option<&'static Name>,
+    Option<&'static LightLayerGroup>,
 );
 
 #[allow(clippy::too_many_arguments)]
@@ -397,9 +447,10 @@ fn start_bake(
     )>,
     meshes: Res<Assets<Mesh>>,
     materials: Res<Assets<StandardMaterial>>,
-    points: Query<(&PointLight, &GlobalTransform, Option<&Name>)>,
-    spots: Query<(&SpotLight, &GlobalTransform, Option<&Name>)>,
-    suns: Query<(&DirectionalLight, &GlobalTransform, Option<&Name>)>,
+    images: Res<Assets<Image>>,
+    points: BakedLights<PointLight>,
+    spots: BakedLights<SpotLight>,
+    suns: BakedLights<DirectionalLight>,
 ) {
     if running.is_some() {
         warn!("radiosity: a bake is already running; request refused");
@@ -409,10 +460,11 @@ fn start_bake(
     let mut scene = ImportedScene::default();
     let mut entities = Vec::new();
     let mut densities = Vec::new();
+    let mut textures_read = Vec::new();
     // A fixed order (by entity) so the same scene bakes the same files.
     let mut targets: Vec<_> = targets.iter().collect();
     targets.sort_by_key(|t| t.0);
-    for (entity, mesh, material, transform, marker, name) in targets {
+    for (entity, mesh, material, transform, marker, name, group) in targets {
         let name = name.map_or_else(|| format!("entity{}", entity.index()), |n| n.to_string());
         let Some(mesh) = meshes.get(&mesh.0) else {
             warn!("radiosity: {name}: mesh not loaded, skipped");
@@ -425,10 +477,22 @@ fn start_bake(
                 continue;
             }
         };
-        let material = materials
-            .get(&material.0)
+        let standard = materials.get(&material.0);
+        let mut material = standard
             .map(|m| material_from_standard(&name, m))
             .unwrap_or_default();
+        if let Some(standard) = standard
+            && let Err(e) = attach_textures(
+                standard,
+                &images,
+                &mut textures_read,
+                &mut scene,
+                &mut material,
+                &mut primitive,
+            )
+        {
+            warn!("radiosity: {name}: {e}");
+        }
         primitive.material = Some(scene.materials.len());
         scene.materials.push(material);
         scene.instances.push(MeshInstance {
@@ -439,12 +503,13 @@ fn start_bake(
             world_from_local: world_matrix(transform),
             primitives: vec![primitive],
             occluder_only: false,
-            light_layer: None,
+            light_layer: group.map(|g| g.0.clone()),
         });
         entities.push(entity);
         densities.push(marker.texel_density_scale);
     }
-    scene.lights = lights_from_world(&points, &spots, &suns);
+    let (lights, light_entities) = lights_from_world(&points, &spots, &suns);
+    scene.lights = lights;
     if scene.instances.is_empty() {
         warn!("radiosity: nothing to bake (no BakeLightmap entity with a loaded mesh)");
         status.message = "nothing to bake".into();
@@ -485,6 +550,7 @@ fn start_bake(
                 dir,
                 crate::io::output::OutputFormats {
                     exr: settings.write_exr,
+                    pages: settings.lightmap_pages,
                 },
             )
         }),
@@ -518,6 +584,7 @@ fn start_bake(
         cancel,
         mode: settings.mode,
         before: None,
+        light_entities,
         sources,
     });
 }

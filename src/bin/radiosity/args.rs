@@ -73,9 +73,9 @@ pub enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Bake lightmaps for a glTF scene (.gltf or .glb) into DIR: per mesh instance an RGB9E5 KTX2
-    /// (for the game) and a PNG preview (and with --exr a half-float EXR); manifest.json, and the
-    /// unwrapped scene lightmapped.glb.
+    /// Bake lightmaps for a glTF scene (.gltf or .glb) into DIR: the mesh instances' lightmaps
+    /// packed into atlas pages, each page an RGB9E5 KTX2 (for the game) and a PNG preview (and
+    /// with --exr a half-float EXR); manifest.json, and the unwrapped scene lightmapped.glb.
     Bake(Box<BakeArgs>),
     /// Re-bake DIR (a folder `radiosity bake` wrote) for an edited scene, starting from the
     /// solve it kept (DIR/bake_state.bin): where only lights, emission or albedos changed,
@@ -96,6 +96,9 @@ pub enum Command {
         /// Also write each lightmap as a half-float EXR.
         #[arg(long)]
         exr: bool,
+        /// Lightmaps packed into shared atlas pages, or one file per mesh instance.
+        #[arg(long, value_enum, default_value = "shared")]
+        lightmap_pages: bevy_radiosity::io::output::LightmapPages,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -179,6 +182,11 @@ pub struct BakeArgs {
     /// loads the KTX2.
     #[arg(long)]
     pub exr: bool,
+    /// shared: the instances' lightmaps packed into atlas pages (sides up to --max-atlas-size),
+    /// each instance through its uv_rect, so a level ships a few textures; per-instance: one
+    /// file per mesh instance.
+    #[arg(long, value_enum, default_value = "shared")]
+    pub lightmap_pages: bevy_radiosity::io::output::LightmapPages,
     /// Also bake an irradiance volume (Bevy's `IrradianceVolume`, for objects that move) over
     /// the axis-aligned box MIN_X,MIN_Y,MIN_Z,MAX_X,MAX_Y,MAX_Z in the glTF's world
     /// coordinates; repeat for more boxes. Written under `volumes/` and named in the manifest.

@@ -24,7 +24,10 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
         }
         None => Vec::new(),
     };
-    let formats = bevy_radiosity::io::output::OutputFormats { exr: args.exr };
+    let formats = bevy_radiosity::io::output::OutputFormats {
+        exr: args.exr,
+        pages: args.lightmap_pages,
+    };
     let volumes = args.volume_boxes();
     let read_outs = bevy_radiosity::bake::ReadOuts {
         probes: &probes,
@@ -56,7 +59,7 @@ pub struct Rebake<'a> {
     pub scene: &'a Path,
     pub out: &'a Path,
     pub report: Option<&'a Path>,
-    pub exr: bool,
+    pub formats: bevy_radiosity::io::output::OutputFormats,
     pub quiet: bool,
 }
 
@@ -64,8 +67,10 @@ pub struct Rebake<'a> {
 /// brightness changed (`bake::reweigh`), otherwise the kept state of `dir`'s bake resumed
 /// with the first bake's settings and volumes; its report as JSON.
 pub fn rebake(args: &Rebake) -> Result<String, String> {
-    use bevy_radiosity::io::output::{LAYER_RECORD_FILE, Manifest, STATE_FILE, read_lightmap};
-    let formats = bevy_radiosity::io::output::OutputFormats { exr: args.exr };
+    use bevy_radiosity::io::output::{
+        LAYER_RECORD_FILE, Manifest, STATE_FILE, read_entry_lightmaps,
+    };
+    let formats = args.formats;
     let record_path = args.dir.join(LAYER_RECORD_FILE);
     let result = if record_path.exists() {
         let read =
@@ -98,11 +103,8 @@ pub fn rebake(args: &Rebake) -> Result<String, String> {
                     .layers
                     .iter()
                     .map(|layer| {
-                        layer
-                            .files
-                            .iter()
-                            .map(|file| read_lightmap(&args.dir.join(file)))
-                            .collect::<Result<Vec<_>, _>>()
+                        read_entry_lightmaps(args.dir, &manifest.lightmaps, &layer.files)
+                            .map_err(|e| format!("layer {:?}: {e}", layer.name))
                     })
                     .collect::<Result<Vec<_>, _>>()
             })

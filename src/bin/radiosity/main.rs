@@ -87,13 +87,17 @@ fn run(command: Command) -> Result<String, String> {
             out,
             report,
             exr,
+            lightmap_pages,
             quiet,
         } => bake::rebake(&bake::Rebake {
             dir: &dir,
             scene: &scene,
             out: out.as_deref().unwrap_or(&dir),
             report: report.as_deref(),
-            exr,
+            formats: bevy_radiosity::io::output::OutputFormats {
+                exr,
+                pages: lightmap_pages,
+            },
             quiet,
         }),
         #[cfg(feature = "scenes")]

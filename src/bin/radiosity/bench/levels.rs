@@ -26,6 +26,8 @@ pub struct LevelBake {
     pub triangles: u64,
     pub meshes: u64,
     pub texels: u64,
+    /// The lightmap textures the bake shipped (atlas pages).
+    pub lightmap_files: u64,
     pub elements: u64,
     pub shots: u64,
     pub stop: String,
@@ -72,7 +74,7 @@ pub fn run(
         let bake = if timed_out {
             LevelBake::timed_out(x * z, limit)
         } else {
-            LevelBake::from_report(x * z, &report_path)?
+            LevelBake::from_report(x * z, &report_path, &bake_dir)?
         };
         eprintln!(
             "  {} triangles: {:.1} s, {:.0} MiB peak{}",
@@ -152,7 +154,15 @@ fn bake_with_limit(
 }
 
 impl LevelBake {
-    fn from_report(rooms: usize, path: &Path) -> Result<Self, String> {
+    fn from_report(rooms: usize, path: &Path, bake_dir: &Path) -> Result<Self, String> {
+        let manifest = bake_dir.join("manifest.json");
+        let manifest: bevy_radiosity::io::manifest::Manifest = serde_json::from_slice(
+            &std::fs::read(&manifest).map_err(|e| format!("{}: {e}", manifest.display()))?,
+        )
+        .map_err(|e| e.to_string())?;
+        let mut files: Vec<&str> = manifest.lightmaps.iter().map(|e| e.file.as_str()).collect();
+        files.sort_unstable();
+        files.dedup();
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let report: Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
         let count = |key: &str| report[key].as_u64().unwrap_or(0);
@@ -162,6 +172,7 @@ impl LevelBake {
             triangles: count("triangles"),
             meshes: count("meshes"),
             texels: count("texels"),
+            lightmap_files: files.len() as u64,
             elements: count("elements"),
             shots: count("shots"),
             stop: report["stop"].as_str().unwrap_or("").to_string(),
@@ -178,6 +189,7 @@ impl LevelBake {
             triangles: 0,
             meshes: 0,
             texels: 0,
+            lightmap_files: 0,
             elements: 0,
             shots: 0,
             stop: "time limit".into(),
@@ -252,8 +264,9 @@ fn markdown(
          `src/bake/budget.rs`; the report's `warnings` say when), its texel density falls and its patches grow, so \
          the texels, elements and shots — the direct light's, the solve's and the texels' work — stop growing with \
          the triangles; what still grows is what every triangle costs (unwrap, subdivide). The element count moves \
-         in steps as the patch size grows, and the solve's time with it.\n\n\
-         | triangles | meshes | texels | elements | shots | stop |",
+         in steps as the patch size grows, and the solve's time with it. The meshes' lightmaps ship \
+         packed into atlas pages (`src/io/pages.rs`): the lightmap files are the pages.\n\n\
+         | triangles | meshes | texels | lightmap files | elements | shots | stop |",
         targets.join(", "),
         limit.as_secs()
     );
@@ -261,14 +274,14 @@ fn markdown(
         out.push_str(&format!(" {phase} s |"));
     }
     out.push_str(" total s | peak MiB |\n|");
-    for _ in 0..(6 + PHASES.len() + 2) {
+    for _ in 0..(7 + PHASES.len() + 2) {
         out.push_str("---|");
     }
     out.push('\n');
     for b in bakes {
         if b.timed_out {
             out.push_str(&format!(
-                "| {} rooms | | | | | not finished in {:.0} s |",
+                "| {} rooms | | | | | | not finished in {:.0} s |",
                 b.rooms, b.total_seconds
             ));
             for _ in PHASES {
@@ -278,8 +291,8 @@ fn markdown(
             continue;
         }
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} |",
-            b.triangles, b.meshes, b.texels, b.elements, b.shots, b.stop
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            b.triangles, b.meshes, b.texels, b.lightmap_files, b.elements, b.shots, b.stop
         ));
         for (_, seconds) in &b.phases {
             out.push_str(&format!(" {seconds:.1} |"));
