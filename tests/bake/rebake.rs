@@ -241,6 +241,8 @@ fn the_cli_rebakes_a_folder_from_its_kept_state() {
         "--quiet",
         "--final-gather",
         "0",
+        "--lightmap-pages",
+        "per-instance",
     ]);
     assert_eq!(code, 0, "{stderr}");
     assert!(out.join("bake_state.bin").exists());
@@ -248,8 +250,17 @@ fn the_cli_rebakes_a_folder_from_its_kept_state() {
     assert_eq!(code, 0, "{stderr}");
     let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(report["resumed_from_state"], true, "{stdout}");
-    // The first bake's settings: no final gather.
+    // The first bake's settings: no final gather; its layout: a file per instance.
     assert_eq!(report["settings"]["final_gather_rays"], 0);
+    let manifest: bevy_radiosity::io::output::Manifest =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert!(manifest.lightmaps.len() > 1);
+    assert!(
+        manifest
+            .lightmaps
+            .iter()
+            .all(|e| e.uv_rect == [0.0, 0.0, 1.0, 1.0] && !e.file.contains("page_"))
+    );
     // No state: a clear error, nothing written.
     let (code, _, stderr) = radiosity(&["rebake", dir.to_str().unwrap(), "--scene", after_s]);
     assert_ne!(code, 0);

@@ -96,9 +96,10 @@ pub enum Command {
         /// Also write each lightmap as a half-float EXR.
         #[arg(long)]
         exr: bool,
-        /// Lightmaps packed into shared atlas pages, or one file per mesh instance.
-        #[arg(long, value_enum, default_value = "shared")]
-        lightmap_pages: bevy_radiosity::io::output::LightmapPages,
+        /// Lightmaps packed into shared atlas pages, or one file per mesh instance [default: as
+        /// DIR's bake wrote them].
+        #[arg(long, value_enum)]
+        lightmap_pages: Option<bevy_radiosity::io::output::LightmapPages>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,

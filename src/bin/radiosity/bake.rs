@@ -53,6 +53,27 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
     Ok(json)
 }
 
+/// How the bake in `dir` laid its lightmaps out: one file per instance where its manifest says
+/// so (every entry the whole of a file not named as a page), otherwise (or with no manifest to
+/// read) shared pages.
+pub fn pages_of(dir: &Path) -> bevy_radiosity::io::output::LightmapPages {
+    use bevy_radiosity::io::output::{LightmapPages, Manifest};
+    let manifest = std::fs::read(dir.join("manifest.json"))
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<Manifest>(&bytes).ok());
+    match manifest {
+        Some(m)
+            if !m.lightmaps.is_empty()
+                && m.lightmaps.iter().all(|e| {
+                    e.uv_rect == [0.0, 0.0, 1.0, 1.0] && !e.file.starts_with("lightmaps/page_")
+                }) =>
+        {
+            LightmapPages::PerInstance
+        }
+        _ => LightmapPages::Shared,
+    }
+}
+
 /// What `radiosity rebake` was given.
 pub struct Rebake<'a> {
     pub dir: &'a Path,

@@ -96,7 +96,7 @@ fn run(command: Command) -> Result<String, String> {
             report: report.as_deref(),
             formats: bevy_radiosity::io::output::OutputFormats {
                 exr,
-                pages: lightmap_pages,
+                pages: lightmap_pages.unwrap_or_else(|| bake::pages_of(&dir)),
             },
             quiet,
         }),
