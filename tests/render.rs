@@ -493,12 +493,14 @@ fn a_rebake_that_packs_the_pages_anew_moves_each_mesh_to_its_new_rectangle() {
     // first, then the manifest, as a bake writes them.
     let mut manifest: Manifest =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
-    let floor_before = manifest
-        .lightmaps
-        .iter()
-        .find(|e| e.node == "floor")
-        .unwrap()
-        .uv_rect;
+    let floor_rect_of = |m: &Manifest| {
+        m.lightmaps
+            .iter()
+            .find(|e| e.node == "floor")
+            .unwrap()
+            .uv_rect
+    };
+    let floor_before = floor_rect_of(&manifest);
     let files: Vec<String> = manifest.lightmaps.iter().map(|e| e.file.clone()).collect();
     let maps = read_entry_lightmaps(&out, &manifest.lightmaps, &files).unwrap();
     let reversed: Vec<_> = maps.iter().rev().collect();
@@ -526,12 +528,7 @@ fn a_rebake_that_packs_the_pages_anew_moves_each_mesh_to_its_new_rectangle() {
     .unwrap();
     // Wait for the page's reload and the floor's new rectangle (its mesh entity is a child of
     // the node entity named after it)...
-    let floor_rect = manifest
-        .lightmaps
-        .iter()
-        .find(|e| e.node == "floor")
-        .unwrap()
-        .uv_rect;
+    let floor_rect = floor_rect_of(&manifest);
     assert_ne!(floor_rect, floor_before, "the floor moved");
     let want: Vec<u8> = page
         .texels

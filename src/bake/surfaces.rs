@@ -209,14 +209,21 @@ pub(crate) fn element_albedo(
         .collect()
 }
 
+/// The primitive surface `source` came from.
+fn primitive_of<'a>(
+    scene: &'a ImportedScene,
+    source: &SurfaceSource,
+) -> &'a crate::io::gltf_import::Primitive {
+    &scene.instances[source.instance as usize].primitives[source.primitive as usize]
+}
+
 /// The UV set `set` of the primitive surface `source` came from.
 fn uv_set<'a>(
     scene: &'a ImportedScene,
     source: &SurfaceSource,
     set: u32,
 ) -> Option<&'a Vec<[f32; 2]>> {
-    let primitive =
-        &scene.instances[source.instance as usize].primitives[source.primitive as usize];
+    let primitive = primitive_of(scene, source);
     match set {
         0 => primitive.uv0.as_ref(),
         1 => primitive.uv1.as_ref(),
@@ -235,8 +242,7 @@ fn texels_covered(
     else {
         return 0.0;
     };
-    let primitive =
-        &scene.instances[source.instance as usize].primitives[source.primitive as usize];
+    let primitive = primitive_of(scene, source);
     let uv_area: f64 = source.triangles[..source.count as usize]
         .iter()
         .map(|&t| {

@@ -197,7 +197,7 @@ fn apply_on_ready(
     mut commands: Commands,
     roots: Query<&ApplyBakedLightmaps>,
     children: Query<&Children>,
-    names: Query<(Entity, &Name)>,
+    names: Query<&Name>,
     mesh_entities: Query<&Mesh3d>,
     meshes: Res<Assets<Mesh>>,
     asset_server: Res<AssetServer>,
@@ -213,23 +213,15 @@ fn apply_on_ready(
         .join("manifest.json");
     // Before the read: a rewrite between the two is then seen as a change.
     let stamp = manifest_stamp(&path);
-    let manifest: Manifest = match std::fs::read(&path)
-        .map_err(|e| e.to_string())
-        .and_then(|bytes| serde_json::from_slice(&bytes).map_err(|e| e.to_string()))
-    {
+    let manifest = match Manifest::read(&path) {
         Ok(m) => m,
         Err(e) => {
-            error!("baked lightmaps: {}: {e}", path.display());
+            error!("baked lightmaps: {e}");
             return;
         }
     };
     let descendants: Vec<Entity> = children.iter_descendants(ready.entity).collect();
-    let named = |name: &str| {
-        descendants
-            .iter()
-            .copied()
-            .find(|e| names.get(*e).is_ok_and(|(_, n)| n.as_str() == name))
-    };
+    let named = |name: &str| named_among(&descendants, &names, name);
     let mut report = AppliedBakedLightmaps::default();
     let mut applied_targets = Vec::with_capacity(manifest.lightmaps.len());
     // Per entry, the image it applied: what a layered bake's weights rewrite.
@@ -260,18 +252,14 @@ fn apply_on_ready(
             );
             report.stale.push(entry.node.clone());
         }
-        // The KTX2 (RGB9E5: a quarter of an EXR's GPU memory): `file`, or in an older
-        // manifest `ktx2` beside the EXR in `file`.
-        let file = entry.ktx2.as_ref().unwrap_or(&entry.file);
-        let image: Handle<Image> = asset_server.load(format!("{}/{}", apply.folder, file));
+        let (image, uv_rect) = entry_lightmap(&asset_server, &apply.folder, entry);
         applied_images.push(Some(image.clone()));
-        let [x0, y0, x1, y1] = entry.uv_rect;
         applied_targets.push((entry.node.clone(), targets.clone()));
         for target in targets {
             commands.entity(target).insert((
                 Lightmap {
                     image: image.clone(),
-                    uv_rect: Rect::new(x0, y0, x1, y1),
+                    uv_rect,
                     bicubic_sampling: false,
                 },
                 BakedLightmapSize::default(),
@@ -339,6 +327,30 @@ fn apply_on_ready(
     ));
 }
 
+/// The first of `entities` named `name`.
+fn named_among(entities: &[Entity], names: &Query<&Name>, name: &str) -> Option<Entity> {
+    entities
+        .iter()
+        .copied()
+        .find(|e| names.get(*e).is_ok_and(|n| n.as_str() == name))
+}
+
+/// A manifest entry's lightmap image, loaded from the bake's `folder`, and its rectangle. The
+/// image is the KTX2 (RGB9E5: a quarter of an EXR's GPU memory): `file`, or in an older
+/// manifest `ktx2` beside the EXR in `file`.
+fn entry_lightmap(
+    asset_server: &AssetServer,
+    folder: &str,
+    entry: &crate::io::manifest::ManifestEntry,
+) -> (Handle<Image>, Rect) {
+    let file = entry.ktx2.as_ref().unwrap_or(&entry.file);
+    let [x0, y0, x1, y1] = entry.uv_rect;
+    (
+        asset_server.load(format!("{folder}/{file}")),
+        Rect::new(x0, y0, x1, y1),
+    )
+}
+
 /// What tells one write of a manifest from the next: its modification time, its length and
 /// (on Unix) its inode, which each atomic rename of a bake changes even within one clock tick.
 fn manifest_stamp(path: &std::path::Path) -> Option<(std::time::SystemTime, u64, u64)> {
@@ -351,7 +363,10 @@ fn manifest_stamp(path: &std::path::Path) -> Option<(std::time::SystemTime, u64,
 }
 
 /// The visibility an entity returns to once the swap it may be in is done.
-fn visibility_to_keep(visibility: Option<&Visibility>, swap: Option<&LightmapSwap>) -> Visibility {
+pub(crate) fn visibility_to_keep(
+    visibility: Option<&Visibility>,
+    swap: Option<&LightmapSwap>,
+) -> Visibility {
     swap.map_or_else(|| visibility.copied().unwrap_or_default(), |s| s.visibility)
 }
 
@@ -387,14 +402,11 @@ fn follow_manifests(
             continue;
         }
         applied.stamp = stamp;
-        let manifest: Manifest = match std::fs::read(&applied.path)
-            .map_err(|e| e.to_string())
-            .and_then(|bytes| serde_json::from_slice(&bytes).map_err(|e| e.to_string()))
-        {
+        let manifest = match Manifest::read(&applied.path) {
             Ok(m) => m,
             // Half written or broken: tried again when it changes.
             Err(e) => {
-                warn!("baked lightmaps: {}: {e}", applied.path.display());
+                warn!("baked lightmaps: {e}");
                 continue;
             }
         };
@@ -404,11 +416,8 @@ fn follow_manifests(
                 images.push(None);
                 continue;
             };
-            let file = entry.ktx2.as_ref().unwrap_or(&entry.file);
-            let image: Handle<Image> = asset_server.load(format!("{}/{}", applied.folder, file));
+            let (image, uv_rect) = entry_lightmap(&asset_server, &applied.folder, entry);
             images.push(Some(image.clone()));
-            let [x0, y0, x1, y1] = entry.uv_rect;
-            let uv_rect = Rect::new(x0, y0, x1, y1);
             for &target in targets {
                 let Ok((current, swap, visibility)) = lightmaps.get_mut(target) else {
                     continue;
@@ -443,12 +452,7 @@ fn follow_manifests(
                 .entity(root)
                 .remove::<super::light_layers::BakedLayerSet>();
             let descendants: Vec<Entity> = children.iter_descendants(root).collect();
-            let named = |name: &str| {
-                descendants
-                    .iter()
-                    .copied()
-                    .find(|e| names.get(*e).is_ok_and(|n| n.as_str() == name))
-            };
+            let named = |name: &str| named_among(&descendants, &names, name);
             super::light_layers::set_up(
                 &mut commands,
                 root,

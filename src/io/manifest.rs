@@ -105,6 +105,16 @@ pub struct ManifestLayer {
     pub scale: [f32; 3],
 }
 
+impl Manifest {
+    /// The manifest at `path`; the error names the path.
+    pub fn read(path: &std::path::Path) -> Result<Self, String> {
+        std::fs::read(path)
+            .map_err(|e| e.to_string())
+            .and_then(|bytes| serde_json::from_slice(&bytes).map_err(|e| e.to_string()))
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+}
+
 fn unit_scale() -> [f32; 3] {
     [1.0; 3]
 }

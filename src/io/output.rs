@@ -49,6 +49,17 @@ pub fn temporary_path(path: &Path) -> PathBuf {
 /// The largest finite half float; lightmap values are clamped to [0, this].
 const HALF_MAX: f64 = 65504.0;
 
+/// A lightmap value as a half float: clamped to [0, the half range], NaN as 0 (the EXRs and the
+/// in-app bake's `Rgba16Float` images).
+pub fn half_clamped(v: f64) -> half::f16 {
+    let v = if v.is_finite() {
+        v.clamp(0.0, HALF_MAX)
+    } else {
+        0.0
+    };
+    half::f16::from_f64(v)
+}
+
 /// A lightmap as an RGB half-float EXR, in memory. NaN or negative values (which the baker never
 /// produces) become 0; values above the half range are clamped to it.
 pub fn exr_bytes(lightmap: &Lightmap) -> Result<Vec<u8>, String> {
@@ -77,17 +88,9 @@ pub fn exr_bytes_of(
 ) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     let (width, height) = (width as usize, height as usize);
-    let to_half = |v: f64| {
-        let v = if v.is_finite() {
-            v.clamp(0.0, HALF_MAX)
-        } else {
-            0.0
-        };
-        half::f16::from_f64(v)
-    };
     let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
         let t = texel(y * width + x);
-        (to_half(t.x), to_half(t.y), to_half(t.z))
+        (half_clamped(t.x), half_clamped(t.y), half_clamped(t.z))
     });
     let image = Image::from_channels((width, height), channels);
     let mut bytes = Vec::new();
@@ -235,6 +238,31 @@ pub enum LightmapPages {
     PerInstance,
 }
 
+/// The file stem of atlas page `p`: `page_000`, …
+fn page_stem(p: usize) -> String {
+    format!("{PAGE_STEM}{p:03}")
+}
+
+/// What every atlas page's file name starts with.
+const PAGE_STEM: &str = "page_";
+
+impl LightmapPages {
+    /// How the bake that wrote `manifest` laid its lightmaps out: one file per instance where
+    /// every entry is the whole of a file not named as a page, otherwise shared pages.
+    pub fn of(manifest: &Manifest) -> Self {
+        let per_instance = !manifest.lightmaps.is_empty()
+            && manifest.lightmaps.iter().all(|e| {
+                e.uv_rect == [0.0, 0.0, 1.0, 1.0]
+                    && !e.file.starts_with(&format!("lightmaps/{PAGE_STEM}"))
+            });
+        if per_instance {
+            Self::PerInstance
+        } else {
+            Self::Shared
+        }
+    }
+}
+
 /// The lightmaps of the manifest's `entries` read back from `files` (one per entry, relative to
 /// `dir`: the entries' own files, or a layer's), each file read once however many entries
 /// share it.
@@ -303,9 +331,7 @@ pub fn render_bake_files(
     let (layout, stems): (PageLayout, Vec<String>) = match formats.pages {
         LightmapPages::Shared => {
             let layout = PageLayout::pack(&sizes, settings.max_atlas_size);
-            let stems = (0..layout.pages.len())
-                .map(|p| format!("page_{p:03}"))
-                .collect();
+            let stems = (0..layout.pages.len()).map(page_stem).collect();
             (layout, stems)
         }
         LightmapPages::PerInstance => {
@@ -504,10 +530,7 @@ pub fn write_bake_files(dir: &Path, files: &BakeFiles) -> std::io::Result<Vec<Pa
 /// The files the manifest in `dir` lists (none where there is none, or it does not parse),
 /// relative to `dir`: only paths that stay inside it.
 fn listed_files(dir: &Path) -> Vec<PathBuf> {
-    let Some(manifest) = std::fs::read(dir.join("manifest.json"))
-        .ok()
-        .and_then(|bytes| serde_json::from_slice::<Manifest>(&bytes).ok())
-    else {
+    let Ok(manifest) = Manifest::read(&dir.join("manifest.json")) else {
         return Vec::new();
     };
     let entries = manifest.lightmaps.iter().flat_map(|e| {

@@ -10,12 +10,7 @@ pub fn lightmap_image(lightmap: &crate::bake::lightmap::Lightmap) -> Image {
     let mut data = Vec::with_capacity(lightmap.texels.len() * 8);
     for t in &lightmap.texels {
         for c in [t.x, t.y, t.z, 1.0] {
-            let c = if c.is_finite() {
-                c.clamp(0.0, 65504.0)
-            } else {
-                0.0
-            };
-            data.extend_from_slice(&half::f16::from_f64(c).to_le_bytes());
+            data.extend_from_slice(&crate::io::output::half_clamped(c).to_le_bytes());
         }
     }
     Image::new(
@@ -205,7 +200,7 @@ impl Shows<'_, '_> {
             let Ok((mesh3d, existing, visibility, pending)) = self.targets.get(entity) else {
                 continue;
             };
-            let visible = visibility_after_swaps(visibility, pending);
+            let visible = visibility_to_keep(visibility, pending);
             let image = lightmap_image(&lm.lightmap);
             // In place only into an image of its own (not a shipped atlas page another
             // plugin put on it, which other meshes share).
@@ -267,9 +262,7 @@ impl Shows<'_, '_> {
         } in shown.meshes
         {
             let (current, visible) = match self.targets.get(entity) {
-                Ok((_, l, visibility, swap)) => {
-                    (l.cloned(), visibility_after_swaps(visibility, swap))
-                }
+                Ok((_, l, visibility, swap)) => (l.cloned(), visibility_to_keep(visibility, swap)),
                 Err(_) => (None, Visibility::default()),
             };
             let mut e = self.commands.entity(entity);
@@ -396,14 +389,6 @@ pub(super) fn poll_bake(
         entities: entities.clone(),
     };
     info!("radiosity: {}", status.message);
-}
-
-/// The visibility an entity returns to once a running swap is done (or has now).
-fn visibility_after_swaps(
-    visibility: Option<&Visibility>,
-    swap: Option<&LightmapSwap>,
-) -> Visibility {
-    swap.map_or_else(|| visibility.copied().unwrap_or_default(), |s| s.visibility)
 }
 
 /// One layer's linear RGB texels, per lightmap.
@@ -554,12 +539,8 @@ pub(super) fn weighted_sum_rgba16f(parts: &[&[[f32; 3]]], weights: &[[f32; 3]], 
             }
         }
         for c in 0..3 {
-            let v = if sum[c].is_finite() {
-                sum[c].clamp(0.0, 65504.0)
-            } else {
-                0.0
-            };
-            texel[2 * c..2 * c + 2].copy_from_slice(&half::f16::from_f32(v).to_le_bytes());
+            let v = crate::io::output::half_clamped(sum[c] as f64);
+            texel[2 * c..2 * c + 2].copy_from_slice(&v.to_le_bytes());
         }
         texel[6..8].copy_from_slice(&one);
     }

@@ -66,7 +66,9 @@ use crate::bake::{
     BakeMode, BakeProgress, BakeSettings, Baked, GatherScope, InstanceLightmap, Quality, ReadOuts,
     VolumeBox, bake_from,
 };
-use crate::bevy::runtime::{LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap_lightmap};
+use crate::bevy::runtime::{
+    LightmapSwap, LightmapSwapPlugin, LightmapSwaps, swap_lightmap, visibility_to_keep,
+};
 use crate::core::formfactor::Method;
 use crate::core::lights::{LightKind, PunctualLight};
 use crate::core::refine::SubdivisionMode;

@@ -53,25 +53,14 @@ pub fn run(args: &BakeArgs) -> Result<String, String> {
     Ok(json)
 }
 
-/// How the bake in `dir` laid its lightmaps out: one file per instance where its manifest says
-/// so (every entry the whole of a file not named as a page), otherwise (or with no manifest to
-/// read) shared pages.
+/// How the bake in `dir` laid its lightmaps out ([`LightmapPages::of`]; shared pages where
+/// there is no manifest to read).
+///
+/// [`LightmapPages::of`]: bevy_radiosity::io::output::LightmapPages::of
 pub fn pages_of(dir: &Path) -> bevy_radiosity::io::output::LightmapPages {
     use bevy_radiosity::io::output::{LightmapPages, Manifest};
-    let manifest = std::fs::read(dir.join("manifest.json"))
-        .ok()
-        .and_then(|bytes| serde_json::from_slice::<Manifest>(&bytes).ok());
-    match manifest {
-        Some(m)
-            if !m.lightmaps.is_empty()
-                && m.lightmaps.iter().all(|e| {
-                    e.uv_rect == [0.0, 0.0, 1.0, 1.0] && !e.file.starts_with("lightmaps/page_")
-                }) =>
-        {
-            LightmapPages::PerInstance
-        }
-        _ => LightmapPages::Shared,
-    }
+    Manifest::read(&dir.join("manifest.json"))
+        .map_or(LightmapPages::Shared, |m| LightmapPages::of(&m))
 }
 
 /// What `radiosity rebake` was given.
@@ -107,11 +96,7 @@ pub fn rebake(args: &Rebake) -> Result<String, String> {
         // The layers as the manifest lists them; where they cannot be read, or are not the
         // record's, the re-bake is a full one (and says why).
         let manifest_path = args.dir.join("manifest.json");
-        let layers = read(&manifest_path)
-            .and_then(|bytes| {
-                serde_json::from_slice::<Manifest>(&bytes)
-                    .map_err(|e| format!("{}: {e}", manifest_path.display()))
-            })
+        let layers = Manifest::read(&manifest_path)
             .and_then(|manifest| {
                 let names = manifest.layers.iter().map(|l| &l.name);
                 if !names.eq(record.layers.iter().map(|l| &l.name)) {
