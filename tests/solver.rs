@@ -3,17 +3,13 @@
 use bevy_radiosity::core::formfactor::Method;
 use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
 use bevy_radiosity::core::scene::{Scene, Surface};
-use bevy_radiosity::core::solver::{Solver, SolverSettings, StopReason};
+use bevy_radiosity::core::solver::{Solution, Solver, SolverSettings, SourceChange, StopReason};
 use bevy_radiosity::scenes::room::closed_box;
 use glam::DVec3;
 use std::f64::consts::PI;
 use std::ops::ControlFlow;
 
-fn solve(
-    scene: &Scene,
-    subdivision: SubdivisionSettings,
-    settings: SolverSettings,
-) -> bevy_radiosity::core::solver::Solution {
+fn solve(scene: &Scene, subdivision: SubdivisionSettings, settings: SolverSettings) -> Solution {
     let discretization = Discretization::uniform(scene, &subdivision).unwrap();
     Solver::new(scene, discretization, settings).solve(|_| ControlFlow::Continue(()))
 }
@@ -31,15 +27,19 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
     };
     // Resolution by power (weak shots at down to 1/8 of the frequency, as the bake runs) must
     // keep the closed form too: weak shots are noisier, not biased.
-    for (method, weak_shot_resolution) in [
-        (Method::Dome, 1.0),
-        (Method::Hemicube, 1.0),
-        (Method::Dome, 0.125),
+    // And shots in batches: a batch's shots book the light their form factors were computed
+    // for; what the batch gives a later shot's patch stays unshot.
+    for (method, weak_shot_resolution, batch_shots) in [
+        (Method::Dome, 1.0, 1),
+        (Method::Hemicube, 1.0, 1),
+        (Method::Dome, 0.125, 1),
+        (Method::Dome, 0.125, 8),
     ] {
         let settings = SolverSettings {
             method,
             convergence: 1e-6,
             weak_shot_resolution,
+            batch_shots,
             ..Default::default()
         };
         let solution = solve(&scene, subdivision, settings);
@@ -55,9 +55,11 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
         }
         // What a near-field correction takes away is booked as escaped (src/core/formfactor/area.rs);
         // with patches shooting their elements' slightly unequal shares it nets about 1e-8 of
-        // the power here, where uniform shooting netted none.
+        // the power here, where uniform shooting netted none. Batches leave what a batch's
+        // shots give each other for weak shots later, whose coarser corrections net about 1e-7.
         let leak = solution.energy.escaped.max_element() / solution.energy.emitted.max_element();
-        assert!(leak < 1e-7, "{method:?}: {leak} escaped");
+        let bound = if batch_shots > 1 { 3e-7 } else { 1e-7 };
+        assert!(leak < bound, "{method:?}: {leak} escaped");
     }
 }
 
@@ -179,16 +181,19 @@ fn one_and_two_threads_give_byte_identical_solutions() {
         elements_per_patch_edge: 4,
         ..Default::default()
     };
-    // The dome also with both small-receiver options, whose passes run in parallel too.
-    for (method, small_receivers) in [
-        (Method::Dome, false),
-        (Method::Dome, true),
-        (Method::Hemicube, false),
-        (Method::Raycast, false),
+    // The dome also with both small-receiver options, whose passes run in parallel too, and
+    // with shots in batches, whose form factors are computed in parallel.
+    for (method, small_receivers, batch_shots) in [
+        (Method::Dome, false, 1),
+        (Method::Dome, true, 1),
+        (Method::Hemicube, false, 1),
+        (Method::Raycast, false, 1),
+        (Method::Dome, false, 7),
     ] {
         let mut settings = SolverSettings {
             method,
             max_shots: 60,
+            batch_shots,
             raycast: bevy_radiosity::core::formfactor::RayCastSettings { rays: 256 },
             reciprocal_near_field: small_receivers,
             ..Default::default()
@@ -206,14 +211,11 @@ fn one_and_two_threads_give_byte_identical_solutions() {
         let (one, two) = (run(1), run(2));
         assert_eq!(one.shots, 60);
         assert_eq!(one.stop, StopReason::ShotCap);
-        let bits = |s: &bevy_radiosity::core::solver::Solution| {
-            s.radiosity
-                .iter()
-                .flat_map(|b| b.to_array())
-                .map(f64::to_bits)
-                .collect::<Vec<u64>>()
-        };
-        assert_eq!(bits(&one), bits(&two), "{method:?}");
+        assert_eq!(
+            bits(&one),
+            bits(&two),
+            "{method:?} in batches of {batch_shots}"
+        );
         assert!(one.radiosity.iter().all(|b| b.is_finite()));
     }
 }
@@ -240,6 +242,118 @@ fn the_callback_sees_every_shot_and_can_cancel() {
     let resumed = solver.solve(|_| ControlFlow::Continue(()));
     assert_eq!(resumed.stop, StopReason::Converged);
     assert!(resumed.shots > 5);
+}
+
+#[test]
+fn shots_in_batches_stop_cancel_and_balance_as_shots_one_at_a_time_do() {
+    let (scene, subdivision) = lit_box();
+    let settings = |batch_shots, max_shots| SolverSettings {
+        batch_shots,
+        max_shots,
+        convergence: 1e-5,
+        ..Default::default()
+    };
+    // A cap that is not a whole number of batches stops at the cap, and the callback sees
+    // every booked shot.
+    let discretization = Discretization::uniform(&scene, &subdivision).unwrap();
+    let mut solver = Solver::new(&scene, discretization.clone(), settings(4, 10));
+    let mut seen = 0;
+    let capped = solver.solve(|_| {
+        seen += 1;
+        ControlFlow::Continue(())
+    });
+    assert_eq!(
+        (capped.stop, capped.shots, seen),
+        (StopReason::ShotCap, 10, 10)
+    );
+    // A cancel inside a batch books nothing after it, and resuming books the rest of the
+    // batch first: stopped every 3 shots (as previews stop a bake), the solve shoots what it
+    // shoots straight through, to the bit.
+    let straight = Solver::new(&scene, discretization.clone(), settings(4, 200))
+        .solve(|_| ControlFlow::Continue(()));
+    let mut solver = Solver::new(&scene, discretization, settings(4, 200));
+    let cancelled = solver.solve(|p| {
+        if p.shots == 6 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    });
+    assert_eq!(
+        (cancelled.stop, cancelled.shots),
+        (StopReason::Cancelled, 6)
+    );
+    let resumed = loop {
+        let solution = solver.solve(|p| {
+            if p.shots % 3 == 0 {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        });
+        if solution.stop != StopReason::Cancelled {
+            break solution;
+        }
+    };
+    assert_eq!((resumed.stop, resumed.shots), (StopReason::ShotCap, 200));
+    assert_eq!(bits(&resumed), bits(&straight));
+    // Converged in batches and one at a time: the books balance, and each unlit wall's mean
+    // radiosity agrees to within the form factors' noise (the shots differ in order, hence in
+    // seed) and what the convergence leaves unshot. What a batch's shots give each other waits
+    // for a later batch, so batches take more shots.
+    let one = solve(&scene, subdivision, settings(1, 100_000));
+    let batched = solve(&scene, subdivision, settings(8, 100_000));
+    assert!(batched.shots > one.shots);
+    for s in [&one, &batched] {
+        assert_converged_and_balanced(s);
+    }
+    for wall in 0..5 {
+        let (a, b) = (
+            wall_mean(&one.radiosity, wall),
+            wall_mean(&batched.radiosity, wall),
+        );
+        let difference = ((a - b) / a).abs().max_element();
+        assert!(difference < 1e-3, "wall {wall}: {a} against {b}");
+    }
+}
+
+/// A 1 m closed box lit by its top, in 0.25 m patches.
+fn lit_box() -> (Scene, SubdivisionSettings) {
+    let mut scene = closed_box(1.0, DVec3::new(0.6, 0.5, 0.4), DVec3::ZERO);
+    scene.surfaces[5].emission = DVec3::new(5.0, 4.0, 3.0);
+    let subdivision = SubdivisionSettings {
+        patch_size: Some(0.25),
+        ..Default::default()
+    };
+    (scene, subdivision)
+}
+
+/// A solution's radiosity, bit for bit.
+fn bits(solution: &Solution) -> Vec<u64> {
+    solution
+        .radiosity
+        .iter()
+        .flat_map(|b| b.to_array())
+        .map(f64::to_bits)
+        .collect()
+}
+
+/// Converged, with emitted = absorbed + escaped + back-face + unshot to rounding.
+fn assert_converged_and_balanced(solution: &Solution) {
+    assert_eq!(solution.stop, StopReason::Converged);
+    let e = solution.energy;
+    let balance = (e.emitted - e.absorbed - e.escaped - e.back_face - e.unshot).abs();
+    assert!(balance.max_element() < 1e-9 * e.emitted.max_element());
+}
+
+/// The mean of `per_element` over the elements of `closed_box`'s wall `wall` (each wall has
+/// as many, in wall order).
+fn wall_mean(per_element: &[DVec3], wall: usize) -> DVec3 {
+    let per_wall = per_element.len() / 6;
+    per_element[wall * per_wall..(wall + 1) * per_wall]
+        .iter()
+        .sum::<DVec3>()
+        / per_wall as f64
 }
 
 #[test]
@@ -366,4 +480,68 @@ fn the_weak_shot_floor_rises_with_the_square_of_the_receivers_fineness() {
     // Full resolution, or no floor at all, stays as it is.
     assert_eq!(floor(1.0, 8.0), 1.0);
     assert_eq!(floor(0.0, 8.0), 0.0);
+}
+
+#[test]
+fn a_dimmed_light_resumed_in_batches_reaches_the_fresh_solve_of_the_dimmed_light() {
+    // A resumed solve shoots signed power (the light taken away is negative): in batches its
+    // patches are ranked, resolved and converged by the magnitude of that power.
+    let (scene, subdivision) = lit_box();
+    let settings = SolverSettings {
+        batch_shots: 4,
+        convergence: 1e-5,
+        ..Default::default()
+    };
+    let discretization = Discretization::uniform(&scene, &subdivision).unwrap();
+    let elements = discretization.elements.len();
+    // A punctual light's irradiance on the floor (surface 0), then half of it.
+    let lamp = |scale: f64| -> Vec<DVec3> {
+        discretization
+            .elements
+            .iter()
+            .map(|e| DVec3::splat(if e.surface == 0 { 2.0 * scale } else { 0.0 }))
+            .collect()
+    };
+    let solved_with = |scale: f64| {
+        let mut solver = Solver::new(&scene, discretization.clone(), settings);
+        solver.add_direct_irradiance(&lamp(scale));
+        let solution = solver.solve(|_| ControlFlow::Continue(()));
+        (solver, solution)
+    };
+    let (first, _) = solved_with(1.0);
+    let state = first.state(&scene).expect("the emitters have shot");
+    let mut resumed = Solver::from_state(
+        &scene,
+        discretization.clone(),
+        settings,
+        &state,
+        first.element_albedo().to_vec(),
+    )
+    .unwrap();
+    let none = vec![DVec3::ZERO; elements];
+    let emission: Vec<DVec3> = scene.surfaces.iter().map(|s| s.emission).collect();
+    resumed.change_sources(
+        &scene,
+        &SourceChange {
+            old_surface_emission: &emission,
+            old_emitters: &none,
+            new_emitters: &none,
+            old_lights: &lamp(1.0),
+            new_lights: &lamp(0.5),
+        },
+    );
+    let resumed = resumed.solve(|_| ControlFlow::Continue(()));
+    let (_, fresh) = solved_with(0.5);
+    assert_converged_and_balanced(&resumed);
+    for wall in 0..6 {
+        let (a, b) = (
+            wall_mean(&fresh.irradiance, wall),
+            wall_mean(&resumed.irradiance, wall),
+        );
+        let difference = ((a - b) / a).abs().max_element();
+        assert!(
+            difference < 1e-3,
+            "wall {wall}: {a} fresh against {b} resumed"
+        );
+    }
 }

@@ -220,8 +220,8 @@ fn the_bake_command_writes_probes_and_a_report() {
 #[test]
 fn a_generated_level_bakes_to_byte_identical_files_on_one_and_two_threads() {
     // Four rooms, 16 meshes, textured floors and a sun (`scenes::level`): every phase runs in
-    // parallel on it (unwraps of separate atlases included), and none may change a byte. Metre
-    // patches keep the solve short.
+    // parallel on it (unwraps of separate atlases included, and the solve's shots in batches
+    // of 4), and none may change a byte. Metre patches keep the solve short.
     let level = bevy_radiosity::scenes::level::level(2, 2);
     let scene = write_glb("level", &level);
     let dir = temp_dir("level-threads");
@@ -238,6 +238,8 @@ fn a_generated_level_bakes_to_byte_identical_files_on_one_and_two_threads() {
                 "1e-2",
                 "--patch-size",
                 "1",
+                "--batch-shots",
+                "4",
                 "--threads",
                 threads,
                 "--quiet",

@@ -69,13 +69,24 @@ fn a_cancelled_bake_writes_nothing_and_leaves_the_previous_files_byte_identical(
 fn previews_show_the_solve_so_far_and_do_not_change_the_result() {
     let imported =
         load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell_box.glb")).unwrap();
-    let settings = quick_settings();
-    let plain = run(&imported, &settings, &[]);
+    // Shots one at a time (the box's default) and in batches, which a preview may stop in.
+    let mut batched = quick_settings();
+    batched.solver.batch_shots = 4;
+    for settings in [quick_settings(), batched] {
+        previews_do_not_change(&imported, settings);
+    }
+}
+
+fn previews_do_not_change(
+    imported: &bevy_radiosity::io::gltf_import::ImportedScene,
+    settings: bevy_radiosity::bake::BakeSettings,
+) {
+    let plain = run(imported, &settings, &[]);
     let mut with_previews = settings;
     with_previews.preview_every_shots = 10;
     let mut previews: Vec<(usize, f64)> = Vec::new();
     let mut shots = 0;
-    let previewed = bake(&imported, &with_previews, &[], |p| {
+    let previewed = bake(imported, &with_previews, &[], |p| {
         match p {
             bevy_radiosity::bake::BakeProgress::Shot(s) => shots = s.shots,
             bevy_radiosity::bake::BakeProgress::Preview(lightmaps) => {

@@ -356,6 +356,11 @@ pub struct SolverArgs {
     /// Most shots [default: 1000000].
     #[arg(long)]
     pub max_shots: Option<usize>,
+    /// Shots whose form factors are computed together, in parallel (1: one at a time; 0: by the
+    /// patch count) [default: 0, one shot per 256 patches, 1 to 16]. The result depends on it,
+    /// not on the thread count.
+    #[arg(long)]
+    pub batch_shots: Option<usize>,
     /// Worker threads (default: all cores). The result does not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -385,6 +390,7 @@ impl SolverArgs {
                 .unwrap_or(base.weak_shot_resolution),
             convergence: self.converge.unwrap_or(base.convergence),
             max_shots: self.max_shots.unwrap_or(base.max_shots),
+            batch_shots: self.batch_shots.unwrap_or(base.batch_shots),
             reciprocal_near_field: self.reciprocal_near_field || base.reciprocal_near_field,
             ..base
         };

@@ -10,6 +10,17 @@ use crate::core::formfactor::SparseFormFactors;
 use crate::core::patches::Discretization;
 use crate::core::scene::Scene;
 
+/// A patch's unshot light as a shot takes it ([`ElementBooks::unshot_of`]).
+#[derive(Clone, Debug)]
+pub(super) struct Unshot {
+    /// The patch's unshot radiosity ΔB_i.
+    pub radiosity: DVec3,
+    /// The part of it that is the patch's own emission.
+    pub emitted: DVec3,
+    /// Its elements' shares, in element order.
+    pub elements: Vec<DVec3>,
+}
+
 /// The solver's books of light, element by element and patch by patch: the whole solve's, or
 /// one layer's share of it ([`super::layers`]).
 #[derive(Clone, Debug, Default)]
@@ -113,24 +124,42 @@ impl ElementBooks {
         emitted
     }
 
-    /// A shot of patch `patch_index`'s unshot radiosity along `form_factors` (Cohen et al.
-    /// 1988: ΔB_j += ρ_j ΔB_i F_ij A_i / A_j, and the part of it that is the patch's own
-    /// emission counted as direct light); the power shot, ΔB_i A_i. The patch's unshot
-    /// radiosity, and its elements' shares, are zero after.
+    /// What a shot of patch `patch_index` takes: its unshot radiosity now, the part of it that
+    /// is its own emission, and its elements' shares.
+    pub fn unshot_of(&self, discretization: &Discretization, patch_index: usize) -> Unshot {
+        let patch = &discretization.patches[patch_index];
+        let first = patch.first_element as usize;
+        Unshot {
+            radiosity: self.patch_unshot[patch_index],
+            emitted: self.patch_unshot_emitted[patch_index],
+            elements: self.element_unshot[first..first + patch.element_count as usize].to_vec(),
+        }
+    }
+
+    /// A shot of `taken` (what [`ElementBooks::unshot_of`] read from patch `patch_index`)
+    /// along `form_factors` (Cohen et al. 1988: ΔB_j += ρ_j ΔB_i F_ij A_i / A_j, and the part
+    /// of it that is the patch's own emission counted as direct light); the power shot,
+    /// ΔB_i A_i. `taken` leaves the patch's books: read just before, they are zero after; light
+    /// the patch received since stays unshot, to go with a later shot whose form factors follow
+    /// where on the patch it landed.
     pub fn shoot(
         &mut self,
         discretization: &Discretization,
         albedo: &[DVec3],
         patch_index: usize,
+        taken: &Unshot,
         form_factors: &SparseFormFactors,
     ) -> DVec3 {
         let (elements, patches) = (&discretization.elements, &discretization.patches);
         let patch = &patches[patch_index];
-        let shot_radiosity = std::mem::take(&mut self.patch_unshot[patch_index]);
-        let emitted = std::mem::take(&mut self.patch_unshot_emitted[patch_index]);
+        let (shot_radiosity, emitted) = (taken.radiosity, taken.emitted);
+        self.patch_unshot[patch_index] -= shot_radiosity;
+        self.patch_unshot_emitted[patch_index] -= emitted;
         let first = patch.first_element as usize;
-        for unshot in &mut self.element_unshot[first..first + patch.element_count as usize] {
-            *unshot = DVec3::ZERO;
+        let members = &mut self.element_unshot[first..first + patch.element_count as usize];
+        debug_assert_eq!(members.len(), taken.elements.len(), "a share per element");
+        for (unshot, share) in members.iter_mut().zip(&taken.elements) {
+            *unshot -= *share;
         }
         let shot_power = shot_radiosity * patch.area;
         // A layer whose light has not reached the patch has nothing to shoot.

@@ -24,7 +24,7 @@
 
 use glam::DVec3;
 
-use super::element_books::ElementBooks;
+use super::element_books::{ElementBooks, Unshot};
 use super::{Solution, Solver, StopReason};
 use crate::core::formfactor::SparseFormFactors;
 use crate::core::scene::Scene;
@@ -51,6 +51,7 @@ impl Solver {
         surface_layer: &dyn Fn(u32) -> u32,
     ) {
         assert_eq!(self.shots, 0, "layers must be split before shooting");
+        self.books_changed();
         assert!(
             !self.signed,
             "a resumed solve has one layer (its sources are deltas)"
@@ -91,12 +92,19 @@ impl Solver {
     }
 
     /// Every layer's part of a shot whose form factors the whole computed.
-    pub(super) fn shoot_layers(&mut self, patch_index: usize, form_factors: &SparseFormFactors) {
-        for books in &mut self.layers {
+    pub(super) fn shoot_layers(
+        &mut self,
+        patch_index: usize,
+        taken: &[Unshot],
+        form_factors: &SparseFormFactors,
+    ) {
+        debug_assert_eq!(taken.len(), self.layers.len(), "one share per layer");
+        for (books, taken) in self.layers.iter_mut().zip(taken) {
             books.shoot(
                 &self.discretization,
                 &self.element_albedo,
                 patch_index,
+                taken,
                 form_factors,
             );
         }

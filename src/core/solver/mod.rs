@@ -4,7 +4,8 @@
 //! Each shot takes the patch i with the largest unshot power ΔB_i A_i, computes its form factors to
 //! every element j (patch-to-element, averaged over stratified shooting points), and distributes:
 //!   ΔB_j += ρ_j ΔB_i F_ij A_i / A_j          (reciprocity: F_ji = F_ij A_i / A_j)
-//! Each element's gain joins its patch's unshot radiosity; then ΔB_i = 0. Per channel, RGB.
+//! Each element's gain joins its patch's unshot radiosity; then ΔB_i = 0 (less what the patch
+//! received since its form factors were computed, in a batch: [`Solver::solve`]). Per channel, RGB.
 //! Each element also keeps its own share ΔB_j of that unshot radiosity, and a patch shoots its
 //! power spread as its elements' shares are (its shooting and near-field points weighted by the
 //! element under them): F_ij above is then (1/Φ_i) ∫_{A_i} ΔB(x) F(dA_x → A_j) dA_x, which for a
@@ -48,25 +49,30 @@
 //! The ambient term (ibid. §4) is for intermediate display only; the solution never includes it:
 //!   ambient = R · Σ ΔB_i A_i / Σ A_i,  R = 1 / (1 − ρ_avg),  ρ_avg = Σ ρ_i A_i / Σ A_i.
 //!
-//! Determinism: the patch choice is a pure function of the state (ties to the lower index), the
-//! projectors are deterministic per seed, and every sum runs in a fixed order, so the result is
-//! byte-identical whatever rayon's thread count.
+//! Determinism: each batch's patches are a pure function of the state (ties to the lower index),
+//! the shots of a batch a run stopped in are booked first when it resumes, the projectors are
+//! deterministic per seed, and every sum runs in a fixed order, so the result is byte-identical
+//! whatever rayon's thread count, and whether a solve runs through or stops and resumes
+//! (previews).
 
 use glam::DVec3;
 use rayon::prelude::*;
+use std::collections::VecDeque;
 use std::ops::ControlFlow;
 
 use crate::core::formfactor::area::{AreaSampling, area_form_factors};
-use crate::core::formfactor::{Projector, ReceiverSet, mix_seed};
+use crate::core::formfactor::{Projector, ReceiverSet, ShotLoss, SparseFormFactors, mix_seed};
 use crate::core::geometry::Placement;
 use crate::core::patches::Discretization;
 use crate::core::scene::Scene;
 use crate::core::sealing::{point_is_sealed, sealing_gap};
-use element_books::ElementBooks;
+use element_books::{ElementBooks, Unshot};
+use queue::PowerQueue;
 
 mod books;
 mod element_books;
 mod layers;
+mod queue;
 mod resume;
 mod settings;
 
@@ -75,9 +81,6 @@ pub use layers::layer_sum;
 pub use resume::{SolverState, SourceChange, emitter_power};
 pub use settings::SolverSettings;
 pub(crate) use settings::yes;
-
-/// Patches per parallel task when looking for the brightest.
-const PATCHES_PER_TASK: usize = 8192;
 
 /// The solver's state; [`Solver::solve`] runs it, and it can be inspected or resumed between runs.
 pub struct Solver {
@@ -105,6 +108,10 @@ pub struct Solver {
     resumed_shots: usize,
     /// Per layer, its share of the books ([`layers`]); empty: one solution.
     layers: Vec<ElementBooks>,
+    /// The shots of the batch the last run stopped in, not yet booked: the next run books them
+    /// first, so that stopping and resuming shoots what running through would. Anything else
+    /// that changes the books drops them ([`Solver::books_changed`]).
+    pending: VecDeque<PlannedShot>,
 }
 
 impl Solver {
@@ -141,6 +148,7 @@ impl Solver {
             signed: false,
             resumed_shots: 0,
             layers: Vec::new(),
+            pending: VecDeque::new(),
             discretization,
         }
     }
@@ -159,6 +167,7 @@ impl Solver {
             "one albedo per element"
         );
         assert_eq!(self.shots, 0, "albedo must be set before shooting");
+        self.books_changed();
         self.element_albedo = albedo;
     }
 
@@ -172,6 +181,7 @@ impl Solver {
             self.books.irradiance.len(),
             "one value per element"
         );
+        self.books_changed();
         for (j, e) in per_element.iter().enumerate() {
             if *e == DVec3::ZERO {
                 continue;
@@ -196,6 +206,7 @@ impl Solver {
             self.shots, 0,
             "emission can be replaced only before shooting"
         );
+        self.books_changed();
         let emitted = self.books.take_emission(&self.discretization);
         self.energy.unshot -= emitted;
         let landed: DVec3 = per_element
@@ -243,26 +254,72 @@ impl Solver {
 
     /// Shoots until converged, capped or cancelled; `on_shot` runs after every shot and may stop
     /// the run by returning `ControlFlow::Break(())` (the state stays valid and can be resumed).
+    ///
+    /// Shots go in batches ([`SolverSettings::batch_shots`]): the batch's patches are the
+    /// brightest at its start, their form factors are computed in parallel for the unshot light
+    /// each holds then (it sets the shooting density and resolution), and the shots are then
+    /// booked one after the other, each taking that light. What an earlier shot of the batch
+    /// gives a later one's patch stays unshot for a later batch: shot at once, it would leave
+    /// from where the patch's earlier light was, not from where it landed (on tests/solver.rs's
+    /// uniform closed box in batches of 8 the largest element error is 0.4% with each shot
+    /// taking the light it was planned for, 1.1% with it taking all its patch holds, 0.35% one
+    /// shot at a time). The stop tests run before every booked shot, as in a one-at-a-time
+    /// solve; the shots of a batch a run stops in are kept and booked first by the next run
+    /// (`pending`).
     pub fn solve(&mut self, mut on_shot: impl FnMut(&Progress) -> ControlFlow<()>) -> Solution {
         let emitted = self.energy.emitted.element_sum();
-        let stop = loop {
-            let unshot = self.unshot_magnitude();
-            if unshot <= self.settings.convergence * emitted {
-                break StopReason::Converged;
+        let batch_size = self.settings.batch_for(self.discretization.patches.len());
+        let mut queue =
+            PowerQueue::new((0..self.discretization.patches.len()).map(|i| self.patch_power(i)));
+        let stop_before_shot = |solver: &Self, queue: &PowerQueue| {
+            if solver.converged(queue, emitted) {
+                Some(StopReason::Converged)
+            } else if solver.shots - solver.resumed_shots >= solver.settings.max_shots {
+                Some(StopReason::ShotCap)
+            } else {
+                None
             }
-            if self.shots - self.resumed_shots >= self.settings.max_shots {
-                break StopReason::ShotCap;
+        };
+        let stop = 'solve: loop {
+            if self.pending.is_empty() {
+                if let Some(stop) = stop_before_shot(self, &queue) {
+                    break stop;
+                }
+                let left = self.settings.max_shots - (self.shots - self.resumed_shots);
+                // The brightest always, the others only where they hold power.
+                let batch: Vec<usize> = queue
+                    .brightest(batch_size.min(left))
+                    .into_iter()
+                    .enumerate()
+                    .filter(|(k, (power, _))| *k == 0 || *power > 0.0)
+                    .map(|(_, (_, patch))| patch)
+                    .collect();
+                if batch.is_empty() {
+                    // No patches: nothing can ever be shot.
+                    break StopReason::Converged;
+                }
+                let planned = self.plan_shots(&batch);
+                self.pending.extend(planned);
+            } else if let Some(stop) = stop_before_shot(self, &queue) {
+                break stop;
             }
-            let patch = self.brightest_patch();
-            self.shoot(patch);
-            let progress = Progress {
-                shots: self.shots,
-                patch,
-                unshot_fraction: self.unshot_magnitude() / emitted,
-                energy: self.energy,
-            };
-            if on_shot(&progress).is_break() {
-                break StopReason::Cancelled;
+            while let Some(shot) = self.pending.pop_front() {
+                let patch = shot.patch;
+                self.book_shot(shot, &mut queue);
+                let progress = Progress {
+                    shots: self.shots,
+                    patch,
+                    unshot_fraction: self.unshot_magnitude(&queue) / emitted,
+                    energy: self.energy,
+                };
+                if on_shot(&progress).is_break() {
+                    break 'solve StopReason::Cancelled;
+                }
+                if !self.pending.is_empty()
+                    && let Some(stop) = stop_before_shot(self, &queue)
+                {
+                    break 'solve stop;
+                }
             }
         };
         self.solution(stop)
@@ -306,68 +363,98 @@ impl Solver {
         interreflection * self.energy.unshot / total_area
     }
 
+    /// Whether the unshot power is down to `convergence` × `emitted`. For a signed solve the
+    /// queue's total decides unless it lies so near the threshold that summing the patches in
+    /// order (rounded differently, by at most about P ε of the total) might decide otherwise;
+    /// then that sum decides, so the stop is the same shot as with one patch summed after
+    /// another.
+    fn converged(&self, queue: &PowerQueue, emitted: f64) -> bool {
+        let threshold = self.settings.convergence * emitted;
+        let unshot = self.unshot_magnitude(queue);
+        if !self.signed || (unshot - threshold).abs() > 1e-9 * unshot.max(threshold) {
+            return unshot <= threshold;
+        }
+        let in_order: f64 = (0..self.discretization.patches.len())
+            .map(|i| self.patch_power(i))
+            .sum();
+        in_order <= threshold
+    }
+
     /// The unshot power the convergence test weighs, channels summed: the books' own where it
     /// cannot be negative; for a signed solve the sum of its magnitudes over patches and
-    /// channels (positive and negative power left would otherwise cancel in the books).
-    fn unshot_magnitude(&self) -> f64 {
-        if !self.signed {
-            return self.energy.unshot.element_sum();
-        }
-        // In patch order, so the sum does not depend on the thread count.
-        self.discretization
-            .patches
-            .iter()
-            .zip(&self.books.patch_unshot)
-            .map(|(patch, unshot)| unshot.abs().element_sum() * patch.area)
-            .sum()
-    }
-
-    /// The patch with the most unshot power, ties to the lower index. In parallel over patches:
-    /// the maximum under that order is associative and commutative, so the choice does not depend
-    /// on the thread count.
-    fn brightest_patch(&self) -> usize {
-        let better = |a: (f64, usize), b: (f64, usize)| {
-            if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-                b
-            } else {
-                a
-            }
-        };
-        self.discretization
-            .patches
-            .par_iter()
-            .zip(&self.books.patch_unshot)
-            .enumerate()
-            .with_min_len(PATCHES_PER_TASK)
-            .map(|(i, (patch, unshot))| {
-                let power = if self.signed {
-                    unshot.abs().element_sum()
-                } else {
-                    unshot.element_sum()
-                };
-                (power * patch.area, i)
-            })
-            .reduce(|| (f64::NEG_INFINITY, 0), better)
-            .1
-    }
-
-    fn shoot(&mut self, patch_index: usize) {
-        let patch = &self.discretization.patches[patch_index];
-        let shot_radiosity = self.books.patch_unshot[patch_index];
-        let shot_power = shot_radiosity * patch.area;
-        let seed = mix_seed(self.settings.seed, self.shots as u64);
-        // A signed shot's resolution follows the power it moves, whichever its sign.
-        let power = if self.signed {
-            shot_power.abs().element_sum()
+    /// channels (positive and negative power left would otherwise cancel in the books), which
+    /// `queue` keeps.
+    fn unshot_magnitude(&self, queue: &PowerQueue) -> f64 {
+        if self.signed {
+            queue.total()
         } else {
-            shot_power.element_sum()
+            self.energy.unshot.element_sum()
+        }
+    }
+
+    /// Patch `patch`'s unshot power as the one number shots are chosen and resolved by,
+    /// channels summed: its magnitude for a signed solve, whichever its sign.
+    fn patch_power(&self, patch: usize) -> f64 {
+        let unshot = self.books.patch_unshot[patch];
+        let radiosity = if self.signed {
+            unshot.abs().element_sum()
+        } else {
+            unshot.element_sum()
         };
-        let first = *self.first_shot_power.get_or_insert(power);
-        let level = self.settings.level_for(power, first);
-        self.shots_by_level[level as usize] += 1;
+        radiosity * self.discretization.patches[patch].area
+    }
+
+    /// The form factors of the next shots, from `patches` in that order, computed in parallel
+    /// (see [`Solver::solve`]); each shot's seed is its index among all shots, and its resolution
+    /// follows the power its patch holds now.
+    fn plan_shots(&mut self, patches: &[usize]) -> Vec<PlannedShot> {
+        let levels: Vec<u32> = patches
+            .iter()
+            .map(|&i| {
+                // A signed shot's resolution follows the power it moves, whichever its sign.
+                let shot_power = self.books.patch_unshot[i] * self.discretization.patches[i].area;
+                let power = if self.signed {
+                    shot_power.abs().element_sum()
+                } else {
+                    shot_power.element_sum()
+                };
+                let first = *self.first_shot_power.get_or_insert(power);
+                self.settings.level_for(power, first)
+            })
+            .collect();
         let settings = self.settings;
+        for &level in &levels {
+            self.projectors[level as usize]
+                .get_or_insert_with(|| settings.projector_at_level(level));
+        }
+        let this = &*self;
+        if let [patch] = patches {
+            // On the calling thread: a pool hop per shot costs more than a weak shot.
+            return vec![this.plan_shot(*patch, levels[0], this.shots)];
+        }
+        patches
+            .par_iter()
+            .zip(&levels)
+            .enumerate()
+            .map(|(k, (&patch, &level))| this.plan_shot(patch, level, this.shots + k))
+            .collect()
+    }
+
+    /// The form factors of shot number `shot` from patch `patch_index` at resolution `level`.
+    fn plan_shot(&self, patch_index: usize, level: u32, shot: usize) -> PlannedShot {
+        let patch = &self.discretization.patches[patch_index];
+        let taken = self.books.unshot_of(&self.discretization, patch_index);
+        let layers_taken = self
+            .layers
+            .iter()
+            .map(|books| books.unshot_of(&self.discretization, patch_index))
+            .collect();
+        let shot_radiosity = taken.radiosity;
+        let settings = &self.settings;
+        let seed = mix_seed(settings.seed, shot as u64);
         let projector = self.projectors[level as usize]
-            .get_or_insert_with(|| settings.projector_at_level(level));
+            .as_ref()
+            .expect("plan_shots builds every level's projector");
         // The patch shoots its power spread as its elements' unshot radiosity is (each shooting
         // and near-field point weighs the density of the element under it), and never from
         // where it is sealed (`crate::core::sealing`): rays from under a light panel or inside a
@@ -375,8 +462,8 @@ impl Solver {
         // them the power. (Cornell box, 0.25 m patches: 1.3% of the emitted power was lost so.)
         let members =
             patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
-        let elements = &self.discretization.elements[members.clone()];
-        let unshot = &self.books.element_unshot[members.clone()];
+        let elements = &self.discretization.elements[members];
+        let unshot = &taken.elements;
         // A signed shot is spread by its elements' shares of its sign; one whose channels
         // disagree in sign (a recoloured light) has no one density and shoots uniformly.
         let sign = if shot_radiosity.cmpge(DVec3::ZERO).all() {
@@ -413,11 +500,11 @@ impl Solver {
             Some(patch.surface),
             &self.receivers,
             &AreaSampling {
-                points: self.settings.shooting_points,
-                near_field_points: self.settings.near_field_points_at_level(level),
-                reciprocal_near_field: self.settings.reciprocal_near_field,
+                points: settings.shooting_points,
+                near_field_points: settings.near_field_points_at_level(level),
+                reciprocal_near_field: settings.reciprocal_near_field,
             },
-            if self.settings.jitter {
+            if settings.jitter {
                 Placement::Jittered(mix_seed(seed, 0x717))
             } else {
                 Placement::Centroid
@@ -425,10 +512,39 @@ impl Solver {
             density,
             seed,
         );
+        PlannedShot {
+            patch: patch_index,
+            level,
+            taken,
+            layers_taken,
+            form_factors,
+            loss,
+        }
+    }
+
+    /// Drops the pending shots (see the field): their form factors were computed for books that
+    /// are no longer there.
+    pub(super) fn books_changed(&mut self) {
+        self.pending.clear();
+    }
+
+    /// Books a planned shot: the unshot light it took goes along its form factors. `queue`
+    /// follows the patches whose power changed: the shooter's and its receivers'.
+    fn book_shot(&mut self, shot: PlannedShot, queue: &mut PowerQueue) {
+        let PlannedShot {
+            patch: patch_index,
+            level,
+            taken,
+            layers_taken,
+            form_factors,
+            loss,
+        } = shot;
+        self.shots_by_level[level as usize] += 1;
         let shot_power = self.books.shoot(
             &self.discretization,
             &self.element_albedo,
             patch_index,
+            &taken,
             &form_factors,
         );
         // The books follow each receiver: what it absorbs, and what it reflects (now unshot).
@@ -444,9 +560,31 @@ impl Solver {
         }
         self.energy.escaped += shot_power * loss.escaped;
         self.energy.back_face += shot_power * loss.back_face;
-        self.shoot_layers(patch_index, &form_factors);
+        self.shoot_layers(patch_index, &layers_taken, &form_factors);
         self.shots += 1;
+        queue.set(patch_index, self.patch_power(patch_index));
+        // Hits come in element order, and a patch's elements are consecutive.
+        let mut last = None;
+        for (j, _) in form_factors.iter() {
+            let patch = self.discretization.elements[j as usize].patch as usize;
+            if last != Some(patch) {
+                queue.set(patch, self.patch_power(patch));
+                last = Some(patch);
+            }
+        }
     }
+}
+
+/// A shot whose form factors are computed and not yet booked.
+struct PlannedShot {
+    patch: usize,
+    level: u32,
+    /// The unshot light the form factors were computed for, which the shot takes.
+    taken: Unshot,
+    /// Each layer's share of it.
+    layers_taken: Vec<Unshot>,
+    form_factors: SparseFormFactors,
+    loss: ShotLoss,
 }
 
 /// The element of a patch's `elements` that holds `x` (a point of the patch's plane): the one

@@ -62,7 +62,8 @@ pub struct SourceChange<'a> {
 impl Solver {
     /// The state to resume from later (see the module docs); `None` while an emitter's own
     /// emission is still to be shot (a resumed solve would not know it), which never holds
-    /// once [`Solver::replace_emission_with`] took it.
+    /// once [`Solver::replace_emission_with`] took it. Shots planned in a batch and not booked
+    /// are not part of it: a solve resumed from it plans afresh.
     pub fn state(&self, scene: &Scene) -> Option<SolverState> {
         if self
             .books
@@ -167,6 +168,7 @@ impl Solver {
             .all(|&k| k == n),
             "one value per element"
         );
+        self.books_changed();
         let old_power = emitter_power(&self.discretization, |s| change.old_surface_emission[s]);
         let new_power = emitter_power(&self.discretization, |s| scene.surfaces[s].emission);
         let (mut landed_emitters, mut landed_lights) = (DVec3::ZERO, DVec3::ZERO);

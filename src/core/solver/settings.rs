@@ -9,6 +9,11 @@ use crate::core::formfactor::{
 };
 use crate::core::patches::SubdivisionSettings;
 
+/// Patches per shot of a batch when [`SolverSettings::batch_shots`] is 0.
+pub const PATCHES_PER_BATCHED_SHOT: usize = 256;
+/// The most shots a batch holds when [`SolverSettings::batch_shots`] is 0.
+pub const MAX_BATCH_SHOTS: usize = 16;
+
 /// Everything that decides a solution.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SolverSettings {
@@ -48,6 +53,12 @@ pub struct SolverSettings {
     /// bake's element budget converges in about 3.5 shots a patch, some 200,000 shots.
     pub max_shots: usize,
     pub seed: u64,
+    /// Shots whose form factors are computed together, in parallel (see
+    /// [`crate::core::solver::Solver::solve`]);
+    /// 0 picks by the patch count ([`SolverSettings::batch_for`]), 1 shoots one at a time. The
+    /// result depends on it, never on the thread count.
+    #[serde(default)]
+    pub batch_shots: usize,
 }
 
 impl Default for SolverSettings {
@@ -66,6 +77,7 @@ impl Default for SolverSettings {
             convergence: 1e-3,
             max_shots: 1_000_000,
             seed: 0x5ad1_0517,
+            batch_shots: 0,
         }
     }
 }
@@ -137,6 +149,18 @@ impl SolverSettings {
             return 0;
         }
         (-2.0 * m.log2()).floor() as u32
+    }
+
+    /// The shots per batch for a scene of `patches` patches: `batch_shots` where set; else one
+    /// shot per [`PATCHES_PER_BATCHED_SHOT`] patches, from 1 to [`MAX_BATCH_SHOTS`]. A batch's later
+    /// shots go out before what its earlier shots gave to patches outside it is shot, a
+    /// reordering of progressive refinement that stays small while the batch is a small part of
+    /// the patches.
+    pub fn batch_for(&self, patches: usize) -> usize {
+        if self.batch_shots > 0 {
+            return self.batch_shots;
+        }
+        (patches / PATCHES_PER_BATCHED_SHOT).clamp(1, MAX_BATCH_SHOTS)
     }
 
     /// The level of a shot of power `power` when the first shot carried `first`.

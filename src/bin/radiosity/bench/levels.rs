@@ -264,7 +264,10 @@ fn markdown(
          `src/bake/budget.rs`; the report's `warnings` say when), its texel density falls and its patches grow, so \
          the texels, elements and shots — the direct light's, the solve's and the texels' work — stop growing with \
          the triangles; what still grows is what every triangle costs (unwrap, subdivide). The element count moves \
-         in steps as the patch size grows, and the solve's time with it. The meshes' lightmaps ship \
+         in steps as the patch size grows, and the solve's time with it. By default the solve shoots in \
+         batches whose form factors are computed in parallel, one shot per 256 patches, up to 16 \
+         (docs/design.md §1). \
+         The meshes' lightmaps ship \
          packed into atlas pages (`src/io/pages.rs`): the lightmap files are the pages.\n\n\
          | triangles | meshes | texels | lightmap files | elements | shots | stop |",
         targets.join(", "),
