@@ -44,6 +44,16 @@ fn a_closed_uniform_box_reaches_e_over_one_minus_rho_everywhere() {
         };
         let solution = solve(&scene, subdivision, settings);
         assert_eq!(solution.stop, StopReason::Converged);
+        let largest = solution
+            .radiosity
+            .iter()
+            .flat_map(|b| b.to_array())
+            .fold(0.0f64, |m, b| m.max((b - truth).abs() / truth));
+        eprintln!(
+            "{method:?}, weak shots {weak_shot_resolution}, batches of {batch_shots}: largest \
+             element error {:.2}%",
+            100.0 * largest
+        );
         for (j, b) in solution.radiosity.iter().enumerate() {
             for c in 0..3 {
                 assert!(

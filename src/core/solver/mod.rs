@@ -260,12 +260,12 @@ impl Solver {
     /// each holds then (it sets the shooting density and resolution), and the shots are then
     /// booked one after the other, each taking that light. What an earlier shot of the batch
     /// gives a later one's patch stays unshot for a later batch: shot at once, it would leave
-    /// from where the patch's earlier light was, not from where it landed (on tests/solver.rs's
-    /// uniform closed box in batches of 8 the largest element error is 0.4% with each shot
-    /// taking the light it was planned for, 1.1% with it taking all its patch holds, 0.35% one
-    /// shot at a time). The stop tests run before every booked shot, as in a one-at-a-time
-    /// solve; the shots of a batch a run stops in are kept and booked first by the next run
-    /// (`pending`).
+    /// from where the patch's earlier light was, not from where it landed, an error of place
+    /// that no later shot undoes (on tests/solver.rs's uniform closed box, booked as planned,
+    /// the largest element error is 0.40% in batches of 8 against 0.35% one shot at a time;
+    /// `--nocapture` prints them). The stop tests run before every booked shot, as in a
+    /// one-at-a-time solve; the shots of a batch a run stops in are kept and booked first by the
+    /// next run (`pending`).
     pub fn solve(&mut self, mut on_shot: impl FnMut(&Progress) -> ControlFlow<()>) -> Solution {
         let emitted = self.energy.emitted.element_sum();
         let batch_size = self.settings.batch_for(self.discretization.patches.len());
