@@ -239,6 +239,14 @@ fn a_baked_point_light_renders_like_bevys_realtime_point_light() {
     let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
     let name = format!("test_parity_{}.glb", std::process::id());
     std::fs::write(assets.join(&name), glb_bytes(&from_scene(&floor, &[light]))).unwrap();
+    // Removed however the test ends: a failed run must leave no scene in assets/.
+    struct RemoveOnDrop(std::path::PathBuf);
+    impl Drop for RemoveOnDrop {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+    let _scene_file = RemoveOnDrop(assets.join(&name));
     let mut options = DemoOptions::cornell_box();
     options.scene = name.clone();
     options.headless = true;
@@ -265,7 +273,6 @@ fn a_baked_point_light_renders_like_bevys_realtime_point_light() {
     });
     settle(&mut app, 3.0);
     let baked = capture(&mut app);
-    let _ = std::fs::remove_file(assets.join(&name));
 
     let mut worst: f32 = 0.0;
     let mut count = 0;

@@ -14,7 +14,8 @@
 //! Data flow: [`Scene`] → [`ContactCuts::find`] (per surface, the surfaces near it in a grid
 //! over their bounds; each one that stands on or passes through its plane gives the line where
 //! the two planes meet, kept where the other surface is within the sealing gap; each one lying
-//! against it gives its outline's edges; only lines whose contact crosses the surface are kept)
+//! against it gives its outline's edges; the lines whose contact crosses the surface cut it, and
+//! those of standing surfaces that only touch it still part clusters: [`ContactCuts::separates`])
 //! → [`crate::core::patches::Discretization`] cuts each patch of the surface along the lines
 //! whose contact crosses it ([`ContactCuts::cut`]) and then cuts every piece into elements.
 //!
@@ -45,6 +46,11 @@ pub struct ContactCuts {
     /// Per surface, its contact lines in the order of the surfaces that give them (empty: none,
     /// and for a scene found with no cuts at all, no entries).
     lines: Vec<Vec<Line>>,
+    /// Per surface, the contact lines of surfaces standing on it or passing through it that cut
+    /// nothing of it (a wall standing along its edge, or on the seam between it and a coplanar
+    /// neighbour): they cut no piece, but a cluster must not grow across them
+    /// ([`Self::separates`]).
+    touching: Vec<Vec<Line>>,
     /// Pieces narrower than this are not cut off.
     width: f64,
     /// Coincident faces over part of a surface: its pieces under them are not modelled.
@@ -59,6 +65,11 @@ struct Line {
     along: DVec3,
     across: DVec3,
     span: (f64, f64),
+    /// The cosine between this surface's normal and that of the surface giving the line: near
+    /// 1 for a coplanar neighbour or a decal lying on it, near 0 for a wall standing on it.
+    /// A line from a surface turning less than a cluster's angle parts no cluster
+    /// ([`ContactCuts::separates`]).
+    facing: f64,
 }
 
 impl ContactCuts {
@@ -75,17 +86,24 @@ impl ContactCuts {
         let width = 0.01 * gap;
         // Once per surface, not once per pair of neighbours.
         let normals: Vec<DVec3> = scene.surfaces.iter().map(|s| s.normal()).collect();
-        let lines = (0..scene.surfaces.len())
+        let (lines, touching) = (0..scene.surfaces.len())
             .into_par_iter()
             .map(|s| {
-                let mut lines = contact_lines(scene, &normals, s, &grid.near(scene, s), gap);
+                let lines = contact_lines(scene, &normals, s, &grid.near(scene, s), gap);
                 // Only lines whose contact crosses the surface itself can cut a part of it.
-                lines.retain(|line| split(&scene.surfaces[s].vertices, line, width).is_some());
-                lines
+                let (lines, mut touching): (Vec<Line>, Vec<Line>) = lines
+                    .into_iter()
+                    .partition(|line| split(&scene.surfaces[s].vertices, line, width).is_some());
+                // Of those, only surfaces standing on it or passing through it part clusters: an
+                // outline lying against it that cuts nothing, a back-to-back twin's say, would
+                // part every seam of a two-sided sheet.
+                touching.retain(|line| line.facing.abs() < PARALLEL_COS);
+                (lines, touching)
             })
-            .collect();
+            .unzip();
         Self {
             lines,
+            touching,
             width,
             covers: Covers::find(scene, gap),
         }
@@ -116,6 +134,34 @@ impl ContactCuts {
         }
         let pieces = cut(polygon, lines, self.width);
         (pieces.len() > 1).then_some(pieces)
+    }
+
+    /// Whether a contact line of surface `surface` (one that cuts it, or one of a surface
+    /// standing on it that only touches it), given by a surface whose normal is further than
+    /// `min_cos` (a cosine) from its own, runs between points `a` and `b` of its plane: the
+    /// segment from `a` to `b` crosses the line, more than the cut width from either, within
+    /// the contact's own span. Clusters grow only between members it does not separate
+    /// ([`crate::core::patches::Discretization::uniform`]): never across a wall's foot, but
+    /// across the gentle bend of a curved mesh and the outline of a decal.
+    pub fn separates(&self, surface: usize, a: DVec3, b: DVec3, min_cos: f64) -> bool {
+        let width = self.width;
+        [&self.lines, &self.touching]
+            .into_iter()
+            .filter_map(|lines| lines.get(surface))
+            .flatten()
+            .filter(|line| line.facing < min_cos)
+            .any(|line| {
+                let (da, db) = (
+                    line.across.dot(a - line.origin),
+                    line.across.dot(b - line.origin),
+                );
+                if !((da > width && db < -width) || (da < -width && db > width)) {
+                    return false;
+                }
+                let crossing = a + (b - a) * (da / (da - db));
+                let x = line.along.dot(crossing - line.origin);
+                x >= line.span.0 - width && x <= line.span.1 + width
+            })
     }
 
     /// Whether surface `surface` has contact lines or covers at all (if not, [`Self::cut`] cuts
@@ -176,6 +222,7 @@ fn contact_lines(scene: &Scene, normals: &[DVec3], s: usize, near: &[u32], gap: 
                     along,
                     across: along.cross(normal),
                     span: (0.0, length),
+                    facing: normal.dot(other_normal),
                 });
             }
             continue;
@@ -206,6 +253,7 @@ fn contact_lines(scene: &Scene, normals: &[DVec3], s: usize, near: &[u32], gap: 
             along,
             across,
             span: (lo, hi),
+            facing: normal.dot(other_normal),
         });
     }
     lines

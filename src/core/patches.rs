@@ -19,9 +19,11 @@
 //! patch_size / elements_per_patch_edge, and a facet smaller than that is one element. A
 //! parallelogram becomes a grid; any other convex polygon becomes its fan of triangles, each cut
 //! into congruent sub-triangles, so no element is thinner than its surface. Facets smaller than a
-//! patch that curve gently are clustered into one shooting patch (see [`Discretization::uniform`]).
+//! patch that curve gently, and the pieces of surfaces thinner than an element (a floor laid in
+//! slivers), are clustered into one shooting patch (see [`Discretization::uniform`]); clustering
+//! follows shared vertices, so slivers that meet in T-junctions stay apart.
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::core::cuts::ContactCuts;
@@ -44,10 +46,12 @@ pub struct SubdivisionSettings {
     /// a patch smaller than `patch_size` gets only as many as keep elements
     /// `patch_size / elements_per_patch_edge` long.
     pub elements_per_patch_edge: usize,
-    /// Surfaces smaller than a patch (the facets of a tessellated curved mesh) that share a
-    /// vertex, emit nothing and whose normals lie within this angle (degrees) of a cluster's
-    /// first member are shot together as one patch (see [`Discretization::uniform`]); 0 shoots
-    /// every surface on its own.
+    /// Surfaces of at most four vertices smaller than a patch (the facets of a tessellated
+    /// curved mesh), and the patch-sized pieces of such surfaces thinner than an element, that
+    /// share a vertex, emit nothing, lie within half a patch of a cluster's first member, whose
+    /// normals lie within this angle (degrees) of its normal and that no contact line parts
+    /// from its members are shot together as one patch (see [`Discretization::uniform`]); 0
+    /// shoots every surface on its own.
     #[serde(default = "default_cluster_angle")]
     pub cluster_angle_degrees: f64,
     /// Cut surfaces along their contacts (walls standing on them, panels lying against them)
@@ -172,6 +176,14 @@ impl Discretization {
     /// normal is nearest the cluster's area-weighted mean normal, with that facet's normal: a
     /// true tangent plane of the mesh there, so on a convex mesh no ray leaves into the mesh
     /// itself. The error is that of treating the cluster as planar, at most the angle bound.
+    ///
+    /// A surface thinner than an element (a floor laid in 1 mm strips) would give patches as
+    /// thin, thousands of them for the light of a few: its patch-sized pieces join clusters the
+    /// same way, each piece a member, one piece of a surface at most per cluster; a piece a
+    /// contact cuts is never clustered. No member joins a cluster across a contact line from
+    /// any member ([`ContactCuts::separates`]: a wall standing on a seam between strips, or
+    /// beside a doorway). Members that lie in one plane and tile a rectangle, facets or pieces,
+    /// shoot from that rectangle, their union, rather than from one member.
     pub fn uniform(scene: &Scene, settings: &SubdivisionSettings) -> Result<Self, SceneError> {
         scene.validate()?;
         Self::uniform_with(scene, settings, &settings.contact_cuts(scene))
@@ -194,7 +206,13 @@ impl Discretization {
         };
         let per_edge = settings.elements_per_patch_edge.max(1);
         let element_size = patch_size / per_edge as f64;
-        let clusters = clusters(scene, patch_size, settings.cluster_angle_degrees);
+        let clusters = clusters(
+            scene,
+            cuts,
+            patch_size,
+            element_size,
+            settings.cluster_angle_degrees,
+        );
         let mut out = Self::default();
         // Elements of one piece, cut to the element size (a piece smaller than a patch keeps the
         // element size, not the count).
@@ -207,9 +225,13 @@ impl Discretization {
             }
         };
         for cluster in &clusters {
-            if let [surface_index] = cluster[..] {
-                let surface = &scene.surfaces[surface_index as usize];
-                let patches = split_polygon(&surface.vertices, patch_size)
+            if let [member] = &cluster[..] {
+                let surface_index = member.surface;
+                let pieces = match &member.piece {
+                    Some(piece) => vec![piece.clone()],
+                    None => split_polygon(member.polygon(scene), patch_size),
+                };
+                let patches = pieces
                     .into_iter()
                     .flat_map(|patch| cut_parts(cuts, surface_index, patch));
                 for patch_vertices in patches {
@@ -231,44 +253,53 @@ impl Discretization {
             let first_element = out.elements.len() as u32;
             let patch_index = out.patches.len() as u32;
             let mut area_vector = DVec3::ZERO;
-            for &member in cluster {
-                let vertices = &scene.surfaces[member as usize].vertices;
-                area_vector += newell(vertices);
-                for part in cut_parts(cuts, member, vertices.clone()) {
-                    push_elements(&mut out, &part, member, patch_index);
+            // The members that kept elements (the others lie under coincident faces).
+            let mut kept = Vec::with_capacity(cluster.len());
+            for (position, member) in cluster.iter().enumerate() {
+                let polygon = member.polygon(scene);
+                area_vector += newell(polygon);
+                let before = out.elements.len();
+                for part in cut_parts(cuts, member.surface, polygon.to_vec()) {
+                    push_elements(&mut out, &part, member.surface, patch_index);
+                }
+                if out.elements.len() > before {
+                    kept.push(position);
                 }
             }
-            if out.elements.len() as u32 == first_element {
-                // Every member's pieces lie under coincident faces.
+            if kept.is_empty() {
                 continue;
             }
             let mean = area_vector.normalize_or_zero();
-            // Among the members that kept elements (the others lie under coincident faces).
-            let kept: Vec<u32> = cluster
+            let shooter = &cluster[*kept
                 .iter()
-                .copied()
-                .filter(|&m| {
-                    out.elements[first_element as usize..]
-                        .iter()
-                        .any(|e| e.surface == m)
+                .max_by(|&&a, &&b| {
+                    let along = |m: usize| scene.surfaces[cluster[m].surface as usize].normal();
+                    let (sa, sb) = (cluster[a].surface, cluster[b].surface);
+                    along(a)
+                        .dot(mean)
+                        .total_cmp(&along(b).dot(mean))
+                        .then(sb.cmp(&sa))
+                        .then(b.cmp(&a))
                 })
-                .collect();
-            let shooter = *kept
+                .expect("a cluster with elements has a member that kept them")];
+            let normal = scene.surfaces[shooter.surface as usize].normal();
+            let area: f64 = out.elements[first_element as usize..]
                 .iter()
-                .max_by(|a, b| {
-                    let along = |s: u32| scene.surfaces[s as usize].normal().dot(mean);
-                    along(**a).total_cmp(&along(**b)).then(b.cmp(a))
-                })
-                .expect("a cluster has members");
-            let shooter_surface = &scene.surfaces[shooter as usize];
+                .map(|e| e.area)
+                .sum();
+            let coplanar = cluster
+                .iter()
+                .all(|m| scene.surfaces[m.surface as usize].normal().dot(normal) >= 1.0 - 1e-9);
+            let polygons: Vec<&[DVec3]> = cluster.iter().map(|m| m.polygon(scene)).collect();
+            let outline = coplanar
+                .then(|| tiled_rectangle(&polygons, normal, area))
+                .flatten()
+                .unwrap_or_else(|| shooter.polygon(scene).to_vec());
             out.patches.push(Patch {
-                normal: shooter_surface.normal(),
-                area: out.elements[first_element as usize..]
-                    .iter()
-                    .map(|e| e.area)
-                    .sum(),
-                vertices: shooter_surface.vertices.clone(),
-                surface: shooter,
+                normal,
+                area,
+                vertices: outline,
+                surface: shooter.surface,
                 first_element,
                 element_count: out.elements.len() as u32 - first_element,
             });
@@ -387,23 +418,68 @@ fn cut_parts(cuts: &ContactCuts, surface: u32, polygon: Vec<DVec3>) -> Vec<Vec<D
         .collect()
 }
 
-/// The surfaces in shooting groups, in order of their first member: one surface alone, or a
-/// cluster of small facets (see [`Discretization::uniform`]).
-fn clusters(scene: &Scene, patch_size: f64, angle_degrees: f64) -> Vec<Vec<u32>> {
-    let surfaces = &scene.surfaces;
-    let clusterable: Vec<bool> = surfaces
-        .iter()
-        .map(|s| {
-            angle_degrees > 0.0
-                && s.vertices.len() <= 4
-                && s.emission == DVec3::ZERO
-                && longest_edge(&s.vertices) <= patch_size
-        })
-        .collect();
-    if !clusterable.iter().any(|c| *c) {
-        return (0..surfaces.len() as u32).map(|s| vec![s]).collect();
+/// One member of a shooting group: a whole surface (`piece` none), or one patch-sized piece of
+/// a surface thinner than an element (a strip of a floor laid in slivers).
+#[derive(Clone, Debug)]
+struct Member {
+    surface: u32,
+    piece: Option<Vec<DVec3>>,
+}
+
+impl Member {
+    fn polygon<'a>(&'a self, scene: &'a Scene) -> &'a [DVec3] {
+        self.piece
+            .as_deref()
+            .unwrap_or(&scene.surfaces[self.surface as usize].vertices)
     }
-    // Surfaces by shared (quantized) vertex.
+}
+
+/// Whether a polygon's mean width across its longest edge (its area over that edge) is under
+/// `size`: cut into patches, it would give patches narrower than an element, each shooting on
+/// its own.
+fn is_thin(vertices: &[DVec3], size: f64) -> bool {
+    0.5 * newell(vertices).length() < size * longest_edge(vertices)
+}
+
+/// The shooting groups, in order of their first member: one surface alone, or a cluster of
+/// small facets and thin pieces (see [`Discretization::uniform`]). A thin surface's pieces are
+/// members of their own; one a contact cuts is a group alone.
+fn clusters(
+    scene: &Scene,
+    cuts: &ContactCuts,
+    patch_size: f64,
+    element_size: f64,
+    angle_degrees: f64,
+) -> Vec<Vec<Member>> {
+    let surfaces = &scene.surfaces;
+    let mut units: Vec<(Member, bool)> = Vec::with_capacity(surfaces.len());
+    for (index, s) in surfaces.iter().enumerate() {
+        let surface = index as u32;
+        let plain = angle_degrees > 0.0 && s.vertices.len() <= 4 && s.emission == DVec3::ZERO;
+        if plain && longest_edge(&s.vertices) > patch_size && is_thin(&s.vertices, element_size) {
+            for piece in split_polygon(&s.vertices, patch_size) {
+                let clusterable = cuts.cut(index, &piece).is_none();
+                let member = Member {
+                    surface,
+                    piece: Some(piece),
+                };
+                units.push((member, clusterable));
+            }
+        } else {
+            let clusterable = plain && longest_edge(&s.vertices) <= patch_size;
+            units.push((
+                Member {
+                    surface,
+                    piece: None,
+                },
+                clusterable,
+            ));
+        }
+    }
+    if !units.iter().any(|(_, clusterable)| *clusterable) {
+        return units.into_iter().map(|(member, _)| vec![member]).collect();
+    }
+    // Members by shared (quantized) vertex.
     let extent = surfaces
         .iter()
         .flat_map(|s| &s.vertices)
@@ -415,55 +491,133 @@ fn clusters(scene: &Scene, patch_size: f64, angle_degrees: f64) -> Vec<Vec<u32>>
         [q.x as i64, q.y as i64, q.z as i64]
     };
     let mut by_vertex: std::collections::HashMap<[i64; 3], Vec<u32>> = Default::default();
-    for (index, surface) in surfaces.iter().enumerate() {
-        if clusterable[index] {
-            for v in &surface.vertices {
+    for (index, (member, clusterable)) in units.iter().enumerate() {
+        if *clusterable {
+            for v in member.polygon(scene) {
                 by_vertex.entry(key(*v)).or_default().push(index as u32);
             }
         }
     }
     let min_cos = angle_degrees.to_radians().cos();
     let radius = 0.5 * patch_size;
-    let mut assigned = vec![false; surfaces.len()];
-    let mut out = Vec::new();
-    for seed in 0..surfaces.len() {
+    let normal = |unit: usize| surfaces[units[unit].0.surface as usize].normal();
+    let centre = |unit: usize| centroid(units[unit].0.polygon(scene));
+    // Whether a contact line parts unit `n` from any of `members`: never across a wall's foot
+    // (though the wall stands on a seam), nor around a wall's end.
+    let parted = |members: &[usize], n: usize| {
+        let (candidate, candidate_centre) = (units[n].0.surface as usize, centre(n));
+        members.iter().any(|&m| {
+            let (member, member_centre) = (units[m].0.surface as usize, centre(m));
+            cuts.separates(member, member_centre, candidate_centre, min_cos)
+                || cuts.separates(candidate, member_centre, candidate_centre, min_cos)
+        })
+    };
+    let mut assigned = vec![false; units.len()];
+    let mut groups = Vec::new();
+    for seed in 0..units.len() {
         if assigned[seed] {
             continue;
         }
         assigned[seed] = true;
-        if !clusterable[seed] {
-            out.push(vec![seed as u32]);
+        if !units[seed].1 {
+            groups.push(vec![seed]);
             continue;
         }
-        let (seed_normal, seed_centre) =
-            (surfaces[seed].normal(), centroid(&surfaces[seed].vertices));
-        let mut members = vec![seed as u32];
+        let (seed_normal, seed_centre) = (normal(seed), centre(seed));
+        let mut members = vec![seed];
+        // A surface's pieces join a cluster one at most: the pieces of one thin triangle,
+        // together, are no rectangle and would shoot as though they were one surface's patch.
+        let seed_unit = &units[seed].0;
+        let mut pieces_of: Vec<u32> = seed_unit.piece.iter().map(|_| seed_unit.surface).collect();
         let mut next = 0;
         while next < members.len() {
-            let current = members[next] as usize;
+            let current = members[next];
             next += 1;
-            let mut neighbours: Vec<u32> = surfaces[current]
-                .vertices
+            let mut neighbours: Vec<u32> = units[current]
+                .0
+                .polygon(scene)
                 .iter()
                 .flat_map(|v| by_vertex.get(&key(*v)).into_iter().flatten().copied())
                 .collect();
             neighbours.sort_unstable();
             neighbours.dedup();
-            for n in neighbours {
-                let candidate = &surfaces[n as usize];
-                if assigned[n as usize]
-                    || candidate.normal().dot(seed_normal) < min_cos
-                    || (centroid(&candidate.vertices) - seed_centre).length() > radius
+            for n in neighbours.into_iter().map(|n| n as usize) {
+                let (candidate, candidate_centre) = (&units[n].0, centre(n));
+                let is_piece = candidate.piece.is_some();
+                if assigned[n]
+                    || normal(n).dot(seed_normal) < min_cos
+                    || (candidate_centre - seed_centre).length() > radius
+                    || (is_piece && pieces_of.contains(&candidate.surface))
+                    || parted(&members, n)
                 {
                     continue;
                 }
-                assigned[n as usize] = true;
+                if is_piece {
+                    pieces_of.push(candidate.surface);
+                }
+                assigned[n] = true;
                 members.push(n);
             }
         }
-        out.push(members);
+        groups.push(members);
     }
-    out
+    let mut units: Vec<Option<Member>> = units.into_iter().map(|(m, _)| Some(m)).collect();
+    groups
+        .into_iter()
+        .map(|group| {
+            group
+                .into_iter()
+                .map(|unit| units[unit].take().expect("each unit in one group"))
+                .collect()
+        })
+        .collect()
+}
+
+/// The rectangle that `polygons` tile, when they lie in one plane with normal `normal` and their
+/// `area` fills the rectangle of their extent (to 1e-6): the outline a cluster of coplanar
+/// pieces shoots from, instead of one member's. Its sides are tried along each edge of the
+/// first polygon. The area test assumes the members do not overlap (coincident faces are left
+/// out before: [`ContactCuts::is_covered`]).
+fn tiled_rectangle(polygons: &[&[DVec3]], normal: DVec3, area: f64) -> Option<Vec<DVec3>> {
+    let origin = *polygons.first()?.first()?;
+    let points = || polygons.iter().flat_map(|p| p.iter().copied());
+    let extent = points().fold(0.0f64, |m, v| m.max((v - origin).length()));
+    if area.is_nan()
+        || area <= 0.0
+        || points().any(|v| (v - origin).dot(normal).abs() > 1e-9 * extent)
+    {
+        return None;
+    }
+    let first = polygons[0];
+    (0..first.len()).find_map(|k| {
+        let u = (first[(k + 1) % first.len()] - first[k])
+            .reject_from_normalized(normal)
+            .normalize_or_zero();
+        if u == DVec3::ZERO {
+            return None;
+        }
+        let w = normal.cross(u);
+        let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
+        for v in points() {
+            let p = DVec2::new((v - origin).dot(u), (v - origin).dot(w));
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        let size = hi - lo;
+        // Lifted off the members' plane by far more than rounding (and far less than anything
+        // seen): a ray shot from inside another member's outline would otherwise hit that
+        // member at t ≈ 0 on a tilted plane, where its points lie a rounding off the plane.
+        let lift = normal * (1e-9 * points().fold(0.0f64, |m, v| m.max(v.abs().max_element())));
+        let corner = |a: f64, b: f64| origin + u * a + w * b + lift;
+        ((size.x * size.y - area).abs() <= 1e-6 * area).then(|| {
+            vec![
+                corner(lo.x, lo.y),
+                corner(hi.x, lo.y),
+                corner(hi.x, hi.y),
+                corner(lo.x, hi.y),
+            ]
+        })
+    })
 }
 
 /// The length of a polygon's longest edge.
@@ -779,5 +933,91 @@ mod tests {
         // Deterministic.
         let again = Discretization::uniform(&scene, &settings).unwrap();
         assert_eq!(again.patches, d.patches);
+    }
+
+    #[test]
+    fn thin_strips_cluster_into_patches_shot_from_the_rectangle_they_tile() {
+        // A unit floor laid in 100 strips 1 cm wide, in 0.25 m patches: each strip alone would
+        // be 4 patches 1 cm wide, 400 in all.
+        let grey = DVec3::splat(0.5);
+        let strip = |i: usize| {
+            let (x0, x1) = (i as f64 * 0.01, (i + 1) as f64 * 0.01);
+            Surface::new(
+                format!("strip {i}"),
+                vec![
+                    DVec3::new(x0, 0.0, 0.0),
+                    DVec3::new(x0, 0.0, 1.0),
+                    DVec3::new(x1, 0.0, 1.0),
+                    DVec3::new(x1, 0.0, 0.0),
+                ],
+                grey,
+                DVec3::ZERO,
+            )
+        };
+        let scene = Scene::new((0..100).map(strip).collect());
+        let settings = SubdivisionSettings {
+            patch_size: Some(0.25),
+            ..SubdivisionSettings::default()
+        };
+        let d = Discretization::uniform(&scene, &settings).unwrap();
+        // Strips within half a patch of a cluster's first: 0.25 m by 0.13 m, 4 × 8 of them.
+        assert_eq!(d.patches.len(), 32);
+        assert_eq!(d.elements.len() as u64, element_count(&scene, &settings));
+        let total: f64 = d.patches.iter().map(|p| p.area).sum();
+        assert!((total - 1.0).abs() < 1e-12, "{total}");
+        for (p, patch) in d.patches.iter().enumerate() {
+            // Each shoots from the rectangle its strips tile, facing up like them.
+            assert_eq!(patch.vertices.len(), 4);
+            assert!(is_parallelogram(&patch.vertices));
+            let outline = newell(&patch.vertices);
+            assert!((0.5 * outline.length() - patch.area).abs() < 1e-9 * patch.area);
+            assert!(outline.normalize().dot(patch.normal) > 1.0 - 1e-12);
+            assert_eq!(patch.normal, DVec3::Y);
+            let range =
+                patch.first_element as usize..(patch.first_element + patch.element_count) as usize;
+            let (lo, hi) = patch
+                .vertices
+                .iter()
+                .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(*v), hi.max(*v))
+                });
+            // Lifted off the floor by a rounding's worth, no more.
+            assert!(lo.y > 0.0 && hi.y < 1e-8, "{lo} {hi}");
+            for e in &d.elements[range] {
+                assert_eq!(e.patch, p as u32);
+                let c = e.centroid;
+                assert!(c.x >= lo.x && c.x <= hi.x && c.z >= lo.z && c.z <= hi.z);
+            }
+        }
+        // Not tiling a rectangle (a 1 cm tile beside the first strip's corner), a cluster shoots
+        // from a member, as curved facets do.
+        let mut notched: Vec<Surface> = (0..100).map(strip).collect();
+        notched.push(Surface::new(
+            "tile",
+            vec![
+                DVec3::new(-0.01, 0.0, 0.0),
+                DVec3::new(-0.01, 0.0, 0.01),
+                DVec3::new(0.0, 0.0, 0.01),
+                DVec3::ZERO,
+            ],
+            grey,
+            DVec3::ZERO,
+        ));
+        let d = Discretization::uniform(&Scene::new(notched), &settings).unwrap();
+        assert_eq!(d.patches.len(), 32);
+        assert!(d.patches.iter().any(|p| {
+            let area = 0.5 * newell(&p.vertices).length();
+            (area - 0.0025).abs() < 1e-12 && p.area > 0.003
+        }));
+        // With clustering off, every piece shoots alone.
+        let alone = Discretization::uniform(
+            &scene,
+            &SubdivisionSettings {
+                cluster_angle_degrees: 0.0,
+                ..settings
+            },
+        )
+        .unwrap();
+        assert_eq!(alone.patches.len(), 400);
     }
 }

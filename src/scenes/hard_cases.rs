@@ -76,6 +76,27 @@ pub fn rooms_in_a_row(rooms: usize) -> Scene {
     Scene::new(surfaces)
 }
 
+/// [`rooms_in_a_row`] with its floor laid in strips `strip` wide along z, as many as fill it:
+/// at a width dividing [`WALL`] and 1 m, seams fall on both feet of every slab, where no
+/// contact cuts a strip, yet the strips on its two sides touch the same wall.
+pub fn rooms_in_a_row_on_strips(rooms: usize, strip: f64) -> Scene {
+    let mut scene = rooms_in_a_row(rooms);
+    let floor = scene.surfaces.remove(0);
+    let width = (floor.vertices[3] - floor.vertices[0]).length();
+    let count = (width / strip).round().max(1.0) as usize;
+    let (x, z) = (DVec3::X, DVec3::Z);
+    scene.surfaces.extend((0..count).map(|i| {
+        face(
+            &format!("floor strip {i}"),
+            x * (width * i as f64 / count as f64),
+            z,
+            x * (width / count as f64),
+            0.0,
+        )
+    }));
+    scene
+}
+
 /// Which room of [`rooms_in_a_row`] a point lies in (its x beyond the walls), or `None` inside a
 /// wall.
 pub fn room_of(point: DVec3) -> Option<usize> {

@@ -9,15 +9,24 @@ use glam::DVec3;
 /// The brightest texel of room A's floor and the brightest texel anywhere in room B (texel
 /// centres beyond the slab), of a bake of the two rooms.
 fn room_a_floor_and_room_b(settings: &BakeSettings) -> (f64, f64, usize) {
-    let scene = rooms_in_a_row(2);
-    let imported = import("two-rooms", &scene, &[]);
+    room_a_floor_and_room_b_of("two-rooms", &rooms_in_a_row(2), settings)
+}
+
+/// [`room_a_floor_and_room_b`] of `scene`, a version of the two rooms (its floor's instances
+/// named `floor…`), imported as `name`.
+fn room_a_floor_and_room_b_of(
+    name: &str,
+    scene: &bevy_radiosity::core::scene::Scene,
+    settings: &BakeSettings,
+) -> (f64, f64, usize) {
+    let imported = import(name, scene, &[]);
     let baked = run(&imported, settings, &[]);
     let (mut room_a_floor, mut room_b, mut room_b_texels) = (0.0f64, 0.0f64, 0);
     for (index, lm) in baked.lightmaps.iter().enumerate() {
         let name = &imported.instances[lm.instance].node_name;
         for (texel, p) in texel_points(&imported, &baked, index) {
             let value = lm.lightmap.texels[texel].element_sum();
-            if name == "floor" && room_of(p) == Some(0) {
+            if name.starts_with("floor") && room_of(p) == Some(0) {
                 room_a_floor = room_a_floor.max(value);
             }
             if room_of(p) == Some(1) && p.x > 1.0 + WALL + 1e-9 {
@@ -46,6 +55,43 @@ fn no_light_reaches_a_closed_room_under_over_or_beside_a_thin_wall() {
     let (room_a, room_b, _) = room_a_floor_and_room_b(&uncut);
     eprintln!("uncut: room A's floor up to {room_a}, room B up to {room_b}");
     assert!(room_b > 1e-2 * room_a, "uncut: {room_b} against {room_a}");
+}
+
+#[test]
+fn no_light_reaches_a_closed_room_over_floor_strips_whose_seams_meet_the_wall() {
+    // Strips 1 cm wide: seams on both feet of the slab, where no contact cuts a strip, and
+    // strips on both sides touch it. Clusters of strips must not grow across it, or a patch
+    // shoots room A's light from room B. Uniform shots (no density to hide it) too.
+    let scene = rooms_in_a_row_on_strips(2, WALL / 2.0);
+    // No patch has elements on both sides of the slab (clusters 13 strips wide would).
+    use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
+    let d = Discretization::uniform(&scene, &SubdivisionSettings::default()).unwrap();
+    let clustered = d.patches.iter().filter(|p| p.element_count > 4).count();
+    assert!(clustered > 50, "{clustered} clusters of strips");
+    for (p, patch) in d.patches.iter().enumerate() {
+        let members = &d.elements
+            [patch.first_element as usize..(patch.first_element + patch.element_count) as usize];
+        let in_a = members.iter().any(|e| e.centroid.x < 1.0);
+        let in_b = members.iter().any(|e| e.centroid.x > 1.0 + WALL);
+        assert!(!(in_a && in_b), "patch {p} shoots from both rooms");
+    }
+    for by_element in [true, false] {
+        let mut settings = BakeSettings::default();
+        settings.solver.shoot_element_distribution = by_element;
+        let (room_a, room_b, texels) =
+            room_a_floor_and_room_b_of("two-rooms-strips", &scene, &settings);
+        eprintln!(
+            "shots by element {by_element}: room A's floor up to {room_a}, room B up to \
+             {room_b} ({texels} texels)"
+        );
+        assert!(texels > 10_000, "{texels} texels in room B");
+        assert!(room_a > 0.1, "room A's floor: {room_a}");
+        assert!(
+            room_b <= 1e-4 * room_a,
+            "shots by element {by_element}: room B's brightest texel {room_b} against room \
+             A's floor {room_a}"
+        );
+    }
 }
 
 /// Path-traced irradiance (channels summed) at each (point, normal) of `scene`, 2¹⁷ paths each,
@@ -126,9 +172,20 @@ fn mean_near(
     centre: DVec3,
     radius: f64,
 ) -> (f64, usize) {
+    mean_near_where(imported, baked, |n| n == name, centre, radius)
+}
+
+/// [`mean_near`] over the instances whose name `keep` accepts, together.
+fn mean_near_where(
+    imported: &bevy_radiosity::io::gltf_import::ImportedScene,
+    baked: &bevy_radiosity::bake::Baked,
+    keep: impl Fn(&str) -> bool,
+    centre: DVec3,
+    radius: f64,
+) -> (f64, usize) {
     let (mut sum, mut count) = (0.0, 0);
     for (index, lm) in baked.lightmaps.iter().enumerate() {
-        if imported.instances[lm.instance].node_name != name {
+        if !keep(&imported.instances[lm.instance].node_name) {
             continue;
         }
         for (texel, p) in texel_points(imported, baked, index) {
@@ -174,6 +231,54 @@ fn coplanar_overlapping_faces_both_read_the_single_faces_light() {
                 "{name} at {centre}: {value} against the single floor's {truth}"
             );
         }
+    }
+}
+
+#[test]
+fn a_floor_of_slivers_reads_the_single_floors_light_shot_from_few_patches() {
+    let settings = BakeSettings::default();
+    let single = import("single-floor-slivers", &lit_room(vec![]), &[]);
+    let single_baked = run(&single, &settings, &[]);
+    // 1,000 strips 1 m by 1 mm: cut alone, 4,000 patches far thinner than an element.
+    let slivers = import("slivered-floor", &slivered_floor(1000), &[]);
+    let slivers_baked = run(&slivers, &settings, &[]);
+    let (single_patches, sliver_patches) =
+        (single_baked.report.patches, slivers_baked.report.patches);
+    use bevy_radiosity::core::patches::{Discretization, SubdivisionSettings};
+    let unclustered = SubdivisionSettings {
+        cluster_angle_degrees: 0.0,
+        ..SubdivisionSettings::default()
+    };
+    let alone = Discretization::uniform(&slivered_floor(1000), &unclustered)
+        .unwrap()
+        .patches
+        .len();
+    eprintln!(
+        "patches: single floor {single_patches}, slivers {sliver_patches}, slivers unclustered \
+         {alone}"
+    );
+    assert!(alone > 10 * sliver_patches, "{alone} patches unclustered");
+    assert!(
+        sliver_patches <= 2 * single_patches,
+        "{sliver_patches} patches against the single floor's {single_patches}"
+    );
+    assert!(slivers_baked.report.energy_relative_error < 1e-9);
+    let strip = |n: &str| n.starts_with("floor strip");
+    for centre in [
+        DVec3::new(0.5, 0.0, 0.5),
+        DVec3::new(0.3, 0.0, 0.7),
+        DVec3::new(0.1, 0.0, 0.1),
+        DVec3::new(0.9, 0.0, 0.4),
+    ] {
+        let (truth, n) = mean_near(&single, &single_baked, "floor", centre, 0.05);
+        assert!(n > 10 && truth > 0.1, "{n} texels, {truth}");
+        let (value, n) = mean_near_where(&slivers, &slivers_baked, strip, centre, 0.05);
+        eprintln!("strips at {centre}: {value} against {truth} ({n} texels)");
+        assert!(n > 10, "{n} texels");
+        assert!(
+            (value / truth - 1.0).abs() < 0.02,
+            "strips at {centre}: {value} against the single floor's {truth}"
+        );
     }
 }
 

@@ -330,8 +330,9 @@ pub struct SolverArgs {
     /// Element edges per patch edge [default: 2].
     #[arg(long)]
     pub elements_per_patch: Option<usize>,
-    /// Facets smaller than a patch whose normals lie within this many degrees are shot as one
-    /// patch (0: every facet on its own) [default: 25].
+    /// Facets smaller than a patch, and pieces of surfaces thinner than an element, whose
+    /// normals lie within this many degrees are shot as one patch (0: each on its own)
+    /// [default: 25].
     #[arg(long)]
     pub cluster_angle: Option<f64>,
     /// Do not cut surfaces along their contacts (walls standing on them, panels against them)

@@ -62,7 +62,7 @@ use std::ops::ControlFlow;
 
 use crate::core::formfactor::area::{AreaSampling, area_form_factors};
 use crate::core::formfactor::{Projector, ReceiverSet, ShotLoss, SparseFormFactors, mix_seed};
-use crate::core::geometry::Placement;
+use crate::core::geometry::{Placement, newell};
 use crate::core::patches::Discretization;
 use crate::core::scene::Scene;
 use crate::core::sealing::{point_is_sealed, sealing_gap};
@@ -480,20 +480,35 @@ impl Solver {
             &self.receivers,
             self.sealing_gap,
         );
+        // A cluster of pieces of several surfaces (see below) tests each point for sealing
+        // against the surface of the element under it: that surface's own face, just behind
+        // the point, does not seal it.
+        let one_surface = elements.iter().all(|e| e.surface == surface);
         let density = |x: DVec3| -> f64 {
-            if point_is_sealed(x, normal, surface, receivers, gap) {
+            let under = (by_element || !one_surface).then(|| element_under(elements, x));
+            let own = match under {
+                Some(k) if !one_surface => elements[k].surface,
+                _ => surface,
+            };
+            if point_is_sealed(x, normal, own, receivers, gap) {
                 0.0
-            } else if by_element {
-                (sign * unshot[element_under(elements, x)].element_sum()).max(0.0)
+            } else if let Some(k) = under.filter(|_| by_element) {
+                (sign * unshot[k].element_sum()).max(0.0)
             } else {
                 1.0
             }
         };
-        // A cluster of facets shoots from one of them standing in for all (see
-        // `Discretization::uniform`): its elements do not lie on the shooting polygon, so it
-        // shoots uniformly.
-        let one_plane = elements.iter().all(|e| e.surface == patch.surface);
-        let density: Option<&(dyn Fn(DVec3) -> f64 + Sync)> = one_plane.then_some(&density);
+        // The density under a point is its element's where the elements tile the shooting
+        // polygon: a surface's patch, or a cluster of coplanar pieces shooting from the
+        // rectangle they tile. A cluster of facets shoots from one of them standing in for all
+        // (see `Discretization::uniform`): its elements do not lie on that polygon, so it shoots
+        // uniformly.
+        let tiled = one_surface
+            || ((0.5 * newell(&patch.vertices).length() - patch.area).abs() <= 1e-6 * patch.area
+                && elements
+                    .iter()
+                    .all(|e| e.normal.dot(patch.normal) >= 1.0 - 1e-9));
+        let density: Option<&(dyn Fn(DVec3) -> f64 + Sync)> = tiled.then_some(&density);
         let (form_factors, loss) = area_form_factors(
             projector.as_ref(),
             &patch.vertices,
