@@ -152,10 +152,10 @@ impl SolverSettings {
     }
 
     /// The shots per batch for a scene of `patches` patches: `batch_shots` where set; else one
-    /// shot per [`PATCHES_PER_BATCHED_SHOT`] patches, from 1 to [`MAX_BATCH_SHOTS`]. A batch's later
-    /// shots go out before what its earlier shots gave to patches outside it is shot, a
-    /// reordering of progressive refinement that stays small while the batch is a small part of
-    /// the patches.
+    /// shot per `PATCHES_PER_BATCHED_SHOT` (256) patches, from 1 to `MAX_BATCH_SHOTS` (16). A
+    /// batch's later shots go out before what its earlier shots gave to patches outside it is
+    /// shot, a reordering of progressive refinement that stays small while the batch is a small
+    /// part of the patches.
     pub fn batch_for(&self, patches: usize) -> usize {
         if self.batch_shots > 0 {
             return self.batch_shots;
