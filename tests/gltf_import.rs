@@ -1,9 +1,10 @@
 //! glTF input read as Bevy 0.19's loader reads it: light units and colours, emissive strength,
 //! base colour textures (sRGB-decoded), node transforms (mirroring included), bad files.
 
+use bevy_radiosity::core::image::Wrap;
 use bevy_radiosity::core::lights::LightKind;
 use bevy_radiosity::io::gltf_export::{
-    ExportLight, ExportMaterial, ExportMesh, ExportPrimitive, ExportScene, glb_bytes,
+    ExportImage, ExportLight, ExportMaterial, ExportMesh, ExportPrimitive, ExportScene, glb_bytes,
 };
 use bevy_radiosity::io::gltf_import::load;
 use glam::{DMat4, DVec2, DVec3};
@@ -76,7 +77,11 @@ fn lights_materials_and_transforms_come_in_as_bevy_reads_them() {
             metallic: 0.0,
             roughness: 1.0,
         }],
-        images: vec![png(2, 1, &[[255, 255, 255], [128, 0, 0]])],
+        images: vec![ExportImage::repeating(png(
+            2,
+            1,
+            &[[255, 255, 255], [128, 0, 0]],
+        ))],
         lights: vec![
             ExportLight {
                 name: "sun".into(),
@@ -279,7 +284,7 @@ fn an_emissive_texture_is_a_light_source_where_it_is_bright() {
             metallic: 0.0,
             roughness: 1.0,
         }],
-        images: vec![png(64, 64, &halves)],
+        images: vec![ExportImage::repeating(png(64, 64, &halves))],
         ..Default::default()
     };
     let imported = load(&write("emissive_texture.glb", &scene)).unwrap();
@@ -309,4 +314,85 @@ fn an_emissive_texture_is_a_light_source_where_it_is_bright() {
     let back = load(&write("emissive_texture_back.glb", &exported)).unwrap();
     assert_eq!(back.materials[0].emissive_texture, Some((0, 0)));
     assert_eq!(back.textures.len(), 1);
+}
+
+#[test]
+fn each_texture_keeps_its_wrap_modes_through_import_and_the_written_scene() {
+    // A white and a black texel in a row; three textures over it: repeat (glTF's default),
+    // mirrored along u and clamped along v, clamped along both.
+    let white_black = png(2, 1, &[[255, 255, 255], [0, 0, 0]]);
+    let wraps = [
+        [Wrap::Repeat; 2],
+        [Wrap::MirroredRepeat, Wrap::ClampToEdge],
+        [Wrap::ClampToEdge; 2],
+    ];
+    let material = |k: usize| ExportMaterial {
+        name: format!("m{k}"),
+        base_colour_factor: [1.0; 4],
+        base_colour_texture: Some((k, 0)),
+        emissive_factor: [0.0; 3],
+        emissive_texture: None,
+        emissive_strength: 1.0,
+        metallic: 0.0,
+        roughness: 1.0,
+    };
+    let scene = ExportScene {
+        meshes: (0..3)
+            .map(|k| ExportMesh {
+                occluder_only: false,
+                light_layer: None,
+                node_name: format!("quad{k}"),
+                mesh_name: format!("quad{k}"),
+                world_from_local: DMat4::from_translation(DVec3::new(2.0 * k as f64, 0.0, 0.0)),
+                primitives: vec![quad(Some(k))],
+            })
+            .collect(),
+        materials: (0..3).map(material).collect(),
+        images: wraps
+            .iter()
+            .map(|&wrap| ExportImage {
+                png: white_black.clone(),
+                wrap,
+            })
+            .collect(),
+        lights: vec![ExportLight {
+            name: "sun".into(),
+            kind: "directional",
+            colour: [1.0; 3],
+            intensity: 10.0,
+            range: None,
+            cone: None,
+            position: DVec3::ZERO,
+            direction: DVec3::new(0.0, -1.0, 0.0),
+            layer: None,
+        }],
+    };
+    let imported = load(&write("wraps.glb", &scene)).unwrap();
+    let wraps_read: Vec<[Wrap; 2]> = imported.textures.iter().map(|t| t.wrap).collect();
+    assert_eq!(wraps_read, wraps);
+    // u = 1.25 is the third texel's centre from the left: texel 0 again when repeating, texel 1
+    // (black) mirrored, the last (black) clamped.
+    let at = |k: usize, u: f64, v: f64| imported.textures[k].sample(DVec2::new(u, v)).x;
+    assert_eq!(at(0, 1.25, 0.5), 1.0);
+    assert_eq!(at(1, 1.25, 0.5), 0.0);
+    assert_eq!(at(1, -0.25, 0.5), 1.0);
+    assert_eq!(at(1, 1.75, 0.5), 1.0);
+    assert_eq!(at(2, 1.75, 0.5), 0.0);
+    assert_eq!(at(2, -0.75, 0.5), 1.0);
+    // Along v a one-row image reads its row, whatever the wrap.
+    assert_eq!(at(1, 0.25, 7.5), 1.0);
+
+    // The lightmapped scene a bake writes gives each texture its sampler back.
+    let settings = bevy_radiosity::bake::BakeSettings {
+        texels_per_unit: Some(8.0),
+        ..Default::default()
+    };
+    let baked = bevy_radiosity::bake::bake(&imported, &settings, &[], |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let exported = bevy_radiosity::io::output::export_scene(&imported, &baked).unwrap();
+    let back = load(&write("wraps_back.glb", &exported)).unwrap();
+    let wraps_back: Vec<[Wrap; 2]> = back.textures.iter().map(|t| t.wrap).collect();
+    assert_eq!(wraps_back, wraps);
 }

@@ -37,6 +37,7 @@
 //! them. A layered bake keeps no solver state (an edit beyond brightness bakes afresh), and its
 //! probes and irradiance volumes hold all the lights (a bake with volumes is not reweighed).
 
+use crate::core::image::Wrap;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -376,7 +377,14 @@ pub fn scene_hash(scene: &ImportedScene) -> String {
     for t in &scene.textures {
         hasher.update(&t.width.to_le_bytes());
         hasher.update(&t.height.to_le_bytes());
-        hasher.update(&[u8::from(t.repeat_s), u8::from(t.repeat_t)]);
+        for wrap in t.wrap {
+            hasher.update(&[wrap.code()]);
+            if let Wrap::ClampToBorder(colour) = wrap {
+                for c in colour.to_array() {
+                    hasher.update(&c.to_le_bytes());
+                }
+            }
+        }
         for texel in &t.texels {
             for c in texel.to_array() {
                 hasher.update(&c.to_le_bytes());

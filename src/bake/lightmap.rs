@@ -16,6 +16,7 @@
 //! exposure` to the outgoing radiance, so a texel holds irradiance / π (the radiance a white
 //! Lambertian surface would reflect), in the scene's emission units.
 
+use crate::core::image::Wrap;
 use glam::{DVec2, DVec3};
 
 pub use crate::core::image::bilinear;
@@ -42,7 +43,13 @@ pub struct Lightmap {
 impl Lightmap {
     /// Bilinear lookup at normalized UV, as a GPU sampler with clamp-to-edge reads it.
     pub fn sample(&self, uv: DVec2) -> DVec3 {
-        bilinear(&self.texels, self.width, self.height, uv, [false, false])
+        bilinear(
+            &self.texels,
+            self.width,
+            self.height,
+            uv,
+            [Wrap::ClampToEdge; 2],
+        )
     }
 }
 

@@ -12,14 +12,42 @@
 use glam::{DMat4, DVec3, Quat, Vec3};
 use serde_json::{Value, json};
 
+use crate::core::image::Wrap;
+
 /// A scene to write.
 #[derive(Clone, Debug, Default)]
 pub struct ExportScene {
     pub meshes: Vec<ExportMesh>,
     pub materials: Vec<ExportMaterial>,
-    /// PNG-encoded images.
-    pub images: Vec<Vec<u8>>,
+    /// The textures' images, one texture each.
+    pub images: Vec<ExportImage>,
     pub lights: Vec<ExportLight>,
+}
+
+/// A PNG-encoded image and how its texture's sampler wraps it along u and v.
+#[derive(Clone, Debug)]
+pub struct ExportImage {
+    pub png: Vec<u8>,
+    pub wrap: [Wrap; 2],
+}
+
+impl ExportImage {
+    /// An image whose texture repeats (glTF's default sampler).
+    pub fn repeating(png: Vec<u8>) -> Self {
+        Self {
+            png,
+            wrap: [Wrap::Repeat; 2],
+        }
+    }
+}
+
+/// glTF's code for a wrap mode; a border, which glTF lacks, is written as its nearest, the edge.
+fn gltf_wrap(wrap: Wrap) -> u32 {
+    match wrap {
+        Wrap::ClampToEdge | Wrap::ClampToBorder(_) => 33071,
+        Wrap::MirroredRepeat => 33648,
+        Wrap::Repeat => 10497,
+    }
 }
 
 /// A node with a mesh.
@@ -210,10 +238,22 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
     let images: Vec<Value> = scene
         .images
         .iter()
-        .map(|png| json!({"bufferView": bin.view(png, None), "mimeType": "image/png"}))
+        .map(|image| json!({"bufferView": bin.view(&image.png, None), "mimeType": "image/png"}))
         .collect();
-    let textures: Vec<Value> = (0..images.len())
-        .map(|i| json!({"source": i, "sampler": 0}))
+    // One sampler per pair of wrap modes in use, in order of first use.
+    let mut samplers: Vec<[u32; 2]> = Vec::new();
+    let textures: Vec<Value> = scene
+        .images
+        .iter()
+        .enumerate()
+        .map(|(i, image)| {
+            let wrap = image.wrap.map(gltf_wrap);
+            let sampler = samplers.iter().position(|s| *s == wrap).unwrap_or_else(|| {
+                samplers.push(wrap);
+                samplers.len() - 1
+            });
+            json!({"source": i, "sampler": sampler})
+        })
         .collect();
     let materials: Vec<Value> = scene
         .materials
@@ -259,8 +299,13 @@ pub fn glb_bytes(scene: &ExportScene) -> Vec<u8> {
     if !images.is_empty() {
         root["images"] = json!(images);
         root["textures"] = json!(textures);
-        // Linear filtering, repeat: glTF's defaults, written out.
-        root["samplers"] = json!([{"magFilter": 9729, "minFilter": 9987}]);
+        // Linear filtering with mipmaps, and each texture's wrap modes.
+        root["samplers"] = json!(
+            samplers
+                .iter()
+                .map(|[s, t]| json!({"magFilter": 9729, "minFilter": 9987, "wrapS": s, "wrapT": t}))
+                .collect::<Vec<_>>()
+        );
     }
     if !lights.is_empty() {
         root["extensions"] = json!({"KHR_lights_punctual": {"lights": lights}});

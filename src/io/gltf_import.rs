@@ -19,6 +19,7 @@
 //! morphing meshes are read in their rest pose; `doubleSided` is ignored (a radiosity surface has
 //! one side: its front, counter-clockwise); textures other than 8- or 16-bit integer are an error.
 
+use crate::core::image::Wrap;
 use glam::{DMat4, DVec2, DVec3, DVec4};
 use std::path::Path;
 
@@ -44,21 +45,14 @@ pub struct Texture {
     pub height: u32,
     /// Row-major, top row first (glTF's UV origin is the image's top-left corner).
     pub texels: Vec<DVec3>,
-    pub repeat_s: bool,
-    pub repeat_t: bool,
+    /// How lookups past the image's edges read it, along u and along v.
+    pub wrap: [Wrap; 2],
 }
 
 impl Texture {
-    /// Bilinear lookup at glTF UV (u right, v down), with the sampler's wrap modes (mirrored
-    /// repeat is read as repeat).
+    /// Bilinear lookup at glTF UV (u right, v down), with the sampler's wrap modes.
     pub fn sample(&self, uv: DVec2) -> DVec3 {
-        crate::core::image::bilinear(
-            &self.texels,
-            self.width,
-            self.height,
-            uv,
-            [self.repeat_s, self.repeat_t],
-        )
+        crate::core::image::bilinear(&self.texels, self.width, self.height, uv, self.wrap)
     }
 }
 
@@ -409,13 +403,16 @@ fn decode_texture(
             )
         })
         .collect();
-    let repeat = |m: gltf::texture::WrappingMode| m != gltf::texture::WrappingMode::ClampToEdge;
+    let wrap = |m: gltf::texture::WrappingMode| match m {
+        gltf::texture::WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+        gltf::texture::WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+        gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+    };
     Ok(Texture {
         width: image.width,
         height: image.height,
         texels,
-        repeat_s: repeat(wrap_s),
-        repeat_t: repeat(wrap_t),
+        wrap: [wrap(wrap_s), wrap(wrap_t)],
     })
 }
 

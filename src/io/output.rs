@@ -572,7 +572,7 @@ pub fn export_scene(
                 texels: t.texels.clone(),
                 covered: vec![true; t.texels.len()],
             };
-            srgb_png_bytes(&map)
+            srgb_png_bytes(&map).map(|png| ExportImage { png, wrap: t.wrap })
         })
         .collect::<Result<Vec<_>, _>>()?;
     let materials = scene

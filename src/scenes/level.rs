@@ -44,7 +44,9 @@ pub const TRIANGLES_PER_ROOM: usize = 4 * COLUMN_SIDES * COLUMN_RINGS * 2 // col
 pub fn level(rooms_x: usize, rooms_z: usize) -> ExportScene {
     let mut scene = ExportScene {
         materials: materials(),
-        images: vec![checkerboard_png()],
+        images: vec![crate::io::gltf_export::ExportImage::repeating(
+            checkerboard_png(),
+        )],
         lights: vec![ExportLight {
             name: "sun".into(),
             kind: "directional",

@@ -73,7 +73,8 @@ pub fn material_from_standard(name: &str, m: &StandardMaterial) -> Material {
 /// is the image's top-left corner, as glTF's), repeating where its sampler repeats. Any format
 /// `Image::get_color_at` reads (8- and 16-bit, float; not block-compressed ones) is read.
 pub fn texture_from_image(image: &Image) -> Result<Texture, String> {
-    use bevy::image::{ImageAddressMode, ImageSampler};
+    use crate::core::image::Wrap;
+    use bevy::image::{ImageAddressMode, ImageSampler, ImageSamplerBorderColor};
     use bevy::render::render_resource::TextureDimension;
     let descriptor = &image.texture_descriptor;
     if descriptor.dimension != TextureDimension::D2 || descriptor.size.depth_or_array_layers != 1 {
@@ -96,17 +97,28 @@ pub fn texture_from_image(image: &Image) -> Result<Texture, String> {
         }
     }
     // An image on the app's default sampler: Bevy's is clamp-to-edge.
-    let repeats = |mode: ImageAddressMode| mode != ImageAddressMode::ClampToEdge;
-    let (repeat_s, repeat_t) = match &image.sampler {
-        ImageSampler::Descriptor(d) => (repeats(d.address_mode_u), repeats(d.address_mode_v)),
-        ImageSampler::Default => (false, false),
+    let wrap = match &image.sampler {
+        ImageSampler::Descriptor(d) => {
+            // wgpu's border colours, as RGB (alpha plays no part in albedo).
+            let border = match d.border_color {
+                Some(ImageSamplerBorderColor::OpaqueWhite) => DVec3::ONE,
+                _ => DVec3::ZERO,
+            };
+            let wrap = |mode: ImageAddressMode| match mode {
+                ImageAddressMode::ClampToEdge => Wrap::ClampToEdge,
+                ImageAddressMode::Repeat => Wrap::Repeat,
+                ImageAddressMode::MirrorRepeat => Wrap::MirroredRepeat,
+                ImageAddressMode::ClampToBorder => Wrap::ClampToBorder(border),
+            };
+            [wrap(d.address_mode_u), wrap(d.address_mode_v)]
+        }
+        ImageSampler::Default => [Wrap::ClampToEdge; 2],
     };
     Ok(Texture {
         width,
         height,
         texels,
-        repeat_s,
-        repeat_t,
+        wrap,
     })
 }
 
@@ -378,6 +390,48 @@ mod tests {
             light_layer: None,
         });
         material
+    }
+
+    #[test]
+    fn a_textures_wrap_modes_follow_its_sampler() {
+        use crate::core::image::Wrap;
+        use bevy::image::{
+            ImageAddressMode, ImageSampler, ImageSamplerBorderColor, ImageSamplerDescriptor,
+        };
+        let (mut image, _) = checkerboard();
+        assert_eq!(
+            texture_from_image(&image).unwrap().wrap,
+            [Wrap::ClampToEdge; 2],
+            "Bevy's default sampler clamps"
+        );
+        for (u, v, border, wrap) in [
+            (
+                ImageAddressMode::Repeat,
+                ImageAddressMode::MirrorRepeat,
+                None,
+                [Wrap::Repeat, Wrap::MirroredRepeat],
+            ),
+            (
+                ImageAddressMode::ClampToBorder,
+                ImageAddressMode::ClampToEdge,
+                Some(ImageSamplerBorderColor::OpaqueWhite),
+                [Wrap::ClampToBorder(DVec3::ONE), Wrap::ClampToEdge],
+            ),
+            (
+                ImageAddressMode::ClampToBorder,
+                ImageAddressMode::ClampToBorder,
+                Some(ImageSamplerBorderColor::OpaqueBlack),
+                [Wrap::ClampToBorder(DVec3::ZERO); 2],
+            ),
+        ] {
+            image.sampler = ImageSampler::Descriptor(ImageSamplerDescriptor {
+                address_mode_u: u,
+                address_mode_v: v,
+                border_color: border,
+                ..Default::default()
+            });
+            assert_eq!(texture_from_image(&image).unwrap().wrap, wrap);
+        }
     }
 
     #[test]
