@@ -93,12 +93,19 @@ fn presets(scene: &bevy_radiosity::io::gltf_import::ImportedScene) {
     let truth = gathered_reference(scene);
     println!("| preset | elements | shots | gathered texels | bake s (total) | texel RMS error |");
     println!("|---|---|---|---|---|---|");
-    for quality in Quality::ALL {
-        let (baked, seconds) = run(scene, &quality.settings());
+    // The default at the metre's patch size: what the small-scene floor of elements changes.
+    let mut metre = Quality::Default.settings();
+    metre.subdivision.patch_size = Some(0.25);
+    let rows = Quality::ALL
+        .iter()
+        .map(|quality| (quality.name().to_string(), quality.settings()))
+        .chain([("default, metre patches (0.25 m)".to_string(), metre)]);
+    for (name, settings) in rows {
+        let (baked, seconds) = run(scene, &settings);
         let r = &baked.report;
         println!(
             "| {} | {} | {} | {} | {seconds:.2} | {:.2}% |",
-            quality.name(),
+            name,
             r.elements,
             r.shots,
             r.gathered_texels,
@@ -175,7 +182,7 @@ fn main() {
     eprintln!("reference: {seconds:.1} s, {} shots", truth.report.shots);
 
     println!(
-        "| method | setting | weak-shot resolution | shooting points | near-field points | shots | bake s (total) | solve s | texel RMS error |"
+        "| method | setting | weak-shot resolution (set → used) | shooting points | near-field points | shots | bake s (total) | solve s | texel RMS error |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     let mut configurations = Vec::new();
@@ -204,9 +211,10 @@ fn main() {
     for (label, settings) in configurations {
         let (baked, seconds) = run(&scene, &settings);
         println!(
-            "| {:?} | {label} | {} | {} | {} | {} | {seconds:.2} | {:.2} | {:.2}% |",
+            "| {:?} | {label} | {} → {:.3} | {} | {} | {} | {seconds:.2} | {:.2} | {:.2}% |",
             settings.solver.method,
             settings.solver.weak_shot_resolution,
+            baked.report.weak_shot_resolution,
             settings.solver.shooting_points,
             settings.solver.near_field_points,
             baked.report.shots,

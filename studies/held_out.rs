@@ -150,11 +150,17 @@ fn main() {
         "| preset | elements | bake s (total) | probe RMS error | away from contacts | largest | at |"
     );
     println!("|---|---|---|---|---|---|---|");
-    for quality in Quality::ALL {
-        let (elements, seconds, rms, open, largest, at) = measure(&quality.settings());
+    // The default at the metre's patch size: what the small-scene floor of elements changes.
+    let mut metre = Quality::Default.settings();
+    metre.subdivision.patch_size = Some(0.25);
+    let rows = Quality::ALL
+        .iter()
+        .map(|quality| (quality.name().to_string(), quality.settings()))
+        .chain([("default, metre patches (0.25 m)".to_string(), metre)]);
+    for (name, settings) in rows {
+        let (elements, seconds, rms, open, largest, at) = measure(&settings);
         println!(
-            "| {} | {elements} | {seconds:.2} | {rms:.2}% | {open:.2}% | {largest:+.1}% | {at} |",
-            quality.name()
+            "| {name} | {elements} | {seconds:.2} | {rms:.2}% | {open:.2}% | {largest:+.1}% | {at} |"
         );
     }
 

@@ -14,11 +14,26 @@
 //!   a bisection between the last two sizes then finds the smallest that fits, so a level gets
 //!   close to the budget's elements rather than whatever a step overshot to.
 //!
-//! Either change is a warning in the report, naming the flag that sets the size by hand; sizes
-//! the user gave are kept whatever they cost (the memory limit still applies).
+//! - and from below, elements: a scene smaller than a room (a Cornell box, a prop, a diorama)
+//!   would get only a few elements a wall from the metre's patch size, and its light would be
+//!   read from elements as large as its blocks. The patch size falls, to at most a quarter of
+//!   the unit's, until the uniform subdivision gives [`BakeSettings::min_elements`] (default
+//!   [`DEFAULT_MIN_ELEMENTS`]; by the same bisection, a size just below the crossing), so a
+//!   small scene costs about what the floor costs. Adaptive refinement places its elements
+//!   itself, within its own budget: it starts from the unit's patches. Elements k times finer
+//!   (k² as many) catch k² fewer cells of each shot, so the solver's weak-shot floor m rises
+//!   with them, to min(1, m k): half the rise that would keep each element's form-factor noise
+//!   (m k², as [`crate::core::solver::SolverSettings::for_receivers`] does for elements finer
+//!   within a patch), which on the bundled box more than doubled the solve. The draft preset
+//!   keeps the unit's patches (a floor of 0).
+//!
+//! A raise or a cap is a warning in the report, and a lowering for a small scene a note, each
+//! naming the flag that sets the size by hand; sizes the user gave are kept whatever they cost
+//! (the memory limit still applies).
 
 use super::subdivide::Built;
 use super::{BakeReport, BakeSettings, unwrap};
+use crate::core::refine::SubdivisionMode;
 use crate::io::gltf_import::ImportedScene;
 
 /// The most texels the default density gives a scene's lightmaps.
@@ -29,13 +44,24 @@ pub const DEFAULT_TEXEL_BUDGET: u64 = 16 * 1024 * 1024;
 /// (`radiosity bench-levels`, docs/scaling.md).
 pub const DEFAULT_ELEMENT_BUDGET: u64 = 250_000;
 
+/// The fewest uniform elements the default patch size gives a scene
+/// ([`BakeSettings::min_elements`]): chosen on the bundled Cornell box, whose 648 elements at
+/// the metre's patch size gave 1.43% texel RMS against 0.97% at this floor's 2,060
+/// (docs/accuracy.md, "The presets").
+pub const DEFAULT_MIN_ELEMENTS: u64 = 2_000;
+
+/// How far the element floor may shrink the unit's patch size.
+const MIN_PATCH_FRACTION: f64 = 0.25;
+
 /// How many times the patch size may grow while the element count is above its budget, and how
 /// many halvings (on a log scale) then find the smallest size that fits.
 const PATCH_STEPS: usize = 6;
 const BISECTION_STEPS: usize = 10;
 
 /// `resolved` (the requested settings with the unit's defaults filled in) with the sizes the
-/// user did not give in `requested` lowered to fit the budgets; warnings go to `report`.
+/// user did not give in `requested` fitted to the budgets, and a small scene's patches to its
+/// floor of elements (with the weak-shot floor raised to match); warnings and notes go to
+/// `report`.
 pub(crate) fn fit(
     requested: &BakeSettings,
     mut resolved: BakeSettings,
@@ -102,13 +128,83 @@ pub(crate) fn fit(
         if current > size {
             resolved.subdivision.patch_size = Some(current);
             report.warnings.push(format!(
-                "the patch size was raised from {size:.3} to {current:.3} units to keep the \
-                 elements within about {DEFAULT_ELEMENT_BUDGET} ({} now); --patch-size sets it",
+                "the patch size was raised from {} to {} units to keep the elements within \
+                 about {DEFAULT_ELEMENT_BUDGET} ({} now); --patch-size sets it",
+                size_text(size),
+                size_text(current),
                 count(current)
+            ));
+        } else if resolved.refinement.mode == SubdivisionMode::Uniform
+            && let Some(finer) = floor_patch_size(size, resolved.min_elements, &count)
+        {
+            resolved.subdivision.patch_size = Some(finer);
+            let (before, after) = (count(size), count(finer));
+            let m = resolved.solver.weak_shot_resolution;
+            if resolved.weak_shots_follow_elements {
+                // Elements k times finer (by their count: facets already below a patch do not
+                // shrink) raise the weak-shot floor to m k, the module docs' half-way rise.
+                let k = (after as f64 / before.max(1) as f64).sqrt();
+                let per_patch_edge = crate::core::patches::SubdivisionSettings::default()
+                    .elements_per_patch_edge as f64;
+                resolved.solver = resolved.solver.for_receivers(k.sqrt() * per_patch_edge);
+            }
+            let raised = if resolved.solver.weak_shot_resolution != m {
+                format!(
+                    ", and the weak-shot floor raised from {m} to {:.3}",
+                    resolved.solver.weak_shot_resolution
+                )
+            } else {
+                String::new()
+            };
+            report.notes.push(format!(
+                "the patch size was lowered from {} to {} units to give this small scene more \
+                 elements: {after} now (the floor is {}), {before} at the unit's size{raised}; \
+                 --patch-size sets the size, --min-elements 0 keeps the unit's",
+                size_text(size),
+                size_text(finer),
+                resolved.min_elements,
             ));
         }
     }
     resolved
+}
+
+/// The largest patch size at most `size` and at least [`MIN_PATCH_FRACTION`] of it whose
+/// uniform subdivision gives `floor` elements (counts fall as the size grows, in steps), by
+/// bisection on a log scale; the smallest where none does, if it gives more than `size` does.
+/// `None` where `size` gives the floor already, or no size in the range gives more elements
+/// (a scene of facets all smaller than an element).
+fn floor_patch_size(size: f64, floor: u64, count: &impl Fn(f64) -> u64) -> Option<f64> {
+    let coarsest = count(size);
+    if coarsest >= floor {
+        return None;
+    }
+    let mut fine = size * MIN_PATCH_FRACTION;
+    let finest = count(fine);
+    if finest < floor {
+        return (finest > coarsest).then_some(fine);
+    }
+    // `fine` gives enough elements, `coarse` too few.
+    let mut coarse = size;
+    for _ in 0..BISECTION_STEPS {
+        let middle = (fine * coarse).sqrt();
+        if count(middle) >= floor {
+            fine = middle;
+        } else {
+            coarse = middle;
+        }
+    }
+    Some(fine)
+}
+
+/// A size for a message: three decimals, or three significant digits where that would show
+/// none (a scene in kilometres).
+fn size_text(size: f64) -> String {
+    if size >= 0.01 {
+        format!("{size:.3}")
+    } else {
+        format!("{size:.3e}")
+    }
 }
 
 #[cfg(test)]
@@ -179,6 +275,88 @@ mod tests {
         let texels = unwrap::texel_estimate(scene, &settings);
         let elements = built.element_count(&settings.subdivision);
         (settings, texels, elements, report)
+    }
+
+    #[test]
+    fn a_small_scene_gets_finer_patches_up_to_its_floor_of_elements_and_a_note() {
+        let defaults = BakeSettings::default();
+        // 1 m: 6 m² of faces, 384 elements at the metre's 0.25 m patches.
+        let (small, _, elements, report) = fitted(&box_scene(1.0), &defaults);
+        let size = small.subdivision.patch_size.unwrap();
+        assert!((0.25 * MIN_PATCH_FRACTION..0.25).contains(&size), "{size}");
+        assert!(elements >= DEFAULT_MIN_ELEMENTS, "{elements} elements");
+        // A size just below the crossing that reaches the floor: a tenth larger falls short of it.
+        let mut coarser = small.subdivision;
+        coarser.patch_size = Some(size * 1.1);
+        let built = Built::new(&box_scene(1.0), &defaults, &mut BakeReport::default()).unwrap();
+        assert!(built.element_count(&coarser) < DEFAULT_MIN_ELEMENTS);
+        assert!(report.notes[0].contains("2000"), "{:?}", report.notes);
+        assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+
+        // The weak-shot floor rises with the elements' shrinking k (by their count): m k.
+        let k = (elements as f64 / 384.0).sqrt();
+        let m = defaults.solver.weak_shot_resolution;
+        assert!((small.solver.weak_shot_resolution - (m * k).min(1.0)).abs() < 1e-12);
+
+        // 0.2 m: a quarter of the metre's patches still gives fewer, and it stops there.
+        let (tiny, _, elements, _) = fitted(&box_scene(0.2), &defaults);
+        assert_eq!(tiny.subdivision.patch_size, Some(0.25 * MIN_PATCH_FRACTION));
+        assert!(elements < DEFAULT_MIN_ELEMENTS, "{elements} elements");
+
+        // In millimetres the same box gets the same elements (the floor is a count).
+        let (in_mm, _, elements_mm, _) = fitted(&box_scene(1000.0), &defaults);
+        assert_eq!(elements_mm, elements_of(&box_scene(1.0), &small));
+        assert!((in_mm.subdivision.patch_size.unwrap() / size - 1000.0).abs() < 1e-6);
+
+        // Adaptive refinement and a floor of 0 keep the unit's patches; with the weak-shot floor
+        // fixed, the patches shrink and it stays.
+        let mut adaptive = defaults;
+        adaptive.refinement.mode = SubdivisionMode::Adaptive;
+        let mut off = defaults;
+        off.min_elements = 0;
+        for kept in [adaptive, off] {
+            let (settings, _, _, report) = fitted(&box_scene(1.0), &kept);
+            assert_eq!(settings.subdivision.patch_size, Some(0.25));
+            assert!(report.notes.is_empty());
+        }
+        let mut fixed = defaults;
+        fixed.weak_shots_follow_elements = false;
+        let (settings, _, _, _) = fitted(&box_scene(1.0), &fixed);
+        assert_eq!(
+            settings.subdivision.patch_size,
+            small.subdivision.patch_size
+        );
+        assert_eq!(settings.solver.weak_shot_resolution, m);
+
+        // A size the user gave is kept.
+        let mut given = defaults;
+        given.subdivision.patch_size = Some(0.25);
+        let (kept, _, _, report) = fitted(&box_scene(1.0), &given);
+        assert_eq!(kept.subdivision.patch_size, Some(0.25));
+        assert!(report.notes.is_empty());
+    }
+
+    #[test]
+    fn the_floor_leaves_a_scene_whose_elements_no_patch_size_multiplies() {
+        // Counts that stop growing below the unit's size (facets all smaller than an element).
+        let flat = |_: f64| 500;
+        assert_eq!(floor_patch_size(0.25, 2000, &flat), None);
+        // Counts that grow but never reach the floor: the quarter.
+        let growing = |size: f64| (50.0 / size) as u64;
+        assert_eq!(floor_patch_size(0.25, 2000, &growing), Some(0.0625));
+        // Reached already: nothing to do.
+        assert_eq!(floor_patch_size(0.25, 100, &growing), None);
+        // Reached in between: a size within the bisection's step of the crossing, 0.1.
+        let crossing = floor_patch_size(0.25, 500, &growing).unwrap();
+        assert!(
+            growing(crossing) >= 500 && crossing > 0.1 * 0.998,
+            "{crossing}"
+        );
+    }
+
+    fn elements_of(scene: &ImportedScene, settings: &BakeSettings) -> u64 {
+        let built = Built::new(scene, settings, &mut BakeReport::default()).unwrap();
+        built.element_count(&settings.subdivision)
     }
 
     #[test]

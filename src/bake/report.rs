@@ -145,6 +145,10 @@ pub struct BakeReport {
     /// `max_atlas_size`, say).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// What the bake chose from the scene where the user left it open, and why (a small
+    /// scene's finer patches, say): not a problem, but a size the user may want to set.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
     /// Seconds per phase.
     pub seconds: PhaseSeconds,
 }

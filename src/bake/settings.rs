@@ -90,6 +90,12 @@ pub struct BakeSettings {
     /// solve keeps `solver.weak_shot_resolution`, faster and noisier on fine meshes.
     #[serde(default = "crate::core::solver::yes")]
     pub weak_shots_follow_elements: bool,
+    /// Where the patch size is left to the scene, a uniform mesh with fewer elements than this
+    /// gets finer patches until it has them ([`super::budget`]: a small scene's few elements
+    /// would read its light too coarsely); 0 keeps the unit's patch size. Default
+    /// [`super::budget::DEFAULT_MIN_ELEMENTS`]; the draft preset, for previews, keeps 0.
+    #[serde(default = "default_min_elements")]
+    pub min_elements: u64,
     /// The most memory the bake may need, bytes, checked against an estimate from its counts
     /// before the big allocations ([`super::memory`]); `None` (the default): three quarters of
     /// the machine's memory.
@@ -157,6 +163,10 @@ pub const DEFAULT_GATHER_BUDGET: u64 = 64 << 20;
 /// Fewer rays per texel than this leave a noise (falling as 1/√rays) of the order of the field's
 /// error they would replace: a budget that leaves fewer turns the gather off.
 pub const MIN_BUDGET_GATHER_RAYS: usize = 128;
+
+fn default_min_elements() -> u64 {
+    super::budget::DEFAULT_MIN_ELEMENTS
+}
 
 fn default_gather_budget() -> Option<u64> {
     Some(DEFAULT_GATHER_BUDGET)
@@ -255,8 +265,8 @@ impl Default for BakeSettings {
             refinement: RefinementSettings::default(),
             // Direct light is exact (see `bake`); reflected light is smooth, and one shooting
             // point with a 16-point near-field correction is the fast setting for it (Cornell
-            // box: 1.76% texel RMS in 0.19 s of solve; four points with 64: 0.72% in 0.41 s,
-            // docs/lightmaps.md).
+            // box at its 2,060 elements: 1.05% texel RMS in 1.07 s of solve; four points with
+            // 64: 0.44% in 3.62 s, docs/lightmaps.md).
             // Reflected shots weaken fast, and each needs cells only in proportion to its power
             // (the solver's resolution by power): down to an eighth of the frequency (furnished room:
             // 0.125 and 0.25 are equally far from a full-resolution reference, 0.125 solves in 37%
@@ -278,6 +288,7 @@ impl Default for BakeSettings {
             final_gather_scope: default_gather_scope(),
             final_gather_budget: default_gather_budget(),
             weak_shots_follow_elements: true,
+            min_elements: default_min_elements(),
             memory_limit: None,
             layers: LightLayers::Single,
         }
@@ -291,7 +302,8 @@ impl Default for BakeSettings {
 #[cfg_attr(feature = "bevy", derive(bevy::reflect::Reflect))]
 #[serde(rename_all = "snake_case")]
 pub enum Quality {
-    /// Previews and iteration: one element per patch, a looser convergence, fewer shadow rays.
+    /// Previews and iteration: one element per patch, a looser convergence, fewer shadow rays,
+    /// and the unit's patches in small scenes too (no floor of elements).
     Draft,
     /// The default bake: surfaces cut along their contacts, two elements per patch edge, exact
     /// direct light per texel, one shooting point per patch with a 16-point near-field
@@ -330,6 +342,8 @@ impl Quality {
                 },
                 visibility_points: 4,
                 final_gather_rays: 0,
+                // A preview keeps the unit's patches: the floor's would multiply its shots.
+                min_elements: 0,
                 ..base
             },
             Quality::Default => base,

@@ -14,6 +14,12 @@ pub(crate) fn run(
     settings: &BakeSettings,
     probes: &[Probe],
 ) -> (Baked, f64) {
+    // These studies measure at the unit's patches, as docs/studies/adaptive.md was written:
+    // the small-scene floor of elements would shrink the bundled box's.
+    let settings = &BakeSettings {
+        min_elements: 0,
+        ..*settings
+    };
     let start = Instant::now();
     let baked = bake(scene, settings, probes, |_| ControlFlow::Continue(())).expect("bakes");
     (baked, start.elapsed().as_secs_f64())

@@ -66,7 +66,14 @@ fn a_change_of_brightness_reweighs_the_layers_to_a_fresh_bake_of_the_lights_so_s
     let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let colour = [1.0, 0.9, 0.8];
     let original = import("layers-weights", &scene, &[bulb(0.5, colour, BULB_AT)]);
-    let layered = bake_it(&original, &per_light());
+    // The unit's patches (no floor of elements): on the floor's 2,060 elements two fresh bakes
+    // of the edited box are 0.81% apart on the mean texel, more than the 0.5% asked of the
+    // reweighing, which is exact; at the unit's 648 they are closer than that.
+    let metre = |settings: BakeSettings| BakeSettings {
+        min_elements: 0,
+        ..settings
+    };
+    let layered = bake_it(&original, &metre(per_light()));
     let record = layered
         .layer_record
         .clone()
@@ -113,9 +120,9 @@ fn a_change_of_brightness_reweighs_the_layers_to_a_fresh_bake_of_the_lights_so_s
         layered.report.covered_texels
     );
     // Against a fresh bake of the edited scene: within the noise of two fresh bakes.
-    let fresh = bake_it(&edited, &BakeSettings::default());
+    let fresh = bake_it(&edited, &metre(BakeSettings::default()));
     let (mean, worst) = fresh.texel_difference(&reweighed);
-    let mut other_seed = BakeSettings::default();
+    let mut other_seed = metre(BakeSettings::default());
     other_seed.solver.seed ^= 0x5eed;
     let reseeded = bake_it(&edited, &other_seed);
     let (seed_mean, seed_worst) = fresh.texel_difference(&reseeded);

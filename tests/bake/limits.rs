@@ -1,6 +1,7 @@
 //! Sizes checked before they are allocated: the memory limit, a scene in the wrong units, the
 //! atlas size.
 
+use bevy_radiosity::bake::budget::DEFAULT_MIN_ELEMENTS;
 use bevy_radiosity::bake::{BakeError, BakeSettings, Probe, bake};
 use bevy_radiosity::io::gltf_import::load;
 use glam::{DMat4, DVec3};
@@ -90,7 +91,7 @@ fn the_box_in_millimetres_or_kilometres_bakes_by_default_as_it_does_in_metres() 
             probes.push((DVec3::new(0.0, u, w), DVec3::X));
         }
     }
-    let bake_at = |scale: f64| {
+    let bake_at = |scale: f64, min_elements: u64| {
         let points: Vec<Probe> = probes
             .iter()
             .map(|&(p, n)| Probe { p: p * scale, n })
@@ -101,45 +102,59 @@ fn the_box_in_millimetres_or_kilometres_bakes_by_default_as_it_does_in_metres() 
             &scaled_cornell_box(scale),
             &BakeSettings {
                 final_gather_rays: 0,
+                min_elements,
                 ..BakeSettings::default()
             },
             &points,
         )
     };
-    let metres = bake_at(1.0);
-    let values: Vec<f64> = metres
-        .probes
-        .iter()
-        .map(|p| p.irradiance.map_or(0.0, |e| e.element_sum()))
-        .collect();
-    let mean = values.iter().sum::<f64>() / values.len() as f64;
-    assert!(mean > 0.0);
-    for scale in [1e3, 1e-3] {
-        let scaled = bake_at(scale);
-        let (a, b) = (&scaled.report, &metres.report);
-        assert_eq!(a.unit_scale, scale);
-        assert!((a.texels_per_unit as f64 * scale / b.texels_per_unit as f64 - 1.0).abs() < 1e-6);
-        assert_eq!((a.texels, a.elements), (b.texels, b.elements), "{scale}");
-        // The same bake up to rounding; what rounding can still change is the default solver's
-        // noise (a weak shot one resolution level up or down), about 1–2% at a probe and 4.7%
-        // at one a centimetre from a block's foot, on the narrow pieces the contact cuts leave
-        // there: the probes' RMS difference stays within 1% and the largest within 5%.
-        let (mut square, mut largest) = (0.0f64, 0.0f64);
-        for ((p, q), v) in scaled.probes.iter().zip(&metres.probes).zip(&values) {
-            assert_eq!(p.surface, q.surface, "{scale}: {:?}", q.p);
-            // Irradiance is per unit area of the scene's units: the same radiance over a
-            // millimetre's area is the same irradiance.
-            let e = p.irradiance.map_or(0.0, |e| e.element_sum());
-            let difference = (e - v).abs() / v.max(mean);
-            square += difference * difference;
-            largest = largest.max(difference);
+    // At the unit's patches (648 elements) and at the default floor of elements (2,060).
+    for (min_elements, rms_bound, largest_bound) in
+        [(0, 0.01, 0.05), (DEFAULT_MIN_ELEMENTS, 0.02, 0.15)]
+    {
+        let metres = bake_at(1.0, min_elements);
+        let values: Vec<f64> = metres
+            .probes
+            .iter()
+            .map(|p| p.irradiance.map_or(0.0, |e| e.element_sum()))
+            .collect();
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        assert!(mean > 0.0);
+        for scale in [1e3, 1e-3] {
+            let scaled = bake_at(scale, min_elements);
+            let (a, b) = (&scaled.report, &metres.report);
+            assert_eq!(a.unit_scale, scale);
+            assert!(
+                (a.texels_per_unit as f64 * scale / b.texels_per_unit as f64 - 1.0).abs() < 1e-6
+            );
+            assert_eq!((a.texels, a.elements), (b.texels, b.elements), "{scale}");
+            // The same bake up to rounding; what rounding can still change is the default solver's
+            // noise (a weak shot one resolution level up or down, a near tie between two patches'
+            // power broken the other way, and every later shot with it), about 1–2% at a probe and
+            // 4.7% at one a centimetre from a block's foot, on the narrow pieces the contact cuts
+            // leave there: at the unit's patches the probes' RMS difference stays within 1% and the
+            // largest within 5%. The floor's finer mesh shoots 2,216 weak shots where the unit's
+            // shoots 690, and its sequence parts sooner: 0.45% and 1.17% RMS, 3.1% and 9.6% at
+            // most, for ×1000 and ×0.001 (two seeds of the metre bake: 0.81% on the mean texel).
+            let (mut square, mut largest) = (0.0f64, 0.0f64);
+            for ((p, q), v) in scaled.probes.iter().zip(&metres.probes).zip(&values) {
+                assert_eq!(p.surface, q.surface, "{scale}: {:?}", q.p);
+                // Irradiance is per unit area of the scene's units: the same radiance over a
+                // millimetre's area is the same irradiance.
+                let e = p.irradiance.map_or(0.0, |e| e.element_sum());
+                let difference = (e - v).abs() / v.max(mean);
+                square += difference * difference;
+                largest = largest.max(difference);
+            }
+            let rms = (square / values.len() as f64).sqrt();
+            eprintln!(
+                "floor {min_elements}, ×{scale}: probes apart by {rms:.4} RMS, {largest:.4} at most"
+            );
+            assert!(
+                rms <= rms_bound && largest <= largest_bound,
+                "{scale}: RMS {rms:.4}, largest {largest:.4}"
+            );
         }
-        let rms = (square / values.len() as f64).sqrt();
-        eprintln!("×{scale}: probes apart by {rms:.4} RMS, {largest:.4} at most");
-        assert!(
-            rms <= 0.01 && largest <= 0.05,
-            "{scale}: RMS {rms:.4}, largest {largest:.4}"
-        );
     }
 }
 

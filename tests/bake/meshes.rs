@@ -125,6 +125,9 @@ fn finer_elements_raise_the_weak_shot_floor_so_their_noise_falls() {
             ..BakeSettings::default()
         };
         settings.subdivision.elements_per_patch_edge = per_edge;
+        // The metre's patches: the small-scene floor of elements would shrink them and raise
+        // the weak-shot floor on its own ([`bevy_radiosity::bake::budget`]).
+        settings.subdivision.patch_size = Some(0.25);
         let first = run(&scene, &settings, &[]);
         settings.solver.seed += 1;
         let second = run(&scene, &settings, &[]);

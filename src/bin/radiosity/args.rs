@@ -239,6 +239,11 @@ pub struct BakeKnobs {
     /// Adaptive: the element budget.
     #[arg(long)]
     pub max_elements: Option<usize>,
+    /// A uniform mesh with fewer elements than this gets finer patches (down to a quarter of
+    /// the unit's) until it has them, where --patch-size is not given; 0 keeps the unit's
+    /// patches [default: 2000; draft: 0].
+    #[arg(long)]
+    pub min_elements: Option<u64>,
     /// Adaptive: solve-and-refine passes.
     #[arg(long)]
     pub refine_passes: Option<u32>,
@@ -251,8 +256,9 @@ pub struct BakeKnobs {
     #[arg(long)]
     pub patch_splits: Option<u32>,
     /// Keep --weak-shot-resolution whatever the elements (by default meshes finer than two
-    /// elements per patch edge raise it by (n/2)², so that weak shots' noise does not
-    /// outgrow what the finer elements resolve): faster, noisier on fine meshes.
+    /// elements per patch edge raise it by (n/2)², and a small scene's patches made k times
+    /// finer by --min-elements by k, so that weak shots' noise does not outgrow what the finer
+    /// elements resolve): faster, noisier on fine meshes.
     #[arg(long)]
     pub fixed_weak_shots: bool,
     /// Probes gather their reflected light with this many hemisphere rays (exact direct
@@ -324,7 +330,8 @@ pub struct SolverArgs {
     #[arg(long)]
     pub rays: Option<u32>,
     /// Target patch edge length, scene units [default: 0.25 m, in the scene's units read off its
-    /// typical surface].
+    /// typical surface; smaller in a scene that would get fewer than --min-elements elements,
+    /// larger in one that would get more than 250,000].
     #[arg(long)]
     pub patch_size: Option<f64>,
     /// Element edges per patch edge [default: 2].
@@ -443,6 +450,7 @@ impl BakeArgs {
                 base.final_gather_budget
             },
             weak_shots_follow_elements: !k.fixed_weak_shots && base.weak_shots_follow_elements,
+            min_elements: k.min_elements.unwrap_or(base.min_elements),
             memory_limit: self.memory_limit.or(base.memory_limit),
             layers: self.layers,
             ..base
