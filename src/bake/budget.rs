@@ -24,8 +24,10 @@
 //!   (k² as many) catch k² fewer cells of each shot, so the solver's weak-shot floor m rises
 //!   with them, to min(1, m k): half the rise that would keep each element's form-factor noise
 //!   (m k², as [`crate::core::solver::SolverSettings::for_receivers`] does for elements finer
-//!   within a patch), which on the bundled box more than doubled the solve. The draft preset
-//!   keeps the unit's patches (a floor of 0).
+//!   within a patch), whose weak shots' cells would grow as the elements' count and the solve's
+//!   cost with them. The draft preset keeps the unit's patches (a floor of 0). The floor stops
+//!   at a quarter of the unit's size, so a very small scene may stay below it, and a scene whose
+//!   facets are all smaller than an element keeps its patches.
 //!
 //! A raise or a cap is a warning in the report, and a lowering for a small scene a note, each
 //! naming the flag that sets the size by hand; sizes the user gave are kept whatever they cost
@@ -45,9 +47,9 @@ pub const DEFAULT_TEXEL_BUDGET: u64 = 16 * 1024 * 1024;
 pub const DEFAULT_ELEMENT_BUDGET: u64 = 250_000;
 
 /// The fewest uniform elements the default patch size gives a scene
-/// ([`BakeSettings::min_elements`]): chosen on the bundled Cornell box, whose 648 elements at
-/// the metre's patch size gave 1.43% texel RMS against 0.97% at this floor's 2,060
-/// (docs/accuracy.md, "The presets").
+/// ([`BakeSettings::min_elements`]): set on the bundled Cornell box, whose 648 elements at the
+/// metre's patch size gave 1.43% texel RMS against 0.97% at this floor's 2,060
+/// (docs/accuracy.md, "The presets"; no other value was swept).
 pub const DEFAULT_MIN_ELEMENTS: u64 = 2_000;
 
 /// How far the element floor may shrink the unit's patch size.

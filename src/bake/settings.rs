@@ -149,13 +149,13 @@ pub enum GatherScope {
 
 /// The default final gather's rays per texel, at the texels beside contacts: on the bundled
 /// Cornell box (where it was chosen: `bake_accuracy -- gathers`, docs/accuracy.md) 256 cut the
-/// texel RMS error from 2.70% to 1.43% and the largest from 72% to 27%, for under half a second
-/// more; through the irradiance cache the RMS fell as far (1.41%) but the largest only to 47%.
+/// texel RMS error from 1.70% to 0.97% for 0.27 s more; through the irradiance cache the RMS
+/// needs 512 rays to fall as far (0.91%).
 pub const DEFAULT_GATHER_RAYS: usize = 256;
 
 /// The default final gather's budget of ray casts ([`BakeSettings::final_gather_budget`]): about
-/// half a minute of gathering on two cores at most (the bundled Cornell box casts some 4.6 M a
-/// second: 3,763 texels × 256 rays × 2 casts in the 0.42 s the gather adds to its bake,
+/// half a minute of gathering on two cores at most (the bundled Cornell box casts some 3.9 M a
+/// second: 2,051 texels × 256 rays × 2 casts in the 0.27 s the gather adds to its bake,
 /// docs/accuracy.md's table of gathers; the furnished room, whose hits also test a point light,
 /// some 2 M: 234,109 texels × 256 × 3 in 92 s with `--final-gather 256`).
 pub const DEFAULT_GATHER_BUDGET: u64 = 64 << 20;

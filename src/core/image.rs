@@ -24,7 +24,7 @@ pub enum Wrap {
 }
 
 impl Wrap {
-    /// The texel index integer index `k` of an axis of `n` texels reads; `None`: the border.
+    /// The texel that integer index `k` on an axis of `n` texels reads; `None`: the border.
     pub fn index(self, k: i64, n: u32) -> Option<usize> {
         let n = i64::from(n.max(1));
         match self {
@@ -107,7 +107,7 @@ mod tests {
 
     #[test]
     fn past_the_edge_each_wrap_reads_its_own_texels() {
-        // u = 1.25 is texel position 4.5: the centre of the fifth texel past the start.
+        // u = 1.125 is texel position 4.5: the centre of the fifth texel from the start.
         assert_eq!(at(1.25 - 0.125, Wrap::ClampToEdge), 3.0);
         assert_eq!(at(1.125, Wrap::Repeat), 0.0);
         // Mirrored: texels 0 1 2 3 | 3 2 1 0 | 0 1 …, so the fifth is 3 and the sixth 2.

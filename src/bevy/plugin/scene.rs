@@ -70,7 +70,8 @@ pub fn material_from_standard(name: &str, m: &StandardMaterial) -> Material {
 }
 
 /// A Bevy image as the core's base colour texture: linear RGB, top row first (Bevy's UV origin
-/// is the image's top-left corner, as glTF's), repeating where its sampler repeats. Any format
+/// is the image's top-left corner, as glTF's), wrapped as its sampler's address modes say (an
+/// image on the app's default sampler as clamp-to-edge, Bevy's own default). Any format
 /// `Image::get_color_at` reads (8- and 16-bit, float; not block-compressed ones) is read.
 pub fn texture_from_image(image: &Image) -> Result<Texture, String> {
     use crate::core::image::Wrap;
