@@ -98,10 +98,10 @@ pub(crate) fn fit(
             built.element_count(&subdivision)
         };
         let size = resolved.subdivision.patch_size_in(report.unit_scale);
-        // The largest size known to give too many elements, and the size tried now.
-        let (mut too_fine, mut current) = (None, size);
+        let at_size = count(size);
+        // The largest size known to give too many elements, the size tried now and its count.
+        let (mut too_fine, mut current, mut elements) = (None, size, at_size);
         for _ in 0..PATCH_STEPS {
-            let elements = count(current);
             if elements <= DEFAULT_ELEMENT_BUDGET {
                 break;
             }
@@ -111,12 +111,13 @@ pub(crate) fn fit(
             current *= (elements as f64 / DEFAULT_ELEMENT_BUDGET as f64)
                 .sqrt()
                 .max(1.25);
+            elements = count(current);
         }
         // A growth step overshoots (counts fall in steps, as ⌈length / size⌉ does, and facets
         // below a patch do not fall at all): the smallest size in between that fits, by
         // bisection on a log scale.
         if let Some(mut fine) = too_fine
-            && count(current) <= DEFAULT_ELEMENT_BUDGET
+            && elements <= DEFAULT_ELEMENT_BUDGET
         {
             for _ in 0..BISECTION_STEPS {
                 let middle = (fine * current).sqrt();
@@ -137,18 +138,17 @@ pub(crate) fn fit(
                 count(current)
             ));
         } else if resolved.refinement.mode == SubdivisionMode::Uniform
-            && let Some(finer) = floor_patch_size(size, resolved.min_elements, &count)
+            && let Some((finer, after)) =
+                floor_patch_size(size, at_size, resolved.min_elements, &count)
         {
             resolved.subdivision.patch_size = Some(finer);
-            let (before, after) = (count(size), count(finer));
+            let before = at_size;
             let m = resolved.solver.weak_shot_resolution;
             if resolved.weak_shots_follow_elements {
                 // Elements k times finer (by their count: facets already below a patch do not
                 // shrink) raise the weak-shot floor to m k, the module docs' half-way rise.
                 let k = (after as f64 / before.max(1) as f64).sqrt();
-                let per_patch_edge = crate::core::patches::SubdivisionSettings::default()
-                    .elements_per_patch_edge as f64;
-                resolved.solver = resolved.solver.for_receivers(k.sqrt() * per_patch_edge);
+                resolved.solver = resolved.solver.with_weak_shot_floor_raised(k);
             }
             let raised = if resolved.solver.weak_shot_resolution != m {
                 format!(
@@ -171,32 +171,37 @@ pub(crate) fn fit(
     resolved
 }
 
-/// The largest patch size at most `size` and at least [`MIN_PATCH_FRACTION`] of it whose
-/// uniform subdivision gives `floor` elements (counts fall as the size grows, in steps), by
-/// bisection on a log scale; the smallest where none does, if it gives more than `size` does.
-/// `None` where `size` gives the floor already, or no size in the range gives more elements
-/// (a scene of facets all smaller than an element).
-fn floor_patch_size(size: f64, floor: u64, count: &impl Fn(f64) -> u64) -> Option<f64> {
-    let coarsest = count(size);
-    if coarsest >= floor {
+/// The largest patch size at most `size` (which gives `at_size` elements) and at least
+/// [`MIN_PATCH_FRACTION`] of it whose uniform subdivision gives `floor` elements (counts fall as
+/// the size grows, in steps), by bisection on a log scale; the smallest where none does, if it
+/// gives more than `size` does; with its count. `None` where `size` gives the floor already, or
+/// no size in the range gives more elements (a scene of facets all smaller than an element).
+fn floor_patch_size(
+    size: f64,
+    at_size: u64,
+    floor: u64,
+    count: &impl Fn(f64) -> u64,
+) -> Option<(f64, u64)> {
+    if at_size >= floor {
         return None;
     }
     let mut fine = size * MIN_PATCH_FRACTION;
-    let finest = count(fine);
-    if finest < floor {
-        return (finest > coarsest).then_some(fine);
+    let mut at_fine = count(fine);
+    if at_fine < floor {
+        return (at_fine > at_size).then_some((fine, at_fine));
     }
     // `fine` gives enough elements, `coarse` too few.
     let mut coarse = size;
     for _ in 0..BISECTION_STEPS {
         let middle = (fine * coarse).sqrt();
-        if count(middle) >= floor {
-            fine = middle;
+        let at_middle = count(middle);
+        if at_middle >= floor {
+            (fine, at_fine) = (middle, at_middle);
         } else {
             coarse = middle;
         }
     }
-    Some(fine)
+    Some((fine, at_fine))
 }
 
 /// A size for a message: three decimals, or three significant digits where that would show
@@ -342,14 +347,18 @@ mod tests {
     fn the_floor_leaves_a_scene_whose_elements_no_patch_size_multiplies() {
         // Counts that stop growing below the unit's size (facets all smaller than an element).
         let flat = |_: f64| 500;
-        assert_eq!(floor_patch_size(0.25, 2000, &flat), None);
+        assert_eq!(floor_patch_size(0.25, 500, 2000, &flat), None);
         // Counts that grow but never reach the floor: the quarter.
         let growing = |size: f64| (50.0 / size) as u64;
-        assert_eq!(floor_patch_size(0.25, 2000, &growing), Some(0.0625));
+        assert_eq!(
+            floor_patch_size(0.25, 200, 2000, &growing),
+            Some((0.0625, 800))
+        );
         // Reached already: nothing to do.
-        assert_eq!(floor_patch_size(0.25, 100, &growing), None);
+        assert_eq!(floor_patch_size(0.25, 200, 100, &growing), None);
         // Reached in between: a size within the bisection's step of the crossing, 0.1.
-        let crossing = floor_patch_size(0.25, 500, &growing).unwrap();
+        let (crossing, elements) = floor_patch_size(0.25, 200, 500, &growing).unwrap();
+        assert_eq!(elements, growing(crossing));
         assert!(
             growing(crossing) >= 500 && crossing > 0.1 * 0.998,
             "{crossing}"

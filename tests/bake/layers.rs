@@ -66,9 +66,9 @@ fn a_change_of_brightness_reweighs_the_layers_to_a_fresh_bake_of_the_lights_so_s
     let scene = bevy_radiosity::scenes::cornell::cornell_box();
     let colour = [1.0, 0.9, 0.8];
     let original = import("layers-weights", &scene, &[bulb(0.5, colour, BULB_AT)]);
-    // The unit's patches (no floor of elements): on the floor's 2,060 elements two fresh bakes
-    // of the edited box are 0.81% apart on the mean texel, more than the 0.5% asked of the
-    // reweighing, which is exact; at the unit's 648 they are closer than that.
+    // The unit's patches (no floor of elements): at the floor's 2,060 elements two fresh bakes
+    // of the box with a bulb are 0.71–0.79% apart on the mean texel (tests/bake/rebake.rs
+    // prints them), more than the 0.5% asked of the reweighing, which is exact.
     let metre = |settings: BakeSettings| BakeSettings {
         min_elements: 0,
         ..settings

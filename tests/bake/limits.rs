@@ -135,7 +135,8 @@ fn the_box_in_millimetres_or_kilometres_bakes_by_default_as_it_does_in_metres() 
             // leave there: at the unit's patches the probes' RMS difference stays within 1% and the
             // largest within 5%. The floor's finer mesh shoots 2,216 weak shots where the unit's
             // shoots 690, and its sequence parts sooner: 0.45% and 1.17% RMS, 3.1% and 9.6% at
-            // most, for ×1000 and ×0.001 (two seeds of the metre bake: 0.81% on the mean texel).
+            // most, for ×1000 and ×0.001 (two seeds of the box with a bulb at the floor are 0.71–0.79% apart on
+            // the mean texel, tests/bake/rebake.rs).
             let (mut square, mut largest) = (0.0f64, 0.0f64);
             for ((p, q), v) in scaled.probes.iter().zip(&metres.probes).zip(&values) {
                 assert_eq!(p.surface, q.surface, "{scale}: {:?}", q.p);

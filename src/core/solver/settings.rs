@@ -133,11 +133,22 @@ impl SolverSettings {
     /// there are): a weak-shot floor m < 1, meant for the default subdivision's two, becomes
     /// min(1, m (n/2)²) for n = `per_patch_edge` above two (the module docs); m ≥ 1 and coarser
     /// receivers keep m.
-    pub fn for_receivers(mut self, per_patch_edge: f64) -> Self {
-        let m = self.weak_shot_resolution;
+    pub fn for_receivers(self, per_patch_edge: f64) -> Self {
         let default = SubdivisionSettings::default().elements_per_patch_edge as f64;
-        if m > 0.0 && m < 1.0 && per_patch_edge > default {
-            self.weak_shot_resolution = (m * (per_patch_edge / default).powi(2)).min(1.0);
+        if per_patch_edge > default {
+            self.with_weak_shot_floor_raised((per_patch_edge / default).powi(2))
+        } else {
+            self
+        }
+    }
+
+    /// These settings with a weak-shot floor m < 1 raised to min(1, m · `factor`) (`factor` ≥ 1;
+    /// m ≥ 1, full resolution, and m ≤ 0 are kept): what finer receivers need, by
+    /// [`Self::for_receivers`] or a small scene's finer patches (`bake::budget`).
+    pub fn with_weak_shot_floor_raised(mut self, factor: f64) -> Self {
+        let m = self.weak_shot_resolution;
+        if m > 0.0 && m < 1.0 && factor > 1.0 {
+            self.weak_shot_resolution = (m * factor).min(1.0);
         }
         self
     }
